@@ -1,0 +1,1 @@
+"""The agents: robot rule and actor, joint rule and actor, GA operators."""

@@ -1,0 +1,204 @@
+"""The asyncio actor base: one process, one actor, one message at a time.
+
+Lifecycle (pykka-style hooks): ``on_start`` once the session, liveliness token and
+subscriptions exist; ``on_message(key, msg)`` for each decoded message, in arrival order,
+never two at once; ``on_liveliness(name, alive)`` when a watched token appears or goes;
+``on_stop`` before the session closes. The liveliness token is declared after
+``on_start``, so whoever sees it may rely on the actor's subscriptions. SIGTERM and SIGINT, a ``control`` message with
+``stop``, the death of the parent process, or :meth:`Actor.stop` end the actor cleanly and
+the session is always closed (an unclosed session hangs the process at exit).
+
+Zenoh callbacks run on zenoh's threads; they only append ``(kind, key, bytes)`` to a deque
+and wake the loop once per burst with ``call_soon_threadsafe``. The loop drains the deque,
+decodes strictly (bad messages are dropped and counted, see :mod:`bus.codec`) and dispatches.
+A heartbeat is published from the event loop, so a hung loop stops it even though zenoh's
+own threads keep the session (and its liveliness token) alive.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import os
+import signal
+from collections import deque
+from typing import Any
+
+import zenoh
+
+from bus import messages  # noqa: F401  (registers the bus message types)
+from bus.codec import Decoder, Message, encode
+from bus.keys import Keys
+from bus.session import ProcessContext
+from world.recorder import Recorder
+
+HEARTBEAT_S = 0.1
+PARENT_CHECK_S = 0.2
+log = logging.getLogger(__name__)
+_DATA, _LIVE = 0, 1
+
+
+class Actor:
+    """Base class: subclass it, override the hooks, start it with :func:`run_actor`."""
+
+    record_by_default = False
+
+    def __init__(self, ctx: ProcessContext) -> None:
+        self.ctx = ctx
+        self.name = ctx.name
+        self.keys = Keys(ctx.run)
+        self.decode = Decoder(ctx.run, owner=ctx.name)
+        self.recorder = Recorder(ctx.run, ctx.name, ctx.recordings,
+                                 enabled=bool(ctx.params.get("record", self.record_by_default)))
+        self.session: zenoh.Session | None = None
+        self._inbox: deque[tuple[int, str, Any]] = deque()
+        self._wake_pending = False
+        self._wake = asyncio.Event()
+        self._stopped = asyncio.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._declared: list[Any] = []
+        self._key_exprs: dict[str, zenoh.KeyExpr] = {}
+        self.error: BaseException | None = None
+
+    # ---- hooks -------------------------------------------------------------------------
+    async def on_start(self) -> None:
+        """Declare subscriptions and publish what starts the actor's work."""
+
+    async def on_message(self, key: str, msg: Message) -> None:
+        """Handle one decoded message."""
+
+    async def on_liveliness(self, name: str, alive: bool) -> None:
+        """A watched actor's liveliness token appeared (``alive``) or disappeared."""
+
+    async def on_stop(self) -> None:
+        """Last words before the session closes."""
+
+    # ---- services for subclasses -------------------------------------------------------
+    def subscribe(self, key_expr: str) -> None:
+        """Receive data messages on ``key_expr`` (must lie inside what the ACL allows)."""
+        self._declared.append(self.session.declare_subscriber(key_expr, self._on_sample))
+
+    def watch_liveliness(self, key_expr: str) -> None:
+        """Receive ``on_liveliness`` for tokens on ``key_expr``, those already present too."""
+        sub = self.session.liveliness().declare_subscriber(key_expr, self._on_token, history=True)
+        self._declared.append(sub)
+
+    def publish(self, key: str, type_: str, tick: int, **body: Any) -> None:
+        """Encode and put one message on ``key``.
+
+        Plain ``session.put`` on a declared key expression, not a declared publisher: a
+        publisher only sends once it has seen a matching subscriber, and the ACL hides a
+        wildcard subscription such as the world's ``robot/*/act`` from a robot whose area
+        is ``robot/3/**``, so the publisher would drop everything.
+        """
+        expr = self._key_exprs.get(key)
+        if expr is None:
+            expr = self._key_exprs[key] = self.session.declare_keyexpr(key)
+        self.session.put(expr, encode(self.ctx.run, tick, type_, **body))
+
+    def stop(self) -> None:
+        """Ask the actor to end (idempotent; safe from signal handlers)."""
+        self._stopped.set()
+        self._wake.set()
+
+    @property
+    def stopping(self) -> bool:
+        return self._stopped.is_set()
+
+    # ---- zenoh threads: append and wake, nothing else ----------------------------------
+    def _push(self, item: tuple[int, str, Any]) -> None:
+        self._inbox.append(item)
+        if not self._wake_pending:
+            self._wake_pending = True
+            self._loop.call_soon_threadsafe(self._wake.set)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        self._push((_DATA, str(sample.key_expr), sample.payload.to_bytes()))
+
+    def _on_token(self, sample: zenoh.Sample) -> None:
+        self._push((_LIVE, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
+
+    # ---- event loop ---------------------------------------------------------------------
+    async def _dispatch(self) -> None:
+        while not self.stopping:
+            await self._wake.wait()
+            self._wake.clear()
+            self._wake_pending = False
+            while self._inbox and not self.stopping:
+                kind, key, value = self._inbox.popleft()
+                if kind == _LIVE:
+                    await self.on_liveliness(self.keys.name_of(key), value)
+                    continue
+                msg = self.decode(value, key)
+                if msg is None:
+                    continue
+                if msg.type == "control" and key == self.keys.control(self.name):
+                    self._on_control(msg)
+                else:
+                    await self.on_message(key, msg)
+
+    def _on_control(self, msg: Message) -> None:
+        if msg.body["command"] == "stop":
+            self.stop()
+
+    async def _heartbeat(self) -> None:
+        key, seq = self.keys.heartbeat(self.name), 0
+        while not self.stopping:
+            self.publish(key, "heartbeat", seq, seq=seq, pid=os.getpid())
+            seq += 1
+            await asyncio.sleep(HEARTBEAT_S)
+
+    async def _watch_parent(self) -> None:
+        parent = self.ctx.parent_pid
+        while parent is not None and not self.stopping:
+            if os.getppid() != parent:
+                log.warning("%s: parent %d is gone, stopping", self.name, parent)
+                self.stop()
+            await asyncio.sleep(PARENT_CHECK_S)
+
+    def _task_done(self, task: asyncio.Task) -> None:
+        # A bug in a hook must end the process loudly, not leave it alive and deaf.
+        if not task.cancelled() and task.exception() is not None:
+            self.error = task.exception()
+            log.error("%s: %r", self.name, self.error, exc_info=self.error)
+            self.stop()
+
+    async def _serve(self) -> None:
+        self._loop = asyncio.get_running_loop()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            self._loop.add_signal_handler(sig, self.stop)
+        self.session = self.ctx.open_session()
+        tasks: list[asyncio.Task] = []
+        try:
+            self.subscribe(self.keys.control(self.name))
+            await self.on_start()
+            # The token comes last: whoever sees it may rely on our subscriptions existing.
+            self._declared.append(self.session.liveliness().declare_token(
+                self.keys.alive(self.name)))
+            tasks = [asyncio.create_task(c) for c in
+                     (self._dispatch(), self._heartbeat(), self._watch_parent())]
+            for task in tasks:
+                task.add_done_callback(self._task_done)
+            await self._stopped.wait()
+        finally:
+            await self._shutdown(tasks)
+
+    async def _shutdown(self, tasks: list[asyncio.Task]) -> None:
+        self._stopped.set()
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        try:
+            await self.on_stop()
+        finally:
+            self.recorder.close()
+            for entity in reversed(self._declared):
+                entity.undeclare()
+            self.session.close()
+
+
+def run_actor(actor: Actor) -> int:
+    """Run ``actor`` until it stops; returns the process exit code."""
+    logging.basicConfig(level=logging.WARNING, format=f"%(levelname)s {actor.name}: %(message)s")
+    asyncio.run(actor._serve())
+    return 1 if actor.error is not None else 0

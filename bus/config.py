@@ -1,0 +1,75 @@
+"""Zenoh configuration, in one place.
+
+Only the router listens; the world, the actors and the launcher are clients (since zenoh
+1.9 a router does not relay between peers, and the access-control list is enforced only
+at the router). Multicast and gossip scouting are off, the scouting delay is 0 (a router
+otherwise takes 0.5 s to start), the lease is about 1 s so a frozen process is declared
+dead after it, and clients retry the connection for ``connect_timeout_ms`` in case they
+start before the router is ready.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import zenoh
+
+LEASE_MS = 1000
+KEEP_ALIVE = 4  # keep-alives per lease: a frozen peer misses them within LEASE_MS
+CONNECT_TIMEOUT_MS = 5000
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """Where the router listens: ``unixsock-stream/<path>`` or ``tcp/HOST:PORT``."""
+
+    locator: str
+
+    @classmethod
+    def unix(cls, path: str) -> Endpoint:
+        return cls(f"unixsock-stream/{path}")
+
+    @classmethod
+    def parse(cls, text: str) -> Endpoint:
+        """Accept ``tcp/HOST:PORT`` or ``unixsock-stream/PATH``; raise ValueError otherwise."""
+        kind, _, rest = text.partition("/")
+        if kind not in ("tcp", "unixsock-stream") or not rest:
+            raise ValueError(f"bad endpoint {text!r}: expected tcp/HOST:PORT or unixsock-stream/PATH")
+        if kind == "tcp":
+            host, _, port = rest.rpartition(":")
+            if not host or not port.isdigit() or not 0 < int(port) < 65536:
+                raise ValueError(f"bad endpoint {text!r}: expected tcp/HOST:PORT")
+        return cls(text)
+
+
+def _common() -> dict:
+    return {
+        "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}, "delay": 0},
+        "transport": {"link": {"tx": {"lease": LEASE_MS, "keep_alive": KEEP_ALIVE}}},
+    }
+
+
+def client_config(endpoint: Endpoint, user: str, password: str,
+                  connect_timeout_ms: int = CONNECT_TIMEOUT_MS) -> zenoh.Config:
+    """A client session that connects to the run's router with its own credentials."""
+    conf = _common()
+    conf["mode"] = "client"
+    conf["connect"] = {"endpoints": [endpoint.locator],
+                       "timeout_ms": {"client": connect_timeout_ms}}
+    conf["listen"] = {"endpoints": []}
+    conf["transport"]["auth"] = {"usrpwd": {"user": user, "password": password}}
+    return zenoh.Config.from_json5(json.dumps(conf))
+
+
+def router_config(endpoint: Endpoint, credentials_file: str, router_password: str,
+                  access_control: dict) -> zenoh.Config:
+    """The router: listens on ``endpoint``, checks user/password, applies ``access_control``."""
+    conf = _common()
+    conf["mode"] = "router"
+    conf["listen"] = {"endpoints": [endpoint.locator]}
+    conf["connect"] = {"endpoints": []}
+    conf["transport"]["auth"] = {"usrpwd": {"user": "router", "password": router_password,
+                                            "dictionary_file": credentials_file}}
+    conf["access_control"] = access_control
+    return zenoh.Config.from_json5(json.dumps(conf))

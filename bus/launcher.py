@@ -1,0 +1,313 @@
+"""The launcher and supervisor of a run.
+
+It creates the run folder ``recordings/<run>/`` (credentials, router file, router socket,
+process logs, recording parts), generates the passwords and the access-control list from the
+topology, starts the router, then the world and the actors, each with ``subprocess`` (never
+``fork`` after zenoh is open: it hangs) in a session of its own, so a Ctrl-C reaches only the
+launcher, which then stops everything in order. It watches liveliness tokens (a SIGKILLed
+actor is reported dead within milliseconds) and heartbeats (a frozen or hung loop is reported
+after ``hung_after_s``), can signal any actor by name, restarts actors marked ``restart``,
+and on exit (normal, exception or Ctrl-C) stops every process it started, merges the
+recording parts into ``recordings/<run>.rrd``, verifies it and removes the run folder.
+Every child also watches its parent, so even a SIGKILLed launcher leaves no orphan for long.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from bus.acl import access_control, generate_passwords, write_credentials
+from bus.config import Endpoint
+from bus.keys import Keys, user_of
+from bus.router import write_router_file
+from bus.session import PASSWORD_ENV, ProcessContext
+from world import recorder
+
+SOCKET_PATH_MAX = 100  # sun_path is 108 bytes on Linux
+STOP_GRACE_S = 5.0
+
+
+@dataclass(frozen=True)
+class ActorSpec:
+    """One process to start: actor ``name`` running ``python -m module``."""
+
+    name: str
+    module: str
+    params: dict[str, Any] = field(default_factory=dict)
+    restart: bool = False
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something the supervisor saw: kind is alive, dead, hung, exited or restarted."""
+
+    time: float
+    name: str
+    kind: str
+
+
+class Launcher:
+    """Start, supervise and clean up one run. Use as a context manager."""
+
+    def __init__(self, run: str, topology: dict[str, list[str]], recordings: Path = Path("recordings"),
+                 record: bool = True, listen: Endpoint | None = None, hung_after_s: float = 1.0):
+        self.keys = Keys(run)
+        self.run = run
+        self.topology = topology
+        self.recordings = Path(recordings).resolve()
+        self.run_dir = self.recordings / run
+        self.record = record
+        self.listen = listen
+        self.hung_after_s = hung_after_s
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.specs: dict[str, ActorSpec] = {}
+        self.alive: dict[str, bool] = {}
+        self.events: list[Event] = []
+        self._beats: dict[str, float] = {}
+        self._hung: set[str] = set()
+        self._exited: set[str] = set()
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._router: subprocess.Popen | None = None
+        self._session: zenoh.Session | None = None
+        self._declared: list[Any] = []
+        self._sock_dir: str | None = None
+        self.merged: Path | None = None
+
+    # ---- start ------------------------------------------------------------------------
+    def __enter__(self) -> Launcher:
+        try:
+            self.start()
+        except BaseException:
+            self.close(merge=False)
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _endpoint(self) -> Endpoint:
+        if self.listen is not None:
+            return self.listen
+        sock = self.run_dir / "router.sock"
+        if len(str(sock)) > SOCKET_PATH_MAX:  # too long for a Unix socket: use a short temp dir
+            self._sock_dir = tempfile.mkdtemp(prefix="evomas-")
+            sock = Path(self._sock_dir) / "router.sock"
+        return Endpoint.unix(str(sock))
+
+    def start(self) -> None:
+        """Run folder, credentials, ACL, router, and the launcher's own session."""
+        self.run_dir.mkdir(parents=True, exist_ok=False)
+        (self.run_dir / "logs").mkdir()
+        self.passwords = generate_passwords(list(self.topology))
+        creds = write_credentials(self.run_dir / "credentials", self.passwords)
+        self.endpoint = self._endpoint()
+        spec = write_router_file(self.run_dir / "router.json", self.endpoint, creds,
+                                 self.passwords["router"],
+                                 access_control(self.keys, self.topology))
+        self._router = self._popen([sys.executable, "-m", "bus.router", str(spec),
+                                    str(os.getpid())], "router", {})
+        self._wait_router_ready()
+        self._session = self._context("launcher", {}).open_session()
+        self._declared.append(self._session.liveliness().declare_subscriber(
+            self.keys.all_alive(), self._on_token, history=True))
+        self._declared.append(self._session.declare_subscriber(
+            self.keys.all_heartbeats(), self._on_beat))
+
+    def _wait_router_ready(self, timeout: float = 10.0) -> None:
+        line = _readline(self._router, timeout)
+        if line.strip() != "router ready":
+            raise RuntimeError(f"router did not start: {self.log_tail('router')}")
+
+    def _popen(self, argv: list[str], name: str, env_extra: dict[str, str]) -> subprocess.Popen:
+        log = open(self.run_dir / "logs" / f"{user_of(name)}.log", "ab")
+        env = {**os.environ, **env_extra, "PYTHONUNBUFFERED": "1"}
+        try:
+            return subprocess.Popen(argv, stdout=subprocess.PIPE if name == "router" else log,
+                                    stderr=log, stdin=subprocess.DEVNULL, env=env,
+                                    start_new_session=True, text=True)
+        finally:
+            log.close()
+
+    def _context(self, name: str, params: dict[str, Any]) -> ProcessContext:
+        recordings = self.recordings if self.record else None
+        return ProcessContext(self.run, name, self.endpoint, self.passwords[user_of(name)],
+                              os.getpid(), recordings, {"record": self.record, **params})
+
+    def spawn(self, spec: ActorSpec) -> subprocess.Popen:
+        """Start one actor process (its name must be in the topology or be the world)."""
+        ctx = self._context(spec.name, spec.params)
+        argv = [sys.executable, "-m", spec.module, *ctx.argv()]
+        proc = self._popen(argv, spec.name, {PASSWORD_ENV: ctx.password})
+        self.procs[spec.name] = proc
+        self.specs[spec.name] = spec
+        self.alive.setdefault(spec.name, False)
+        self._beats[spec.name] = time.monotonic()
+        self._hung.discard(spec.name)
+        return proc
+
+    # ---- zenoh threads: only enqueue ----------------------------------------------------
+    def _on_token(self, sample: zenoh.Sample) -> None:
+        kind = "alive" if sample.kind == zenoh.SampleKind.PUT else "dead"
+        self._queue.put(Event(time.monotonic(), self.keys.name_of(str(sample.key_expr)), kind))
+
+    def _on_beat(self, sample: zenoh.Sample) -> None:
+        self._queue.put(Event(time.monotonic(), self.keys.name_of(str(sample.key_expr)), "beat"))
+
+    # ---- supervision --------------------------------------------------------------------
+    def poll(self) -> list[Event]:
+        """Take what the watchers saw, check heartbeats and exits, restart; new events."""
+        new: list[Event] = []
+        while True:
+            try:
+                ev = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            if ev.kind == "beat":
+                self._beats[ev.name] = ev.time
+                self._hung.discard(ev.name)
+                continue
+            self.alive[ev.name] = ev.kind == "alive"
+            new.append(ev)
+        new += self._check_hung() + self._check_exits()
+        self.events += new
+        return new
+
+    def _check_hung(self) -> list[Event]:
+        now, out = time.monotonic(), []
+        for name, proc in self.procs.items():
+            late = now - self._beats.get(name, now) > self.hung_after_s
+            if late and proc.poll() is None and name not in self._hung:
+                self._hung.add(name)
+                out.append(Event(now, name, "hung"))
+        return out
+
+    def _check_exits(self) -> list[Event]:
+        out = []
+        for name, proc in list(self.procs.items()):
+            if proc.poll() is None or name in self._exited:
+                continue
+            self._exited.add(name)
+            out.append(Event(time.monotonic(), name, "exited"))
+            if self.specs[name].restart:
+                self._exited.discard(name)
+                self.spawn(self.specs[name])
+                out.append(Event(time.monotonic(), name, "restarted"))
+        return out
+
+    def wait_for(self, predicate, timeout: float, step: float = 0.005) -> bool:
+        """Poll until ``predicate()`` holds; False after ``timeout`` seconds."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.poll()
+            if predicate():
+                return True
+            time.sleep(step)
+        self.poll()
+        return bool(predicate())
+
+    def wait_alive(self, names: Iterable[str], timeout: float = 20.0) -> None:
+        """Block until every named actor's liveliness token is seen; TimeoutError otherwise."""
+        names = list(names)
+        if not self.wait_for(lambda: all(self.alive.get(n) for n in names), timeout):
+            missing = [n for n in names if not self.alive.get(n)]
+            raise TimeoutError(f"not alive after {timeout:.0f} s: {', '.join(missing)}"
+                               f"\n{self.log_tail(missing[0])}")
+
+    def wait_exit(self, name: str, timeout: float | None = None) -> int:
+        """Wait for one process to exit and return its exit code."""
+        proc = self.procs[name]
+        end = None if timeout is None else time.monotonic() + timeout
+        while proc.poll() is None:
+            if end is not None and time.monotonic() > end:
+                raise TimeoutError(f"{name} still running after {timeout} s")
+            self.poll()
+            time.sleep(0.01)
+        self.poll()
+        return proc.returncode
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        """Send ``sig`` to one actor while the run goes on."""
+        proc = self.procs.get(name)
+        if proc is None:
+            raise KeyError(f"no actor named {name!r}")
+        if proc.poll() is None:
+            proc.send_signal(sig)
+
+    def pid(self, name: str) -> int:
+        return self.procs[name].pid
+
+    def log_tail(self, name: str, lines: int = 15) -> str:
+        path = self.run_dir / "logs" / f"{user_of(name)}.log"
+        text = path.read_text(errors="replace") if path.exists() else ""
+        return "\n".join(text.splitlines()[-lines:])
+
+    # ---- stop -----------------------------------------------------------------------------
+    def _stop_all(self, procs: list[subprocess.Popen]) -> None:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGCONT)  # a stopped process cannot act on SIGTERM
+                proc.terminate()
+        end = time.monotonic() + STOP_GRACE_S
+        for proc in procs:
+            try:
+                proc.wait(max(0.0, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+    def close(self, merge: bool = True) -> Path | None:
+        """Stop every process (actors first, router last), merge the recording, clean up."""
+        self._stop_all(list(self.procs.values()))
+        for entity in reversed(self._declared):
+            entity.undeclare()
+        self._declared.clear()
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+        if self._router is not None:
+            self._stop_all([self._router])
+            self._router.stdout.close()
+            self._router = None
+        if merge and self.record and self.run_dir.exists():
+            self.merged = self._merge()
+        self._cleanup()
+        return self.merged
+
+    def _merge(self) -> Path | None:
+        parts = sorted(self.run_dir.glob("*.rrd"))
+        if not parts:
+            return None
+        out = self.recordings / f"{self.run}.rrd"
+        recorder.merge(parts, out)
+        recorder.verify(out)
+        return out
+
+    def _cleanup(self) -> None:
+        if self.run_dir.exists():
+            shutil.rmtree(self.run_dir)
+        if self._sock_dir is not None:
+            shutil.rmtree(self._sock_dir, ignore_errors=True)
+
+
+def _readline(proc: subprocess.Popen, timeout: float) -> str:
+    """One line of ``proc``'s stdout, or '' if it exits or ``timeout`` passes."""
+    import selectors
+
+    with selectors.DefaultSelector() as sel:
+        sel.register(proc.stdout, selectors.EVENT_READ)
+        if not sel.select(timeout):
+            return ""
+    return proc.stdout.readline()

@@ -1,0 +1,1 @@
+"""The world: arena physics and sensing, the humanoid body, world actors, the recorder."""

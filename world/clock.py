@@ -1,0 +1,166 @@
+"""The world's clock (DESIGN section 4): lockstep or realtime, over any kind of actor.
+
+A :class:`ClockedWorld` is the world process's actor. Each tick it sends every live actor
+of its kind the tick's sensing, collects the actions, and steps its physics:
+
+- ``lockstep`` (default): it waits until every live actor has answered tick t, or until
+  its liveliness token disappears, or until ``deadline_s`` passes (the actor is then set
+  aside as unresponsive until it answers again). Given the seed, the run is deterministic.
+- ``realtime``: it steps every ``period_s`` of wall time with the latest action it has; an
+  action that has not arrived for the tick is counted late, never waited for.
+
+Subclasses give :meth:`sense`, :meth:`step` and :meth:`finished`; the base counts ticks,
+late actions and deaths.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from bus.actor import Actor
+from bus.codec import Message
+
+START_TIMEOUT_S = 30.0
+
+
+class ClockedWorld(Actor):
+    """Base class of world actors; ``kind`` is the actor kind it drives (``robot``...)."""
+
+    kind = "actor"
+    record_by_default = True
+
+    def __init__(self, ctx: Any) -> None:
+        super().__init__(ctx)
+        p = ctx.params
+        self.clock = p.get("clock", "lockstep")
+        self.period_s = float(p.get("period_s", 0.015))
+        self.deadline_s = float(p.get("deadline_s", 2.0))
+        self.max_ticks = int(p.get("max_ticks", 1000))
+        self.expected = list(p.get("actors", []))
+        self.live: set[str] = set()
+        self.unresponsive: set[str] = set()
+        self.tick = 0
+        self.late = 0
+        self.answers = 0
+        self.actions: dict[str, Message] = {}
+        self._pending: set[str] = set()
+        self._all_in = asyncio.Event()
+        self._task: asyncio.Task | None = None
+        self.started_at = 0.0
+        self.wall_s = 0.0
+
+    # ---- for subclasses -------------------------------------------------------------------
+    def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
+        """Per live actor: (message type, body) of the tick's sensing."""
+        raise NotImplementedError
+
+    def step(self, tick: int, actions: dict[str, Message]) -> None:
+        """Advance the physics by one tick with the actions received."""
+        raise NotImplementedError
+
+    def finished(self, tick: int) -> bool:
+        """True when the experiment's stop rule holds after ``tick``."""
+        return False
+
+    def actor_died(self, name: str) -> None:
+        """A driven actor's liveliness token disappeared."""
+
+    def summary(self) -> dict[str, Any]:
+        """What the run reports at the end (written to ``params["summary_path"]``)."""
+        return {"ticks": self.tick, "late": self.late, "answers": self.answers,
+                "clock": self.clock, "wall_s": self.wall_s,
+                "dropped": dict(self.decode.dropped)}
+
+    # ---- actor hooks ----------------------------------------------------------------------
+    async def on_start(self) -> None:
+        self.subscribe(self.keys.all_leaves(self.kind, "act"))
+        self.watch_liveliness(self.keys.all_leaves(self.kind, "alive"))
+        self._task = asyncio.create_task(self._run())
+        self._task.add_done_callback(self._task_done)
+
+    async def on_liveliness(self, name: str, alive: bool) -> None:
+        if alive:
+            self.live.add(name)
+            return
+        self.live.discard(name)
+        self._answered(name)
+        self.actor_died(name)
+
+    async def on_message(self, key: str, msg: Message) -> None:
+        name = self.keys.name_of(key)
+        if name not in self.live:
+            return
+        self.unresponsive.discard(name)
+        if self.clock == "realtime" or msg.tick == self.tick:
+            self.actions[name] = msg
+        if msg.tick == self.tick:
+            self.answers += 1
+            self._answered(name)
+
+    async def on_stop(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+        path = self.ctx.params.get("summary_path")
+        if path:
+            tmp = Path(path).with_suffix(".tmp")
+            tmp.write_text(json.dumps(self.summary()))
+            os.replace(tmp, path)
+
+    # ---- the clock ------------------------------------------------------------------------
+    def _answered(self, name: str) -> None:
+        self._pending.discard(name)
+        if not self._pending:
+            self._all_in.set()
+
+    async def _wait_for_expected(self) -> None:
+        end = time.monotonic() + START_TIMEOUT_S
+        while not set(self.expected) <= self.live:
+            if time.monotonic() > end:
+                raise TimeoutError(f"actors never came alive: {set(self.expected) - self.live}")
+            await asyncio.sleep(0.005)
+
+    def _publish_sense(self) -> list[str]:
+        # Unresponsive actors still get their sensing, so that they can catch up.
+        names = sorted(self.live)
+        for name, (type_, body) in self.sense(self.tick, names).items():
+            self.publish(self.keys.sense(name), type_, self.tick, **body)
+        return names
+
+    async def _lockstep_tick(self) -> None:
+        self.actions = {}
+        self._all_in.clear()
+        self._pending = set(self.live - self.unresponsive)
+        self._publish_sense()
+        if self._pending:
+            try:
+                await asyncio.wait_for(self._all_in.wait(), self.deadline_s)
+            except TimeoutError:
+                self.late += len(self._pending)
+                self.unresponsive |= self._pending
+        self.step(self.tick, self.actions)
+
+    async def _realtime_tick(self, due: float) -> None:
+        names = self._publish_sense()
+        await asyncio.sleep(max(0.0, due - time.monotonic()))
+        self.late += sum(1 for n in names
+                         if n not in self.actions or self.actions[n].tick != self.tick)
+        self.step(self.tick, {n: m for n, m in self.actions.items() if n in self.live})
+
+    async def _run(self) -> None:
+        await self._wait_for_expected()
+        self.started_at = time.monotonic()
+        while self.tick < self.max_ticks:
+            if self.clock == "realtime":
+                await self._realtime_tick(self.started_at + (self.tick + 1) * self.period_s)
+            else:
+                await self._lockstep_tick()
+            self.tick += 1
+            if self.finished(self.tick):
+                break
+        self.wall_s = time.monotonic() - self.started_at
+        self.stop()

@@ -1,0 +1,44 @@
+"""The bus demo's world: a lockstep counter that checks every answer.
+
+Each tick t it sends every ``demo/<i>`` actor the value t; each actor answers with the
+running sum of what it received, so a lost, duplicated or reordered message shows up as a
+mismatch against t(t+1)/2. It records the answers (one series per actor) and stops after
+``max_ticks``. This is the README's main job until the swarm experiment replaces it.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import rerun as rr
+
+from bus.actor import run_actor
+from bus.codec import Message
+from bus.session import parse_context
+from world.clock import ClockedWorld
+
+
+class DemoWorld(ClockedWorld):
+    kind = "demo"
+
+    def __init__(self, ctx: Any) -> None:
+        super().__init__(ctx)
+        self.mismatches = 0
+
+    def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
+        return {name: ("demo_tick", {"value": float(tick)}) for name in names}
+
+    def step(self, tick: int, actions: dict[str, Message]) -> None:
+        expected = tick * (tick + 1) / 2
+        for name, msg in sorted(actions.items()):
+            self.mismatches += msg.body["value"] != expected
+            self.recorder.log(tick, f"demo/{name}", rr.Scalars(msg.body["value"]))
+        self.recorder.log(tick, "demo/answers", rr.Scalars(float(len(actions))))
+
+    def summary(self) -> dict[str, Any]:
+        return {**super().summary(), "mismatches": self.mismatches}
+
+
+if __name__ == "__main__":
+    sys.exit(run_actor(DemoWorld(parse_context(name="world"))))

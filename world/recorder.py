@@ -1,0 +1,149 @@
+"""Recording to rerun, and merging, verifying and summarising recordings.
+
+Every process of a run records through one :class:`Recorder`: a rerun
+``RecordingStream`` saved to ``recordings/<run>/<process>.rrd``, application id
+``evomas``, recording id = the run id, so that the parts merge into one recording.
+Data are stamped with the message's tick (timeline ``tick``), not wall time, like rerun's
+ROS bridge. Arrays are copied before logging (rerun keeps references to numpy buffers).
+A disabled recorder accepts every call and writes nothing.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rerun as rr
+
+APPLICATION_ID = "evomas"
+TIMELINE = "tick"
+
+
+def part_path(recordings: Path, run: str, process: str) -> Path:
+    """``recordings/<run>/<process>.rrd`` with ``/`` in the process name made ``-``."""
+    return Path(recordings) / run / f"{process.replace('/', '-')}.rrd"
+
+
+def _copied(value: Any) -> Any:
+    return np.array(value, copy=True) if isinstance(value, np.ndarray) else value
+
+
+class Recorder:
+    """One process's rerun stream; ``enabled=False`` makes every method a no-op."""
+
+    def __init__(self, run: str, process: str, recordings: Path | None, enabled: bool = True):
+        self.enabled = enabled and recordings is not None
+        self.path = part_path(recordings, run, process) if self.enabled else None
+        self._stream: rr.RecordingStream | None = None
+        if self.enabled:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._stream = rr.RecordingStream(application_id=APPLICATION_ID, recording_id=run)
+            self._stream.save(str(self.path))
+
+    def log(self, tick: int, entity: str, archetype: Any, static: bool = False) -> None:
+        """Log one archetype at ``tick`` (or as static, for styling and the arena)."""
+        if self._stream is None:
+            return
+        if not static:
+            self._stream.set_time(TIMELINE, sequence=int(tick))
+        self._stream.log(entity, archetype, static=static)
+
+    def send_columns(self, entity: str, ticks: np.ndarray, columns: Any) -> None:
+        """Batched send of many ticks at once (``columns`` from ``Archetype.columns``)."""
+        if self._stream is None:
+            return
+        index = rr.TimeColumn(TIMELINE, sequence=np.array(ticks, dtype=np.int64, copy=True))
+        self._stream.send_columns(entity, indexes=[index], columns=columns)
+
+    def scalars(self, tick: int, values: dict[str, float]) -> None:
+        """One scalar per series entity at ``tick``."""
+        for entity, value in values.items():
+            self.log(tick, entity, rr.Scalars(float(value)))
+
+    def text(self, tick: int, entity: str, message: str, level: str = "INFO") -> None:
+        """A text-log line (events: crossovers, mutations, kills)."""
+        self.log(tick, entity, rr.TextLog(message, level=level))
+
+    def stream(self) -> rr.RecordingStream | None:
+        """The underlying stream, for archetypes with no helper here (blueprints)."""
+        return self._stream
+
+    def close(self) -> None:
+        """Flush and write the footer; safe to call twice."""
+        if self._stream is not None:
+            self._stream.flush()
+            self._stream.disconnect()
+            self._stream = None
+
+
+def _rerun(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "rerun_cli", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def merge(parts: list[Path], out: Path) -> Path:
+    """Merge per-process parts (a killed process's part has no footer; merge repairs it)."""
+    done = _rerun("rrd", "merge", "--continue-on-error", *map(str, parts), "-o", str(out))
+    if done.returncode != 0 or not out.exists():
+        raise RuntimeError(f"rerun rrd merge failed: {done.stderr.strip()[-400:]}")
+    return out
+
+
+def verify(path: Path) -> None:
+    """Raise RuntimeError unless ``rerun rrd verify`` accepts ``path``."""
+    done = _rerun("rrd", "verify", str(path))
+    if done.returncode != 0:
+        raise RuntimeError(f"rerun rrd verify failed on {path}: {done.stderr.strip()[-400:]}")
+
+
+@dataclass
+class Summary:
+    """What :func:`summarise` found in a recording."""
+
+    application_id: str
+    recording_id: str
+    entities: Counter = field(default_factory=Counter)
+    timelines: set[str] = field(default_factory=set)
+    tick_range: tuple[int, int] | None = None
+
+    def lines(self) -> list[str]:
+        first, last = self.tick_range if self.tick_range else ("-", "-")
+        out = [f"application: {self.application_id}", f"recording: {self.recording_id}",
+               f"timelines: {', '.join(sorted(self.timelines)) or '-'}",
+               f"ticks: {first} .. {last}", f"entities: {len(self.entities)}"]
+        out += [f"  {path}  rows={n}" for path, n in sorted(self.entities.items())]
+        return out
+
+
+def _tick_bounds(chunk: Any) -> tuple[int, int] | None:
+    batch = chunk.to_record_batch()
+    if TIMELINE not in batch.schema.names:
+        return None
+    ticks = [t for t in batch.column(TIMELINE).to_pylist() if t is not None]
+    return (min(ticks), max(ticks)) if ticks else None
+
+
+def summarise(path: Path) -> Summary:
+    """Entities (with row counts), timelines and tick range of an ``.rrd``, without a viewer."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(path))
+    entry = reader.recordings()[0]
+    summary = Summary(entry.application_id, entry.recording_id)
+    lo, hi = None, None
+    for chunk in reader.store().stream():
+        if chunk.entity_path.startswith("/__"):
+            continue
+        summary.entities[chunk.entity_path] += chunk.num_rows
+        summary.timelines.update(chunk.timeline_names)
+        bounds = _tick_bounds(chunk)
+        if bounds:
+            lo = bounds[0] if lo is None else min(lo, bounds[0])
+            hi = bounds[1] if hi is None else max(hi, bounds[1])
+    summary.tick_range = (lo, hi) if lo is not None else None
+    return summary
