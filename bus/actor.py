@@ -4,9 +4,10 @@ Lifecycle (pykka-style hooks): ``on_start`` once the session, liveliness token a
 subscriptions exist; ``on_message(key, msg)`` for each decoded message, in arrival order,
 never two at once; ``on_liveliness(name, alive)`` when a watched token appears or goes;
 ``on_stop`` before the session closes. The liveliness token is declared after
-``on_start``, so whoever sees it may rely on the actor's subscriptions. SIGTERM and SIGINT, a ``control`` message with
-``stop``, the death of the parent process, or :meth:`Actor.stop` end the actor cleanly and
-the session is always closed (an unclosed session hangs the process at exit).
+``on_start``, so whoever sees it may rely on the actor's subscriptions. SIGTERM and
+SIGINT, a ``control`` message with ``stop``, the death of the parent process, or
+:meth:`Actor.stop` end the actor cleanly, and the session is always closed (an unclosed
+session hangs the process at exit).
 
 Zenoh callbacks run on zenoh's threads; they only append ``(kind, key, bytes)`` to a deque
 and wake the loop once per burst with ``call_soon_threadsafe``. The loop drains the deque,

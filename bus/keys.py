@@ -105,6 +105,10 @@ class Keys:
         """Launcher -> actor: lifecycle requests (for example a clean stop)."""
         return self._leaf(name, "control")
 
+    def progress(self) -> str:
+        """World -> launcher: the tick reached, for progress bars and kill schedules."""
+        return self._leaf("world", "progress")
+
     # Wildcards, for the world and the launcher only (the ACL refuses them to actors).
     def all_alive(self) -> str:
         """Every liveliness token of the run."""

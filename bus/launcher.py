@@ -14,6 +14,7 @@ Every child also watches its parent, so even a SIGKILLed launcher leaves no orph
 
 from __future__ import annotations
 
+import json
 import os
 import queue
 import shutil
@@ -29,7 +30,9 @@ from typing import Any
 
 import zenoh
 
+from bus import messages  # noqa: F401  (registers the bus message types)
 from bus.acl import access_control, generate_passwords, write_credentials
+from bus.codec import Decoder
 from bus.config import Endpoint
 from bus.keys import Keys, user_of
 from bus.router import write_router_file
@@ -85,6 +88,8 @@ class Launcher:
         self._declared: list[Any] = []
         self._sock_dir: str | None = None
         self.merged: Path | None = None
+        self.tick, self.max_ticks = 0, 0
+        self._decode = Decoder(run, owner="launcher")
 
     # ---- start ------------------------------------------------------------------------
     def __enter__(self) -> Launcher:
@@ -125,6 +130,8 @@ class Launcher:
             self.keys.all_alive(), self._on_token, history=True))
         self._declared.append(self._session.declare_subscriber(
             self.keys.all_heartbeats(), self._on_beat))
+        self._declared.append(self._session.declare_subscriber(
+            self.keys.progress(), self._on_progress))
 
     def _wait_router_ready(self, timeout: float = 10.0) -> None:
         line = _readline(self._router, timeout)
@@ -156,12 +163,25 @@ class Launcher:
         self.alive.setdefault(spec.name, False)
         self._beats[spec.name] = time.monotonic()
         self._hung.discard(spec.name)
+        self._write_pids()
         return proc
+
+    def _write_pids(self) -> None:
+        # For ``evomas kill NAME`` from another terminal.
+        pids = {name: proc.pid for name, proc in self.procs.items()}
+        tmp = self.run_dir / "pids.json.tmp"
+        tmp.write_text(json.dumps(pids))
+        os.replace(tmp, self.run_dir / "pids.json")
 
     # ---- zenoh threads: only enqueue ----------------------------------------------------
     def _on_token(self, sample: zenoh.Sample) -> None:
         kind = "alive" if sample.kind == zenoh.SampleKind.PUT else "dead"
         self._queue.put(Event(time.monotonic(), self.keys.name_of(str(sample.key_expr)), kind))
+
+    def _on_progress(self, sample: zenoh.Sample) -> None:
+        msg = self._decode(sample.payload.to_bytes(), str(sample.key_expr))
+        if msg is not None:
+            self.tick, self.max_ticks = msg.tick, msg.body["max_ticks"]
 
     def _on_beat(self, sample: zenoh.Sample) -> None:
         self._queue.put(Event(time.monotonic(), self.keys.name_of(str(sample.key_expr)), "beat"))

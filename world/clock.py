@@ -160,6 +160,7 @@ class ClockedWorld(Actor):
             else:
                 await self._lockstep_tick()
             self.tick += 1
+            self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks)
             if self.finished(self.tick):
                 break
         self.wall_s = time.monotonic() - self.started_at

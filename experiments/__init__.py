@@ -1,0 +1,1 @@
+"""Experiment definitions, defaults, the batch kernels' drivers and the command line."""

@@ -1,0 +1,119 @@
+"""The ``evomas`` command line.
+
+Every argument is checked before anything is created; a bad one prints a single line
+``evomas: error: ...`` and exits with code 2, leaving no run folder behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from bus.keys import check_actor_name, check_run_id
+from experiments import demo
+from experiments.args import Parser, UsageError, endpoint
+from experiments.runner import SIGNALS
+
+# Which module runs which kind of actor (for ``evomas actor KIND`` on another host).
+ACTOR_MODULES = {"demo": "agents.echo", "world-demo": "world.demo"}
+
+
+def cmd_replay(ns: argparse.Namespace) -> int:
+    return subprocess.call([sys.executable, "-m", "rerun_cli", str(ns.file)])
+
+
+def cmd_inspect(ns: argparse.Namespace) -> int:
+    from world.recorder import summarise
+
+    print("\n".join(summarise(ns.file).lines()))
+    return 0
+
+
+def _find_run(recordings: Path, run: str | None) -> Path:
+    runs = sorted(p.parent for p in recordings.glob("*/pids.json"))
+    if run is not None:
+        runs = [r for r in runs if r.name == run]
+    if len(runs) != 1:
+        found = ", ".join(r.name for r in runs) or "none"
+        raise UsageError(f"need exactly one running run (found: {found}); use --run")
+    return runs[0]
+
+
+def cmd_kill(ns: argparse.Namespace) -> int:
+    pids = json.loads((_find_run(ns.recordings, ns.run) / "pids.json").read_text())
+    if ns.name not in pids:
+        raise UsageError(f"no actor {ns.name!r} in this run")
+    os.kill(pids[ns.name], SIGNALS[ns.signal])
+    print(f"sent SIG{ns.signal.upper()} to {ns.name} (pid {pids[ns.name]})")
+    return 0
+
+
+def cmd_actor(ns: argparse.Namespace) -> int:
+    """Run one actor in the foreground, e.g. on another host, against a running router."""
+    name = ns.kind if ns.id is None else f"{ns.kind}/{ns.id}"
+    module = ACTOR_MODULES[ns.kind]
+    argv = [sys.executable, "-m", module, "--run", ns.run, "--name", check_actor_name(name),
+            "--connect", ns.connect.locator, "--credentials", str(ns.credentials)]
+    return subprocess.call(argv)
+
+
+def _validated(fn: Callable[[str], object]) -> Callable[[str], str]:
+    def check(text: str) -> str:
+        try:
+            fn(text)
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+        return text
+    return check
+
+
+def build_parser() -> Parser:
+    parser = Parser(prog="evomas", description="Distributed evolutionary robotics laboratory.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    demo.add_parser(sub)
+    p = sub.add_parser("replay", help="open a recording in the rerun viewer")
+    p.add_argument("file", type=Path)
+    p.set_defaults(func=cmd_replay, needs_file=True)
+    p = sub.add_parser("inspect", help="print what a recording holds (no viewer)")
+    p.add_argument("file", type=Path)
+    p.set_defaults(func=cmd_inspect, needs_file=True)
+    p = sub.add_parser("kill", help="signal one actor of a running experiment")
+    p.add_argument("name", type=_validated(check_actor_name))
+    p.add_argument("--run", type=_validated(check_run_id))
+    p.add_argument("--signal", choices=sorted(SIGNALS), default="kill")
+    p.add_argument("--recordings", type=Path, default=Path("recordings"))
+    p.set_defaults(func=cmd_kill)
+    p = sub.add_parser("actor", help="run one actor against a running router (multi-host)")
+    p.add_argument("kind", choices=sorted(ACTOR_MODULES))
+    p.add_argument("--id")
+    p.add_argument("--run", required=True, type=_validated(check_run_id))
+    p.add_argument("--connect", required=True, type=endpoint)
+    p.add_argument("--credentials", required=True, type=Path)
+    p.set_defaults(func=cmd_actor)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    ns = parser.parse_args(argv)
+    if getattr(ns, "needs_file", False) and not ns.file.is_file():
+        parser.error(f"no such recording: {ns.file}")
+    try:
+        return ns.func(ns)
+    except UsageError as err:
+        parser.error(str(err))
+    except KeyboardInterrupt:
+        sys.stderr.write("evomas: interrupted; every process of the run was stopped\n")
+        return 130
+    return 1
+
+
+if __name__ == "__main__":
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)
+    sys.exit(main())

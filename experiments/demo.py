@@ -1,0 +1,42 @@
+"""The bus demo: a lockstep world and N echo actors, each its own process over Zenoh."""
+
+from __future__ import annotations
+
+import argparse
+
+from bus.launcher import ActorSpec
+from experiments.args import UsageError, add_run_options, positive_float, positive_int
+from experiments.runner import run_experiment
+
+
+def topology(n_actors: int) -> dict[str, list[str]]:
+    """Each demo actor reads nothing but its own area."""
+    return {f"demo/{i}": [] for i in range(n_actors)}
+
+
+def run(ns: argparse.Namespace) -> int:
+    topo = topology(ns.actors)
+    for kill in ns.kill:
+        if kill.name not in topo:
+            raise UsageError(f"--kill names {kill.name}, not an actor of this run")
+    world = ActorSpec("world", "world.demo", {"actors": list(topo), "max_ticks": ns.ticks,
+                                              "clock": ns.clock, "period_s": ns.period_ms / 1e3})
+    actors = [ActorSpec(name, "agents.echo") for name in topo]
+    result = run_experiment("demo", topo, world, actors, recordings=ns.recordings,
+                            record=ns.record, kills=ns.kill, progress=ns.progress,
+                            listen=ns.listen)
+    s = result.summary
+    print(f"run {result.run}: {s['ticks']} ticks in {s['wall_s']:.2f} s ({s['clock']}), "
+          f"{s['answers']} answers, {s['mismatches']} mismatches, {s['late']} late")
+    if result.recording:
+        print(f"recording: {result.recording}  (replay: evomas replay {result.recording})")
+    return 0 if s["mismatches"] == 0 else 1
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="world + echo actors over the bus (checks every message)")
+    p.add_argument("--actors", type=int, default=2, choices=range(1, 65), metavar="N")
+    p.add_argument("--ticks", type=positive_int, default=500)
+    p.add_argument("--period-ms", type=positive_float, default=15.0)
+    add_run_options(p)
+    p.set_defaults(func=run)

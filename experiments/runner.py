@@ -1,0 +1,103 @@
+"""Run one multi-process experiment: launcher, world, actors, kill schedule, progress bar.
+
+The world process is the clock; the run ends when it exits. Its summary travels through a
+private temporary file that is removed afterwards, so a run leaves only its merged
+recording ``recordings/<run>.rrd`` behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import signal
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from bus.config import Endpoint
+from bus.keys import check_actor_name
+from bus.launcher import ActorSpec, Launcher
+
+SIGNALS = {"kill": signal.SIGKILL, "term": signal.SIGTERM, "stop": signal.SIGSTOP}
+
+
+def new_run_id(experiment: str) -> str:
+    """``<experiment>-<UTC date-time>-<4 hex>``: sortable, unique, short enough for sockets."""
+    return f"{experiment}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}-{secrets.token_hex(2)}"
+
+
+@dataclass(frozen=True)
+class Kill:
+    """A scheduled signal: ``robot/3@5000`` kills robot 3 once the world reaches tick 5000."""
+
+    name: str
+    tick: int
+    signal: str = "kill"
+
+    @classmethod
+    def parse(cls, text: str) -> Kill:
+        name, sep, tick = text.partition("@")
+        if not sep or not tick.isdigit():
+            raise ValueError(f"bad kill {text!r}: expected NAME@TICK, e.g. robot/3@5000")
+        return cls(check_actor_name(name), int(tick))
+
+
+@dataclass
+class RunResult:
+    """What a run gave: the world's summary, the merged recording, the supervisor's events."""
+
+    run: str
+    summary: dict[str, Any]
+    recording: Path | None
+    events: list[Any] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def _bar(enabled: bool) -> Progress:
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TimeElapsedColumn(), disable=not enabled, transient=False)
+
+
+def _supervise(launcher: Launcher, kills: list[Kill], show: bool, label: str) -> int:
+    todo = sorted(kills, key=lambda k: k.tick)
+    with _bar(show) as bar:
+        task = bar.add_task(label, total=None)
+        while launcher.procs["world"].poll() is None:
+            launcher.poll()
+            while todo and launcher.tick >= todo[0].tick:
+                kill = todo.pop(0)
+                launcher.kill(kill.name, SIGNALS[kill.signal])
+            bar.update(task, completed=launcher.tick, total=launcher.max_ticks or None)
+            time.sleep(0.02)
+        bar.update(task, completed=launcher.tick)
+    return launcher.wait_exit("world")
+
+
+def run_experiment(experiment: str, topology: dict[str, list[str]], world: ActorSpec,
+                   actors: list[ActorSpec], *, recordings: Path = Path("recordings"),
+                   record: bool = True, kills: list[Kill] = (), progress: bool = True,
+                   listen: Endpoint | None = None, run: str | None = None) -> RunResult:
+    """Start everything, supervise until the world exits, clean up, return the result."""
+    run = run or new_run_id(experiment)
+    fd, summary_path = tempfile.mkstemp(prefix=f"{run}-", suffix=".json")
+    os.close(fd)
+    world = ActorSpec(world.name, world.module,
+                      {**world.params, "summary_path": summary_path}, world.restart)
+    started = time.monotonic()
+    try:
+        with Launcher(run, topology, recordings, record, listen) as launcher:
+            for spec in (world, *actors):
+                launcher.spawn(spec)
+            launcher.wait_alive([world.name, *(a.name for a in actors)])
+            code = _supervise(launcher, list(kills), progress, experiment)
+            if code != 0:
+                raise RuntimeError(f"world exited with {code}:\n{launcher.log_tail('world')}")
+        summary = json.loads(Path(summary_path).read_text())
+    finally:
+        os.unlink(summary_path)
+    return RunResult(run, summary, launcher.merged, launcher.events, time.monotonic() - started)
