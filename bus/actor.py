@@ -95,7 +95,9 @@ class Actor:
         expr = self._key_exprs.get(key)
         if expr is None:
             expr = self._key_exprs[key] = self.session.declare_keyexpr(key)
-        self.session.put(expr, encode(self.ctx.run, tick, type_, **body))
+        # BLOCK, not zenoh's default DROP: in a burst a full queue would silently lose messages.
+        self.session.put(expr, encode(self.ctx.run, tick, type_, **body),
+                         congestion_control=zenoh.CongestionControl.BLOCK)
 
     def stop(self) -> None:
         """Ask the actor to end (idempotent; safe from signal handlers)."""

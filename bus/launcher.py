@@ -45,7 +45,7 @@ STOP_GRACE_S = 5.0
 
 @dataclass(frozen=True)
 class ActorSpec:
-    """One process to start: actor ``name`` running ``python -m module``."""
+    """One process to start: actor ``name`` running ``python -m module`` (or a ``.py`` script)."""
 
     name: str
     module: str
@@ -156,7 +156,9 @@ class Launcher:
     def spawn(self, spec: ActorSpec) -> subprocess.Popen:
         """Start one actor process (its name must be in the topology or be the world)."""
         ctx = self._context(spec.name, spec.params)
-        argv = [sys.executable, "-m", spec.module, *ctx.argv()]
+        # A module name, or a script path (the benchmarks' actors live in bench/).
+        target = [spec.module] if spec.module.endswith(".py") else ["-m", spec.module]
+        argv = [sys.executable, *target, *ctx.argv()]
         proc = self._popen(argv, spec.name, {PASSWORD_ENV: ctx.password})
         self.procs[spec.name] = proc
         self.specs[spec.name] = spec

@@ -1,0 +1,167 @@
+"""Benchmark of the actor layer against bare zenoh-python, through the same router, same run.
+
+- ``raw_rtt_us``: median round trip of a bare zenoh-python ping-pong (blocking FIFO receive,
+  no codec) between two processes through the run's router.
+- ``rtt_us``: median round trip between two evomas actors (asyncio shell, strict codec).
+- ``msgs_per_s``: one-way messages per second from one actor to another, counted at the
+  receiver between its first and last message (``delivered`` says how many arrived).
+
+Usage: ``python bench/bus.py [--rounds 2000] [--flood 100000]``; the last line is JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import statistics
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+# This file is bench/bus.py: drop its folder from the path so ``bus`` is the package.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent.resolve()]
+
+import zenoh  # noqa: E402
+
+from bus.actor import Actor, run_actor  # noqa: E402
+from bus.codec import Message, encode  # noqa: E402
+from bus.config import Endpoint, client_config  # noqa: E402
+from bus.keys import Keys  # noqa: E402
+from bus.launcher import ActorSpec, Launcher  # noqa: E402
+from bus.session import parse_context  # noqa: E402
+
+PING, PONG = "bench/ping", "bench/pong"
+TOPOLOGY = {PING: [PONG], PONG: [PING]}
+
+
+class PongActor(Actor):
+    """Answers every ping; counts a flood and reports its rate when the flood ends."""
+
+    async def on_start(self) -> None:
+        self.subscribe(self.keys.act(PING))
+        self.flood_count, self.first = 0, 0.0
+
+    async def on_message(self, key: str, msg: Message) -> None:
+        if msg.type == "demo_tick":
+            self.publish(self.keys.act(PONG), "demo_tick", msg.tick, value=msg.body["value"])
+        elif msg.body["name"] == "flood":
+            self.first = self.first or time.perf_counter()
+            self.flood_count += 1
+            self.last = time.perf_counter()
+        else:  # end of flood
+            rate = (self.flood_count - 1) / max(self.last - self.first, 1e-9)
+            self.publish(self.keys.act(PONG), "demo_act", self.flood_count, value=rate, name="end")
+
+
+class PingActor(Actor):
+    """Measures round trips, then floods; writes its figures to ``params['out']``."""
+
+    async def on_start(self) -> None:
+        self.subscribe(self.keys.act(PONG))
+        self.watch_liveliness(self.keys.alive(PONG))
+        self.reply = asyncio.Event()
+        self.pong_alive = asyncio.Event()
+        self.result: dict = {}
+        asyncio.create_task(self.measure()).add_done_callback(self._task_done)
+
+    async def on_liveliness(self, name: str, alive: bool) -> None:
+        if alive:
+            self.pong_alive.set()
+
+    async def on_message(self, key: str, msg: Message) -> None:
+        if msg.type == "demo_act":
+            self.result.update(msgs_per_s=msg.body["value"], delivered=msg.tick)
+        self.reply.set()
+
+    async def round_trip(self, i: int) -> float:
+        self.reply.clear()
+        start = time.perf_counter()
+        self.publish(self.keys.act(PING), "demo_tick", i, value=float(i))
+        await self.reply.wait()
+        return time.perf_counter() - start
+
+    async def measure(self) -> None:
+        await asyncio.wait_for(self.pong_alive.wait(), 30)
+        await asyncio.sleep(0.3)
+        p = self.ctx.params
+        rtts = [await self.round_trip(i) for i in range(p["rounds"] + 200)][200:]
+        key = self.keys.act(PING)
+        for i in range(p["flood"]):
+            self.publish(key, "demo_act", i, value=0.0, name="flood")
+            if i % 2000 == 0:
+                await asyncio.sleep(0)  # let the heartbeat run
+        self.reply.clear()
+        self.publish(key, "demo_act", 0, value=0.0, name="end")
+        await asyncio.wait_for(self.reply.wait(), 60)
+        self.result.update(rtt_us=statistics.median(rtts) * 1e6, sent=p["flood"])
+        Path(p["out"]).write_text(json.dumps(self.result))
+        self.stop()
+
+
+def raw_pong(endpoint: str, user: str, password: str, run: str, rounds: int) -> None:
+    keys = Keys(run)
+    with zenoh.open(client_config(Endpoint(endpoint), user, password)) as session:
+        sub = session.declare_subscriber(keys.act(PING) + "/raw")
+        print("ready", flush=True)
+        for _ in range(rounds):
+            session.put(keys.act(PONG) + "/raw", sub.recv().payload)
+
+
+def raw_ping(session: zenoh.Session, run: str, rounds: int) -> float:
+    keys = Keys(run)
+    sub = session.declare_subscriber(keys.act(PONG) + "/raw")
+    time.sleep(0.3)
+    payload = encode(run, 1, "demo_tick", value=1.0)
+    rtts = []
+    for _ in range(rounds):
+        start = time.perf_counter()
+        session.put(keys.act(PING) + "/raw", payload)
+        sub.recv()
+        rtts.append(time.perf_counter() - start)
+    sub.undeclare()
+    return statistics.median(rtts[200:]) * 1e6
+
+
+def measure_raw(launcher: Launcher, rounds: int) -> float:
+    pw = launcher.passwords
+    pong = subprocess.Popen([sys.executable, __file__, "--raw-pong", launcher.endpoint.locator,
+                             "world", pw["world"], launcher.run, str(rounds + 200)],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert pong.stdout.readline().strip() == "ready"
+        with zenoh.open(client_config(launcher.endpoint, "launcher", pw["launcher"])) as s:
+            return raw_ping(s, launcher.run, rounds + 200)
+    finally:
+        pong.wait(30)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--rounds", type=int, default=2000)
+    ap.add_argument("--flood", type=int, default=100_000)
+    ap.add_argument("--raw-pong", nargs=5)
+    ns, rest = ap.parse_known_args()
+    if ns.raw_pong:
+        endpoint, user, password, run, rounds = ns.raw_pong
+        return raw_pong(endpoint, user, password, run, int(rounds))
+    out = Path(f"/tmp/evomas-bench-{uuid.uuid4().hex[:6]}.json")
+    with Launcher(f"bench-{uuid.uuid4().hex[:6]}", TOPOLOGY, record=False) as launcher:
+        raw = measure_raw(launcher, ns.rounds)
+        launcher.spawn(ActorSpec(PONG, __file__, {"role": "pong"}))
+        launcher.spawn(ActorSpec(PING, __file__, {"role": "ping", "rounds": ns.rounds,
+                                                  "flood": ns.flood, "out": str(out)}))
+        launcher.wait_exit(PING, 300)
+    result = json.loads(out.read_text())
+    out.unlink()
+    result.update(raw_rtt_us=raw, rtt_ratio=result["rtt_us"] / raw)
+    print(json.dumps({k: round(v, 2) if isinstance(v, float) else v for k, v in result.items()}))
+
+
+if __name__ == "__main__":
+    if "--name" in sys.argv:
+        ctx = parse_context()
+        sys.exit(run_actor((PingActor if ctx.params["role"] == "ping" else PongActor)(ctx)))
+    main()

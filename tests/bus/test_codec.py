@@ -1,0 +1,123 @@
+import msgpack
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bus import messages  # noqa: F401
+from bus.codec import MAX_BYTES, SCHEMAS, DecodeError, Decoder, Field, Schema, decode, encode, register
+
+ARRAY = register(Schema("test_array", {"pose": Field("array", "float64", (3,)),
+                                       "ids": Field("array", "int64", (-1,), max_len=8),
+                                       "note": Field("str", max_len=8, required=False)}))
+
+
+def sample_body(schema: Schema) -> dict:
+    values = {"int": 7, "float": 1.5, "bool": True, "str": "abc"}
+    body = {}
+    for name, f in schema.fields.items():
+        if f.kind == "array":
+            shape = tuple(d if d >= 0 else 2 for d in f.shape)
+            body[name] = np.arange(np.prod(shape), dtype=f.dtype).reshape(shape)
+        else:
+            body[name] = values[f.kind]
+    return body
+
+
+@pytest.mark.parametrize("type_", sorted(SCHEMAS))
+def test_every_registered_type_round_trips(type_):
+    body = sample_body(SCHEMAS[type_])
+    msg = decode(encode("r1", 42, type_, **body), "r1")
+    assert (msg.type, msg.run, msg.tick) == (type_, "r1", 42)
+    for name, value in body.items():
+        np.testing.assert_array_equal(msg.body[name], value)
+
+
+def raw(**over):
+    msg = {"v": 1, "run": "r1", "tick": 3, "type": "test_array",
+           "body": {"pose": ["float64", [3], np.zeros(3).tobytes()],
+                    "ids": ["int64", [2], np.zeros(2, np.int64).tobytes()]}}
+    msg.update(over)
+    return msgpack.packb(msg, use_bin_type=True)
+
+
+def reason(payload: bytes, max_bytes: int = MAX_BYTES) -> str:
+    with pytest.raises(DecodeError) as err:
+        decode(payload, "r1", max_bytes)
+    return err.value.reason
+
+
+def test_valid_raw_message_decodes():
+    assert decode(raw(), "r1").body["ids"].shape == (2,)
+
+
+@pytest.mark.parametrize(("payload", "expected"), [
+    (raw(v=2), "wrong version"),
+    (raw(run="other"), "wrong run"),
+    (raw(type="nope"), "unknown type"),
+    (raw(tick=1.5), "wrong type"),
+    (raw(tick=True), "wrong type"),
+    (raw(body={"pose": ["float64", [3], np.array([0, np.nan, 0]).tobytes()],
+               "ids": ["int64", [0], b""]}), "not finite"),
+    (raw(body={"pose": ["float64", [4], np.zeros(4).tobytes()], "ids": ["int64", [0], b""]}),
+     "wrong shape"),
+    (raw(body={"pose": ["float64", [3], np.zeros(3).tobytes()],
+               "ids": ["int64", [9], np.zeros(9, np.int64).tobytes()]}), "wrong shape"),
+    (raw(body={"pose": ["float32", [3], np.zeros(3, np.float32).tobytes()],
+               "ids": ["int64", [0], b""]}), "wrong dtype"),
+    (raw(body={"pose": ["float64", [3], b"12"], "ids": ["int64", [0], b""]}), "wrong size"),
+    (raw(body={"ids": ["int64", [0], b""]}), "missing field"),
+    (raw(body={"pose": ["float64", [3], np.zeros(3).tobytes()], "ids": ["int64", [0], b""],
+               "extra": 1}), "unknown field"),
+    (msgpack.packb([1, 2, 3]), "bad envelope"),
+    (b"\xc1\xc1\xc1", "not msgpack"),
+])
+def test_bad_messages_are_rejected_with_a_reason(payload, expected):
+    assert reason(payload) == expected
+
+
+def test_scalar_nan_and_inf_are_rejected():
+    msg = {"v": 1, "run": "r1", "tick": 0, "type": "demo_tick", "body": {"value": float("inf")}}
+    assert reason(msgpack.packb(msg)) == "not finite"
+
+
+def test_oversized_payload_is_rejected_before_parsing():
+    big = encode("r1", 0, "test_array", pose=np.zeros(3), ids=np.zeros(8, np.int64), note="x")
+    assert reason(big, max_bytes=len(big) - 1) == "oversized"
+
+
+def test_encode_refuses_unknown_types():
+    with pytest.raises(ValueError):
+        encode("r1", 0, "no_such_type")
+
+
+def test_decoder_counts_per_reason_and_keeps_going():
+    dec = Decoder("r1")
+    assert dec(raw(v=9)) is None and dec(raw(v=9)) is None and dec(b"\xc1") is None
+    assert dec(raw()) is not None
+    assert dec.dropped == {"wrong version": 2, "not msgpack": 1}
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.binary(max_size=300))
+def test_garbage_bytes_never_raise_and_are_counted(payload):
+    dec = Decoder("r1")
+    assert dec(payload) is None
+    assert sum(dec.dropped.values()) == 1
+
+
+json_like = st.recursive(
+    st.none() | st.booleans() | st.integers(-(2**63), 2**64 - 1) | st.floats() | st.text(max_size=10)
+    | st.binary(max_size=20),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=5), inner, max_size=4),
+    max_leaves=20)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.fixed_dictionaries({"v": st.sampled_from([1, 2]), "run": st.sampled_from(["r1", "x"]),
+                              "tick": json_like, "type": st.sampled_from(sorted(SCHEMAS)),
+                              "body": json_like}))
+def test_structured_garbage_never_raises(msg):
+    dec = Decoder("r1")
+    out = dec(msgpack.packb(msg, use_bin_type=True))
+    assert (out is None) == (sum(dec.dropped.values()) == 1)

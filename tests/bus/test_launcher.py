@@ -1,0 +1,127 @@
+"""Liveliness, supervision and clean-up over real processes and a real router."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from bus.launcher import ActorSpec, Launcher
+from tests.conftest import process_gone
+from world.recorder import summarise
+
+pytestmark = pytest.mark.timeout(90)
+TOPOLOGY = {"demo/0": [], "demo/1": []}
+
+
+def first_event(launcher, name, kinds, timeout):
+    found = []
+    launcher.wait_for(lambda: found or found.extend(
+        e for e in launcher.events if e.name == name and e.kind in kinds), timeout, step=0.001)
+    return found[0] if found else None
+
+
+def test_sigkilled_actor_is_reported_dead_within_100ms(run_id, recordings):
+    with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
+        launcher.spawn(ActorSpec("demo/0", "agents.echo"))
+        launcher.wait_alive(["demo/0"])
+        killed_at = time.monotonic()
+        launcher.kill("demo/0")
+        event = first_event(launcher, "demo/0", {"dead"}, 5)
+        assert event is not None
+        assert event.time - killed_at < 0.1
+
+
+def test_frozen_actor_is_reported_within_1_5s(run_id, recordings):
+    with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
+        launcher.spawn(ActorSpec("demo/0", "agents.echo"))
+        launcher.spawn(ActorSpec("demo/1", "agents.echo"))
+        launcher.wait_alive(["demo/0", "demo/1"])
+        time.sleep(0.3)  # heartbeats flowing
+        frozen_at = time.monotonic()
+        launcher.kill("demo/0", signal.SIGSTOP)
+        event = first_event(launcher, "demo/0", {"dead", "hung"}, 5)
+        assert event is not None
+        assert event.time - frozen_at < 1.5
+        assert not [e for e in launcher.events if e.name == "demo/1" and e.kind != "alive"]
+
+
+def test_dead_actor_is_restarted_when_asked(run_id, recordings):
+    with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
+        launcher.spawn(ActorSpec("demo/0", "agents.echo", restart=True))
+        launcher.wait_alive(["demo/0"])
+        old = launcher.pid("demo/0")
+        launcher.kill("demo/0")
+        assert first_event(launcher, "demo/0", {"restarted"}, 10) is not None
+        assert launcher.pid("demo/0") != old
+        assert launcher.wait_for(lambda: launcher.alive["demo/0"], 20)
+
+
+def run_demo(launcher, ticks):
+    params = {"actors": list(TOPOLOGY), "max_ticks": ticks}
+    launcher.spawn(ActorSpec("world", "world.demo", params))
+    for name in TOPOLOGY:
+        launcher.spawn(ActorSpec(name, "agents.echo"))
+    launcher.wait_alive(["world", *TOPOLOGY])
+
+
+def all_pids(launcher):
+    return [p.pid for p in launcher.procs.values()]
+
+
+def test_normal_run_leaves_nothing_and_a_verified_recording(run_id, recordings):
+    with Launcher(run_id, TOPOLOGY, recordings) as launcher:
+        run_demo(launcher, 50)
+        assert launcher.wait_exit("world", 60) == 0
+        pids = all_pids(launcher) + [launcher._router.pid]
+    assert all(process_gone(p) for p in pids)
+    assert not (recordings / run_id).exists()
+    summary = summarise(launcher.merged)
+    assert summary.recording_id == run_id
+    assert summary.tick_range == (0, 49)
+    assert summary.entities["/demo/0/total"] == 50
+
+
+def test_exception_inside_the_run_still_cleans_up(run_id, recordings):
+    pids = []
+    with pytest.raises(RuntimeError, match="boom"), Launcher(run_id, TOPOLOGY, recordings) as launcher:
+        run_demo(launcher, 10**6)
+        pids = all_pids(launcher) + [launcher._router.pid]
+        assert launcher.wait_for(lambda: launcher.tick > 200, 30)
+        time.sleep(0.5)  # rerun flushes its batches every few hundred ms
+        launcher.kill("demo/1")  # a killed part must still merge
+        time.sleep(0.3)
+        raise RuntimeError("boom")
+    assert pids and all(process_gone(p) for p in pids)
+    assert not (recordings / run_id).exists()
+    assert summarise(launcher.merged).entities["/demo/1/total"] > 0
+
+
+def test_sigint_to_the_cli_stops_every_process(recordings):
+    cmd = [sys.executable, "-m", "experiments.cli", "demo", "--ticks", "1000000", "--no-progress",
+           "--recordings", str(recordings)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 30
+        pids_file = None
+        while time.monotonic() < deadline and pids_file is None:
+            found = list(recordings.glob("*/pids.json"))
+            pids_file = found[0] if found else None
+            time.sleep(0.05)
+        assert pids_file is not None
+        time.sleep(1.0)
+        children = [int(p) for p in __import__("json").loads(pids_file.read_text()).values()]
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err
+    assert all(process_gone(p) for p in children)
+    assert [p.name for p in recordings.iterdir()] == [f"{pids_file.parent.name}.rrd"]
+    leftovers = subprocess.run(["pgrep", "-f", pids_file.parent.name], capture_output=True, text=True)
+    assert leftovers.stdout.strip() == "", leftovers.stdout
+    assert os.path.getsize(recordings / f"{pids_file.parent.name}.rrd") > 0

@@ -1,0 +1,30 @@
+"""Shared fixtures: a unique run id and a recordings folder per test."""
+
+from __future__ import annotations
+
+import os
+import uuid
+
+import pytest
+
+
+@pytest.fixture
+def run_id() -> str:
+    return f"t-{uuid.uuid4().hex[:8]}"
+
+
+@pytest.fixture
+def recordings(tmp_path):
+    path = tmp_path / "rec"
+    path.mkdir()
+    return path
+
+
+def process_gone(pid: int) -> bool:
+    """True if no process ``pid`` exists (reaped children count as gone)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    with open(f"/proc/{pid}/stat") as fh:  # a zombie is gone for our purposes
+        return fh.read().split()[2] == "Z"

@@ -1,0 +1,57 @@
+"""The command line: one-line errors with exit code 2, nothing half-written; a real demo run."""
+
+import subprocess
+import sys
+
+import pytest
+
+pytestmark = pytest.mark.timeout(120)
+
+
+def evomas(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "experiments.cli", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=100)
+
+
+@pytest.mark.parametrize("args", [
+    ["demo", "--ticks", "0"],
+    ["demo", "--ticks", "many"],
+    ["demo", "--kill", "demo/0"],
+    ["demo", "--kill", "demo/9@10"],
+    ["demo", "--clock", "sometimes"],
+    ["demo", "--listen", "udp/1.2.3.4:5"],
+    ["demo", "--period-ms", "-1"],
+    ["nosuchcommand"],
+    ["inspect", "missing.rrd"],
+    ["kill", "robot/*"],
+    ["kill", "demo/0"],
+    ["actor", "demo", "--run", "a/b", "--connect", "tcp/h:1", "--credentials", "c"],
+])
+def test_bad_arguments_give_one_line_and_exit_2(tmp_path, args):
+    done = evomas(*args, cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("evomas: error:"), done.stderr
+    assert list(tmp_path.iterdir()) in ([], [tmp_path / "recordings"])
+    if (tmp_path / "recordings").exists():
+        assert list((tmp_path / "recordings").iterdir()) == []
+
+
+def test_demo_run_then_inspect(tmp_path):
+    done = evomas("demo", "--actors", "3", "--ticks", "120", "--no-progress", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "0 mismatches" in done.stdout and "360 answers" in done.stdout
+    (rrd,) = (tmp_path / "recordings").iterdir()
+    assert rrd.suffix == ".rrd"
+    shown = evomas("inspect", str(rrd), cwd=tmp_path)
+    assert shown.returncode == 0
+    assert "ticks: 0 .. 119" in shown.stdout
+    assert "/demo/2/total  rows=120" in shown.stdout
+
+
+def test_demo_with_a_scheduled_kill_finishes(tmp_path):
+    done = evomas("demo", "--ticks", "400", "--kill", "demo/1@100", "--no-progress", "--no-record",
+                  cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    answers = int(done.stdout.split(" answers")[0].rsplit(" ", 1)[1])
+    assert 400 + 100 <= answers < 800
