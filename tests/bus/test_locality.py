@@ -1,5 +1,6 @@
 """The router enforces locality: each actor reads and writes only its own (and neighbours') keys."""
 
+import json
 import threading
 import time
 
@@ -117,8 +118,8 @@ def test_bad_credentials_are_refused_quickly(bus, user, password):
 
 def test_missing_credentials_are_refused(bus):
     launcher, _ = bus
-    conf = zenoh.Config.from_json5(
-        '{mode: "client", connect: {endpoints: ["%s"], timeout_ms: {client: 0}},'
-        ' scouting: {multicast: {enabled: false}}}' % launcher.endpoint.locator)
+    conf = zenoh.Config.from_json5(json.dumps({
+        "mode": "client", "scouting": {"multicast": {"enabled": False}},
+        "connect": {"endpoints": [launcher.endpoint.locator], "timeout_ms": {"client": 0}}}))
     with pytest.raises(zenoh.ZError):
         zenoh.open(conf).close()
