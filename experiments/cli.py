@@ -16,12 +16,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 from bus.keys import check_actor_name, check_run_id
-from experiments import demo
+from experiments import demo, swarm
 from experiments.args import Parser, UsageError, endpoint
 from experiments.runner import SIGNALS
 
 # Which module runs which kind of actor (for ``evomas actor KIND`` on another host).
-ACTOR_MODULES = {"demo": "agents.echo", "world-demo": "world.demo"}
+ACTOR_MODULES = {"robot": "agents.robot_actor", "demo": "agents.echo"}
 
 
 def cmd_replay(ns: argparse.Namespace) -> int:
@@ -76,6 +76,7 @@ def _validated(fn: Callable[[str], object]) -> Callable[[str], str]:
 def build_parser() -> Parser:
     parser = Parser(prog="evomas", description="Distributed evolutionary robotics laboratory.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    swarm.add_parser(sub)
     demo.add_parser(sub)
     p = sub.add_parser("replay", help="open a recording in the rerun viewer")
     p.add_argument("file", type=Path)

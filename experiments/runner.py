@@ -63,15 +63,29 @@ def _bar(enabled: bool) -> Progress:
                     TimeElapsedColumn(), disable=not enabled, transient=False)
 
 
-def _supervise(launcher: Launcher, kills: list[Kill], show: bool, label: str) -> int:
-    todo = sorted(kills, key=lambda k: k.tick)
+@dataclass(frozen=True)
+class Spawn:
+    """A scheduled start: actor ``spec`` joins once the world reaches ``tick``."""
+
+    spec: ActorSpec
+    tick: int
+
+
+def _fire(launcher: Launcher, item: Kill | Spawn) -> None:
+    if isinstance(item, Kill):
+        launcher.kill(item.name, SIGNALS[item.signal])
+    else:
+        launcher.spawn(item.spec)
+
+
+def _supervise(launcher: Launcher, schedule: list[Kill | Spawn], show: bool, label: str) -> int:
+    todo = sorted(schedule, key=lambda k: k.tick)
     with _bar(show) as bar:
         task = bar.add_task(label, total=None)
         while launcher.procs["world"].poll() is None:
             launcher.poll()
             while todo and launcher.tick >= todo[0].tick:
-                kill = todo.pop(0)
-                launcher.kill(kill.name, SIGNALS[kill.signal])
+                _fire(launcher, todo.pop(0))
             bar.update(task, completed=launcher.tick, total=launcher.max_ticks or None)
             time.sleep(0.02)
         bar.update(task, completed=launcher.tick)
@@ -80,9 +94,12 @@ def _supervise(launcher: Launcher, kills: list[Kill], show: bool, label: str) ->
 
 def run_experiment(experiment: str, topology: dict[str, list[str]], world: ActorSpec,
                    actors: list[ActorSpec], *, recordings: Path = Path("recordings"),
-                   record: bool = True, kills: list[Kill] = (), progress: bool = True,
+                   record: bool = True, kills: list[Kill | Spawn] = (), progress: bool = True,
                    listen: Endpoint | None = None, run: str | None = None) -> RunResult:
-    """Start everything, supervise until the world exits, clean up, return the result."""
+    """Start everything, supervise until the world exits, clean up, return the result.
+
+    ``kills`` is the schedule of kills and late starts, fired as the world reaches their tick.
+    """
     run = run or new_run_id(experiment)
     fd, summary_path = tempfile.mkstemp(prefix=f"{run}-", suffix=".json")
     os.close(fd)

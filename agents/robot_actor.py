@@ -1,0 +1,75 @@
+"""The robot actor: a thin asyncio shell around :func:`agents.robot_rule.robot_step`.
+
+It reads only its own ``sense`` key and writes only its own ``act`` and ``telemetry`` keys.
+Each sensing message is one call of the rule with a batch of one. Telemetry goes out before
+the action (same session, same link: it arrives first), on every event and every
+``telemetry_every`` ticks, so the observer knows every chromosome exactly at every tick.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from agents import messages  # noqa: F401  (registers the swarm message types)
+from agents.robot_rule import EV_ACCEPTED, EV_CROSSED, EV_NONE, Messages, RobotParams, new_brains, robot_step
+from agents.swarm_ops import N_ACTIONS
+from bus.actor import Actor, run_actor
+from bus.codec import Message
+from bus.session import parse_context
+
+N_STATES, N_KINDS = 5, 4
+
+def inbox_of(body: dict) -> Messages | None:
+    """The ``(1, M)`` inbox of a sensing message (NONE-padded to M >= 1), None if values are out of range."""
+    kind = body["in_kind"]
+    sizes = {len(body[k]) for k in ("in_kind", "in_src", "in_dst", "in_fitness", "in_chrom")}
+    if len(sizes) != 1 or ((kind < 0) | (kind >= N_KINDS)).any() or \
+            ((body["in_chrom"] < 0) | (body["in_chrom"] >= N_ACTIONS)).any():
+        return None
+    if not len(kind):
+        return Messages.empty((1, 1))
+    return Messages(kind[None].copy(), body["in_src"][None].copy(), body["in_dst"][None].copy(),
+                    body["in_fitness"][None].copy(), body["in_chrom"][None].copy())
+
+class RobotActor(Actor):
+    """One swarm robot: chromosome, fitness, crossover and mutation; never knows its position."""
+
+    def __init__(self, ctx) -> None:
+        super().__init__(ctx)
+        self.params = RobotParams(**ctx.params.get("robot", {}))
+        self.robot_id = int(self.name.split("/")[1])
+        self.brain = new_brains(self.params, ctx.params.get("seed", 0), np.array([self.robot_id]))
+        self.telemetry_every = int(ctx.params.get("telemetry_every", 10))
+
+    async def on_start(self) -> None:
+        self.subscribe(self.keys.sense(self.name))
+
+    def _partner(self, event: int, out: Messages, was_waiting_on: int) -> int:
+        """The robot this tick's crossover was with, else the one it waits on (or -1)."""
+        if event == EV_ACCEPTED:
+            return int(out.dst[0])
+        if event == EV_CROSSED:
+            return was_waiting_on
+        return int(self.brain.partner[0])
+
+    async def on_message(self, key: str, msg: Message) -> None:
+        body = msg.body
+        inbox = inbox_of(body)
+        if inbox is None or not 0 <= body["state"] < N_STATES:
+            self.decode.dropped["bad value"] += 1
+            return
+        was_waiting_on = int(self.brain.partner[0])
+        self.brain, action, out, event = robot_step(self.params, self.brain, np.array([body["state"]]),
+                                                    np.array([body["forward"]]), inbox, msg.tick)
+        b = self.brain
+        if event[0] != EV_NONE or msg.tick % self.telemetry_every == 0:
+            self.publish(self.keys.telemetry(self.name), "robot_telemetry", msg.tick, chrom=b.chrom[0],
+                         fitness=b.fitness[0], crossovers=b.crossovers[0], mutations=b.mutations[0],
+                         event=event[0], partner=self._partner(event[0], out, was_waiting_on))
+        self.publish(self.keys.act(self.name), "robot_act", msg.tick, action=action[0], out_kind=out.kind[0],
+                     out_dst=out.dst[0], out_fitness=out.fitness[0], out_chrom=out.chrom[0])
+
+if __name__ == "__main__":
+    sys.exit(run_actor(RobotActor(parse_context())))

@@ -1,0 +1,115 @@
+"""``evomas swarm``: the distributed GA of chapter section 3, one process per robot.
+
+Defaults: 4 robots (the real experiment), the 4.80 x 3.60 m arena with 8 obstacles, the
+lockstep clock, until every live robot carries an optimum or 300000 cycles (75 minutes of
+robot time at 15 ms). Robot slots for late joiners are part of the access-control list from
+the start (``--join`` and ``--spare``), since the router's policy cannot change while it runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from agents.swarm_ops import as_bits
+from bus.keys import robot_name
+from bus.launcher import ActorSpec
+from experiments.args import UsageError, add_run_options, positive_float, positive_int
+from experiments.runner import Spawn, run_experiment
+from experiments.swarm_kernel import SwarmSettings
+from world.arena import ArenaParams
+from world.swarm import DEAD_MODES
+
+ACTION_NAMES = ("forward", "turn right", "turn left", "backward")
+STATE_NAMES = ("no obstacle", "left obstacle", "right obstacle", "front obstacle", "jammed")
+
+
+def join_spec(text: str) -> tuple[int, int]:
+    count, sep, tick = text.partition("@")
+    if not sep or not count.isdigit() or not tick.isdigit() or int(count) < 1:
+        raise argparse.ArgumentTypeError(f"bad join {text!r}: expected COUNT@TICK, e.g. 2@5000")
+    return int(count), int(tick)
+
+
+def settings_from(ns: argparse.Namespace) -> SwarmSettings:
+    return SwarmSettings(arena=ArenaParams(n_obstacles=ns.obstacles, sense_noise=ns.sense_noise),
+                         arena_seed=ns.arena_seed, dead_mode=ns.dead)
+
+
+def _plan(ns: argparse.Namespace) -> tuple[list[str], list[tuple[int, str]]]:
+    """Initial robot names and (tick, name) of the late joiners."""
+    names = [robot_name(i) for i in range(ns.robots)]
+    late, nxt = [], ns.robots
+    for count, tick in ns.join:
+        late += [(tick, robot_name(nxt + k)) for k in range(count)]
+        nxt += count
+    return names, late
+
+
+def run(ns: argparse.Namespace) -> int:
+    names, late = _plan(ns)
+    slots = len(names) + len(late) + ns.spare
+    topology = {robot_name(i): [] for i in range(slots)}
+    for kill in ns.kill:
+        if kill.name not in topology:
+            raise UsageError(f"--kill names {kill.name}, not a robot of this run")
+    st = settings_from(ns)
+    world = ActorSpec("world", "world.swarm_actor", {
+        "actors": names, "slots": slots, "seed": ns.seed, "arena": asdict(st.arena), "arena_seed": ns.arena_seed,
+        "dead_mode": ns.dead, "until_converged": ns.until_converged, "max_ticks": ns.ticks, "clock": ns.clock,
+        "period_s": ns.period_ms / 1e3, **({"trace_path": str(ns.trace)} if ns.trace else {})})
+    robot = {"seed": ns.seed, "robot": asdict(st.robot)}
+    schedule = list(ns.kill) + [Spawn(ActorSpec(n, "agents.robot_actor", robot), t) for t, n in late]
+    result = run_experiment("swarm", topology, world, [ActorSpec(n, "agents.robot_actor", robot) for n in names],
+                            recordings=ns.recordings, record=ns.record, kills=schedule, progress=ns.progress,
+                            listen=ns.listen)
+    print_summary(result)
+    return 0
+
+
+def policy_text(chrom: list[int]) -> str:
+    bits = "".join(map(str, as_bits(np.array(chrom))))
+    words = " ".join(bits[i:i + 4] for i in range(0, 20, 4))
+    return f"{words}  ({', '.join(ACTION_NAMES[a] if a >= 0 else '?' for a in chrom)})"
+
+
+def print_summary(result) -> None:
+    s = result.summary
+    conv = s["converged_at"]
+    print(f"run {result.run}: {s['ticks']} cycles ({s['clock']}) in {s['wall_s']:.1f} s, "
+          f"{'converged after ' + str(conv) + ' cycles' if conv else 'not converged'}; "
+          f"{s['crossovers']} crossover changes, {s['mutations']} mutations, {s['late']} late actions, "
+          f"explored {100 * s['explored_fraction']:.0f} % of the arena")
+    for name, chrom in sorted(s["policies"].items(), key=lambda kv: int(kv[0].split("/")[1])):
+        mark = "optimal" if s["optimal"].get(name) else ("dead" if name not in s["optimal"] else "")
+        print(f"  {name:9s} {policy_text(chrom)} {mark}")
+    for tick, name in s["dead"]:
+        print(f"  {name} died at cycle {tick}")
+    for tick, name in s["joined"]:
+        print(f"  {name} joined at cycle {tick}")
+    if s["dropped"]:
+        print(f"  dropped messages: {s['dropped']}")
+    if result.recording:
+        print(f"recording: {result.recording}\n  replay: evomas replay {result.recording}")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("swarm", help="the distributed GA of chapter section 3, one process per robot")
+    p.add_argument("--robots", type=positive_int, default=4)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--obstacles", type=int, default=ArenaParams.n_obstacles, choices=range(0, 31), metavar="K")
+    p.add_argument("--arena-seed", type=int, default=0)
+    p.add_argument("--ticks", type=positive_int, default=300_000, help="cycle budget")
+    p.add_argument("--until-converged", action=argparse.BooleanOptionalAction, default=True)
+    p.add_argument("--period-ms", type=positive_float, default=15.0, help="realtime clock period")
+    p.add_argument("--dead", choices=DEAD_MODES, default="obstacle", help="what a dead robot becomes")
+    p.add_argument("--join", type=join_spec, action="append", default=[], metavar="COUNT@TICK",
+                   help="start COUNT more robots once the world reaches TICK")
+    p.add_argument("--spare", type=int, default=0, help="free robot slots for robots started by hand")
+    p.add_argument("--sense-noise", type=float, default=0.0)
+    p.add_argument("--trace", type=Path, help="write the trajectories (npz) here")
+    add_run_options(p)
+    p.set_defaults(func=run)

@@ -1,0 +1,128 @@
+"""Physics and sensing of the swarm arena, without any network."""
+
+import numpy as np
+import pytest
+
+from agents.robot_rule import Messages
+from world import arena as A
+from world.swarm import first_observation, initial_state, world_tick
+
+P = A.ArenaParams()
+EMPTY = A.Arena(np.zeros((0, 2)), np.zeros(0))
+
+
+def one(x, y, heading):
+    return np.array([[[x, y]]], float), np.array([[heading]], float), np.ones((1, 1), bool)
+
+
+def state_of(arena, x, y, heading, others=()):
+    pos = np.array([[[x, y], *others]], float)
+    head = np.zeros((1, len(pos[0])))
+    head[0, 0] = heading
+    state, _ = A.sense(P, arena, pos, head, np.ones((1, len(pos[0])), bool))
+    return state[0, 0]
+
+
+def test_free_space_reads_no_obstacle():
+    assert state_of(EMPTY, 2.4, 1.8, 0.3) == A.NO_OBSTACLE
+
+
+@pytest.mark.parametrize(("bearing_deg", "expected"), [
+    (0, A.FRONT_OBSTACLE), (10, A.FRONT_OBSTACLE), (-10, A.FRONT_OBSTACLE),
+    (50, A.LEFT_OBSTACLE), (75, A.LEFT_OBSTACLE), (-50, A.RIGHT_OBSTACLE), (-75, A.RIGHT_OBSTACLE),
+    (120, A.NO_OBSTACLE), (180, A.NO_OBSTACLE)])
+def test_an_obstacle_at_a_bearing_gives_the_state_of_its_sector(bearing_deg, expected):
+    r_obs, gap = 0.1, 0.05
+    d = P.robot_radius + r_obs + gap
+    b = np.radians(bearing_deg)
+    arena = A.Arena(np.array([[2.0 + d * np.cos(b), 1.8 + d * np.sin(b)]]), np.array([r_obs]))
+    assert state_of(arena, 2.0, 1.8, 0.0) == expected
+
+
+def test_obstacles_on_both_sides_read_front():
+    d = P.robot_radius + 0.1 + 0.05
+    b = np.radians(50)
+    arena = A.Arena(np.array([[2 + d * np.cos(b), 1.8 + d * np.sin(b)], [2 + d * np.cos(b), 1.8 - d * np.sin(b)]]),
+                    np.array([0.1, 0.1]))
+    assert state_of(arena, 2.0, 1.8, 0.0) == A.FRONT_OBSTACLE
+
+
+def test_another_robot_is_an_obstacle():
+    ahead = (2.0 + 2 * P.robot_radius + 0.05, 1.8)
+    assert state_of(EMPTY, 2.0, 1.8, 0.0, [ahead]) == A.FRONT_OBSTACLE
+    behind = (2.0 - 2 * P.robot_radius - 0.05, 1.8)
+    assert state_of(EMPTY, 2.0, 1.8, 0.0, [behind]) == A.NO_OBSTACLE
+
+
+def test_a_robot_pressed_against_a_wall_is_jammed_and_stays_put():
+    pos, head, solid = one(P.width - P.robot_radius - 0.001, 1.8, 0.2)
+    state, jammed = A.sense(P, EMPTY, pos, head, solid)
+    assert state[0, 0] == A.JAMMED and jammed[0, 0]
+    for action in (A.FORWARD, A.TURN_LEFT, A.TURN_RIGHT):
+        new_pos, new_head, fwd = A.move(P, EMPTY, pos, head, solid, np.array([[action]]), jammed)
+        np.testing.assert_array_equal(new_pos, pos)
+        np.testing.assert_array_equal(new_head, head)
+        assert fwd[0, 0] == 0.0
+    new_pos, _, fwd = A.move(P, EMPTY, pos, head, solid, np.array([[A.BACKWARD]]), jammed)
+    assert fwd[0, 0] == pytest.approx(-P.step) and new_pos[0, 0, 0] < pos[0, 0, 0]
+
+
+def test_encoders_report_the_forward_distance_of_the_cycle():
+    pos, head, solid = one(2.0, 1.8, 0.7)
+    no_jam = np.zeros((1, 1), bool)
+    expected = {A.FORWARD: P.step, A.BACKWARD: -P.step, A.TURN_LEFT: 0.0, A.TURN_RIGHT: 0.0}
+    for action, dist in expected.items():
+        new_pos, new_head, fwd = A.move(P, EMPTY, pos, head, solid, np.array([[action]]), no_jam)
+        assert fwd[0, 0] == pytest.approx(dist)
+        assert np.hypot(*(new_pos - pos)[0, 0]) == pytest.approx(abs(dist))
+    _, turned, _ = A.move(P, EMPTY, pos, head, solid, np.array([[A.TURN_LEFT]]), no_jam)
+    assert turned[0, 0] - head[0, 0] == pytest.approx(P.turn_step)
+
+
+def test_no_body_ever_overlaps_another_under_random_actions():
+    arena = A.make_arena(P, 3)
+    seeds, n = np.arange(3), 25
+    s = initial_state(P, arena, seeds, n, np.ones((3, n), bool))
+    obs = first_observation(P, arena, s, seeds)
+    rng = np.random.default_rng(0)
+    r = P.robot_radius
+    for t in range(1500):
+        s, obs = world_tick(P, arena, s, rng.integers(0, 4, (3, n)), Messages.empty((3, n)), seeds, t)
+        d = np.sqrt(A.robot_d2(s.pos)) + np.eye(n)[None] * 10
+        assert d.min() >= 2 * r - 1e-12
+        d_obs = np.sqrt(((s.pos[:, :, None] - arena.centers[None, None]) ** 2).sum(-1)) - arena.radii
+        assert d_obs.min() >= r - 1e-12
+        assert (s.pos[..., 0] >= r).all() and (s.pos[..., 0] <= P.width - r).all()
+        assert (s.pos[..., 1] >= r).all() and (s.pos[..., 1] <= P.height - r).all()
+
+
+def test_ir_messages_need_range_and_line_of_sight():
+    pos = np.array([[[1.0, 1.8], [1.4, 1.8], [1.85, 1.8]]])
+    talking = np.ones((1, 3), bool)
+    links = A.ir_links(P, EMPTY, pos, talking)[0]
+    assert links[0, 1] and links[1, 0] and links[1, 2]
+    assert not links[0, 2] and not links[0, 0]  # 0.85 m apart; never to itself
+    wall = A.Arena(np.array([[1.2, 1.8]]), np.array([0.05]))
+    assert not A.ir_links(P, wall, pos, talking)[0, 0, 1]
+    silent = np.array([[True, False, True]])
+    quiet = A.ir_links(P, EMPTY, pos, silent)[0]
+    assert not quiet[0, 1] and not quiet[1, 0] and not quiet[1, 2]
+
+
+def test_arena_and_placement_are_seeded_and_free():
+    a1, a2 = A.make_arena(P, 5), A.make_arena(P, 5)
+    np.testing.assert_array_equal(a1.centers, a2.centers)
+    assert len(a1.radii) == P.n_obstacles
+    pos, _ = A.place_robots(P, a1, 9, range(30))
+    d = np.sqrt(((pos[:, None] - pos[None]) ** 2).sum(-1)) + np.eye(30)
+    assert d.min() >= 2 * P.robot_radius
+
+
+def test_sensor_noise_is_keyed_and_bounded():
+    noisy = A.ArenaParams(sense_noise=0.5)
+    pos = np.stack([np.linspace(0.3, 4.5, 200), np.full(200, 1.8)], -1)[None]
+    head, solid = np.zeros((1, 200)), np.zeros((1, 200), bool)
+    a, _ = A.sense(noisy, EMPTY, pos, head, solid, 1, np.arange(200), 7)
+    b, _ = A.sense(noisy, EMPTY, pos, head, solid, 1, np.arange(200), 7)
+    np.testing.assert_array_equal(a, b)
+    assert 0.2 < (a != A.NO_OBSTACLE).mean() < 0.6 and a.max() <= A.JAMMED

@@ -1,0 +1,351 @@
+"""The swarm arena (chapter section 3): physics and sensing as pure numpy over a batch axis.
+
+Arrays carry a leading batch axis ``B`` (independent runs) and a robot axis ``N``: positions
+``pos (B, N, 2)`` in metres, headings ``heading (B, N)`` in radians, masks ``(B, N)``. One
+arena (obstacle circles) is shared by the batch, as in the chapter's figure 4 ("in the same
+arena"). Every function returns new arrays; none mutates its inputs.
+
+Actions (table 2): 0 forward, 1 turn right, 2 turn left, 3 backward, -1 none (stopped).
+States (table 1): 0 no obstacle, 1 left obstacle, 2 right obstacle, 3 front obstacle,
+4 jammed. Sensing geometry: seven IR rays (``SENSOR_BEARINGS``: 0 and +-15 degrees in front,
++-45 and +-75 on the sides) measure the free distance from the robot's edge to the first wall,
+obstacle or other robot (other robots are obstacles too). A robot is *jammed* when something
+touches it (gap below ``jam_gap``) in its front half; otherwise *front* when a front ray sees
+something within ``sense_range``, or both sides do (a passage too narrow to pass); otherwise
+*left*/*right* for the side whose rays see something; otherwise *no obstacle*. Rays, not
+nearest points, so that a corner straight ahead reads "front" (nearest points put its two
+walls on the sides and the robot dithers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from agents import rng
+
+FORWARD, TURN_RIGHT, TURN_LEFT, BACKWARD = 0, 1, 2, 3
+NO_OBSTACLE, LEFT_OBSTACLE, RIGHT_OBSTACLE, FRONT_OBSTACLE, JAMMED = 0, 1, 2, 3, 4
+N_STATES, N_ACTIONS = 5, 4
+
+
+@dataclass(frozen=True)
+class ArenaParams:
+    """The arena of the real experiment (section 3.6) and the robots' geometry; SI units."""
+
+    width: float = 4.80
+    height: float = 3.60
+    n_obstacles: int = 8
+    obstacle_gap: float = 0.45           # free space between obstacles and to the walls
+    obstacle_radius_min: float = 0.10
+    obstacle_radius_max: float = 0.25
+    robot_radius: float = 0.065          # 13 cm diameter (section 3.2)
+    speed: float = 0.3                   # m/s, limited as on the real robots (section 3.6)
+    wheel_base: float = 0.10             # turning in place at 2 v / wheel_base rad/s
+    dt: float = 0.015                    # the 15 ms sensorimotor cycle
+    sense_range: float = 0.10            # obstacle sensing, from the robot's edge
+    robot_sense_range: float = 0.10      # how far another robot is seen (a smaller, moving reflector)
+    jam_gap: float = 0.006               # more than one cycle's travel (4.5 mm)
+    jam_half_angle: float = np.pi / 2    # a contact within this bearing of the heading jams
+    ir_range: float = 0.5                # robot-to-robot IR, centre to centre, line of sight
+    sense_noise: float = 0.0             # probability that a state reading is replaced at random
+    miss_rate: float = 0.0               # probability that the IR misses every echo in a cycle
+    map_cell: float = 0.05               # explored-area map resolution
+
+    @property
+    def step(self) -> float:
+        """Distance of one forward cycle (R_max of the mutation rule): 4.5 mm by default."""
+        return self.speed * self.dt
+
+    @property
+    def turn_step(self) -> float:
+        """Rotation of one turning cycle, radians."""
+        return 2 * self.speed / self.wheel_base * self.dt
+
+
+@dataclass(frozen=True)
+class Arena:
+    """Obstacle circles: ``centers (K, 2)`` and ``radii (K,)`` in metres."""
+
+    centers: np.ndarray
+    radii: np.ndarray
+
+
+def _fits(p: np.ndarray, r: float, params: ArenaParams, centers: list, radii: list, margin: float) -> bool:
+    if not (r <= p[0] <= params.width - r and r <= p[1] <= params.height - r):
+        return False
+    return all(np.hypot(*(p - c)) >= r + rc + margin for c, rc in zip(centers, radii, strict=True))
+
+
+def make_arena(params: ArenaParams, seed: int) -> Arena:
+    """K non-overlapping obstacles, seeded, at least ``obstacle_gap`` apart and from the walls.
+
+    The gap is wider than a robot plus twice the sensing range, so that no passage reads an
+    obstacle on both sides at once.
+    """
+    centers: list[np.ndarray] = []
+    radii: list[float] = []
+    gap = params.obstacle_gap
+    for attempt in range(10_000):
+        if len(centers) == params.n_obstacles:
+            break
+        u = rng.uniform(seed, len(centers), attempt, rng.OBSTACLE, np.arange(3))
+        r = params.obstacle_radius_min + u[2] * (params.obstacle_radius_max - params.obstacle_radius_min)
+        p = np.array([u[0] * params.width, u[1] * params.height])
+        if _fits(p, r + gap, params, centers, radii, 0.0):
+            centers.append(p)
+            radii.append(r)
+    return Arena(np.array(centers, dtype=np.float64).reshape(-1, 2), np.array(radii, dtype=np.float64))
+
+
+def place_robots(params: ArenaParams, arena: Arena, seed: int, ids, taken=()) -> tuple[np.ndarray, np.ndarray]:
+    """Free, non-overlapping poses for robots ``ids`` (in order), away from ``taken`` positions.
+
+    Returns ``pos (n, 2)`` and ``heading (n,)``; draws are keyed by (seed, robot id, attempt).
+    """
+    centers = list(arena.centers) + list(taken)
+    radii = list(arena.radii) + [params.robot_radius] * len(taken)
+    pos, heading = [], []
+    for rid in ids:
+        for attempt in range(100_000):
+            u = rng.uniform(seed, rid, attempt, rng.PLACE, np.arange(3))
+            p = np.array([u[0] * params.width, u[1] * params.height])
+            if _fits(p, params.robot_radius, params, centers, radii, params.jam_gap):
+                break
+        else:
+            raise ValueError("no free place left in the arena for another robot")
+        centers.append(p)
+        radii.append(params.robot_radius)
+        pos.append(p)
+        heading.append((u[2] * 2 - 1) * np.pi)
+    return np.array(pos).reshape(-1, 2), np.array(heading)
+
+
+def _velocities(params: ArenaParams, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    v = np.array([params.speed, 0.0, 0.0, -params.speed, 0.0])[action]  # index -1: stopped
+    w = np.array([0.0, -1.0, 1.0, 0.0, 0.0])[action] * 2 * params.speed / params.wheel_base
+    return v, w
+
+
+@lru_cache(maxsize=64)
+def _others(n: int) -> np.ndarray:
+    """(1, N, N) True off the diagonal: robot i and a different robot j."""
+    return ~np.eye(n, dtype=bool)[None]
+
+
+def robot_d2(pos: np.ndarray, other: np.ndarray | None = None) -> np.ndarray:
+    """(B, N, N) squared centre distances from each robot in ``pos`` to each in ``other``."""
+    other = pos if other is None else other
+    dx = pos[:, :, None, 0] - other[:, None, :, 0]
+    dy = pos[:, :, None, 1] - other[:, None, :, 1]
+    return dx * dx + dy * dy
+
+
+def _obstacle_d2(arena: Arena, pos: np.ndarray) -> np.ndarray:
+    """(B, N, K) squared distances from robot centres to obstacle centres."""
+    dx = pos[:, :, None, 0] - arena.centers[:, 0]
+    dy = pos[:, :, None, 1] - arena.centers[:, 1]
+    return dx * dx + dy * dy
+
+
+def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
+         action: np.ndarray, jammed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One cycle of differential-drive motion with collisions.
+
+    A translation is applied only if the new disc overlaps no wall, obstacle, or other solid
+    robot (at its old or its new place), so no two bodies ever overlap. Rotation in place
+    applies unless the robot is ``jammed`` (pressed against something in its front half, its
+    skirt cannot slide: only backing away frees it). Returns ``pos'``, ``heading'`` and the
+    encoders' forward distance of the cycle ``(B, N)`` in metres (negative when going
+    backward, 0 when blocked or turning).
+    """
+    v, w = _velocities(params, action)
+    new_heading = np.angle(np.exp(1j * (heading + np.where(jammed, 0.0, w) * params.dt)))
+    dist = v * params.dt
+    prop = pos + np.stack([dist * np.cos(heading), dist * np.sin(heading)], axis=-1)
+    r = params.robot_radius
+    px, py = prop[..., 0], prop[..., 1]
+    ok = solid & (v != 0) & (px >= r) & (px <= params.width - r) & (py >= r) & (py <= params.height - r)
+    if len(arena.radii):
+        ok &= (_obstacle_d2(arena, prop) >= (arena.radii + r) ** 2).all(axis=-1)
+    return np.where((ok & _robots_clear(params, pos, prop, solid))[..., None], prop, pos), new_heading, \
+        np.where(ok, dist, 0.0)
+
+
+def _robots_clear(params: ArenaParams, pos: np.ndarray, prop: np.ndarray, solid: np.ndarray) -> np.ndarray:
+    """(B, N) robot i's proposed disc overlaps no other solid robot's old or proposed disc.
+
+    Only pairs closer than two radii plus two steps can meet within a cycle, so the exact test
+    runs on those sparse pairs alone.
+    """
+    reach = 2 * params.robot_radius + 2 * params.step + 1e-9
+    b, i, j = np.nonzero((robot_d2(pos) < reach**2) & solid[:, None, :] & _others(pos.shape[1]))
+    limit = (2 * params.robot_radius) ** 2
+    hit = (_pair_d2(prop[b, i], pos[b, j]) < limit) | (_pair_d2(prop[b, i], prop[b, j]) < limit)
+    clear = np.ones(solid.shape, dtype=bool)
+    clear[b[hit], i[hit]] = False
+    return clear
+
+
+def _pair_d2(a: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(P,) squared distances between matching rows of ``a (P, 2)`` and ``c (P, 2)``."""
+    return (a[:, 0] - c[:, 0]) ** 2 + (a[:, 1] - c[:, 1]) ** 2
+
+
+def _near_pairs(params: ArenaParams, arena: Arena, pos: np.ndarray, solid: np.ndarray, rr_d2: np.ndarray):
+    """Sparse (robot, thing) pairs whose surfaces lie within sensing range of a robot's edge.
+
+    Returns ``b, i`` (the robot), ``centre (P, 2)``, ``radius (P,)`` and the IR range ``(P,)``
+    at which the thing is seen, for obstacles and other solid robots alike: everything
+    farther cannot be sensed and is skipped.
+    """
+    r, reach = params.robot_radius, params.sense_range
+    bo, io, ko = np.nonzero(_obstacle_d2(arena, pos) < (arena.radii + r + reach) ** 2)
+    near = max(params.robot_sense_range, params.jam_gap)
+    close = (rr_d2 < (2 * r + near) ** 2) & solid[:, None, :] & _others(pos.shape[1])
+    br, ir, jr = np.nonzero(close)
+    b = np.concatenate([bo, br])
+    i = np.concatenate([io, ir])
+    centre = np.concatenate([arena.centers[ko], pos[br, jr]])
+    radius = np.concatenate([arena.radii[ko], np.full(len(jr), r)])
+    seen_at = np.concatenate([np.full(len(ko), reach), np.full(len(jr), params.robot_sense_range)])
+    return b, i, centre, radius, seen_at
+
+
+_WALL_DIRECTIONS = np.array([np.pi, 0.0, -np.pi / 2, np.pi / 2])
+
+
+def _jammed(params: ArenaParams, pos: np.ndarray, heading: np.ndarray, pairs) -> np.ndarray:
+    """(B, N) True where a wall, obstacle or robot touches the robot (gap < ``jam_gap``)
+    at a bearing within +-90 degrees of its heading."""
+    x, y, r = pos[..., 0], pos[..., 1], params.robot_radius
+    walls = np.stack([x - r, params.width - x - r, y - r, params.height - y - r], axis=-1)
+    cone = np.cos(params.jam_half_angle)
+    facing = np.cos(_WALL_DIRECTIONS - heading[..., None]) > cone
+    jam = ((walls < params.jam_gap) & facing).any(axis=-1)
+    b, i, centre, radius, _ = pairs
+    rel = centre - pos[b, i]
+    gap = np.sqrt(rel[:, 0] ** 2 + rel[:, 1] ** 2) - radius - r
+    along = rel[:, 0] * np.cos(heading[b, i]) + rel[:, 1] * np.sin(heading[b, i])
+    ahead = along > cone * np.sqrt(rel[:, 0] ** 2 + rel[:, 1] ** 2)
+    touch = (gap < params.jam_gap) & ahead
+    jam[b[touch], i[touch]] = True
+    return jam
+
+
+def _ray_directions(heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(P, S) unit vectors of the rays of robots with headings ``heading (P,)``."""
+    ch, sh = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    return ch * _COS_BEARINGS - sh * _SIN_BEARINGS, sh * _COS_BEARINGS + ch * _SIN_BEARINGS
+
+
+def _ray_ranges(params: ArenaParams, pos: np.ndarray, heading: np.ndarray, pairs) -> np.ndarray:
+    """(B, N, S) free distance from the robot's edge along each IR ray (``SENSOR_BEARINGS``),
+    capped at ``sense_range``: walls, obstacles and other robots all reflect."""
+    r, cap = params.robot_radius, params.sense_range
+    ranges = np.full(heading.shape + (len(SENSOR_BEARINGS),), cap)
+    x, y = pos[..., 0], pos[..., 1]
+    margin = r + cap
+    wb, wi = np.nonzero((x < margin) | (x > params.width - margin) | (y < margin) | (y > params.height - margin))
+    if len(wb):  # only robots near a wall can see it
+        ux, uy = _ray_directions(heading[wb, wi])
+        px, py = x[wb, wi][:, None], y[wb, wi][:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tx = np.where(ux > 0, (params.width - px) / ux, np.where(ux < 0, -px / ux, np.inf))
+            ty = np.where(uy > 0, (params.height - py) / uy, np.where(uy < 0, -py / uy, np.inf))
+        ranges[wb, wi] = np.minimum(np.minimum(tx, ty) - r, cap)
+    b, i, centre, radius, seen_at = pairs
+    if len(b):
+        ux, uy = _ray_directions(heading[b, i])
+        wx = (centre[:, 0] - pos[b, i, 0])[:, None]
+        wy = (centre[:, 1] - pos[b, i, 1])[:, None]
+        proj = wx * ux + wy * uy
+        disc = proj**2 - (wx**2 + wy**2 - radius[:, None] ** 2)
+        t = np.where((disc >= 0) & (proj > 0), proj - np.sqrt(np.maximum(disc, 0.0)), np.inf)
+        gap = t - r
+        np.minimum.at(ranges, (b, i), np.where(gap < seen_at[:, None], gap, cap))
+    return ranges
+
+
+# The IR receivers' bearings (rad): three facing front, two on each front side.
+_BEARINGS_DEG = np.array([-75.0, -45.0, -15.0, 0.0, 15.0, 45.0, 75.0])
+SENSOR_BEARINGS = np.radians(_BEARINGS_DEG)
+_COS_BEARINGS, _SIN_BEARINGS = np.cos(SENSOR_BEARINGS), np.sin(SENSOR_BEARINGS)
+_FRONT = np.abs(_BEARINGS_DEG) <= 20
+_LEFT = _BEARINGS_DEG > 20
+_RIGHT = _BEARINGS_DEG < -20
+
+
+def classify(params: ArenaParams, ranges: np.ndarray, jammed: np.ndarray) -> np.ndarray:
+    """Table 1 state from the rays ``(B, N, S)`` and the contact mask ``(B, N)``."""
+    seen = ranges < params.sense_range
+    left = (seen & _LEFT).any(axis=-1)
+    right = (seen & _RIGHT).any(axis=-1)
+    state = np.where(left, LEFT_OBSTACLE, np.where(right, RIGHT_OBSTACLE, NO_OBSTACLE))
+    state = np.where((seen & _FRONT).any(axis=-1) | (left & right), FRONT_OBSTACLE, state)
+    return np.where(jammed, JAMMED, state).astype(np.int64)
+
+
+def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
+          seed=0, ids=0, tick=0, rr_d2: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The five-state reading of table 1 for every robot, ``(B, N)`` int64, and the true
+    (noise-free) jammed mask ``(B, N)`` that the next :func:`move` needs.
+
+    ``rr_d2`` may pass in :func:`robot_d2` of ``pos`` when the caller has it already. With
+    ``sense_noise > 0`` a reading is replaced by a uniformly random state with that
+    probability, the draw keyed by (seed, robot id, tick).
+    """
+    pairs = _near_pairs(params, arena, pos, solid, robot_d2(pos) if rr_d2 is None else rr_d2)
+    jammed = _jammed(params, pos, heading, pairs)
+    state = classify(params, _ray_ranges(params, pos, heading, pairs), jammed)
+    if params.miss_rate > 0:  # a missed echo: the IR sees nothing this cycle (contact still jams)
+        miss = rng.uniform(seed, ids, tick, rng.SENSE_MISS) < params.miss_rate
+        state = np.where(miss & ~jammed, NO_OBSTACLE, state)
+    if params.sense_noise > 0:
+        flip = rng.uniform(seed, ids, tick, rng.SENSE_NOISE) < params.sense_noise
+        state = np.where(flip, rng.integers(N_STATES, seed, ids, tick, rng.SENSE_STATE), state)
+    return state, jammed
+
+
+def line_of_sight(arena: Arena, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(P,) True where the segment a[p] -> b[p] (each (P, 2)) crosses no obstacle circle."""
+    if not len(arena.radii):
+        return np.ones(len(a), dtype=bool)
+    abx, aby = (b[:, 0] - a[:, 0])[:, None], (b[:, 1] - a[:, 1])[:, None]
+    cx, cy = arena.centers[:, 0] - a[:, 0:1], arena.centers[:, 1] - a[:, 1:2]
+    t = np.clip((cx * abx + cy * aby) / np.maximum(abx**2 + aby**2, 1e-18), 0.0, 1.0)
+    return (((t * abx - cx) ** 2 + (t * aby - cy) ** 2) > arena.radii**2).all(axis=-1)
+
+
+def ir_links(params: ArenaParams, arena: Arena, pos: np.ndarray, talking: np.ndarray,
+             rr_d2: np.ndarray | None = None) -> np.ndarray:
+    """(B, N_receiver, N_sender) True where an IR message gets through.
+
+    Both robots must be talking (alive brains), distinct, within ``ir_range`` centre to
+    centre, and the segment between them must not cross an obstacle.
+    """
+    d2 = robot_d2(pos) if rr_d2 is None else rr_d2
+    close = (d2 <= params.ir_range**2) & talking[:, :, None] & talking[:, None, :] & _others(pos.shape[1])
+    bi, ri, si = np.nonzero(close)
+    clear = line_of_sight(arena, pos[bi, ri], pos[bi, si])
+    links = np.zeros_like(close)
+    links[bi[clear], ri[clear], si[clear]] = True
+    return links
+
+
+def map_shape(params: ArenaParams) -> tuple[int, int]:
+    """(rows along y, columns along x) of the explored-area map."""
+    return int(np.ceil(params.height / params.map_cell)), int(np.ceil(params.width / params.map_cell))
+
+
+def mark_explored(params: ArenaParams, explored: np.ndarray, pos: np.ndarray, present: np.ndarray) -> np.ndarray:
+    """A copy of the ``(rows, cols)`` boolean map with the cells under present robots set."""
+    rows, cols = explored.shape
+    p = pos[present]
+    col = np.clip((p[:, 0] / params.map_cell).astype(int), 0, cols - 1)
+    row = np.clip((p[:, 1] / params.map_cell).astype(int), 0, rows - 1)
+    out = explored.copy()
+    out[row, col] = True
+    return out

@@ -1,0 +1,127 @@
+"""One tick of the swarm world, composed from :mod:`world.arena`: the single implementation
+that the world actor and the batch kernel both call.
+
+Per tick t the robots act on the observation of tick t; the world then moves them, senses,
+and delivers the IR messages sent with the actions of tick t, which form the observation of
+tick t+1. What a dead robot becomes is a setting: a stopped ``obstacle`` (still solid, no
+action, silent), a ``broken`` robot (solid and still executing its last action, silent), or
+``removed`` (no longer solid).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from agents.robot_rule import NONE, Messages
+from world.arena import Arena, ArenaParams, ir_links, move, place_robots, robot_d2, sense
+
+DEAD_MODES = ("obstacle", "broken", "removed")
+
+
+@dataclass(frozen=True)
+class SwarmState:
+    """World state for a batch: ``pos (B, N, 2)``, ``heading (B, N)``, masks ``(B, N)``.
+
+    ``solid``: the body is in the arena; ``talking``: its brain is alive (sends, receives, acts);
+    ``last_action``: what a broken robot keeps doing; ``jammed``: the contact mask of the last
+    sensing, which stops rotation in the next move.
+    """
+
+    pos: np.ndarray
+    heading: np.ndarray
+    solid: np.ndarray
+    talking: np.ndarray
+    last_action: np.ndarray
+    jammed: np.ndarray
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What each robot gets at a tick: ``state (B, N)``, ``forward (B, N)`` m, ``inbox (B, N, M)``."""
+
+    state: np.ndarray
+    forward: np.ndarray
+    inbox: Messages
+
+
+def initial_state(params: ArenaParams, arena: Arena, seeds, n_slots: int, present: np.ndarray) -> SwarmState:
+    """Robots placed by seed; ``present (B, N)`` says which slots hold a robot at the start."""
+    b = len(seeds)
+    pos = np.zeros((b, n_slots, 2))
+    heading = np.zeros((b, n_slots))
+    for run, seed in enumerate(seeds):
+        ids = np.flatnonzero(present[run])
+        pos[run, ids], heading[run, ids] = place_robots(params, arena, int(seed), ids)
+    return SwarmState(pos, heading, present.copy(), present.copy(), np.full((b, n_slots), -1),
+                      np.zeros((b, n_slots), dtype=bool))
+
+
+def deliver(outbox: Messages, links: np.ndarray) -> Messages:
+    """Inbox ``(B, N_receiver, N_sender)``: every message whose IR link holds, NONE elsewhere.
+
+    Only ``kind`` is masked; the other fields are read-only broadcast views of the outbox
+    (a receiver reads a field only through a matching ``kind``).
+    """
+    b, n = links.shape[:2]
+    kind = np.where(links, outbox.kind[:, None, :], NONE)
+
+    def view(a: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(a[:, None], (b, n) + a.shape[1:])
+
+    return Messages(kind, view(outbox.src), view(outbox.dst), view(outbox.fitness), view(outbox.chrom))
+
+
+def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick: int,
+              rr_d2: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Table 1 readings and contact masks for every slot at ``tick`` (noise keyed by run seed, robot, tick)."""
+    ids = np.arange(s.pos.shape[1])[None]
+    return sense(params, arena, s.pos, s.heading, s.solid, np.asarray(seeds)[:, None], ids, tick, rr_d2)
+
+
+def first_observation(params: ArenaParams, arena: Arena, s: SwarmState, seeds) -> Observation:
+    b, n = s.solid.shape
+    state, _ = sense_all(params, arena, s, seeds, 0)
+    return Observation(state, np.zeros((b, n)), Messages.empty((b, n, 1)))
+
+
+def effective_actions(s: SwarmState, actions: np.ndarray, dead_mode: str) -> np.ndarray:
+    """Actions the bodies execute: talking robots their own, broken ones their last, others none."""
+    keep = dead_mode == "broken"
+    silent = np.where(s.solid & keep, s.last_action, -1)
+    return np.where(s.talking, actions, silent)
+
+
+def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.ndarray, outbox: Messages,
+               seeds, tick: int, dead_mode: str = "obstacle") -> tuple[SwarmState, Observation]:
+    """Move with the actions of tick t, then sense and deliver for tick t+1."""
+    act = effective_actions(s, actions, dead_mode)
+    pos, heading, forward = move(params, arena, s.pos, s.heading, s.solid, act, s.jammed)
+    s = replace(s, pos=pos, heading=heading, last_action=np.where(s.talking, actions, s.last_action))
+    rr_d2 = robot_d2(pos)
+    state, jammed = sense_all(params, arena, s, seeds, tick + 1, rr_d2)
+    s = replace(s, jammed=jammed)
+    links = ir_links(params, arena, pos, s.talking, rr_d2)
+    return s, Observation(state, forward, deliver(outbox, links))
+
+
+def kill(s: SwarmState, run: int, robot: int, dead_mode: str) -> SwarmState:
+    """Copy of ``s`` where robot ``robot`` of run ``run`` has died."""
+    talking = s.talking.copy()
+    talking[run, robot] = False
+    solid = s.solid.copy()
+    if dead_mode == "removed":
+        solid[run, robot] = False
+    return replace(s, talking=talking, solid=solid)
+
+
+def add_robot(params: ArenaParams, arena: Arena, s: SwarmState, run: int, robot: int, seed: int) -> SwarmState:
+    """Copy of ``s`` with robot ``robot`` of run ``run`` placed at a free spot and alive."""
+    taken = s.pos[run][s.solid[run]]
+    pos_new, heading_new = place_robots(params, arena, seed, [robot], taken)
+    pos, heading = s.pos.copy(), s.heading.copy()
+    pos[run, robot], heading[run, robot] = pos_new[0], heading_new[0]
+    solid, talking = s.solid.copy(), s.talking.copy()
+    solid[run, robot] = talking[run, robot] = True
+    return replace(s, pos=pos, heading=heading, solid=solid, talking=talking)

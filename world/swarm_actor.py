@@ -1,0 +1,168 @@
+"""The swarm world process: arena physics, sensing, the IR medium, observer, recorder, clock.
+
+It is the only process that knows where the robots are. Each tick it sends every live robot
+its sensing (state, encoders, delivered IR messages), collects the actions, and calls
+:func:`world.swarm.world_tick`, the same function the batch kernel calls. It observes the
+robots' telemetry (never shown to other robots) for the stop rule "every live robot carries
+one of the two optimal chromosomes" and for the recording. A robot whose liveliness token
+disappears becomes what ``dead_mode`` says; a robot whose token appears in a free slot is
+placed at a free spot and joins.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import numpy as np
+
+from agents import messages  # noqa: F401  (registers the swarm message types)
+from agents.robot_rule import NONE, Messages
+from agents.swarm_ops import is_optimal
+from bus.actor import run_actor
+from bus.codec import Message
+from bus.keys import robot_name
+from bus.session import parse_context
+from world.arena import ArenaParams, make_arena, map_shape, mark_explored
+from world.clock import ClockedWorld
+from world.swarm import add_robot, first_observation, initial_state, kill, world_tick
+from world.swarm_record import SwarmRecording
+
+
+class SwarmWorld(ClockedWorld):
+    kind = "robot"
+
+    def __init__(self, ctx: Any) -> None:
+        super().__init__(ctx)
+        p = ctx.params
+        self.arena_params = ArenaParams(**p.get("arena", {}))
+        self.arena = make_arena(self.arena_params, int(p.get("arena_seed", 0)))
+        self.seed = int(p.get("seed", 0))
+        self.n_slots = int(p["slots"])
+        self.dead_mode = p.get("dead_mode", "obstacle")
+        self.until_converged = bool(p.get("until_converged", True))
+        present = np.zeros((1, self.n_slots), dtype=bool)
+        present[0, [self.slot(n) for n in self.expected]] = True
+        self.state = initial_state(self.arena_params, self.arena, [self.seed], self.n_slots, present)
+        self.obs = first_observation(self.arena_params, self.arena, self.state, [self.seed])
+        self.chrom = np.full((self.n_slots, 5), -1, dtype=np.int64)
+        self.fitness = np.zeros(self.n_slots)
+        self.counts = np.zeros((self.n_slots, 2), dtype=np.int64)  # crossovers, mutations
+        self.event = np.zeros(self.n_slots, dtype=np.int64)
+        self.partner = np.full(self.n_slots, -1)
+        self.explored = mark_explored(self.arena_params, np.zeros(map_shape(self.arena_params), bool),
+                                      self.state.pos[0], self.state.solid[0])
+        self.converged_at: int | None = None
+        self.dead: list[tuple[int, str]] = []
+        self.joined: list[tuple[int, str]] = []
+        self._joining: list[str] = []
+        self.trace: dict[str, list] = {"pos": [], "heading": [], "chrom": [], "event": []}
+        self.record = SwarmRecording(self.recorder, self.arena_params, self.arena)
+
+    @staticmethod
+    def slot(name: str) -> int:
+        return int(name.split("/")[1])
+
+    async def on_start(self) -> None:
+        await super().on_start()
+        self.subscribe(self.keys.all_leaves(self.kind, "telemetry"))
+        self.record.static()
+
+    async def on_message(self, key: str, msg: Message) -> None:
+        if msg.type != "robot_telemetry":
+            return await super().on_message(key, msg)
+        i = self.slot(self.keys.name_of(key))
+        if i >= self.n_slots or not self.state.talking[0, i]:
+            return
+        self.chrom[i] = msg.body["chrom"]
+        self.fitness[i] = msg.body["fitness"]
+        self.counts[i] = msg.body["crossovers"], msg.body["mutations"]
+        if msg.tick == self.tick:
+            self.event[i], self.partner[i] = msg.body["event"], msg.body["partner"]
+
+    async def on_liveliness(self, name: str, alive: bool) -> None:
+        if alive and self.slot(name) < self.n_slots and not self.state.talking[0, self.slot(name)] \
+                and name not in self.expected and name not in self._joining:
+            self._joining.append(name)
+        await super().on_liveliness(name, alive)
+
+    def actor_died(self, name: str) -> None:
+        i = self.slot(name)
+        if i < self.n_slots and self.state.talking[0, i]:
+            self.state = kill(self.state, 0, i, self.dead_mode)
+            self.dead.append((self.tick, name))
+            self.record.event(self.tick, f"{name} died; it becomes {self.dead_mode}", "WARN")
+
+    def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
+        out = {}
+        inbox, obs = self.obs.inbox, self.obs
+        for name in names:
+            i = self.slot(name)
+            got = np.flatnonzero(inbox.kind[0, i] != NONE)
+            out[name] = ("robot_sense", {
+                "state": int(obs.state[0, i]), "forward": float(obs.forward[0, i]),
+                "in_kind": inbox.kind[0, i, got], "in_src": inbox.src[0, i, got], "in_dst": inbox.dst[0, i, got],
+                "in_fitness": inbox.fitness[0, i, got], "in_chrom": inbox.chrom[0, i, got]})
+        self.event[:] = 0
+        return out
+
+    def _actions(self, actions: dict[str, Message]) -> tuple[np.ndarray, Messages]:
+        action = np.full((1, self.n_slots), -1)
+        outbox = Messages.empty((1, self.n_slots))
+        for name, msg in actions.items():
+            i, b = self.slot(name), msg.body
+            words_ok = ((b["out_chrom"] >= 0) & (b["out_chrom"] < 4)).all()
+            if not (0 <= b["action"] < 4 and 0 <= b["out_kind"] < 4 and words_ok):
+                self.decode.dropped["bad value"] += 1
+                continue
+            action[0, i] = b["action"]
+            outbox.kind[0, i], outbox.src[0, i], outbox.dst[0, i] = b["out_kind"], i, b["out_dst"]
+            outbox.fitness[0, i], outbox.chrom[0, i] = b["out_fitness"], b["out_chrom"]
+        return action, outbox
+
+    def _join(self, tick: int) -> None:
+        for name in self._joining:
+            i = self.slot(name)
+            self.state = add_robot(self.arena_params, self.arena, self.state, 0, i, self.seed + 7919 * (tick + 1))
+            self.joined.append((tick, name))
+            self.record.event(tick, f"{name} joined")
+        self._joining = []
+
+    def step(self, tick: int, actions: dict[str, Message]) -> None:
+        action, outbox = self._actions(actions)
+        self.state, self.obs = world_tick(self.arena_params, self.arena, self.state, action, outbox, [self.seed],
+                                          tick, self.dead_mode)
+        self._join(tick)
+        live = self.state.talking[0]
+        self.explored = mark_explored(self.arena_params, self.explored, self.state.pos[0], self.state.solid[0])
+        optimal = is_optimal(self.chrom) & live
+        if self.converged_at is None and live.any() and optimal[live].all():
+            self.converged_at = tick + 1
+            self.record.event(tick, f"converged: every live robot carries an optimum after {tick + 1} cycles")
+        self.record.tick(tick, self.state, self.chrom, self.fitness, self.event, self.partner, optimal, self.explored)
+        if "trace_path" in self.ctx.params:
+            for key, value in (("pos", self.state.pos[0]), ("heading", self.state.heading[0]),
+                               ("chrom", self.chrom), ("event", np.where(live, self.event, 0))):
+                self.trace[key].append(value.copy())
+
+    def finished(self, tick: int) -> bool:
+        return self.until_converged and self.converged_at is not None
+
+    async def on_stop(self) -> None:
+        self.record.close(self.tick, self.explored)
+        if "trace_path" in self.ctx.params and self.trace["pos"]:
+            np.savez(self.ctx.params["trace_path"], **{k: np.array(v) for k, v in self.trace.items()})
+        await super().on_stop()
+
+    def summary(self) -> dict[str, Any]:
+        live = self.state.talking[0]
+        policies = {robot_name(i): self.chrom[i].tolist() for i in np.flatnonzero(self.state.solid[0] | live)}
+        return {**super().summary(), "converged_at": self.converged_at, "crossovers": int(self.counts[:, 0].sum()),
+                "mutations": int(self.counts[:, 1].sum()), "policies": policies,
+                "optimal": {robot_name(i): bool(is_optimal(self.chrom[i])) for i in np.flatnonzero(live)},
+                "dead": self.dead, "joined": self.joined,
+                "explored_fraction": float(self.explored.mean())}
+
+
+if __name__ == "__main__":
+    sys.exit(run_actor(SwarmWorld(parse_context(name="world"))))

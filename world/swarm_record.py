@@ -1,0 +1,91 @@
+"""What the swarm world records (DESIGN section 7), through the process's :class:`Recorder`.
+
+Static: the arena walls and obstacles. Per tick: robots as points with their heading, coloured
+by policy (the two optima share one colour), crossover links between partners, crossover and
+mutation events as a text log. Every ``series_every`` ticks: each robot's fitness and the
+fraction of live robots that carry an optimum. Every ``map_every`` ticks and at the end: the
+explored-area map of the chapter's figure 3 (white: visited).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from agents.robot_rule import EV_ABORTED, EV_ACCEPTED, EV_CROSSED, EV_MUTATED
+from world.arena import Arena, ArenaParams
+from world.recorder import Recorder
+
+OPTIMAL_COLOUR = (40, 200, 80)
+DEAD_COLOUR = (90, 90, 90)
+
+
+def policy_colour(chrom: np.ndarray) -> tuple[int, int, int]:
+    """A stable colour per chromosome (base-4 number), away from the optimum's green."""
+    code = int(np.dot(np.maximum(chrom, 0), 4 ** np.arange(5)))
+    hue = (code * 0.618034) % 1.0
+    r, g, b = (np.array([0.0, 1 / 3, 2 / 3]) + hue) % 1.0
+    return int(120 + 135 * r), int(60 + 60 * g), int(120 + 135 * b)
+
+
+class SwarmRecording:
+    def __init__(self, recorder: Recorder, params: ArenaParams, arena: Arena, series_every: int = 10,
+                 map_every: int = 500) -> None:
+        self.rec, self.params, self.arena = recorder, params, arena
+        self.series_every, self.map_every = series_every, map_every
+
+    def static(self) -> None:
+        p = self.params
+        walls = [[0, 0], [p.width, 0], [p.width, p.height], [0, p.height], [0, 0]]
+        self.rec.log(0, "arena/walls", rr.LineStrips2D([walls], colors=[(200, 200, 200)]), static=True)
+        if len(self.arena.radii):
+            self.rec.log(0, "arena/obstacles", rr.Ellipses2D(centers=self.arena.centers.copy(),
+                                                            half_sizes=np.repeat(self.arena.radii[:, None], 2, 1),
+                                                            colors=[(20, 20, 20)]), static=True)
+
+    def event(self, tick: int, text: str, level: str = "INFO") -> None:
+        self.rec.text(tick, "events", text, level)
+
+    def _events(self, tick: int, event: np.ndarray, partner: np.ndarray, pos: np.ndarray) -> None:
+        links = []
+        for i in np.flatnonzero(event):
+            if event[i] in (EV_ACCEPTED, EV_CROSSED):
+                self.event(tick, f"robot/{i} crossover with robot/{partner[i]}")
+                if 0 <= partner[i] < len(pos):
+                    links.append([pos[i], pos[partner[i]]])
+            elif event[i] == EV_MUTATED:
+                self.event(tick, f"robot/{i} mutation")
+            elif event[i] == EV_ABORTED:
+                self.event(tick, f"robot/{i} handshake aborted", "WARN")
+        if links:
+            self.rec.log(tick, "arena/crossovers", rr.LineStrips2D(np.array(links), colors=[(250, 200, 0)]))
+
+    def tick(self, tick: int, state, chrom: np.ndarray, fitness: np.ndarray, event: np.ndarray,
+             partner: np.ndarray, optimal: np.ndarray, explored: np.ndarray) -> None:
+        if not self.rec.enabled:
+            return
+        solid, live = state.solid[0], state.talking[0]
+        pos, heading = state.pos[0][solid], state.heading[0][solid]
+        colours = [OPTIMAL_COLOUR if optimal[i] else policy_colour(chrom[i]) if live[i] else DEAD_COLOUR
+                   for i in np.flatnonzero(solid)]
+        labels = [f"robot/{i}" for i in np.flatnonzero(solid)]
+        r = self.params.robot_radius
+        self.rec.log(tick, "arena/robots", rr.Points2D(pos.copy(), radii=r, colors=colours, labels=labels))
+        self.rec.log(tick, "arena/headings", rr.Arrows2D(origins=pos.copy(), vectors=np.stack(
+            [np.cos(heading), np.sin(heading)], axis=-1) * 2 * r, colors=colours))
+        self._events(tick, event, partner, state.pos[0])
+        if tick % self.series_every == 0:
+            for i in np.flatnonzero(live):
+                self.rec.log(tick, f"fitness/robot/{i}", rr.Scalars(float(fitness[i])))
+            self.rec.log(tick, "fraction_optimal", rr.Scalars(float(optimal[live].mean()) if live.any() else 0.0))
+        if tick % self.map_every == 0:
+            self.explored_map(tick, explored)
+
+    def explored_map(self, tick: int, explored: np.ndarray) -> None:
+        """The figure 3 map: white where a robot has been, dark elsewhere (row 0 at y = 0)."""
+        image = np.where(explored[::-1], 255, 40).astype(np.uint8)
+        self.rec.log(tick, "explored", rr.Image(image))
+
+    def close(self, tick: int, explored: np.ndarray) -> None:
+        if self.rec.enabled:
+            self.explored_map(tick, explored)
