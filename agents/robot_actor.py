@@ -2,8 +2,9 @@
 
 It reads only its own ``sense`` key and writes only its own ``act`` and ``telemetry`` keys.
 Each sensing message is one call of the rule with a batch of one. Telemetry goes out before
-the action (same session, same link: it arrives first), on every event and every
-``telemetry_every`` ticks, so the observer knows every chromosome exactly at every tick.
+the action (same session, same link: it arrives first), on every event, when a handshake
+begins and every ``telemetry_every`` ticks, so the observer knows every chromosome exactly at
+every tick.
 """
 
 from __future__ import annotations
@@ -64,7 +65,8 @@ class RobotActor(Actor):
         self.brain, action, out, event = robot_step(self.params, self.brain, np.array([body["state"]]),
                                                     np.array([body["forward"]]), inbox, msg.tick)
         b = self.brain
-        if event[0] != EV_NONE or msg.tick % self.telemetry_every == 0:
+        started = was_waiting_on < 0 <= b.partner[0]  # a handshake began: observers may want to know
+        if event[0] != EV_NONE or started or msg.tick % self.telemetry_every == 0:
             self.publish(self.keys.telemetry(self.name), "robot_telemetry", msg.tick, chrom=b.chrom[0],
                          fitness=b.fitness[0], crossovers=b.crossovers[0], mutations=b.mutations[0],
                          event=event[0], partner=self._partner(event[0], out, was_waiting_on))

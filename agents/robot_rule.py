@@ -47,9 +47,9 @@ class RobotParams:
     """Settings of the robot rule; defaults are DESIGN section 8's."""
 
     refractory: int = 300           # cycles after a change before the next crossover
-    mutation_period: int = 300      # cycles after a mutation before the next; p(R) is per period
+    mutation_period: int = 100      # cycles after a mutation before the next; p(R) is per period
     evaluation: int = 100           # cycles of fitness estimate needed before a mutation
-    p_min: float = 0.02             # mutation probability of the best robots
+    p_min: float = 1e-4             # mutation probability (per period) of the best robots
     k: float = 3.0                  # steepness of the mutation probability in the fitness
     r_max: float = 0.0045           # m per cycle at full speed: 0.3 m/s x 15 ms
     handshake_timeout: int = 4      # cycles a proposer waits for the accept

@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from bus.keys import check_actor_name, check_run_id
-from experiments import demo, swarm
+from experiments import demo, swarm, sweep
 from experiments.args import Parser, UsageError, endpoint
 from experiments.runner import SIGNALS
 
@@ -77,6 +77,7 @@ def build_parser() -> Parser:
     parser = Parser(prog="evomas", description="Distributed evolutionary robotics laboratory.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     swarm.add_parser(sub)
+    sweep.add_parser(sub)
     demo.add_parser(sub)
     p = sub.add_parser("replay", help="open a recording in the rerun viewer")
     p.add_argument("file", type=Path)

@@ -15,6 +15,15 @@ something within ``sense_range``, or both sides do (a passage too narrow to pass
 *left*/*right* for the side whose rays see something; otherwise *no obstacle*. Rays, not
 nearest points, so that a corner straight ahead reads "front" (nearest points put its two
 walls on the sides and the robot dithers).
+
+Why the IR misses echoes by default (``miss_rate = 0.6``): with perfect sensing a robot that
+turns away from what it sees never touches anything, so the "jammed" word of the chromosome
+is never used, never selected, and the population drifts instead of converging on table 3.
+With unreliable echoes good robots still run into things now and then (0.7 % of their cycles
+jammed here), a jammed robot that does not back away stays stuck (a head-on contact blocks
+both translation and rotation), and the jam word is selected like the others. Measured with
+fixed chromosomes (4 robots, 5000 cycles, mean R / R_max): optimum 0.93, "always turn left"
+0.89, jammed -> forward 0.27, side -> forward 0.07.
 """
 
 from __future__ import annotations
@@ -45,13 +54,14 @@ class ArenaParams:
     speed: float = 0.3                   # m/s, limited as on the real robots (section 3.6)
     wheel_base: float = 0.10             # turning in place at 2 v / wheel_base rad/s
     dt: float = 0.015                    # the 15 ms sensorimotor cycle
-    sense_range: float = 0.10            # obstacle sensing, from the robot's edge
+    sense_range: float = 0.10            # obstacle sensing of the front rays, from the robot's edge
+    side_range: float = 0.10             # obstacle sensing of the side rays
     robot_sense_range: float = 0.10      # how far another robot is seen (a smaller, moving reflector)
     jam_gap: float = 0.006               # more than one cycle's travel (4.5 mm)
     jam_half_angle: float = np.pi / 2    # a contact within this bearing of the heading jams
     ir_range: float = 0.5                # robot-to-robot IR, centre to centre, line of sight
     sense_noise: float = 0.0             # probability that a state reading is replaced at random
-    miss_rate: float = 0.0               # probability that the IR misses every echo in a cycle
+    miss_rate: float = 0.6               # probability that the IR misses every echo in a cycle (see below)
     map_cell: float = 0.05               # explored-area map resolution
 
     @property
@@ -201,7 +211,7 @@ def _near_pairs(params: ArenaParams, arena: Arena, pos: np.ndarray, solid: np.nd
     at which the thing is seen, for obstacles and other solid robots alike: everything
     farther cannot be sensed and is skipped.
     """
-    r, reach = params.robot_radius, params.sense_range
+    r, reach = params.robot_radius, max(params.sense_range, params.side_range)
     bo, io, ko = np.nonzero(_obstacle_d2(arena, pos) < (arena.radii + r + reach) ** 2)
     near = max(params.robot_sense_range, params.jam_gap)
     close = (rr_d2 < (2 * r + near) ** 2) & solid[:, None, :] & _others(pos.shape[1])
@@ -210,7 +220,7 @@ def _near_pairs(params: ArenaParams, arena: Arena, pos: np.ndarray, solid: np.nd
     i = np.concatenate([io, ir])
     centre = np.concatenate([arena.centers[ko], pos[br, jr]])
     radius = np.concatenate([arena.radii[ko], np.full(len(jr), r)])
-    seen_at = np.concatenate([np.full(len(ko), reach), np.full(len(jr), params.robot_sense_range)])
+    seen_at = np.concatenate([np.full(len(ko), np.inf), np.full(len(jr), params.robot_sense_range)])
     return b, i, centre, radius, seen_at
 
 
@@ -243,11 +253,11 @@ def _ray_directions(heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _ray_ranges(params: ArenaParams, pos: np.ndarray, heading: np.ndarray, pairs) -> np.ndarray:
     """(B, N, S) free distance from the robot's edge along each IR ray (``SENSOR_BEARINGS``),
-    capped at ``sense_range``: walls, obstacles and other robots all reflect."""
-    r, cap = params.robot_radius, params.sense_range
-    ranges = np.full(heading.shape + (len(SENSOR_BEARINGS),), cap)
+    capped at each ray's range (:func:`ray_caps`): walls, obstacles and other robots reflect."""
+    r, cap = params.robot_radius, ray_caps(params)
+    ranges = np.broadcast_to(cap, heading.shape + cap.shape).copy()
     x, y = pos[..., 0], pos[..., 1]
-    margin = r + cap
+    margin = r + cap.max()
     wb, wi = np.nonzero((x < margin) | (x > params.width - margin) | (y < margin) | (y > params.height - margin))
     if len(wb):  # only robots near a wall can see it
         ux, uy = _ray_directions(heading[wb, wi])
@@ -265,7 +275,7 @@ def _ray_ranges(params: ArenaParams, pos: np.ndarray, heading: np.ndarray, pairs
         disc = proj**2 - (wx**2 + wy**2 - radius[:, None] ** 2)
         t = np.where((disc >= 0) & (proj > 0), proj - np.sqrt(np.maximum(disc, 0.0)), np.inf)
         gap = t - r
-        np.minimum.at(ranges, (b, i), np.where(gap < seen_at[:, None], gap, cap))
+        np.minimum.at(ranges, (b, i), np.where(gap < np.minimum(seen_at[:, None], cap), gap, cap))
     return ranges
 
 
@@ -278,9 +288,14 @@ _LEFT = _BEARINGS_DEG > 20
 _RIGHT = _BEARINGS_DEG < -20
 
 
+def ray_caps(params: ArenaParams) -> np.ndarray:
+    """(S,) range of each ray: ``sense_range`` in front, ``side_range`` on the sides."""
+    return np.where(_FRONT, params.sense_range, params.side_range)
+
+
 def classify(params: ArenaParams, ranges: np.ndarray, jammed: np.ndarray) -> np.ndarray:
     """Table 1 state from the rays ``(B, N, S)`` and the contact mask ``(B, N)``."""
-    seen = ranges < params.sense_range
+    seen = ranges < ray_caps(params)
     left = (seen & _LEFT).any(axis=-1)
     right = (seen & _RIGHT).any(axis=-1)
     state = np.where(left, LEFT_OBSTACLE, np.where(right, RIGHT_OBSTACLE, NO_OBSTACLE))

@@ -1,0 +1,88 @@
+"""Benchmark of the swarm: actor runs against real time, and the batch kernel.
+
+- ``realtime_factor_N``: a lockstep run of N robot processes for ``--ticks`` cycles;
+  (cycles x 15 ms) / wall time of the world's tick loop (the baseline is real time itself).
+- ``late_fraction_16``: the realtime clock at 15 ms with 16 robot processes; late actions /
+  (cycles x robots).
+- ``kernel_robot_steps_per_s``: the batch kernel's stepping (``--runs`` runs of ``--kernel-robots``
+  robots), set-up excluded; ``kernel_ratio`` is that over the 1 M/s target.
+
+Usage: ``python bench/swarm.py [--ticks 2000]``; the last line is JSON. Medians of ``--repeat`` runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from dataclasses import asdict
+from pathlib import Path
+from tempfile import TemporaryDirectory
+
+import numpy as np
+
+from bus.keys import robot_name
+from bus.launcher import ActorSpec
+from experiments.runner import run_experiment
+from experiments.swarm_kernel import SwarmSettings, _Batch
+
+SETTINGS = SwarmSettings()
+CYCLE_S = 0.015
+
+
+def actor_run(n: int, ticks: int, clock: str, record: bool) -> dict:
+    names = [robot_name(i) for i in range(n)]
+    world = ActorSpec("world", "world.swarm_actor", {
+        "actors": names, "slots": n, "seed": 1, "arena": asdict(SETTINGS.arena), "max_ticks": ticks,
+        "until_converged": False, "clock": clock, "period_s": CYCLE_S})
+    robot = {"seed": 1, "robot": asdict(SETTINGS.robot)}
+    with TemporaryDirectory() as tmp:
+        result = run_experiment("bench", {name: [] for name in names}, world,
+                                [ActorSpec(name, "agents.robot_actor", robot) for name in names],
+                                recordings=Path(tmp), record=record, progress=False)
+    return result.summary
+
+
+def realtime_factor(n: int, ticks: int, record: bool) -> float:
+    s = actor_run(n, ticks, "lockstep", record)
+    return s["ticks"] * CYCLE_S / s["wall_s"]
+
+
+def late_fraction(n: int, ticks: int) -> float:
+    s = actor_run(n, ticks, "realtime", False)
+    return s["late"] / (s["ticks"] * n)
+
+
+def kernel_rate(runs: int, robots: int, ticks: int) -> float:
+    batch = _Batch(SETTINGS, np.arange(runs, dtype=np.uint64), np.full(runs, robots))
+    start = time.perf_counter()
+    for tick in range(ticks):
+        batch.step(tick)
+    return runs * robots * ticks / (time.perf_counter() - start)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ticks", type=int, default=2000)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--runs", type=int, default=200)
+    ap.add_argument("--kernel-robots", type=int, default=10)
+    ns = ap.parse_args()
+
+    def med(fn, *args):
+        return statistics.median(fn(*args) for _ in range(ns.repeat))
+
+    out = {
+        "realtime_factor_4": med(realtime_factor, 4, ns.ticks, False),
+        "realtime_factor_4_recorded": med(realtime_factor, 4, ns.ticks, True),
+        "realtime_factor_32": med(realtime_factor, 32, ns.ticks // 4, False),
+        "late_fraction_16": med(late_fraction, 16, ns.ticks // 2),
+        "kernel_robot_steps_per_s": med(kernel_rate, ns.runs, ns.kernel_robots, 300),
+    }
+    out["kernel_ratio"] = out["kernel_robot_steps_per_s"] / 1e6
+    print(json.dumps({k: round(v, 4) for k, v in out.items()}))
+
+
+if __name__ == "__main__":
+    main()

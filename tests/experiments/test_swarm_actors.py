@@ -1,0 +1,95 @@
+"""The swarm over real robot processes and a real router: equal to the kernel, fault tolerant."""
+
+import numpy as np
+import pytest
+
+from agents import messages  # noqa: F401  (the test decodes telemetry)
+from bus.keys import robot_name
+from bus.launcher import ActorSpec
+from experiments.runner import run_experiment
+from experiments.swarm_kernel import SwarmSettings, simulate
+from world.arena import ArenaParams
+
+pytestmark = pytest.mark.timeout(300)
+SETTINGS = SwarmSettings()
+
+
+def swarm_specs(n, seed, ticks, slots=None, until_converged=False, trace=None, **world_extra):
+    from dataclasses import asdict
+    names = [robot_name(i) for i in range(n)]
+    slots = slots or n
+    world = ActorSpec("world", "world.swarm_actor", {
+        "actors": names, "slots": slots, "seed": seed, "arena": asdict(SETTINGS.arena), "max_ticks": ticks,
+        "until_converged": until_converged, **({"trace_path": str(trace)} if trace else {}), **world_extra})
+    robot = {"seed": seed, "robot": asdict(SETTINGS.robot)}
+    topology = {robot_name(i): [] for i in range(slots)}
+    return topology, world, [ActorSpec(n, "agents.robot_actor", robot) for n in names], robot
+
+
+def test_lockstep_actor_run_equals_the_kernel(tmp_path):
+    seed, ticks = 11, 3000
+    topology, world, robots, _ = swarm_specs(4, seed, ticks, trace=tmp_path / "trace.npz")
+    result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False)
+    actors = np.load(tmp_path / "trace.npz")
+    kernel = simulate(SETTINGS, [seed], 4, ticks, trace=True)
+    assert result.summary["ticks"] == ticks and actors["pos"].shape == (ticks, 4, 2)
+    np.testing.assert_array_equal(actors["pos"], np.array(kernel.trace["pos"]))
+    np.testing.assert_array_equal(actors["heading"], np.array(kernel.trace["heading"]))
+    np.testing.assert_array_equal(actors["chrom"], np.array(kernel.trace["chrom"]))
+    np.testing.assert_array_equal(actors["event"], np.array(kernel.trace["event"]))
+    assert np.array(kernel.trace["event"]).any(), "the window must contain GA events to compare"
+    assert result.recording is not None and result.recording.exists()
+
+
+def test_a_robot_killed_mid_handshake_leaves_its_partner_whole(tmp_path, run_id):
+    """Realtime at 50 ms per cycle so that a handshake lasts long enough to be cut."""
+    import threading
+    import time
+
+    import zenoh
+
+    from bus.codec import Decoder
+    from bus.config import client_config
+    from bus.launcher import Launcher
+
+    small = {"width": 1.0, "height": 1.0, "n_obstacles": 0}
+    arena = {**__import__("dataclasses").asdict(ArenaParams()), **small}
+    topology, world, robots, robot = swarm_specs(3, 5, 2000, clock="realtime", period_s=0.05, arena=arena)
+    fast = {"seed": 5, "robot": {**robot["robot"], "refractory": 10}}
+    robots = [ActorSpec(r.name, r.module, fast) for r in robots]
+    waiting = []
+    seen = threading.Event()
+    with Launcher(run_id, topology, tmp_path / "rec", record=False) as launcher:
+        decode = Decoder(run_id)
+
+        def on_telemetry(sample):
+            msg = decode(sample.payload.to_bytes())
+            if msg is not None and msg.body["partner"] >= 0 and msg.body["event"] == 0 and not seen.is_set():
+                waiting.append((launcher.keys.name_of(str(sample.key_expr)), msg.body["partner"], msg.tick,
+                                msg.body["crossovers"], msg.body["chrom"].copy()))
+                seen.set()
+
+        with zenoh.open(client_config(launcher.endpoint, "launcher", launcher.passwords["launcher"])) as spy:
+            spy.declare_subscriber(launcher.keys.all_leaves("robot", "telemetry"), on_telemetry)
+            for spec in (world, *robots):
+                launcher.spawn(spec)
+            launcher.wait_alive(["world", *topology])
+            assert seen.wait(60), "no handshake began"
+            proposer, partner, tick, crossovers, chrom = waiting[0]
+            killed_at = time.monotonic()
+            launcher.kill(robot_name(partner))
+            assert launcher.wait_for(lambda: any(e.kind == "dead" and e.name == robot_name(partner)
+                                                 for e in launcher.events), 5)
+            dead = next(e for e in launcher.events if e.kind == "dead" and e.name == robot_name(partner))
+            assert dead.time - killed_at < 0.1
+            time.sleep(0.5)  # ten cycles: past the handshake timeout
+            final = []
+            spy.declare_subscriber(launcher.keys.telemetry(proposer),
+                                   lambda s: final.append(decode(s.payload.to_bytes())))
+            assert launcher.wait_for(lambda: len(final) >= 2, 10)
+            assert launcher.procs[proposer].poll() is None, "the partner's death must not kill the proposer"
+    last = final[-1].body
+    assert last["partner"] != partner  # no longer engaged with the dead robot
+    assert last["crossovers"] - crossovers in (0, 1)
+    if last["crossovers"] == crossovers and last["mutations"] == 0:
+        np.testing.assert_array_equal(last["chrom"], chrom)  # aborted: unchanged
