@@ -160,6 +160,7 @@ class SwarmWorld(ClockedWorld):
         return {**super().summary(), "converged_at": self.converged_at, "crossovers": int(self.counts[:, 0].sum()),
                 "mutations": int(self.counts[:, 1].sum()), "policies": policies,
                 "optimal": {robot_name(i): bool(is_optimal(self.chrom[i])) for i in np.flatnonzero(live)},
+                "changes": {robot_name(i): self.counts[i].tolist() for i in np.flatnonzero(self.state.solid[0] | live)},
                 "dead": self.dead, "joined": self.joined,
                 "explored_fraction": float(self.explored.mean())}
 

@@ -55,3 +55,38 @@ def test_demo_with_a_scheduled_kill_finishes(tmp_path):
     assert done.returncode == 0, done.stderr
     answers = int(done.stdout.split(" answers")[0].rsplit(" ", 1)[1])
     assert 400 + 100 <= answers < 800
+
+
+@pytest.mark.parametrize("args", [
+    ["swarm", "--robots", "0"],
+    ["swarm", "--kill", "robot/9@10"],
+    ["swarm", "--join", "x@5"],
+    ["swarm", "--dead", "zombie"],
+    ["swarm", "--obstacles", "99"],
+    ["sweep", "--robots", "5-2"],
+    ["sweep", "--runs", "0"],
+])
+def test_bad_swarm_arguments_give_one_line_and_exit_2(tmp_path, args):
+    test_bad_arguments_give_one_line_and_exit_2(tmp_path, args)
+
+
+def test_swarm_survives_a_kill_and_a_join_and_records_them(tmp_path):
+    done = evomas("swarm", "--robots", "3", "--ticks", "2500", "--no-until-converged", "--kill", "robot/1@800",
+                  "--join", "1@1200", "--no-progress", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "robot/1 died at cycle" in done.stdout and "robot/3 joined at cycle" in done.stdout
+    assert "2500 cycles" in done.stdout
+    (rrd,) = (tmp_path / "recordings").iterdir()
+    shown = evomas("inspect", str(rrd), cwd=tmp_path).stdout
+    for entity in ("/arena/robots", "/events", "/fraction_optimal", "/fitness/robot/3", "/explored"):
+        assert entity in shown, shown
+
+
+def test_sweep_writes_figure4_csv_and_png(tmp_path):
+    done = evomas("sweep", "--robots", "1-3", "--runs", "2", "--budget", "400", "--no-progress",
+                  "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    rows = (tmp_path / "out" / "figure4_runs.csv").read_text().splitlines()
+    assert rows[0].startswith("robots,seed,cycles,converged") and len(rows) == 1 + 3 * 2
+    assert (tmp_path / "out" / "figure4.png").stat().st_size > 1000
+    assert "the shape of figure 4" in done.stdout or "need at least 3 sizes" in done.stdout
