@@ -20,7 +20,7 @@ with the action of tick t arrives with the sensing of tick t+1, so it takes thre
 So a robot is never engaged with two partners, and changes its chromosome once or not at all.
 Mutation (DESIGN section 8, and the chapter's conditions "not performed a previous mutation
 recently and fitness low"): once ``mutation_period`` cycles have passed since its last
-mutation and ``evaluation`` cycles since its last change of any kind, a free robot mutates one
+mutation and ``evaluation`` cycles since its chromosome last changed, a free robot mutates one
 word with probability p(R) per mutation period (a hazard of p(R) / mutation_period per cycle).
 The mutation clock is not reset by crossovers: otherwise two poor robots that keep crossing
 over would never mutate. A crossover or a mutation resets eq. 1.
@@ -47,10 +47,10 @@ class RobotParams:
     """Settings of the robot rule; defaults are DESIGN section 8's."""
 
     refractory: int = 300           # cycles after a change before the next crossover
-    mutation_period: int = 100      # cycles after a mutation before the next; p(R) is per period
-    evaluation: int = 100           # cycles of fitness estimate needed before a mutation
+    mutation_period: int = 200      # cycles after a mutation before the next; p(R) is per period
+    evaluation: int = 400           # cycles of fitness estimate needed before a mutation
     p_min: float = 1e-4             # mutation probability (per period) of the best robots
-    k: float = 3.0                  # steepness of the mutation probability in the fitness
+    k: float = 2.0                  # steepness of the mutation probability in the fitness
     r_max: float = 0.0045           # m per cycle at full speed: 0.3 m/s x 15 ms
     handshake_timeout: int = 4      # cycles a proposer waits for the accept
     crossover_mode: str = "uniform"  # or "copy" (whole-chromosome ablation)
@@ -68,6 +68,7 @@ class Brain:
     fitness: np.ndarray
     steps: np.ndarray
     since: np.ndarray
+    since_cross: np.ndarray
     since_mutation: np.ndarray
     partner: np.ndarray
     timer: np.ndarray
@@ -100,7 +101,8 @@ def new_brains(params: RobotParams, seed, ids: np.ndarray) -> Brain:
     ids = np.asarray(ids, dtype=np.int64)
     seed = np.broadcast_to(np.asarray(seed, dtype=np.uint64), ids.shape).copy()
     z = np.zeros(ids.shape, dtype=np.int64)
-    return Brain(ids, seed, initial_chromosomes(seed, ids, params.init), np.zeros(ids.shape), z, z, z, z - 1, z, z, z)
+    chrom = initial_chromosomes(seed, ids, params.init)
+    return Brain(ids, seed, chrom, np.zeros(ids.shape), z, z, z, z, z - 1, z, z, z)
 
 
 def _pick(mask: np.ndarray, inbox: Messages) -> tuple[np.ndarray, np.ndarray]:
@@ -115,18 +117,23 @@ def _at(idx: np.ndarray) -> tuple:
 
 
 def _changed(brain: Brain, changed: np.ndarray, make_chrom) -> Brain:
-    """Apply new chromosomes where ``changed``, resetting eq. 1 and the refractory clock.
+    """Apply a crossover or mutation where ``changed``.
 
-    ``make_chrom(rows)`` builds the new chromosomes of those rows only: most cycles change
-    nobody, and the draws are keyed per robot, so computing just these rows is exact.
+    The refractory clock restarts at every operation; eq. 1 and the evaluation clock restart
+    only where the chromosome really changed: two identical robots that cross over keep the
+    same policy, and resetting its estimate would let such a pair (stuck side by side) cross
+    every refractory period and never mutate. ``make_chrom(rows)`` builds the new chromosomes
+    of those rows only: most cycles change nobody, and the draws are keyed per robot, so
+    computing just these rows is exact.
     """
     rows = np.nonzero(changed)
     if not len(rows[0]):
         return brain
     chrom = brain.chrom.copy()
     chrom[rows] = make_chrom(rows)
-    return replace(brain, chrom=chrom, fitness=np.where(changed, 0.0, brain.fitness),
-                   steps=np.where(changed, 0, brain.steps), since=np.where(changed, 0, brain.since))
+    new = (chrom != brain.chrom).any(axis=-1)
+    return replace(brain, chrom=chrom, fitness=np.where(new, 0.0, brain.fitness), steps=np.where(new, 0, brain.steps),
+                   since=np.where(new, 0, brain.since), since_cross=np.where(changed, 0, brain.since_cross))
 
 
 def _crossing(p: RobotParams, b: Brain, their: np.ndarray, r_their: np.ndarray, tick: int):
@@ -196,9 +203,10 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     ``(B,)`` and the event code ``(B,)`` (EV_*).
     """
     fitness, steps = update_fitness(brain.fitness, brain.steps, forward)
-    b = replace(brain, fitness=fitness, steps=steps, since=brain.since + 1, since_mutation=brain.since_mutation + 1)
+    b = replace(brain, fitness=fitness, steps=steps, since=brain.since + 1, since_cross=brain.since_cross + 1,
+                since_mutation=brain.since_mutation + 1)
     b, crossed, aborted = _finish_handshakes(params, b, inbox, tick)
-    free = (b.partner < 0) & ~crossed & (b.since >= params.refractory)
+    free = (b.partner < 0) & ~crossed & (b.since_cross >= params.refractory)
     b, outbox, accepted = _answer_or_propose(params, b, inbox, tick, free)
     b, mutated = _mutations(params, b, tick, (b.partner < 0) & ~crossed & ~accepted)
     event = np.where(accepted, EV_ACCEPTED, np.where(crossed, EV_CROSSED, np.where(

@@ -53,6 +53,7 @@ class ArenaParams:
     robot_radius: float = 0.065          # 13 cm diameter (section 3.2)
     speed: float = 0.3                   # m/s, limited as on the real robots (section 3.6)
     wheel_base: float = 0.10             # turning in place at 2 v / wheel_base rad/s
+    reverse_turn: float = 0.0            # "go backward" may turn at this fraction of that rate
     dt: float = 0.015                    # the 15 ms sensorimotor cycle
     sense_range: float = 0.10            # obstacle sensing of the front rays, from the robot's edge
     side_range: float = 0.10             # obstacle sensing of the side rays
@@ -110,32 +111,44 @@ def make_arena(params: ArenaParams, seed: int) -> Arena:
     return Arena(np.array(centers, dtype=np.float64).reshape(-1, 2), np.array(radii, dtype=np.float64))
 
 
+def _first_fit(params: ArenaParams, cand: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> int:
+    """Index of the first candidate centre ``cand (A, 2)`` where a robot fits, or -1."""
+    r = params.robot_radius
+    x, y = cand[:, 0], cand[:, 1]
+    inside = (x >= r) & (x <= params.width - r) & (y >= r) & (y <= params.height - r)
+    d2 = (cand[:, None, 0] - centers[:, 0]) ** 2 + (cand[:, None, 1] - centers[:, 1]) ** 2
+    ok = inside & (d2 >= (radii + r + params.jam_gap) ** 2).all(axis=1)
+    return int(np.argmax(ok)) if ok.any() else -1
+
+
 def place_robots(params: ArenaParams, arena: Arena, seed: int, ids, taken=()) -> tuple[np.ndarray, np.ndarray]:
     """Free, non-overlapping poses for robots ``ids`` (in order), away from ``taken`` positions.
 
-    Returns ``pos (n, 2)`` and ``heading (n,)``; draws are keyed by (seed, robot id, attempt).
+    Returns ``pos (n, 2)`` and ``heading (n,)``. Robot ``rid`` takes the first of its keyed
+    draws (seed, rid, attempt) that fits; attempts are tried 64 at a time.
     """
-    centers = list(arena.centers) + list(taken)
-    radii = list(arena.radii) + [params.robot_radius] * len(taken)
+    centers = np.concatenate([arena.centers, np.asarray(taken, float).reshape(-1, 2)])
+    radii = np.concatenate([arena.radii, np.full(len(centers) - len(arena.radii), params.robot_radius)])
     pos, heading = [], []
     for rid in ids:
-        for attempt in range(100_000):
-            u = rng.uniform(seed, rid, attempt, rng.PLACE, np.arange(3))
-            p = np.array([u[0] * params.width, u[1] * params.height])
-            if _fits(p, params.robot_radius, params, centers, radii, params.jam_gap):
+        for first in range(0, 100_000, 64):
+            u = rng.uniform(seed, rid, np.arange(first, first + 64)[:, None], rng.PLACE, np.arange(3))
+            k = _first_fit(params, u[:, :2] * [params.width, params.height], centers, radii)
+            if k >= 0:
                 break
         else:
             raise ValueError("no free place left in the arena for another robot")
-        centers.append(p)
-        radii.append(params.robot_radius)
+        p = u[k, :2] * [params.width, params.height]
+        centers = np.concatenate([centers, p[None]])
+        radii = np.append(radii, params.robot_radius)
         pos.append(p)
-        heading.append((u[2] * 2 - 1) * np.pi)
+        heading.append((u[k, 2] * 2 - 1) * np.pi)
     return np.array(pos).reshape(-1, 2), np.array(heading)
 
 
 def _velocities(params: ArenaParams, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     v = np.array([params.speed, 0.0, 0.0, -params.speed, 0.0])[action]  # index -1: stopped
-    w = np.array([0.0, -1.0, 1.0, 0.0, 0.0])[action] * 2 * params.speed / params.wheel_base
+    w = np.array([0.0, -1.0, 1.0, -params.reverse_turn, 0.0])[action] * 2 * params.speed / params.wheel_base
     return v, w
 
 
@@ -161,18 +174,22 @@ def _obstacle_d2(arena: Arena, pos: np.ndarray) -> np.ndarray:
 
 
 def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
-         action: np.ndarray, jammed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+         action: np.ndarray, jammed: np.ndarray, rr_d2: np.ndarray | None = None,
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One cycle of differential-drive motion with collisions.
 
     A translation is applied only if the new disc overlaps no wall, obstacle, or other solid
-    robot (at its old or its new place), so no two bodies ever overlap. Rotation in place
-    applies unless the robot is ``jammed`` (pressed against something in its front half, its
-    skirt cannot slide: only backing away frees it). Returns ``pos'``, ``heading'`` and the
-    encoders' forward distance of the cycle ``(B, N)`` in metres (negative when going
-    backward, 0 when blocked or turning).
+    robot (at its old or its new place), so no two bodies ever overlap. Rotation applies
+    unless the robot is ``jammed`` (pressed against something in its front half, its skirt
+    cannot slide) and does not actually move: only backing away frees it. "Go backward"
+    reverses straight by default; ``reverse_turn`` > 0 makes it an arc (a setting: measured
+    here, an arc lets "side -> forward" chromosomes escape their collisions almost for free,
+    which flattens the top of the fitness landscape, so the default stays straight).
+    Returns ``pos'``, ``heading'`` and the encoders' forward distance of the cycle ``(B, N)``
+    in metres (negative when going backward, 0 when blocked or turning). ``rr_d2`` may pass
+    in :func:`robot_d2` of ``pos`` when the caller has it already.
     """
     v, w = _velocities(params, action)
-    new_heading = np.angle(np.exp(1j * (heading + np.where(jammed, 0.0, w) * params.dt)))
     dist = v * params.dt
     prop = pos + np.stack([dist * np.cos(heading), dist * np.sin(heading)], axis=-1)
     r = params.robot_radius
@@ -180,18 +197,21 @@ def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray
     ok = solid & (v != 0) & (px >= r) & (px <= params.width - r) & (py >= r) & (py <= params.height - r)
     if len(arena.radii):
         ok &= (_obstacle_d2(arena, prop) >= (arena.radii + r) ** 2).all(axis=-1)
-    return np.where((ok & _robots_clear(params, pos, prop, solid))[..., None], prop, pos), new_heading, \
-        np.where(ok, dist, 0.0)
+    moved = ok & _robots_clear(params, pos, prop, solid, robot_d2(pos) if rr_d2 is None else rr_d2)
+    turned = np.where(~jammed | moved, w, 0.0)  # pressed against something, only a real move turns
+    new_heading = np.angle(np.exp(1j * (heading + turned * params.dt)))
+    return np.where(moved[..., None], prop, pos), new_heading, np.where(moved, dist, 0.0)
 
 
-def _robots_clear(params: ArenaParams, pos: np.ndarray, prop: np.ndarray, solid: np.ndarray) -> np.ndarray:
+def _robots_clear(params: ArenaParams, pos: np.ndarray, prop: np.ndarray, solid: np.ndarray,
+                  rr_d2: np.ndarray) -> np.ndarray:
     """(B, N) robot i's proposed disc overlaps no other solid robot's old or proposed disc.
 
     Only pairs closer than two radii plus two steps can meet within a cycle, so the exact test
     runs on those sparse pairs alone.
     """
     reach = 2 * params.robot_radius + 2 * params.step + 1e-9
-    b, i, j = np.nonzero((robot_d2(pos) < reach**2) & solid[:, None, :] & _others(pos.shape[1]))
+    b, i, j = np.nonzero((rr_d2 < reach**2) & solid[:, None, :] & _others(pos.shape[1]))
     limit = (2 * params.robot_radius) ** 2
     hit = (_pair_d2(prop[b, i], pos[b, j]) < limit) | (_pair_d2(prop[b, i], prop[b, j]) < limit)
     clear = np.ones(solid.shape, dtype=bool)

@@ -26,7 +26,8 @@ class SwarmState:
 
     ``solid``: the body is in the arena; ``talking``: its brain is alive (sends, receives, acts);
     ``last_action``: what a broken robot keeps doing; ``jammed``: the contact mask of the last
-    sensing, which stops rotation in the next move.
+    sensing, which stops rotation in the next move; ``rr_d2 (B, N, N)``: squared distances
+    between the robots' centres, kept so that each tick computes them once.
     """
 
     pos: np.ndarray
@@ -35,6 +36,7 @@ class SwarmState:
     talking: np.ndarray
     last_action: np.ndarray
     jammed: np.ndarray
+    rr_d2: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -55,7 +57,7 @@ def initial_state(params: ArenaParams, arena: Arena, seeds, n_slots: int, presen
         ids = np.flatnonzero(present[run])
         pos[run, ids], heading[run, ids] = place_robots(params, arena, int(seed), ids)
     return SwarmState(pos, heading, present.copy(), present.copy(), np.full((b, n_slots), -1),
-                      np.zeros((b, n_slots), dtype=bool))
+                      np.zeros((b, n_slots), dtype=bool), robot_d2(pos))
 
 
 def deliver(outbox: Messages, links: np.ndarray) -> Messages:
@@ -97,9 +99,9 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
                seeds, tick: int, dead_mode: str = "obstacle") -> tuple[SwarmState, Observation]:
     """Move with the actions of tick t, then sense and deliver for tick t+1."""
     act = effective_actions(s, actions, dead_mode)
-    pos, heading, forward = move(params, arena, s.pos, s.heading, s.solid, act, s.jammed)
-    s = replace(s, pos=pos, heading=heading, last_action=np.where(s.talking, actions, s.last_action))
+    pos, heading, forward = move(params, arena, s.pos, s.heading, s.solid, act, s.jammed, s.rr_d2)
     rr_d2 = robot_d2(pos)
+    s = replace(s, pos=pos, heading=heading, last_action=np.where(s.talking, actions, s.last_action), rr_d2=rr_d2)
     state, jammed = sense_all(params, arena, s, seeds, tick + 1, rr_d2)
     s = replace(s, jammed=jammed)
     links = ir_links(params, arena, pos, s.talking, rr_d2)
@@ -124,4 +126,4 @@ def add_robot(params: ArenaParams, arena: Arena, s: SwarmState, run: int, robot:
     pos[run, robot], heading[run, robot] = pos_new[0], heading_new[0]
     solid, talking = s.solid.copy(), s.talking.copy()
     solid[run, robot] = talking[run, robot] = True
-    return replace(s, pos=pos, heading=heading, solid=solid, talking=talking)
+    return replace(s, pos=pos, heading=heading, solid=solid, talking=talking, rr_d2=robot_d2(pos))

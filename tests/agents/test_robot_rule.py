@@ -64,7 +64,8 @@ def brains(chroms, fitness):
     b = R.new_brains(P, 1, np.arange(len(chroms)))
     from dataclasses import replace
     return replace(b, chrom=np.array(chroms, np.int64), fitness=np.array(fitness, float),
-                   steps=np.full(len(chroms), 100), since=np.full(len(chroms), 1000))
+                   steps=np.full(len(chroms), 100), since=np.full(len(chroms), 1000),
+                   since_cross=np.full(len(chroms), 1000))
 
 
 def exchange(outbox, links):

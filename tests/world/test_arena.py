@@ -7,7 +7,7 @@ from agents.robot_rule import Messages
 from world import arena as A
 from world.swarm import first_observation, initial_state, world_tick
 
-P = A.ArenaParams()
+P = A.ArenaParams(miss_rate=0.0)  # geometry first; the missed echoes have their own test
 EMPTY = A.Arena(np.zeros((0, 2)), np.zeros(0))
 
 
@@ -126,3 +126,16 @@ def test_sensor_noise_is_keyed_and_bounded():
     b, _ = A.sense(noisy, EMPTY, pos, head, solid, 1, np.arange(200), 7)
     np.testing.assert_array_equal(a, b)
     assert 0.2 < (a != A.NO_OBSTACLE).mean() < 0.6 and a.max() <= A.JAMMED
+
+
+def test_missed_echoes_read_no_obstacle_but_contact_still_jams():
+    lossy = A.ArenaParams(miss_rate=0.6)
+    n = 4000
+    ahead = np.stack([np.full(n, 2.0), np.full(n, 1.8)], -1)[None]
+    arena = A.Arena(np.array([[2.0 + P.robot_radius + 0.1 + 0.05, 1.8]]), np.array([0.1]))
+    state, _ = A.sense(lossy, arena, ahead, np.zeros((1, n)), np.zeros((1, n), bool), 3, np.arange(n), 0)
+    assert set(np.unique(state)) == {A.NO_OBSTACLE, A.FRONT_OBSTACLE}
+    assert (state == A.NO_OBSTACLE).mean() == pytest.approx(0.6, abs=0.03)
+    touching = np.array([[[P.width - P.robot_radius - 0.001, 1.8]]])
+    jam, _ = A.sense(lossy, A.Arena(np.zeros((0, 2)), np.zeros(0)), touching, np.zeros((1, 1)), np.ones((1, 1), bool))
+    assert jam[0, 0] == A.JAMMED
