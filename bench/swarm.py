@@ -15,17 +15,21 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
-import numpy as np
+# bench/bus.py would shadow the ``bus`` package: drop this folder from the path first.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent.resolve()]
 
-from bus.keys import robot_name
-from bus.launcher import ActorSpec
-from experiments.runner import run_experiment
-from experiments.swarm_kernel import SwarmSettings, _Batch
+import numpy as np  # noqa: E402
+
+from bus.keys import robot_name  # noqa: E402
+from bus.launcher import ActorSpec  # noqa: E402
+from experiments.runner import run_experiment  # noqa: E402
+from experiments.swarm_kernel import SwarmSettings, _Batch  # noqa: E402
 
 SETTINGS = SwarmSettings()
 CYCLE_S = 0.015

@@ -75,9 +75,13 @@ class Actor:
         """Last words before the session closes."""
 
     # ---- services for subclasses -------------------------------------------------------
-    def subscribe(self, key_expr: str) -> None:
-        """Receive data messages on ``key_expr`` (must lie inside what the ACL allows)."""
-        self._declared.append(self.session.declare_subscriber(key_expr, self._on_sample))
+    def subscribe(self, key_expr: str, remote_only: bool = False) -> None:
+        """Receive data messages on ``key_expr`` (must lie inside what the ACL allows).
+
+        ``remote_only`` skips this process's own puts (a session receives them otherwise).
+        """
+        origin = zenoh.Locality.REMOTE if remote_only else None
+        self._declared.append(self.session.declare_subscriber(key_expr, self._on_sample, allowed_origin=origin))
 
     def watch_liveliness(self, key_expr: str) -> None:
         """Receive ``on_liveliness`` for tokens on ``key_expr``, those already present too."""
@@ -98,6 +102,20 @@ class Actor:
         # BLOCK, not zenoh's default DROP: in a burst a full queue would silently lose messages.
         self.session.put(expr, encode(self.ctx.run, tick, type_, **body),
                          congestion_control=zenoh.CongestionControl.BLOCK)
+
+    def publish_many(self, batch: list[tuple[str, str, int, dict[str, Any]]]) -> None:
+        """Encode every ``(key, type, tick, body)`` first, then put them back to back.
+
+        Answers to the first puts arrive while the later ones go out; encoding everything
+        before the first put keeps this thread from competing for the GIL with zenoh's
+        receiving threads in the middle of the encoding work.
+        """
+        payloads = [(k, encode(self.ctx.run, tick, type_, **body)) for k, type_, tick, body in batch]
+        for key, payload in payloads:
+            expr = self._key_exprs.get(key)
+            if expr is None:
+                expr = self._key_exprs[key] = self.session.declare_keyexpr(key)
+            self.session.put(expr, payload, congestion_control=zenoh.CongestionControl.BLOCK)
 
     def stop(self) -> None:
         """Ask the actor to end (idempotent; safe from signal handlers)."""
@@ -143,6 +161,11 @@ class Actor:
     def _on_control(self, msg: Message) -> None:
         if msg.body["command"] == "stop":
             self.stop()
+        else:
+            self.on_control(msg.body["command"])
+
+    def on_control(self, command: str) -> None:
+        """A lifecycle request other than ``stop`` from the launcher (for example ``resume``)."""
 
     async def _heartbeat(self) -> None:
         key, seq = self.keys.heartbeat(self.name), 0

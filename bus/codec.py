@@ -84,10 +84,13 @@ def register(schema: Schema) -> Schema:
     return schema
 
 
+_DTYPE_NAMES = {np.dtype(name): name for name in ARRAY_DTYPES}  # dtype.name is slow (~8 us)
+
+
 def _encode_value(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         arr = np.ascontiguousarray(value)
-        return [arr.dtype.name, list(arr.shape), arr.tobytes()]
+        return [_DTYPE_NAMES.get(arr.dtype) or arr.dtype.name, list(arr.shape), arr.tobytes()]
     if isinstance(value, np.generic):
         return value.item()
     return value

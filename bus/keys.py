@@ -118,6 +118,14 @@ class Keys:
         """Every heartbeat of the run."""
         return f"{self.prefix}/**/heartbeat"
 
+    def kind_area(self, kind: str) -> str:
+        """``evo/<run>/<kind>/**``: every key of every actor of a kind."""
+        return f"{self.prefix}/{kind}/**"
+
+    def leaf_of(self, key: str) -> str:
+        """The last chunk of a key: ``evo/r/robot/3/act`` -> ``act``."""
+        return key.rsplit("/", 1)[-1]
+
     def all_leaves(self, kind: str, leaf: str) -> str:
         """``evo/<run>/<kind>/*/<leaf>``: one leaf of every actor of a kind."""
         return f"{self.prefix}/{kind}/*/{leaf}"

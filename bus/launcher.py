@@ -88,7 +88,7 @@ class Launcher:
         self._declared: list[Any] = []
         self._sock_dir: str | None = None
         self.merged: Path | None = None
-        self.tick, self.max_ticks = 0, 0
+        self.tick, self.max_ticks, self.held = 0, 0, False
         self._decode = Decoder(run, owner="launcher")
 
     # ---- start ------------------------------------------------------------------------
@@ -183,7 +183,7 @@ class Launcher:
     def _on_progress(self, sample: zenoh.Sample) -> None:
         msg = self._decode(sample.payload.to_bytes(), str(sample.key_expr))
         if msg is not None:
-            self.tick, self.max_ticks = msg.tick, msg.body["max_ticks"]
+            self.tick, self.max_ticks, self.held = msg.tick, msg.body["max_ticks"], msg.body["held"]
 
     def _on_beat(self, sample: zenoh.Sample) -> None:
         self._queue.put(Event(time.monotonic(), self.keys.name_of(str(sample.key_expr)), "beat"))
@@ -267,6 +267,12 @@ class Launcher:
             raise KeyError(f"no actor named {name!r}")
         if proc.poll() is None:
             proc.send_signal(sig)
+
+    def resume_world(self) -> None:
+        """Let a world held for an exact fault injection run on (see :mod:`world.clock`)."""
+        from bus.codec import encode
+
+        self._session.put(self.keys.control("world"), encode(self.run, self.tick, "control", command="resume"))
 
     def pid(self, name: str) -> int:
         return self.procs[name].pid

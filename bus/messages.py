@@ -7,4 +7,4 @@ CONTROL = register(Schema("control", {"command": Field("str", max_len=32)}))
 # The demo world publishes a tick with a value; each demo actor answers with value + its id.
 DEMO_TICK = register(Schema("demo_tick", {"value": Field("float")}))
 DEMO_ACT = register(Schema("demo_act", {"value": Field("float"), "name": Field("str", max_len=64)}))
-PROGRESS = register(Schema("progress", {"max_ticks": Field("int")}))
+PROGRESS = register(Schema("progress", {"max_ticks": Field("int"), "held": Field("bool")}))

@@ -78,18 +78,44 @@ def _fire(launcher: Launcher, item: Kill | Spawn) -> None:
         launcher.spawn(item.spec)
 
 
-def _supervise(launcher: Launcher, schedule: list[Kill | Spawn], show: bool, label: str) -> int:
+def _due(todo: list[Kill | Spawn], launcher: Launcher, exact: bool) -> list[Kill | Spawn]:
+    """Items whose tick has come; exact kills only while the world holds at their tick."""
+    return [k for k in todo if launcher.tick >= k.tick
+            and not (exact and isinstance(k, Kill) and not (launcher.held and launcher.tick == k.tick))]
+
+
+def _resume_when_dead(launcher: Launcher, killed: list[str]) -> None:
+    launcher.wait_for(lambda: not any(launcher.alive.get(n) for n in killed), 10)
+    launcher.resume_world()
+
+
+def _supervise(launcher: Launcher, schedule: list[Kill | Spawn], show: bool, label: str, exact: bool) -> int:
     todo = sorted(schedule, key=lambda k: k.tick)
+    resumed: set[int] = set()
     with _bar(show) as bar:
         task = bar.add_task(label, total=None)
         while launcher.procs["world"].poll() is None:
             launcher.poll()
-            while todo and launcher.tick >= todo[0].tick:
-                _fire(launcher, todo.pop(0))
+            due = _due(todo, launcher, exact)
+            for item in due:
+                todo.remove(item)
+                _fire(launcher, item)
+            if exact and launcher.held and launcher.tick not in resumed:
+                resumed.add(launcher.tick)
+                _resume_when_dead(launcher, [k.name for k in due if isinstance(k, Kill)])
             bar.update(task, completed=launcher.tick, total=launcher.max_ticks or None)
-            time.sleep(0.02)
+            time.sleep(0.002 if exact else 0.02)
         bar.update(task, completed=launcher.tick)
     return launcher.wait_exit("world")
+
+
+def _holds(kills: list[Kill | Spawn]) -> dict[str, list[str]]:
+    """The world's hold table: tick -> names of the actors killed before it."""
+    hold: dict[str, list[str]] = {}
+    for k in kills:
+        if isinstance(k, Kill):
+            hold.setdefault(str(k.tick), []).append(k.name)
+    return hold
 
 
 def run_experiment(experiment: str, topology: dict[str, list[str]], world: ActorSpec,
@@ -99,19 +125,23 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     """Start everything, supervise until the world exits, clean up, return the result.
 
     ``kills`` is the schedule of kills and late starts, fired as the world reaches their tick.
+    With the lockstep clock a kill is exact: the world holds before the kill's tick until the
+    actor is dead (see :mod:`world.clock`), so the run stays deterministic.
     """
     run = run or new_run_id(experiment)
     fd, summary_path = tempfile.mkstemp(prefix=f"{run}-", suffix=".json")
     os.close(fd)
-    world = ActorSpec(world.name, world.module,
-                      {**world.params, "summary_path": summary_path}, world.restart)
+    exact = world.params.get("clock", "lockstep") == "lockstep"
+    hold = {"hold": _holds(list(kills))} if exact else {}
+    world = ActorSpec(world.name, world.module, {**world.params, "summary_path": summary_path, **hold},
+                      world.restart)
     started = time.monotonic()
     try:
         with Launcher(run, topology, recordings, record, listen) as launcher:
             for spec in (world, *actors):
                 launcher.spawn(spec)
             launcher.wait_alive([world.name, *(a.name for a in actors)])
-            code = _supervise(launcher, list(kills), progress, experiment)
+            code = _supervise(launcher, list(kills), progress, experiment, exact)
             if code != 0:
                 raise RuntimeError(f"world exited with {code}:\n{launcher.log_tail('world')}")
         summary = json.loads(Path(summary_path).read_text())

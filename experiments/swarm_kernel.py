@@ -16,7 +16,7 @@ import numpy as np
 from agents.robot_rule import NONE, Brain, RobotParams, new_brains, robot_step
 from agents.swarm_ops import is_optimal
 from world.arena import ArenaParams, make_arena
-from world.swarm import Observation, first_observation, initial_state, world_tick
+from world.swarm import Observation, first_observation, initial_state, kill, world_tick
 
 
 @dataclass(frozen=True)
@@ -84,6 +84,12 @@ class _Batch:
         talking = self.world.talking
         return (is_optimal(self.brain.chrom) | ~talking).all(axis=1) & talking.any(axis=1)
 
+    def kill(self, run: int, robot: int) -> None:
+        """Robot ``robot`` of original run ``run`` dies (if that run is still active)."""
+        where = np.flatnonzero(self.active == run)
+        if len(where):
+            self.world = kill(self.world, int(where[0]), robot, self.settings.dead_mode)
+
     def drop(self, keep: np.ndarray) -> None:
         self.brain, self.world = _keep(self.brain, keep), _keep(self.world, keep)
         self.obs = Observation(self.obs.state[keep], self.obs.forward[keep], _keep(self.obs.inbox, keep))
@@ -100,11 +106,13 @@ def _record(out: KernelResult, batch: _Batch, which: np.ndarray, tick: int | Non
 
 
 def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bool = False,
-             on_tick: Callable[[int, int], None] | None = None) -> KernelResult:
+             on_tick: Callable[[int, int], None] | None = None,
+             kills: list[tuple[int, int, int]] = ()) -> KernelResult:
     """Run ``len(seeds)`` independent runs until every live robot is optimal, or ``max_ticks``.
 
     ``n_robots``: robots per run (an int or one per run); ``on_tick(tick, runs_left)`` reports
-    progress. With ``trace`` the runs are kept to the budget and run 0's trajectory is kept.
+    progress; ``kills``: (run, robot, tick) deaths, before that tick, as in an exact actor run.
+    With ``trace`` the runs are kept to the budget and run 0's trajectory is kept.
     """
     seeds = np.asarray(seeds, dtype=np.uint64)
     counts = np.broadcast_to(np.asarray(n_robots), seeds.shape)
@@ -113,6 +121,9 @@ def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bo
     out = KernelResult(np.full(r, -1), np.zeros(r, np.int64), np.zeros(r, np.int64), np.zeros((r, n, 5), np.int64))
     tr: dict[str, list[np.ndarray]] = {"pos": [], "heading": [], "chrom": [], "event": []}
     for tick in range(max_ticks):
+        for run, robot, when in kills:
+            if when == tick:
+                batch.kill(run, robot)
         event = batch.step(tick)
         out.ticks = tick + 1
         if trace:

@@ -28,14 +28,18 @@ BLOCK = 5  # group sizes simulated together (padding to the largest costs at mos
 
 
 def size_range(text: str) -> list[int]:
-    lo, sep, hi = text.partition("-")
-    try:
-        sizes = list(range(int(lo), int(hi) + 1)) if sep else [int(lo)]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"bad sizes {text!r}: expected N or LO-HI, e.g. 1-30") from None
-    if not sizes or sizes[0] < 1:
-        raise argparse.ArgumentTypeError(f"bad sizes {text!r}: expected N or LO-HI with 1 <= LO <= HI")
-    return sizes
+    """``LO-HI``, ``N`` or a comma list of those (``1-10,15,20,30``) -> sorted group sizes."""
+    sizes: set[int] = set()
+    for part in text.split(","):
+        lo, sep, hi = part.partition("-")
+        try:
+            sizes.update(range(int(lo), int(hi) + 1) if sep else [int(lo)])
+            ok = int(lo) >= 1 and (not sep or int(hi) >= int(lo))
+        except ValueError:
+            ok = False
+        if not ok:
+            raise argparse.ArgumentTypeError(f"bad sizes {text!r}: expected LO-HI, N or a comma list, e.g. 1-10,15,30")
+    return sorted(sizes)
 
 
 def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int, seed: int,

@@ -11,6 +11,12 @@ of its kind the tick's sensing, collects the actions, and steps its physics:
 
 Subclasses give :meth:`sense`, :meth:`step` and :meth:`finished`; the base counts ticks,
 late actions and deaths.
+
+Exact fault injection: ``params["hold"]`` maps ticks to actor names. Before such a tick the
+world reports itself held and waits; the launcher kills those actors and sends ``resume``;
+the world then waits until their liveliness tokens are gone and runs the tick without them.
+A lockstep run with kills is therefore as deterministic as one without (and equals the batch
+kernel given the same kill schedule).
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from bus.actor import Actor
 from bus.codec import Message
 
 START_TIMEOUT_S = 30.0
+PROGRESS_EVERY = 20  # ticks between progress reports to the launcher (holds report themselves)
 
 
 class ClockedWorld(Actor):
@@ -53,6 +60,8 @@ class ClockedWorld(Actor):
         self._task: asyncio.Task | None = None
         self.started_at = 0.0
         self.wall_s = 0.0
+        self.hold = {int(t): list(names) for t, names in p.get("hold", {}).items()}
+        self._resumed = asyncio.Event()
 
     # ---- for subclasses -------------------------------------------------------------------
     def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
@@ -78,7 +87,10 @@ class ClockedWorld(Actor):
 
     # ---- actor hooks ----------------------------------------------------------------------
     async def on_start(self) -> None:
-        self.subscribe(self.keys.all_leaves(self.kind, "act"))
+        # One subscription for everything the actors write: Zenoh keeps one sender's messages
+        # in order within a subscription, not across two, and the world relies on an actor's
+        # telemetry of tick t arriving before its action of tick t.
+        self.subscribe(self.keys.kind_area(self.kind), remote_only=True)
         self.watch_liveliness(self.keys.all_leaves(self.kind, "alive"))
         self._task = asyncio.create_task(self._run())
         self._task.add_done_callback(self._task_done)
@@ -91,10 +103,15 @@ class ClockedWorld(Actor):
         self._answered(name)
         self.actor_died(name)
 
+    def observe(self, name: str, key: str, msg: Message) -> None:
+        """A message from a live actor on a key other than ``act`` (telemetry, heartbeat)."""
+
     async def on_message(self, key: str, msg: Message) -> None:
         name = self.keys.name_of(key)
         if name not in self.live:
             return
+        if self.keys.leaf_of(key) != "act":
+            return self.observe(name, key, msg)
         self.unresponsive.discard(name)
         if self.clock == "realtime" or msg.tick == self.tick:
             self.actions[name] = msg
@@ -127,8 +144,8 @@ class ClockedWorld(Actor):
     def _publish_sense(self) -> list[str]:
         # Unresponsive actors still get their sensing, so that they can catch up.
         names = sorted(self.live)
-        for name, (type_, body) in self.sense(self.tick, names).items():
-            self.publish(self.keys.sense(name), type_, self.tick, **body)
+        self.publish_many([(self.keys.sense(name), type_, self.tick, body)
+                           for name, (type_, body) in self.sense(self.tick, names).items()])
         return names
 
     async def _lockstep_tick(self) -> None:
@@ -151,16 +168,32 @@ class ClockedWorld(Actor):
                          if n not in self.actions or self.actions[n].tick != self.tick)
         self.step(self.tick, {n: m for n, m in self.actions.items() if n in self.live})
 
+    def on_control(self, command: str) -> None:
+        if command == "resume":
+            self._resumed.set()
+
+    async def _held(self) -> None:
+        """Wait for the launcher's resume, then for the killed actors' tokens to go."""
+        self._resumed.clear()
+        self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks, held=True)
+        await asyncio.wait_for(self._resumed.wait(), START_TIMEOUT_S)
+        end = time.monotonic() + START_TIMEOUT_S
+        while set(self.hold[self.tick]) & self.live and time.monotonic() < end:
+            await asyncio.sleep(0.001)
+
     async def _run(self) -> None:
         await self._wait_for_expected()
         self.started_at = time.monotonic()
         while self.tick < self.max_ticks:
+            if self.tick in self.hold:
+                await self._held()
             if self.clock == "realtime":
                 await self._realtime_tick(self.started_at + (self.tick + 1) * self.period_s)
             else:
                 await self._lockstep_tick()
             self.tick += 1
-            self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks)
+            if self.tick % PROGRESS_EVERY == 0 or self.tick + 1 in self.hold:
+                self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks, held=False)
             if self.finished(self.tick):
                 break
         self.wall_s = time.monotonic() - self.started_at

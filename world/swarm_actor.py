@@ -65,13 +65,12 @@ class SwarmWorld(ClockedWorld):
 
     async def on_start(self) -> None:
         await super().on_start()
-        self.subscribe(self.keys.all_leaves(self.kind, "telemetry"))
         self.record.static()
 
-    async def on_message(self, key: str, msg: Message) -> None:
+    def observe(self, name: str, key: str, msg: Message) -> None:
         if msg.type != "robot_telemetry":
-            return await super().on_message(key, msg)
-        i = self.slot(self.keys.name_of(key))
+            return
+        i = self.slot(name)
         if i >= self.n_slots or not self.state.talking[0, i]:
             return
         self.chrom[i] = msg.body["chrom"]

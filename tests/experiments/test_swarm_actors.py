@@ -93,3 +93,21 @@ def test_a_robot_killed_mid_handshake_leaves_its_partner_whole(tmp_path, run_id)
     assert last["crossovers"] - crossovers in (0, 1)
     if last["crossovers"] == crossovers and last["mutations"] == 0:
         np.testing.assert_array_equal(last["chrom"], chrom)  # aborted: unchanged
+
+
+def test_an_exact_kill_keeps_the_actor_run_equal_to_the_kernel(tmp_path):
+    from experiments.runner import Kill
+
+    seed, ticks, when = 11, 2500, 1200
+    topology, world, robots, _ = swarm_specs(4, seed, ticks, trace=tmp_path / "trace.npz")
+    result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False,
+                            kills=[Kill("robot/2", when)])
+    actors = np.load(tmp_path / "trace.npz")
+    kernel = simulate(SETTINGS, [seed], 4, ticks, trace=True, kills=[(0, 2, when)])
+    assert result.summary["dead"] == [[when, "robot/2"]]
+    np.testing.assert_array_equal(actors["pos"], np.array(kernel.trace["pos"]))
+    np.testing.assert_array_equal(actors["chrom"], np.array(kernel.trace["chrom"]))
+    np.testing.assert_array_equal(actors["event"], np.array(kernel.trace["event"]))
+    pos = np.array(kernel.trace["pos"])
+    assert (pos[when:, 2] == pos[when, 2]).all()  # the dead robot is a stopped obstacle
+    assert actors["event"][when:, 2].sum() == 0 and actors["event"][when:].any()  # the others evolve on
