@@ -5,8 +5,12 @@
 - ``rtt_us``: median round trip between two evomas actors (asyncio shell, strict codec).
 - ``msgs_per_s``: one-way messages per second from one actor to another, counted at the
   receiver between its first and last message (``delivered`` says how many arrived).
+- ``*_p99_us``, ``rtt_max_us``: the tails. ``--gap-ms 15`` idles between round trips as a
+  realtime clock does: measured here, the tails then grow to tens of ms for bare zenoh too
+  (an OS socket pair stays under 1 ms), which is what the realtime clock's late actions are.
 
-Usage: ``python bench/bus.py [--rounds 2000] [--flood 100000]``; the last line is JSON.
+Usage: ``python bench/bus.py [--rounds 2000] [--flood 100000] [--gap-ms 0] [--listen tcp/H:P]``;
+the last line is JSON.
 """
 
 from __future__ import annotations
@@ -87,7 +91,12 @@ class PingActor(Actor):
         await asyncio.wait_for(self.pong_alive.wait(), 30)
         await asyncio.sleep(0.3)
         p = self.ctx.params
-        rtts = [await self.round_trip(i) for i in range(p["rounds"] + 200)][200:]
+        rtts = []
+        for i in range(p["rounds"] + 200):
+            rtts.append(await self.round_trip(i))
+            if p["gap_s"]:
+                await asyncio.sleep(p["gap_s"])
+        rtts = rtts[200:]
         key = self.keys.act(PING)
         for i in range(p["flood"]):
             self.publish(key, "demo_act", i, value=0.0, name="flood")
@@ -96,7 +105,9 @@ class PingActor(Actor):
         self.reply.clear()
         self.publish(key, "demo_act", 0, value=0.0, name="end")
         await asyncio.wait_for(self.reply.wait(), 60)
-        self.result.update(rtt_us=statistics.median(rtts) * 1e6, sent=p["flood"])
+        q = statistics.quantiles(rtts, n=100)
+        self.result.update(rtt_us=statistics.median(rtts) * 1e6, rtt_p99_us=q[98] * 1e6, rtt_max_us=max(rtts) * 1e6,
+                           sent=p["flood"])
         Path(p["out"]).write_text(json.dumps(self.result))
         self.stop()
 
@@ -110,7 +121,7 @@ def raw_pong(endpoint: str, user: str, password: str, run: str, rounds: int) -> 
             session.put(keys.act(PONG) + "/raw", sub.recv().payload)
 
 
-def raw_ping(session: zenoh.Session, run: str, rounds: int) -> float:
+def raw_ping(session: zenoh.Session, run: str, rounds: int, gap_s: float = 0.0) -> tuple[float, float]:
     keys = Keys(run)
     sub = session.declare_subscriber(keys.act(PONG) + "/raw")
     time.sleep(0.3)
@@ -121,11 +132,14 @@ def raw_ping(session: zenoh.Session, run: str, rounds: int) -> float:
         session.put(keys.act(PING) + "/raw", payload)
         sub.recv()
         rtts.append(time.perf_counter() - start)
+        if gap_s:
+            time.sleep(gap_s)
     sub.undeclare()
-    return statistics.median(rtts[200:]) * 1e6
+    rtts = rtts[200:]
+    return statistics.median(rtts) * 1e6, statistics.quantiles(rtts, n=100)[98] * 1e6
 
 
-def measure_raw(launcher: Launcher, rounds: int) -> float:
+def measure_raw(launcher: Launcher, rounds: int, gap_s: float = 0.0) -> tuple[float, float]:
     pw = launcher.passwords
     pong = subprocess.Popen([sys.executable, __file__, "--raw-pong", launcher.endpoint.locator,
                              "world", pw["world"], launcher.run, str(rounds + 200)],
@@ -133,7 +147,7 @@ def measure_raw(launcher: Launcher, rounds: int) -> float:
     try:
         assert pong.stdout.readline().strip() == "ready"
         with zenoh.open(client_config(launcher.endpoint, "launcher", pw["launcher"])) as s:
-            return raw_ping(s, launcher.run, rounds + 200)
+            return raw_ping(s, launcher.run, rounds + 200, gap_s)
     finally:
         pong.wait(30)
 
@@ -142,21 +156,25 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--rounds", type=int, default=2000)
     ap.add_argument("--flood", type=int, default=100_000)
+    ap.add_argument("--gap-ms", type=float, default=0.0, help="idle time between round trips")
     ap.add_argument("--raw-pong", nargs=5)
+    ap.add_argument("--listen", help="router endpoint (default: a Unix socket), e.g. tcp/127.0.0.1:7447")
     ns, rest = ap.parse_known_args()
     if ns.raw_pong:
         endpoint, user, password, run, rounds = ns.raw_pong
         return raw_pong(endpoint, user, password, run, int(rounds))
     out = Path(f"/tmp/evomas-bench-{uuid.uuid4().hex[:6]}.json")
-    with Launcher(f"bench-{uuid.uuid4().hex[:6]}", TOPOLOGY, record=False) as launcher:
-        raw = measure_raw(launcher, ns.rounds)
+    listen = Endpoint.parse(ns.listen) if ns.listen else None
+    with Launcher(f"bench-{uuid.uuid4().hex[:6]}", TOPOLOGY, record=False, listen=listen) as launcher:
+        raw, raw_p99 = measure_raw(launcher, ns.rounds, ns.gap_ms / 1e3)
         launcher.spawn(ActorSpec(PONG, __file__, {"role": "pong"}))
         launcher.spawn(ActorSpec(PING, __file__, {"role": "ping", "rounds": ns.rounds,
-                                                  "flood": ns.flood, "out": str(out)}))
+                                                  "flood": ns.flood, "out": str(out),
+                                                  "gap_s": ns.gap_ms / 1e3}))
         launcher.wait_exit(PING, 300)
     result = json.loads(out.read_text())
     out.unlink()
-    result.update(raw_rtt_us=raw, rtt_ratio=result["rtt_us"] / raw)
+    result.update(raw_rtt_us=raw, raw_rtt_p99_us=raw_p99, rtt_ratio=result["rtt_us"] / raw)
     print(json.dumps({k: round(v, 2) if isinstance(v, float) else v for k, v in result.items()}))
 
 
