@@ -89,19 +89,8 @@ class Actor:
         self._declared.append(sub)
 
     def publish(self, key: str, type_: str, tick: int, **body: Any) -> None:
-        """Encode and put one message on ``key``.
-
-        Plain ``session.put`` on a declared key expression, not a declared publisher: a
-        publisher only sends once it has seen a matching subscriber, and the ACL hides a
-        wildcard subscription such as the world's ``robot/*/act`` from a robot whose area
-        is ``robot/3/**``, so the publisher would drop everything.
-        """
-        expr = self._key_exprs.get(key)
-        if expr is None:
-            expr = self._key_exprs[key] = self.session.declare_keyexpr(key)
-        # BLOCK, not zenoh's default DROP: in a burst a full queue would silently lose messages.
-        self.session.put(expr, encode(self.ctx.run, tick, type_, **body),
-                         congestion_control=zenoh.CongestionControl.BLOCK)
+        """Encode and put one message on ``key``."""
+        self._put(key, encode(self.ctx.run, tick, type_, **body))
 
     def publish_many(self, batch: list[tuple[str, str, int, dict[str, Any]]]) -> None:
         """Encode every ``(key, type, tick, body)`` first, then put them back to back.
@@ -112,10 +101,18 @@ class Actor:
         """
         payloads = [(k, encode(self.ctx.run, tick, type_, **body)) for k, type_, tick, body in batch]
         for key, payload in payloads:
-            expr = self._key_exprs.get(key)
-            if expr is None:
-                expr = self._key_exprs[key] = self.session.declare_keyexpr(key)
-            self.session.put(expr, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+            self._put(key, payload)
+
+    def _put(self, key: str, payload: bytes) -> None:
+        """``session.put`` on a declared key expression, not a declared publisher: a
+        publisher only sends once it has seen a matching subscriber, and the ACL hides a
+        wildcard subscription such as the world's ``robot/**`` from a robot whose area is
+        ``robot/3/**``, so the publisher would drop everything. BLOCK, not zenoh's default
+        DROP: in a burst a full queue would silently lose messages."""
+        expr = self._key_exprs.get(key)
+        if expr is None:
+            expr = self._key_exprs[key] = self.session.declare_keyexpr(key)
+        self.session.put(expr, payload, congestion_control=zenoh.CongestionControl.BLOCK)
 
     def stop(self) -> None:
         """Ask the actor to end (idempotent; safe from signal handlers)."""

@@ -32,7 +32,7 @@ import zenoh
 
 from bus import messages  # noqa: F401  (registers the bus message types)
 from bus.acl import access_control, generate_passwords, write_credentials
-from bus.codec import Decoder
+from bus.codec import Decoder, encode
 from bus.config import Endpoint
 from bus.keys import Keys, user_of
 from bus.router import write_router_file
@@ -270,8 +270,6 @@ class Launcher:
 
     def resume_world(self) -> None:
         """Let a world held for an exact fault injection run on (see :mod:`world.clock`)."""
-        from bus.codec import encode
-
         self._session.put(self.keys.control("world"), encode(self.run, self.tick, "control", command="resume"))
 
     def pid(self, name: str) -> int:

@@ -24,7 +24,6 @@ from world.arena import ArenaParams
 from world.swarm import DEAD_MODES
 
 ACTION_NAMES = ("forward", "turn right", "turn left", "backward")
-STATE_NAMES = ("no obstacle", "left obstacle", "right obstacle", "front obstacle", "jammed")
 
 
 def join_spec(text: str) -> tuple[int, int]:

@@ -33,8 +33,8 @@ class DemoWorld(ClockedWorld):
         expected = tick * (tick + 1) / 2
         for name, msg in sorted(actions.items()):
             self.mismatches += msg.body["value"] != expected
-            self.recorder.log(tick, f"demo/{name}", rr.Scalars(msg.body["value"]))
-        self.recorder.log(tick, "demo/answers", rr.Scalars(float(len(actions))))
+            self.recorder.log(tick, f"world/answers/{name}", rr.Scalars(msg.body["value"]))
+        self.recorder.log(tick, "world/answer_count", rr.Scalars(float(len(actions))))
 
     def summary(self) -> dict[str, Any]:
         return {**super().summary(), "mismatches": self.mismatches}
