@@ -102,6 +102,7 @@ def build_parser() -> Parser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `evomas inspect ... | head` ends quietly
     parser = build_parser()
     ns = parser.parse_args(argv)
     if getattr(ns, "needs_file", False) and not ns.file.is_file():
@@ -117,5 +118,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     sys.exit(main())

@@ -1,10 +1,12 @@
 """What the swarm world records (DESIGN section 7), through the process's :class:`Recorder`.
 
 Static: the arena walls and obstacles. Per tick: robots as points with their heading, coloured
-by policy (the two optima share one colour), crossover links between partners, crossover and
-mutation events as a text log. Every ``series_every`` ticks: each robot's fitness and the
-fraction of live robots that carry an optimum. Every ``map_every`` ticks and at the end: the
-explored-area map of the chapter's figure 3 (white: visited).
+by policy (the two optima share one colour), sent in batches of ``batch`` ticks with
+``send_columns`` (one ``rr.log`` per tick and entity costs about 35 us); crossover links
+between partners, crossover and mutation events as a text log. Every ``series_every`` ticks:
+each robot's fitness and the fraction of live robots that carry an optimum. Every
+``map_every`` ticks and at the end: the explored-area map of the chapter's figure 3 (white:
+visited).
 """
 
 from __future__ import annotations
@@ -30,9 +32,10 @@ def policy_colour(chrom: np.ndarray) -> tuple[int, int, int]:
 
 class SwarmRecording:
     def __init__(self, recorder: Recorder, params: ArenaParams, arena: Arena, series_every: int = 10,
-                 map_every: int = 500) -> None:
+                 map_every: int = 500, batch: int = 50) -> None:
         self.rec, self.params, self.arena = recorder, params, arena
-        self.series_every, self.map_every = series_every, map_every
+        self.series_every, self.map_every, self.batch = series_every, map_every, batch
+        self._rows: list[tuple[int, np.ndarray, np.ndarray, list, list]] = []
 
     def static(self) -> None:
         p = self.params
@@ -69,10 +72,9 @@ class SwarmRecording:
         colours = [OPTIMAL_COLOUR if optimal[i] else policy_colour(chrom[i]) if live[i] else DEAD_COLOUR
                    for i in np.flatnonzero(solid)]
         labels = [f"robot/{i}" for i in np.flatnonzero(solid)]
-        r = self.params.robot_radius
-        self.rec.log(tick, "arena/robots", rr.Points2D(pos.copy(), radii=r, colors=colours, labels=labels))
-        self.rec.log(tick, "arena/headings", rr.Arrows2D(origins=pos.copy(), vectors=np.stack(
-            [np.cos(heading), np.sin(heading)], axis=-1) * 2 * r, colors=colours))
+        self._rows.append((tick, pos.copy(), np.array([np.cos(heading), np.sin(heading)]).T.copy(), colours, labels))
+        if len(self._rows) >= self.batch:
+            self.flush()
         self._events(tick, event, partner, state.pos[0])
         if tick % self.series_every == 0:
             for i in np.flatnonzero(live):
@@ -81,6 +83,23 @@ class SwarmRecording:
         if tick % self.map_every == 0:
             self.explored_map(tick, explored)
 
+    def flush(self) -> None:
+        """Send the buffered robot poses as columns, one row per tick."""
+        if not self._rows:
+            return
+        ticks = np.array([r[0] for r in self._rows])
+        lengths = [len(r[1]) for r in self._rows]
+        pos = np.concatenate([r[1] for r in self._rows]).reshape(-1, 2)
+        heads = np.concatenate([r[2] for r in self._rows]).reshape(-1, 2) * 2 * self.params.robot_radius
+        colours = np.array([c for r in self._rows for c in r[3]], dtype=np.uint8).reshape(-1, 3)
+        radii = np.full(len(pos), self.params.robot_radius)
+        labels = [label for r in self._rows for label in r[4]]
+        self.rec.send_columns("arena/robots", ticks, rr.Points2D.columns(
+            positions=pos, colors=colours, radii=radii, labels=labels).partition(lengths))
+        self.rec.send_columns("arena/headings", ticks, rr.Arrows2D.columns(
+            origins=pos, vectors=heads, colors=colours).partition(lengths))
+        self._rows = []
+
     def explored_map(self, tick: int, explored: np.ndarray) -> None:
         """The figure 3 map: white where a robot has been, dark elsewhere (row 0 at y = 0)."""
         image = np.where(explored[::-1], 255, 40).astype(np.uint8)
@@ -88,4 +107,5 @@ class SwarmRecording:
 
     def close(self, tick: int, explored: np.ndarray) -> None:
         if self.rec.enabled:
+            self.flush()
             self.explored_map(tick, explored)
