@@ -125,3 +125,32 @@ def test_sigint_to_the_cli_stops_every_process(recordings):
     leftovers = subprocess.run(["pgrep", "-f", pids_file.parent.name], capture_output=True, text=True)
     assert leftovers.stdout.strip() == "", leftovers.stdout
     assert os.path.getsize(recordings / f"{pids_file.parent.name}.rrd") > 0
+
+
+def test_an_actor_drops_bad_messages_logs_each_reason_once_and_keeps_working(run_id, recordings):
+    import threading
+
+    import msgpack
+    import zenoh
+
+    from bus.codec import encode
+    from bus.config import client_config
+
+    with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
+        launcher.spawn(ActorSpec("demo/0", "agents.echo"))
+        launcher.wait_alive(["demo/0"])
+        keys, answers = launcher.keys, threading.Event()
+        with zenoh.open(client_config(launcher.endpoint, "world", launcher.passwords["world"])) as world:
+            world.declare_subscriber(keys.act("demo/0"), lambda s: answers.set())
+            time.sleep(0.2)
+            garbage = [b"\xc1" * 5, b"", msgpack.packb({"v": 1}), encode("other-run", 0, "demo_tick", value=1.0),
+                       msgpack.packb({"v": 1, "run": run_id, "tick": 0, "type": "demo_tick",
+                                      "body": {"value": float("nan")}})]
+            for payload in garbage * 3:
+                world.put(keys.sense("demo/0"), payload)
+            world.put(keys.sense("demo/0"), encode(run_id, 1, "demo_tick", value=2.0))
+            assert answers.wait(5), "the actor must still answer a good message"
+        assert launcher.procs["demo/0"].poll() is None
+        log = launcher.log_tail("demo/0", 50)
+    for reason in ("not msgpack", "bad envelope", "wrong run", "not finite"):
+        assert log.count(reason) == 1, log
