@@ -85,8 +85,10 @@ def shape_holds(stats: list[dict], knee: int = 10) -> tuple[bool, str]:
     fall = np.polyfit(n[low], np.log(mean[low]), 1)[0]
     flat = np.polyfit(n[high], np.log(mean[high]), 1)[0]
     ok = fall < 0 and abs(flat) < abs(fall) / 3
+    censored = sum(s["runs"] - s["converged"] for s in stats)
+    caveat = f" ({censored} runs hit the budget: their sizes' means are lower bounds)" if censored else ""
     return ok, (f"log-mean slope {fall:+.3f} per robot up to {knee}, {flat:+.3f} beyond: "
-                f"{'the shape of figure 4 holds' if ok else 'the shape of figure 4 does NOT hold'}")
+                f"{'the shape of figure 4 holds' if ok else 'the shape of figure 4 does NOT hold'}{caveat}")
 
 
 def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str) -> list[Path]:
@@ -106,6 +108,9 @@ def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str) 
     n = [s["robots"] for s in stats]
     ax.errorbar(n, [s["mean"] for s in stats], yerr=[s["std"] for s in stats], fmt="o-", capsize=3, label="mean ± sd")
     ax.plot(n, [s["median"] for s in stats], "s--", alpha=0.6, label="median")
+    for st in stats:  # how many runs converged: the others count at the budget (a lower bound)
+        ax.annotate(f"{st['converged']}/{st['runs']}", (st["robots"], st["mean"]), textcoords="offset points",
+                    xytext=(4, 6), fontsize=7)
     ax.set_xlabel("number of robots")
     ax.set_ylabel("convergence time (cycles)")
     ax.set_title("Convergence time versus number of robots (chapter figure 4)")
