@@ -1,0 +1,52 @@
+"""The HRP-2-like body model against the reference file's own checks."""
+
+import numpy as np
+import pytest
+
+from world import humanoid as H
+
+BODY = H.hrp2()
+
+
+def test_the_table_has_30_joints_and_58_kg():
+    assert len(BODY.names) == 30 and BODY.total_mass == pytest.approx(58.0)
+    assert len(H.AGENTS) == 22 and len(set(H.AGENTS)) == 22
+    assert (BODY.lower < BODY.upper).all()
+
+
+def test_rotations_are_proper():
+    q = np.linspace(-3, 3, 7)
+    for axis in range(3):
+        r = H.rotation(axis, q)
+        np.testing.assert_allclose(r @ np.swapaxes(r, -1, -2), np.broadcast_to(np.eye(3), r.shape), atol=1e-12)
+        np.testing.assert_allclose(np.linalg.det(r), 1.0)
+    np.testing.assert_allclose(H.rotation(2, np.pi / 2) @ [1, 0, 0], [0, 1, 0], atol=1e-12)
+
+
+def test_half_sitting_matches_the_reference_checks():
+    q = H.half_sitting(BODY)[None]
+    frames = H.waist_frames(BODY, q)[0]
+    for side, y in (("LLEG_JOINT5", 0.095), ("RLEG_JOINT5", -0.095)):
+        sole = frames[BODY.index(side)][:3, :3] @ np.array(H.SOLE) + frames[BODY.index(side)][:3, 3]
+        assert sole[1] == pytest.approx(y, abs=1e-9)
+        assert -sole[2] == pytest.approx(0.648702, abs=2e-4)  # the waist height of S3
+    com = H.centre_of_mass(BODY, q)[0]
+    assert com[2] == pytest.approx(0.818, abs=0.005)  # the reference tuned the chest to about 0.818 m
+
+
+def test_the_left_sole_is_the_origin_and_the_right_leg_copies_the_left():
+    rng = np.random.default_rng(0)
+    q22 = rng.uniform(-0.3, 0.3, (5, 22))
+    q = H.full_posture(BODY, q22)
+    for i in range(6):
+        np.testing.assert_array_equal(q[:, BODY.index(f"RLEG_JOINT{i}")], q[:, BODY.index(f"LLEG_JOINT{i}")])
+    assert (q[:, BODY.index("HEAD_JOINT0")] == 0).all() and (q[:, BODY.index("HEAD_JOINT1")] == 0).all()
+    sole = H.sole_frame(BODY, q) @ H.waist_frames(BODY, q)[:, BODY.index("LLEG_JOINT5")]
+    np.testing.assert_allclose(sole[:, :3, :3] @ H.SOLE + sole[:, :3, 3], 0.0, atol=1e-12)
+
+
+def test_batched_kinematics_equal_one_by_one():
+    q = np.random.default_rng(1).uniform(-0.5, 0.5, (4, 30))
+    together = H.left_hand(BODY, q)
+    for k in range(4):
+        np.testing.assert_allclose(H.left_hand(BODY, q[k]), together[k:k + 1], atol=0, rtol=0)
