@@ -157,12 +157,17 @@ def sole_frame(body: Body, q: np.ndarray) -> np.ndarray:
     return np.linalg.inv(sole)
 
 
-def centre_of_mass(body: Body, q: np.ndarray) -> np.ndarray:
-    """(B, 3) whole-body centre of mass in the left-sole frame, waist link included."""
+def centre_of_mass_waist(body: Body, q: np.ndarray) -> np.ndarray:
+    """(B, 3) whole-body centre of mass in the waist frame, waist link included."""
     frames = waist_frames(body, q)
     points = np.einsum("bkij,kj->bki", frames[..., :3, :3], body.com) + frames[..., :3, 3]
     moment = (points * body.mass[None, :, None]).sum(axis=1) + WAIST_MASS * np.asarray(WAIST_COM)
-    com_waist = moment / body.total_mass
+    return moment / body.total_mass
+
+
+def centre_of_mass(body: Body, q: np.ndarray) -> np.ndarray:
+    """(B, 3) whole-body centre of mass in the left-sole frame, waist link included."""
+    com_waist = centre_of_mass_waist(body, q)
     w = sole_frame(body, q)
     return np.einsum("bij,bj->bi", w[:, :3, :3], com_waist) + w[:, :3, 3]
 
@@ -183,3 +188,25 @@ def half_sitting(body: Body) -> np.ndarray:
         q[body.index(f"RARM_JOINT{i}")] = HALF_SITTING_ARM[i]
         q[body.index(f"LARM_JOINT{i}")] = HALF_SITTING_ARM[i] * (-1 if i == 1 else 1)
     return q
+
+
+def _link(name: str, mass: float, com) -> str:
+    x, y, z = com
+    # FK and COM need mass and COM only; a small diagonal inertia keeps URDF readers happy.
+    return (f'  <link name="{name}"><inertial><origin xyz="{x} {y} {z}" rpy="0 0 0"/><mass value="{mass}"/>'
+            f'<inertia ixx="1e-6" ixy="0" ixz="0" iyy="1e-6" iyz="0" izz="1e-6"/></inertial></link>')
+
+
+def to_urdf(body: Body) -> str:
+    """The model as a URDF string: link ``WAIST`` and one link per joint, named like the joint."""
+    parts = ['<?xml version="1.0"?>', '<robot name="hrp2_like">', _link("WAIST", WAIST_MASS, WAIST_COM)]
+    for k, name in enumerate(body.names):
+        parent = "WAIST" if body.parent[k] < 0 else f"{body.names[body.parent[k]]}_LINK"
+        axis = " ".join("1" if i == body.axis[k] else "0" for i in range(3))
+        x, y, z = body.origin[k]
+        parts.append(_link(f"{name}_LINK", float(body.mass[k]), body.com[k]))
+        parts.append(f'  <joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{name}_LINK"/>'
+                     f'<origin xyz="{x} {y} {z}" rpy="0 0 0"/><axis xyz="{axis}"/>'
+                     f'<limit lower="{body.lower[k]}" upper="{body.upper[k]}" effort="100" velocity="10"/></joint>')
+    parts.append("</robot>")
+    return "\n".join(parts)

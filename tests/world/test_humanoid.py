@@ -50,3 +50,22 @@ def test_batched_kinematics_equal_one_by_one():
     together = H.left_hand(BODY, q)
     for k in range(4):
         np.testing.assert_allclose(H.left_hand(BODY, q[k]), together[k:k + 1], atol=0, rtol=0)
+
+
+def test_fk_and_com_agree_with_pinocchio_on_random_postures():
+    pin = pytest.importorskip("pinocchio")
+    model = pin.buildModelFromXML(H.to_urdf(BODY), pin.JointModelFreeFlyer())
+    data = model.createData()
+    rng = np.random.default_rng(2)
+    q = rng.uniform(BODY.lower, BODY.upper, (50, 30))
+    frames = H.waist_frames(BODY, q)
+    com = H.centre_of_mass_waist(BODY, q)
+    for b in range(len(q)):
+        q_pin = pin.neutral(model)
+        for k, name in enumerate(BODY.names):
+            q_pin[model.joints[model.getJointId(name)].idx_q] = q[b, k]
+        pin.forwardKinematics(model, data, q_pin)
+        for k, name in enumerate(BODY.names):
+            np.testing.assert_allclose(data.oMi[model.getJointId(name)].homogeneous, frames[b, k], atol=1e-9)
+        np.testing.assert_allclose(pin.centerOfMass(model, data, q_pin), com[b], atol=1e-9)
+    assert sum(inertia.mass for inertia in model.inertias) == pytest.approx(BODY.total_mass)
