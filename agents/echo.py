@@ -21,7 +21,7 @@ class EchoActor(Actor):
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
 
-    async def on_message(self, key: str, msg: Message) -> None:
+    def on_message(self, key: str, msg: Message) -> None:
         self.total += msg.body["value"]
         self.recorder.log(msg.tick, f"{self.name}/total", rr.Scalars(self.total))
         self.publish(self.keys.act(self.name), "demo_act", msg.tick, value=self.total,

@@ -55,7 +55,7 @@ class RobotActor(Actor):
             return was_waiting_on
         return int(self.brain.partner[0])
 
-    async def on_message(self, key: str, msg: Message) -> None:
+    def on_message(self, key: str, msg: Message) -> None:
         body = msg.body
         inbox = inbox_of(body)
         if inbox is None or not 0 <= body["state"] < N_STATES:

@@ -48,7 +48,7 @@ class PongActor(Actor):
         self.subscribe(self.keys.act(PING))
         self.flood_count, self.first = 0, 0.0
 
-    async def on_message(self, key: str, msg: Message) -> None:
+    def on_message(self, key: str, msg: Message) -> None:
         if msg.type == "demo_tick":
             self.publish(self.keys.act(PONG), "demo_tick", msg.tick, value=msg.body["value"])
         elif msg.body["name"] == "flood":
@@ -71,11 +71,11 @@ class PingActor(Actor):
         self.result: dict = {}
         asyncio.create_task(self.measure()).add_done_callback(self._task_done)
 
-    async def on_liveliness(self, name: str, alive: bool) -> None:
+    def on_liveliness(self, name: str, alive: bool) -> None:
         if alive:
             self.pong_alive.set()
 
-    async def on_message(self, key: str, msg: Message) -> None:
+    def on_message(self, key: str, msg: Message) -> None:
         if msg.type == "demo_act":
             self.result.update(msgs_per_s=msg.body["value"], delivered=msg.tick)
         self.reply.set()

@@ -1,8 +1,8 @@
 """The asyncio actor base: one process, one actor, one message at a time.
 
 Lifecycle (pykka-style hooks): ``on_start`` once the session, liveliness token and
-subscriptions exist; ``on_message(key, msg)`` for each decoded message, in arrival order,
-never two at once; ``on_liveliness(name, alive)`` when a watched token appears or goes;
+subscriptions exist; ``on_message(key, msg)`` (synchronous) for each decoded message, in
+arrival order, never two at once; ``on_liveliness(name, alive)`` when a watched token appears or goes;
 ``on_stop`` before the session closes. The liveliness token is declared after
 ``on_start``, so whoever sees it may rely on the actor's subscriptions. SIGTERM and
 SIGINT, a ``control`` message with ``stop``, the death of the parent process, or
@@ -10,7 +10,7 @@ SIGINT, a ``control`` message with ``stop``, the death of the parent process, or
 session hangs the process at exit).
 
 Zenoh callbacks run on zenoh's threads; they only append ``(kind, key, bytes)`` to a deque
-and wake the loop once per burst with ``call_soon_threadsafe``. The loop drains the deque,
+and schedule one drain per burst with ``call_soon_threadsafe``. The drain empties the deque,
 decodes strictly (bad messages are dropped and counted, see :mod:`bus.codec`) and dispatches.
 A heartbeat is published from the event loop, so a hung loop stops it even though zenoh's
 own threads keep the session (and its liveliness token) alive.
@@ -54,7 +54,6 @@ class Actor:
         self.session: zenoh.Session | None = None
         self._inbox: deque[tuple[int, str, Any]] = deque()
         self._wake_pending = False
-        self._wake = asyncio.Event()
         self._stopped = asyncio.Event()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._declared: list[Any] = []
@@ -65,10 +64,10 @@ class Actor:
     async def on_start(self) -> None:
         """Declare subscriptions and publish what starts the actor's work."""
 
-    async def on_message(self, key: str, msg: Message) -> None:
-        """Handle one decoded message."""
+    def on_message(self, key: str, msg: Message) -> None:
+        """Handle one decoded message (synchronously: it runs inside the loop's drain)."""
 
-    async def on_liveliness(self, name: str, alive: bool) -> None:
+    def on_liveliness(self, name: str, alive: bool) -> None:
         """A watched actor's liveliness token appeared (``alive``) or disappeared."""
 
     async def on_stop(self) -> None:
@@ -117,7 +116,6 @@ class Actor:
     def stop(self) -> None:
         """Ask the actor to end (idempotent; safe from signal handlers)."""
         self._stopped.set()
-        self._wake.set()
 
     @property
     def stopping(self) -> bool:
@@ -128,7 +126,7 @@ class Actor:
         self._inbox.append(item)
         if not self._wake_pending:
             self._wake_pending = True
-            self._loop.call_soon_threadsafe(self._wake.set)
+            self._loop.call_soon_threadsafe(self._drain)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         self._push((_DATA, str(sample.key_expr), sample.payload.to_bytes()))
@@ -137,23 +135,32 @@ class Actor:
         self._push((_LIVE, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
 
     # ---- event loop ---------------------------------------------------------------------
-    async def _dispatch(self) -> None:
-        while not self.stopping:
-            await self._wake.wait()
-            self._wake.clear()
-            self._wake_pending = False
+    def _drain(self) -> None:
+        """Handle everything the burst brought, in order, one message at a time.
+
+        A plain loop callback, not a task woken by an event: that saves one pass of the
+        event loop per message, which is most of the actor layer's share of a round trip.
+        """
+        self._wake_pending = False
+        try:
             while self._inbox and not self.stopping:
-                kind, key, value = self._inbox.popleft()
-                if kind == _LIVE:
-                    await self.on_liveliness(self.keys.name_of(key), value)
-                    continue
-                msg = self.decode(value, key)
-                if msg is None:
-                    continue
-                if msg.type == "control" and key == self.keys.control(self.name):
-                    self._on_control(msg)
-                else:
-                    await self.on_message(key, msg)
+                self._handle(*self._inbox.popleft())
+        except Exception as exc:  # a bug in a hook must end the process loudly, not silently
+            self.error = exc
+            log.error("%s: %r", self.name, exc, exc_info=exc)
+            self.stop()
+
+    def _handle(self, kind: int, key: str, value: Any) -> None:
+        if kind == _LIVE:
+            self.on_liveliness(self.keys.name_of(key), value)
+            return
+        msg = self.decode(value, key)
+        if msg is None:
+            return
+        if msg.type == "control" and key == self.keys.control(self.name):
+            self._on_control(msg)
+        else:
+            self.on_message(key, msg)
 
     def _on_control(self, msg: Message) -> None:
         if msg.body["command"] == "stop":
@@ -198,8 +205,7 @@ class Actor:
             # The token comes last: whoever sees it may rely on our subscriptions existing.
             self._declared.append(self.session.liveliness().declare_token(
                 self.keys.alive(self.name)))
-            tasks = [asyncio.create_task(c) for c in
-                     (self._dispatch(), self._heartbeat(), self._watch_parent())]
+            tasks = [asyncio.create_task(c) for c in (self._heartbeat(), self._watch_parent())]
             for task in tasks:
                 task.add_done_callback(self._task_done)
             await self._stopped.wait()

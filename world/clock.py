@@ -95,7 +95,7 @@ class ClockedWorld(Actor):
         self._task = asyncio.create_task(self._run())
         self._task.add_done_callback(self._task_done)
 
-    async def on_liveliness(self, name: str, alive: bool) -> None:
+    def on_liveliness(self, name: str, alive: bool) -> None:
         if alive:
             self.live.add(name)
             return
@@ -106,7 +106,7 @@ class ClockedWorld(Actor):
     def observe(self, name: str, key: str, msg: Message) -> None:
         """A message from a live actor on a key other than ``act`` (telemetry, heartbeat)."""
 
-    async def on_message(self, key: str, msg: Message) -> None:
+    def on_message(self, key: str, msg: Message) -> None:
         name = self.keys.name_of(key)
         if name not in self.live:
             return

@@ -79,11 +79,11 @@ class SwarmWorld(ClockedWorld):
         if msg.tick == self.tick:
             self.event[i], self.partner[i] = msg.body["event"], msg.body["partner"]
 
-    async def on_liveliness(self, name: str, alive: bool) -> None:
+    def on_liveliness(self, name: str, alive: bool) -> None:
         if alive and self.slot(name) < self.n_slots and not self.state.talking[0, self.slot(name)] \
                 and name not in self.expected and name not in self._joining:
             self._joining.append(name)
-        await super().on_liveliness(name, alive)
+        super().on_liveliness(name, alive)
 
     def actor_died(self, name: str) -> None:
         i = self.slot(name)
