@@ -41,11 +41,6 @@ def robot_name(robot_id: int) -> str:
     return f"robot/{int(robot_id)}"
 
 
-def joint_name(joint: str) -> str:
-    """The actor name of humanoid (or planar) joint agent ``joint``."""
-    return check_actor_name(f"joint/{joint}")
-
-
 @dataclass(frozen=True)
 class Keys:
     """Key builder for one run: ``Keys("demo-1").sense("robot/3") == "evo/demo-1/robot/3/sense"``."""

@@ -60,18 +60,9 @@ class Recorder:
         index = rr.TimeColumn(TIMELINE, sequence=np.array(ticks, dtype=np.int64, copy=True))
         self._stream.send_columns(entity, indexes=[index], columns=columns)
 
-    def scalars(self, tick: int, values: dict[str, float]) -> None:
-        """One scalar per series entity at ``tick``."""
-        for entity, value in values.items():
-            self.log(tick, entity, rr.Scalars(float(value)))
-
     def text(self, tick: int, entity: str, message: str, level: str = "INFO") -> None:
         """A text-log line (events: crossovers, mutations, kills)."""
         self.log(tick, entity, rr.TextLog(message, level=level))
-
-    def stream(self) -> rr.RecordingStream | None:
-        """The underlying stream, for archetypes with no helper here (blueprints)."""
-        return self._stream
 
     def close(self) -> None:
         """Flush and write the footer; safe to call twice."""
