@@ -172,6 +172,25 @@ def centre_of_mass(body: Body, q: np.ndarray) -> np.ndarray:
     return np.einsum("bij,bj->bi", w[:, :3, :3], com_waist) + w[:, :3, 3]
 
 
+def link_points(body: Body, q: np.ndarray) -> dict[str, np.ndarray]:
+    """Points of the posture ``q (B, 30)`` in the left-sole frame, for measures and drawing:
+    ``coms (B, 31, 3)`` every link's centre of mass (the waist last), ``joints (B, 30, 3)``,
+    ``right_sole (B, 3)`` and ``hand (B, 3)`` (m)."""
+    frames = waist_frames(body, q)
+    w = sole_frame(body, q)
+    frames = w[:, None] @ frames
+    coms = np.einsum("bkij,kj->bki", frames[..., :3, :3], body.com) + frames[..., :3, 3]
+    waist = w[:, :3, :3] @ np.asarray(WAIST_COM) + w[:, :3, 3]
+    return {"coms": np.concatenate([coms, waist[:, None]], axis=1), "joints": frames[..., :3, 3],
+            "right_sole": _point(frames[:, body.index("RLEG_JOINT5")], SOLE),
+            "hand": _point(frames[:, body.index("LARM_JOINT5")], LEFT_HAND)}
+
+
+def link_masses(body: Body) -> np.ndarray:
+    """(31,) the masses of :func:`link_points`' ``coms`` (kg)."""
+    return np.append(body.mass, WAIST_MASS)
+
+
 def left_hand(body: Body, q: np.ndarray) -> np.ndarray:
     """(B, 3) the left-hand point in the left-sole frame."""
     hand = _point(waist_frames(body, q)[:, body.index("LARM_JOINT5")], LEFT_HAND)
