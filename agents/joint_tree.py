@@ -205,3 +205,24 @@ def agent_posture(tree: JointTree, body: hm.Body, q30: np.ndarray) -> np.ndarray
     """(B, A) the agents' angles of a full posture ``q30 (B, 30)``."""
     q30 = np.atleast_2d(q30)
     return q30[:, [body.index(a) for a in tree.agents]]
+
+
+def make_tree(spec: dict) -> JointTree:
+    """The tree an experiment names: ``{"body": "hrp2"}`` or ``{"body": "planar", "lengths": [...]}``."""
+    if spec.get("body", "hrp2") == "planar":
+        return planar_tree(tuple(spec.get("lengths", (1.0, 1.0, 1.0))))
+    return hrp2_tree()
+
+
+def _grand(tree: JointTree, nodes: list[int], step) -> set[int]:
+    one = {m for k in nodes for m in step(k)}
+    return one | {m for k in one for m in step(k)}
+
+
+def neighbours(tree: JointTree, agent: int) -> tuple[set[int], set[int]]:
+    """The agents within two hops of ``agent``'s nodes: (parents and grandparents, whose
+    ``down`` it reads; children and grandchildren, whose ``up`` it reads), itself excluded."""
+    nodes = tree.hosted(agent)
+    above = _grand(tree, nodes, lambda k: [int(tree.parent[k])] if tree.parent[k] >= 0 else [])
+    below = _grand(tree, nodes, tree.children)
+    return ({int(tree.host[k]) for k in above} - {agent}, {int(tree.host[k]) for k in below} - {agent})

@@ -41,6 +41,11 @@ def robot_name(robot_id: int) -> str:
     return f"robot/{int(robot_id)}"
 
 
+def joint_name(agent: str) -> str:
+    """The actor name of a joint agent: ``LARM_JOINT0`` -> ``joint/LARM_JOINT0``."""
+    return check_actor_name(f"joint/{agent}")
+
+
 @dataclass(frozen=True)
 class Keys:
     """Key builder for one run: ``Keys("demo-1").sense("robot/3") == "evo/demo-1/robot/3/sense"``."""

@@ -16,12 +16,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 from bus.keys import check_actor_name, check_run_id
-from experiments import demo, swarm, sweep
+from experiments import demo, humanoid, swarm, sweep
 from experiments.args import Parser, UsageError, endpoint
 from experiments.runner import SIGNALS
 
 # Which module runs which kind of actor (for ``evomas actor KIND`` on another host).
-ACTOR_MODULES = {"robot": "agents.robot_actor", "demo": "agents.echo"}
+ACTOR_MODULES = {"robot": "agents.robot_actor", "joint": "agents.joint_actor", "demo": "agents.echo"}
 
 
 def cmd_replay(ns: argparse.Namespace) -> int:
@@ -78,6 +78,7 @@ def build_parser() -> Parser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     swarm.add_parser(sub)
     sweep.add_parser(sub)
+    humanoid.add_parser(sub)
     demo.add_parser(sub)
     p = sub.add_parser("replay", help="open a recording in the rerun viewer")
     p.add_argument("file", type=Path)

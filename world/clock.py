@@ -40,6 +40,9 @@ class ClockedWorld(Actor):
 
     kind = "actor"
     record_by_default = True
+    # None: every key of the kind (actions and telemetry); else only this leaf, e.g. "act",
+    # so that the world does not receive the traffic the actors exchange among themselves.
+    leaf: str | None = None
 
     def __init__(self, ctx: Any) -> None:
         super().__init__(ctx)
@@ -90,7 +93,8 @@ class ClockedWorld(Actor):
         # One subscription for everything the actors write: Zenoh keeps one sender's messages
         # in order within a subscription, not across two, and the world relies on an actor's
         # telemetry of tick t arriving before its action of tick t.
-        self.subscribe(self.keys.kind_area(self.kind), remote_only=True)
+        key = self.keys.kind_area(self.kind) if self.leaf is None else self.keys.all_leaves(self.kind, self.leaf)
+        self.subscribe(key, remote_only=True)
         self.watch_liveliness(self.keys.all_leaves(self.kind, "alive"))
         self._task = asyncio.create_task(self._run())
         self._task.add_done_callback(self._task_done)

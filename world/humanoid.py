@@ -174,14 +174,15 @@ def centre_of_mass(body: Body, q: np.ndarray) -> np.ndarray:
 
 def link_points(body: Body, q: np.ndarray) -> dict[str, np.ndarray]:
     """Points of the posture ``q (B, 30)`` in the left-sole frame, for measures and drawing:
-    ``coms (B, 31, 3)`` every link's centre of mass (the waist last), ``joints (B, 30, 3)``,
-    ``right_sole (B, 3)`` and ``hand (B, 3)`` (m)."""
+    ``coms (B, 31, 3)`` every link's centre of mass (the waist last), ``joints (B, 31, 3)``
+    every joint's origin (the waist's last), ``right_sole (B, 3)`` and ``hand (B, 3)`` (m)."""
     frames = waist_frames(body, q)
     w = sole_frame(body, q)
     frames = w[:, None] @ frames
     coms = np.einsum("bkij,kj->bki", frames[..., :3, :3], body.com) + frames[..., :3, 3]
     waist = w[:, :3, :3] @ np.asarray(WAIST_COM) + w[:, :3, 3]
-    return {"coms": np.concatenate([coms, waist[:, None]], axis=1), "joints": frames[..., :3, 3],
+    return {"coms": np.concatenate([coms, waist[:, None]], axis=1),
+            "joints": np.concatenate([frames[..., :3, 3], w[:, None, :3, 3]], axis=1),
             "right_sole": _point(frames[:, body.index("RLEG_JOINT5")], SOLE),
             "hand": _point(frames[:, body.index("LARM_JOINT5")], LEFT_HAND)}
 

@@ -1,0 +1,194 @@
+"""The joint actor: a thin asyncio shell around :mod:`agents.joint_rule`, one per agent.
+
+Each tick it gets its encoder (and, at the root, the target) on its own ``sense`` key. It
+hosts one tree node (a left-leg agent two: its own and the right-leg joint copying it) and
+plays the two waves of :mod:`agents.joint_rule` with its neighbours: ``up`` messages from
+its children, its own ``up`` to its parent, ``down`` from its parent, its own ``down`` to its
+children, then the speed command on ``act``. Messages of a tick may come before its encoder;
+they wait in a per-tick buffer.
+
+Healing: it also reads its grandparent's ``down`` and its grandchildren's ``up`` (the ACL
+allows two hops) and watches its neighbours' liveliness tokens. When a neighbour's agent
+dies its joint is braked by the world, so its last known local transform stays true; the
+actor then computes the dead node's messages itself, with the same rule functions, from the
+messages one hop further. The root (it receives the target and sums the body) and two
+adjacent dead agents are beyond this bridge.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from agents import joint_messages  # noqa: F401  (registers the joint message types)
+from agents.coefficients import load
+from agents.joint_rule import Global, ReachParams, Up, command, local, node_down, node_gradients, node_up, root_global
+from agents.joint_tree import make_tree, neighbours
+from bus.actor import Actor, run_actor
+from bus.codec import Message
+from bus.keys import joint_name
+from bus.session import parse_context
+
+_EYE = np.eye(4)[None]
+
+
+@dataclass
+class _Tick:
+    """What one tick has brought so far (node-indexed)."""
+
+    q: float | None = None
+    target: np.ndarray | None = None
+    glob: Global | None = None
+    ups: dict[int, Up] = field(default_factory=dict)
+    downs: dict[int, tuple[np.ndarray, Global]] = field(default_factory=dict)
+    mine: dict[int, tuple[np.ndarray, ...]] = field(default_factory=dict)  # T, dT, H, iT_n
+    grads: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+
+class JointActor(Actor):
+    """One joint agent: its encoder in, its speed command out, transforms with neighbours only."""
+
+    def __init__(self, ctx) -> None:
+        super().__init__(ctx)
+        p = ctx.params
+        self.tree = make_tree(p.get("tree", {}))
+        self.agent = self.tree.agents.index(self.name.split("/", 1)[1])
+        self.nodes = self.tree.hosted(self.agent)
+        self.params = ReachParams(**p.get("reach", {}))
+        alpha = (float(p.get("alpha_target", 1.0)), float(p.get("alpha_com", 1.0)))
+        if "params_file" in p:  # a coefficients file (evomas humanoid evolve), this agent's pair
+            alpha = load(Path(p["params_file"]), self.tree.agents).of(self.tree.agents[self.agent])
+        self.alpha = np.array([alpha[0]]), np.array([alpha[1]])
+        self.above, self.below = neighbours(self.tree, self.agent)
+        self.dead: set[int] = set()
+        self.last_local: dict[int, np.ndarray] = {}
+        self.ticks: dict[int, _Tick] = {}
+        self.done = -1
+
+    async def on_start(self) -> None:
+        self.subscribe(self.keys.sense(self.name))
+        for a in sorted(self.above | self.below):
+            name = joint_name(self.tree.agents[a])
+            if a in self.above:
+                self.subscribe(self.keys.down(name))
+            if a in self.below:
+                self.subscribe(self.keys.up(name))
+            self.watch_liveliness(self.keys.alive(name))
+
+    # ---- input -------------------------------------------------------------------------
+    def on_liveliness(self, name: str, alive: bool) -> None:
+        agent = self.tree.agents.index(name.split("/", 1)[1])
+        (self.dead.discard if alive else self.dead.add)(agent)
+        for tick in sorted(self.ticks):
+            self._advance(tick)
+
+    def _node_of(self, key: str, body: dict) -> int | None:
+        """The sender's node, if it is one the key's agent hosts (else the message is dropped)."""
+        sender = self.tree.agents.index(self.keys.name_of(key).split("/", 1)[1])
+        node = self.tree.nodes.index(body["node"]) if body["node"] in self.tree.nodes else -1
+        if node < 0 or self.tree.host[node] != sender:
+            self.decode.dropped["bad node"] += 1
+            return None
+        return node
+
+    def on_message(self, key: str, msg: Message) -> None:
+        if msg.tick <= self.done:
+            return
+        st, b = self.ticks.setdefault(msg.tick, _Tick()), msg.body
+        if msg.type == "joint_sense":
+            st.q, st.target = b["q"], b.get("target")
+        elif msg.type in ("joint_up", "joint_down") and (node := self._node_of(key, b)) is not None:
+            self.last_local[node] = b["local"][None]
+            if msg.type == "joint_up":
+                st.ups[node] = Up(b["moment"][None], b["chain"][None], b["local"][None])
+            else:
+                st.downs[node] = (b["frame"][None], Global(b["target"][None], b["hand"][None], b["com"][None],
+                                                            np.array([b["gamma"]]), np.array([b["reached"]])))
+        self._advance(msg.tick)
+
+    # ---- the waves ---------------------------------------------------------------------
+    def _dead_node(self, k: int) -> bool:
+        return int(self.tree.host[k]) in self.dead
+
+    def _up_of(self, c: int, st: _Tick) -> Up | None:
+        """Child ``c``'s up message, bridged from its children's if its agent is dead."""
+        if c in st.ups or not self._dead_node(c) or c not in self.last_local:
+            return st.ups.get(c)
+        grand = [st.ups.get(g) for g in self.tree.children(c)]
+        if any(u is None for u in grand):
+            return None
+        st.ups[c] = node_up(self.tree, c, self.last_local[c], grand)[0]
+        return st.ups[c]
+
+    def _down_of(self, p: int, st: _Tick) -> tuple[np.ndarray, Global] | None:
+        """Parent ``p``'s frame and the root's sums, bridged from the grandparent if ``p`` is dead."""
+        if p in st.downs or not self._dead_node(p) or p not in self.last_local:
+            return st.downs.get(p)
+        grand = int(self.tree.parent[p])
+        if grand < 0 or grand not in st.downs:
+            return None
+        frame, glob = st.downs[grand]
+        st.downs[p] = (node_down(frame, self.last_local[p]), glob)
+        return st.downs[p]
+
+    def _try_up(self, k: int, tick: int, st: _Tick) -> bool:
+        inputs = [self._up_of(c, st) for c in self.tree.children(k)]
+        if any(u is None for u in inputs) or (self.tree.parent[k] < 0 and st.target is None):
+            return False
+        t, dt = local(self.tree, k, np.array([st.q]))
+        up, subtree, to_hand = node_up(self.tree, k, t, inputs)
+        st.mine[k], st.ups[k] = (t, dt, subtree, to_hand), up
+        if self.tree.parent[k] >= 0:
+            self.publish(self.keys.up(self.name), "joint_up", tick, node=self.tree.nodes[k], moment=up.moment[0],
+                         chain=up.chain[0], local=t[0])
+        else:
+            st.glob = root_global(self.tree, self.params, up, st.target[None])
+        return True
+
+    def _try_down(self, k: int, tick: int, st: _Tick) -> bool:
+        p = int(self.tree.parent[k])
+        given = (_EYE, st.glob) if p < 0 else self._down_of(p, st)
+        if given is None or given[1] is None:
+            return False
+        (parent_frame, glob), (t, dt, subtree, to_hand) = given, st.mine[k]
+        frame = node_down(parent_frame, t)
+        st.downs[k] = (frame, glob)
+        if self.tree.children(k):
+            self.publish(self.keys.down(self.name), "joint_down", tick, node=self.tree.nodes[k], frame=frame[0],
+                         local=t[0], target=glob.target[0], hand=glob.hand[0], com=glob.com[0],
+                         gamma=float(glob.gamma[0]), reached=bool(glob.reached[0]))
+        st.grads[k] = node_gradients(self.tree, k, parent_frame, dt, subtree, to_hand, glob)
+        return True
+
+    def _advance(self, tick: int) -> None:
+        st = self.ticks.get(tick)
+        if st is None or st.q is None or tick <= self.done:
+            return
+        progress = True
+        while progress:
+            progress = False
+            for k in self.nodes:
+                if k not in st.mine:
+                    progress |= self._try_up(k, tick, st)
+                elif k not in st.grads:
+                    progress |= self._try_down(k, tick, st)
+        if len(st.grads) == len(self.nodes):
+            self._act(tick, st)
+
+    def _act(self, tick: int, st: _Tick) -> None:
+        g_target, g_com = np.zeros(1), np.zeros(1)
+        for k in self.nodes:  # node order, as the batch kernel sums them
+            g_target = g_target + st.grads[k][0]
+            g_com = g_com + st.grads[k][1]
+        glob = st.downs[self.nodes[0]][1]
+        dq = command(self.params, *self.alpha, glob, g_target, g_com)
+        self.publish(self.keys.act(self.name), "joint_act", tick, dq=float(dq[0]))
+        self.done = tick
+        self.ticks = {t: s for t, s in self.ticks.items() if t > tick}
+
+
+if __name__ == "__main__":
+    sys.exit(run_actor(JointActor(parse_context())))

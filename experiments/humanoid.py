@@ -1,0 +1,152 @@
+"""``evomas humanoid reach``: the HRP-2-like body as 22 joint processes plus the world (chapter 4.1-4.4).
+
+Defaults: half-sitting start, target (0.35, 0.25, 0.90) m in the left-sole frame (in front of
+the left shoulder), uniform coefficients (1, the Jacobian-transpose baseline), K_s = 2 /s,
+reached within 1 cm, the lockstep clock, at most 2000 cycles of 5 ms. ``--path line:X,Y,Z``
+moves the target to X,Y,Z and back, ``--path circle:R`` turns it on a vertical circle of
+radius R around the target; both once per ``--period`` cycles, and the run then lasts the
+whole budget and reports the mean tracking error.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import asdict
+from pathlib import Path
+
+from agents.coefficients import Coefficients, load
+from agents.joint_rule import ReachParams
+from agents.joint_tree import JointTree, hrp2_tree, make_tree, neighbours
+from bus.keys import joint_name
+from bus.launcher import ActorSpec
+from experiments.args import UsageError, add_run_options, positive_float, positive_int
+from experiments.runner import RunResult, run_experiment
+from world.reach import TargetPath
+
+DEFAULT_TARGET = (0.35, 0.25, 0.9)
+
+
+def point(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(abs(v) < 10 for v in values):
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z in metres, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def path_spec(text: str) -> tuple[str, str]:
+    kind, sep, arg = text.partition(":")
+    if kind not in ("line", "circle") or not sep:
+        raise argparse.ArgumentTypeError(f"bad path {text!r}: expected line:X,Y,Z or circle:RADIUS")
+    return kind, arg
+
+
+def target_path(ns: argparse.Namespace) -> TargetPath:
+    if ns.path is None:
+        return TargetPath("fixed", ns.target)
+    kind, arg = ns.path
+    try:
+        if kind == "line":
+            return TargetPath("line", ns.target, point(arg), period=ns.period)
+        return TargetPath("circle", centre=ns.target, radius=positive_float(arg), period=ns.period)
+    except argparse.ArgumentTypeError as err:
+        raise UsageError(f"--path: {err}") from None
+
+
+def topology(tree: JointTree) -> dict[str, list[str]]:
+    """Each joint may read the agents within two hops of its nodes (parents, children, and one
+    hop further for healing)."""
+    return {joint_name(a): sorted(joint_name(tree.agents[n]) for n in set().union(*neighbours(tree, i)))
+            for i, a in enumerate(tree.agents)}
+
+
+def coefficients(ns: argparse.Namespace, tree: JointTree) -> Coefficients:
+    if ns.params is None:
+        return Coefficients.uniform(tree.agents)
+    try:
+        return load(ns.params, tree.agents)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def failed_joints(text: str | None, tree: JointTree) -> list[str]:
+    names = [n for n in (text or "").split(",") if n]
+    unknown = [n for n in names if n not in tree.agents]
+    if unknown:
+        raise UsageError(f"--fail: unknown joint {unknown[0]!r} (one of {', '.join(tree.agents)})")
+    return names
+
+
+def run_body(experiment: str, spec: dict, coeffs: Coefficients, world: dict, ns: argparse.Namespace) -> RunResult:
+    """Start one world and one process per agent of the tree ``spec``; return the run's result."""
+    tree = make_tree(spec)
+    for kill in ns.kill:
+        if kill.name not in topology(tree):
+            raise UsageError(f"--kill names {kill.name}, not a joint of this body")
+    agent = {"tree": spec, "reach": world["reach"]}
+    actors = [ActorSpec(joint_name(a), "agents.joint_actor", {**agent, "alpha_target": coeffs.of(a)[0],
+                                                                "alpha_com": coeffs.of(a)[1]})
+              for a in tree.agents]
+    world_spec = ActorSpec("world", "world.humanoid_actor", {
+        "tree": spec, "actors": [a.name for a in actors], "clock": ns.clock, "period_s": ns.period_ms / 1e3, **world})
+    return run_experiment(experiment, topology(tree), world_spec, actors, recordings=ns.recordings, record=ns.record,
+                          kills=list(ns.kill), progress=ns.progress, listen=ns.listen)
+
+
+def run_reach(ns: argparse.Namespace) -> int:
+    tree = hrp2_tree()
+    path = target_path(ns)
+    reach = ReachParams(speed=ns.speed, reached=ns.threshold)
+    world = {"reach": asdict(reach), "target": asdict(path), "max_ticks": ns.ticks, "dt": ns.dt_ms / 1e3,
+             "until_reached": path.kind == "fixed", "failed": failed_joints(ns.fail, tree),
+             **({"trace_path": str(ns.trace)} if ns.trace else {})}
+    result = run_body("humanoid", {"body": "hrp2"}, coefficients(ns, tree), world, ns)
+    print_summary(result, path)
+    return 0
+
+
+def print_summary(result: RunResult, path: TargetPath) -> None:
+    s = result.summary
+    status = f"reached after {s['reached_at']} cycles" if s["reached_at"] else "not reached"
+    print(f"run {result.run}: {status} ({s['ticks']} cycles, {s['clock']}, {s['wall_s']:.1f} s wall, "
+          f"{s['ticks'] / max(s['wall_s'], 1e-9):.0f} cycles/s)")
+    print(f"  final distance {100 * s['distance']:.2f} cm, hand path {s['path_length']:.3f} m, "
+          f"energy (eq. 7) {s['energy']:.1f} J, smallest COM margin {100 * s['com_margin']:.1f} cm"
+          f"{' (outside the footprint: falls)' if s['com_margin'] < 0 else ''}, "
+          f"right-sole drift {100 * s['sole_drift']:.1f} cm")
+    if path.kind != "fixed":
+        print(f"  {path.kind} path: mean tracking error {100 * s['tracking_error']:.2f} cm")
+    for tick, name in s["dead"]:
+        print(f"  {name} died at cycle {tick}; its joint was braked")
+    if s["late"]:
+        print(f"  late or missing commands: {s['late']}")
+    if s["dropped"]:
+        print(f"  dropped messages: {s['dropped']}")
+    if result.recording:
+        print(f"recording: {result.recording}\n  replay: evomas replay {result.recording}")
+
+
+def add_body_options(p: argparse.ArgumentParser, ticks: int) -> None:
+    p.add_argument("--ticks", type=positive_int, default=ticks, help="cycle budget")
+    p.add_argument("--speed", type=positive_float, default=ReachParams.speed, help="K_s (1/s)")
+    p.add_argument("--threshold", type=positive_float, default=ReachParams.reached, help="reached within (m)")
+    p.add_argument("--dt-ms", type=positive_float, default=5.0, help="world time step (ms)")
+    p.add_argument("--period-ms", type=positive_float, default=5.0, help="realtime clock period (ms)")
+    p.add_argument("--trace", type=Path, help="write the joint trajectories (npz) here")
+    add_run_options(p)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
+    p = sub.add_parser("humanoid", help="the HRP-2-like body as 22 joint agents (chapter section 4)")
+    verbs = p.add_subparsers(dest="verb", required=True, parser_class=type(p))
+    r = verbs.add_parser("reach", help="reach a target (or follow a path) with the left hand")
+    r.add_argument("--target", type=point, default=DEFAULT_TARGET, metavar="X,Y,Z", help="m, left-sole frame")
+    r.add_argument("--params", type=Path, help="coefficients file (evomas humanoid evolve)")
+    r.add_argument("--path", type=path_spec, metavar="line:X,Y,Z|circle:R")
+    r.add_argument("--period", type=positive_int, default=800, help="cycles per path round trip or turn")
+    r.add_argument("--fail", metavar="JOINT[,JOINT...]", help="lock these actuators")
+    add_body_options(r, 2000)
+    r.set_defaults(func=run_reach)
+    return verbs
