@@ -226,3 +226,12 @@ def neighbours(tree: JointTree, agent: int) -> tuple[set[int], set[int]]:
     above = _grand(tree, nodes, lambda k: [int(tree.parent[k])] if tree.parent[k] >= 0 else [])
     below = _grand(tree, nodes, tree.children)
     return ({int(tree.host[k]) for k in above} - {agent}, {int(tree.host[k]) for k in below} - {agent})
+
+
+def wave_depth(tree: JointTree) -> int:
+    """Hops of one lockstep tick along its critical path: encoder, up wave to the root, down
+    wave to the deepest leaf, command (``2 * depth + 2``)."""
+    depth = np.zeros(len(tree.nodes), int)
+    for k in range(len(tree.nodes)):
+        depth[k] = 0 if tree.parent[k] < 0 else depth[tree.parent[k]] + 1
+    return 2 * int(depth.max()) + 2

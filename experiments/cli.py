@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from bus.keys import check_actor_name, check_run_id
-from experiments import demo, humanoid, swarm, sweep
+from experiments import demo, humanoid, planar, swarm, sweep
 from experiments.args import Parser, UsageError, endpoint
 from experiments.runner import SIGNALS
 
@@ -79,6 +79,7 @@ def build_parser() -> Parser:
     swarm.add_parser(sub)
     sweep.add_parser(sub)
     humanoid.add_parser(sub)
+    planar.add_parser(sub)
     demo.add_parser(sub)
     p = sub.add_parser("replay", help="open a recording in the rerun viewer")
     p.add_argument("file", type=Path)

@@ -13,7 +13,6 @@ flat.
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from experiments.args import positive_int
 from experiments.swarm_kernel import SwarmSettings, simulate
+from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
 
 BLOCK = 5  # group sizes simulated together (padding to the largest costs at most BLOCK - 1 slots)
@@ -92,18 +92,8 @@ def shape_holds(stats: list[dict], knee: int = 10) -> tuple[bool, str]:
 
 
 def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [out / "figure4_runs.csv", out / "figure4.csv", out / "figure4.png"]
-    for path, table in zip(paths[:2], (rows, stats), strict=True):
-        with path.open("w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=list(table[0]))
-            writer.writeheader()
-            writer.writerows(table)
+    plt = pyplot()
+    paths = [write_csv(out / "figure4_runs.csv", rows), write_csv(out / "figure4.csv", stats), out / "figure4.png"]
     fig, ax = plt.subplots(figsize=(7, 4.5))
     n = [s["robots"] for s in stats]
     ax.errorbar(n, [s["mean"] for s in stats], yerr=[s["std"] for s in stats], fmt="o-", capsize=3, label="mean ± sd")

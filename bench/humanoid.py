@@ -1,0 +1,124 @@
+"""Benchmark of the humanoid: the 22 joint processes, the batch kernel, one agent-style cycle.
+
+- ``actor_cycles_per_s``: a lockstep run of the 22 joint processes (target out of reach, so
+  it runs ``--ticks`` cycles), cycles / wall time of the world's tick loop; target 200 (5 ms).
+- ``hop_us``: the actor layer's one-way hop, measured in the same run: half the tick time of
+  a lockstep world with one echo actor (two hops per tick). ``hop_bound_cycles_per_s`` =
+  1 / (hop x wave depth), the depth being encoder + up wave + down wave + command;
+  ``actor_to_hop_bound`` is the ratio of the two.
+- ``kernel_us_per_robot_cycle``: the batch kernel (rule, integration, the world's measures)
+  over ``--batch`` rollouts, set-up excluded; target 20 us.
+- ``agent_cycle_ms``: one cycle of the whole body computed agent by agent (batch of one, every
+  node in turn, as the chapter's Matlab simulator did: 0.68 ms), with its breakdown into
+  kinematics, derivative, distances and command (``share_*``).
+
+Usage: ``python bench/humanoid.py``; the last line is JSON. Medians of ``--repeat`` runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent.resolve()]
+
+import numpy as np  # noqa: E402
+
+from agents import joint_rule as jr  # noqa: E402
+from agents.coefficients import Coefficients  # noqa: E402
+from agents.joint_tree import hrp2_tree, wave_depth  # noqa: E402
+from bus.launcher import ActorSpec  # noqa: E402
+from experiments.cli import build_parser  # noqa: E402
+from experiments.humanoid import run_body  # noqa: E402
+from experiments.humanoid_kernel import Humanoid, rollout  # noqa: E402
+from experiments.runner import run_experiment  # noqa: E402
+from world.reach import integrate  # noqa: E402
+
+UNREACHABLE = "1.5,0.25,0.9"
+
+
+def hop_s(ticks: int) -> float:
+    world = ActorSpec("world", "world.demo", {"actors": ["demo/0"], "max_ticks": ticks})
+    result = run_experiment("bench-hop", {"demo/0": []}, world, [ActorSpec("demo/0", "agents.echo")],
+                            record=False, progress=False)
+    return result.summary["wall_s"] / ticks / 2
+
+
+def actor_cycles_per_s(ticks: int) -> float:
+    ns = build_parser().parse_args(["humanoid", "reach", "--no-record", "--no-progress", "--target", UNREACHABLE])
+    world = {"reach": {}, "target": {"start": list(ns.target)}, "max_ticks": ticks}
+    s = run_body("bench-humanoid", {"body": "hrp2"}, Coefficients.uniform(hrp2_tree().agents), world, ns).summary
+    return s["ticks"] / s["wall_s"]
+
+
+def kernel_us(batch: int, cycles: int) -> float:
+    h = Humanoid()
+    rng = np.random.default_rng(0)
+    targets = np.array([0.35, 0.25, 0.9]) + rng.uniform(-0.15, 0.15, (batch, 3))
+    alphas = rng.uniform(-1, 1, (2, batch, 22))
+    start = time.perf_counter()
+    out = rollout(h, h.start(batch), targets, alphas[0], alphas[1], cycles, until_reached=False)
+    return (time.perf_counter() - start) / (out.cycles * batch) * 1e6
+
+
+def agent_cycle(cycles: int) -> dict[str, float]:
+    """The body cycle node by node at batch one, each phase timed (ms per cycle)."""
+    h = Humanoid()
+    tree, p = h.tree, h.params
+    q, target, ones = h.start(1), np.array([[1.5, 0.25, 0.9]]), np.ones((1, 22))
+    spent = dict.fromkeys(("kinematics", "derivative", "distances", "command"), 0.0)
+    for _ in range(cycles):
+        t0 = time.perf_counter()
+        loc = [jr.local(tree, k, q[:, tree.host[k]]) for k in range(len(tree.nodes))]
+        ups, inner = [None] * len(loc), [None] * len(loc)
+        for k in range(len(loc) - 1, -1, -1):
+            ups[k], *inner[k] = jr.node_up(tree, k, loc[k][0], [ups[c] for c in tree.children(k)])
+        frames = [None] * len(loc)
+        for k in range(len(loc)):
+            parent = np.eye(4)[None] if tree.parent[k] < 0 else frames[tree.parent[k]]
+            frames[k] = jr.node_down(parent, loc[k][0])
+        t1 = time.perf_counter()
+        glob = jr.root_global(tree, p, ups[0], target)
+        t2 = time.perf_counter()
+        grads = np.zeros((2, 1, 22))
+        for k in range(len(loc)):
+            parent = np.eye(4)[None] if tree.parent[k] < 0 else frames[tree.parent[k]]
+            gt, gc = jr.node_gradients(tree, k, parent, loc[k][1], *inner[k], glob)
+            grads[:, :, tree.host[k]] += gt, gc
+        t3 = time.perf_counter()
+        q = integrate(tree, q, jr.command(p, ones, ones, glob, grads[0], grads[1]), h.dt, np.zeros((1, 22), bool))
+        t4 = time.perf_counter()
+        for key, dt in zip(spent, (t1 - t0, t3 - t2, t2 - t1, t4 - t3), strict=True):
+            spent[key] += dt
+    total = sum(spent.values())
+    return {"agent_cycle_ms": total / cycles * 1e3, **{f"share_{k}": v / total for k, v in spent.items()}}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ticks", type=int, default=300)
+    ap.add_argument("--batch", type=int, default=1000)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    runs = []
+    for _ in range(args.repeat):
+        hop = hop_s(1000)
+        cps = actor_cycles_per_s(args.ticks)
+        bound = 1 / (hop * wave_depth(hrp2_tree()))
+        runs.append({"actor_cycles_per_s": cps, "hop_us": hop * 1e6, "hop_bound_cycles_per_s": bound,
+                     "actor_to_hop_bound": cps / bound, "kernel_us_per_robot_cycle": kernel_us(args.batch, 50),
+                     **agent_cycle(200)})
+        print(json.dumps({k: round(v, 4) for k, v in runs[-1].items()}), file=sys.stderr)
+    median = {k: round(statistics.median(r[k] for r in runs), 4) for k in runs[0]}
+    median["wave_depth"] = wave_depth(hrp2_tree())
+    median["kernel_ratio_to_20us"] = round(20 / median["kernel_us_per_robot_cycle"], 3)
+    median["agent_cycle_ratio_to_matlab_0.68ms"] = round(0.68 / median["agent_cycle_ms"], 3)
+    print(json.dumps(median))
+
+
+if __name__ == "__main__":
+    main()
