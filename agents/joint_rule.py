@@ -88,9 +88,16 @@ def _rotation4(axis: int, angle: np.ndarray, derivative: bool) -> np.ndarray:
 def local(tree: JointTree, k: int, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Node k's ``i-1T_i`` and ``d(i-1T_i)/dq`` (B, 4, 4) at its host's angle ``q (B,)`` rad."""
     angle = tree.sign[k] * np.asarray(q, float)
-    pre, post, axis = tree.pre[k], tree.post[k], int(tree.axis[k])
-    return (pre @ _rotation4(axis, angle, False) @ post,
-            tree.sign[k] * (pre @ _rotation4(axis, angle, True) @ post))
+    axis = int(tree.axis[k])
+    return (_framed(tree, k, _rotation4(axis, angle, False)),
+            tree.sign[k] * _framed(tree, k, _rotation4(axis, angle, True)))
+
+
+def _framed(tree: JointTree, k: int, rot: np.ndarray) -> np.ndarray:
+    """``pre . rot . post``, skipping identity factors (most nodes have one): the kernel's hot path."""
+    if not tree.plain_pre[k]:
+        rot = tree.pre[k] @ rot
+    return rot if tree.plain_post[k] else rot @ tree.post[k]
 
 
 def node_up(tree: JointTree, k: int, t: np.ndarray, child_ups: Sequence[Up]
@@ -107,7 +114,8 @@ def node_up(tree: JointTree, k: int, t: np.ndarray, child_ups: Sequence[Up]
     else:
         path = [up for c, up in zip(tree.children(k), child_ups, strict=True) if tree.on_path(c)]
         to_hand = path[0].chain if path else np.zeros_like(t)
-    return Up(np.einsum("bij,bj->bi", t, subtree), t @ to_hand, t), subtree, to_hand
+    chain = t @ to_hand if tree.on_path(k) else np.zeros_like(t)
+    return Up((t @ subtree[..., None])[..., 0], chain, t), subtree, to_hand
 
 
 def _point_frame(point: np.ndarray) -> np.ndarray:
@@ -162,13 +170,13 @@ def _along(diff: np.ndarray, derivative: np.ndarray) -> np.ndarray:
 def node_gradients(tree: JointTree, k: int, parent_frame: np.ndarray, dt: np.ndarray, subtree: np.ndarray,
                    to_hand: np.ndarray, glob: Global) -> tuple[np.ndarray, np.ndarray]:
     """Node k's ``d eps_Target/dq`` (eqs. 4-5, corrected sign) and ``d eps_COM/dq`` (B,) in m/rad."""
-    lever = parent_frame @ dt
+    lever = parent_frame[:, :3] @ dt  # the rows of positions only
     g_target = np.zeros(len(dt))
     if tree.on_path(k):
-        g_target = _along(glob.hand - glob.target, (lever @ to_hand)[:, :3, 3])
+        g_target = _along(glob.hand - glob.target, (lever @ to_hand[:, :, 3:])[..., 0])
     g_com = np.zeros(len(dt))
     if tree.stability:
-        d_com = np.einsum("bij,bj->bi", lever, subtree)[:, :2] / tree.total_mass
+        d_com = (lever[:, :2] @ subtree[..., None])[..., 0] / tree.total_mass
         g_com = _along(glob.com[:, :2] - tree.footprint_centre(), d_com)
     return g_target, g_com
 

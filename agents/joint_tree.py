@@ -22,6 +22,7 @@ The footprint is the convex hull of both soles in the initial posture, in the ro
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -54,7 +55,17 @@ class JointTree:
     upper: np.ndarray
     footprint: np.ndarray
 
-    @property
+    # Derived tables, computed once (the rule asks for them for every node at every tick).
+    @cached_property
+    def plain_pre(self) -> np.ndarray:
+        """(N,) bool: ``pre`` is the identity."""
+        return np.all(self.pre == np.eye(4), axis=(1, 2))
+
+    @cached_property
+    def plain_post(self) -> np.ndarray:
+        return np.all(self.post == np.eye(4), axis=(1, 2))
+
+    @cached_property
     def total_mass(self) -> float:
         return float(self.link[:, 3].sum() + self.root_moment[3])
 
@@ -62,17 +73,23 @@ class JointTree:
     def stability(self) -> bool:
         return len(self.footprint) > 0
 
+    @cached_property
+    def _children(self) -> tuple[list[int], ...]:
+        return tuple([int(c) for c in np.flatnonzero(self.parent == k)] for k in range(len(self.nodes)))
+
+    @cached_property
+    def _on_path(self) -> np.ndarray:
+        mask, node = np.zeros(len(self.nodes), bool), self.hand_node
+        while node >= 0:
+            mask[node], node = True, int(self.parent[node])
+        return mask
+
     def children(self, k: int) -> list[int]:
-        return [int(c) for c in np.flatnonzero(self.parent == k)]
+        return self._children[k]
 
     def on_path(self, k: int) -> bool:
         """True if node ``k`` lies between the root and the hand (its angle moves the hand)."""
-        node = self.hand_node
-        while node >= 0:
-            if node == k:
-                return True
-            node = int(self.parent[node])
-        return False
+        return bool(self._on_path[k])
 
     def hosted(self, agent: int) -> list[int]:
         return [int(k) for k in np.flatnonzero(self.host == agent)]

@@ -149,9 +149,10 @@ def _point(frame: np.ndarray, p) -> np.ndarray:
     return frame[..., :3, :3] @ np.asarray(p, float) + frame[..., :3, 3]
 
 
-def sole_frame(body: Body, q: np.ndarray) -> np.ndarray:
-    """(B, 4, 4) the waist in the left-sole frame (origin on the ground under the left ankle)."""
-    frames = waist_frames(body, q)
+def sole_frame(body: Body, q: np.ndarray, frames: np.ndarray | None = None) -> np.ndarray:
+    """(B, 4, 4) the waist in the left-sole frame (origin on the ground under the left ankle);
+    ``frames`` are the posture's :func:`waist_frames` if already computed."""
+    frames = waist_frames(body, q) if frames is None else frames
     sole = frames[:, body.index("LLEG_JOINT5")].copy()
     sole[:, :3, 3] = _point(sole, SOLE)
     return np.linalg.inv(sole)
@@ -177,9 +178,9 @@ def link_points(body: Body, q: np.ndarray) -> dict[str, np.ndarray]:
     ``coms (B, 31, 3)`` every link's centre of mass (the waist last), ``joints (B, 31, 3)``
     every joint's origin (the waist's last), ``right_sole (B, 3)`` and ``hand (B, 3)`` (m)."""
     frames = waist_frames(body, q)
-    w = sole_frame(body, q)
+    w = sole_frame(body, q, frames)
     frames = w[:, None] @ frames
-    coms = np.einsum("bkij,kj->bki", frames[..., :3, :3], body.com) + frames[..., :3, 3]
+    coms = (frames[..., :3, :3] @ body.com[..., None])[..., 0] + frames[..., :3, 3]
     waist = w[:, :3, :3] @ np.asarray(WAIST_COM) + w[:, :3, 3]
     return {"coms": np.concatenate([coms, waist[:, None]], axis=1),
             "joints": np.concatenate([frames[..., :3, 3], w[:, None, :3, 3]], axis=1),
