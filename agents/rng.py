@@ -17,7 +17,8 @@ _K3, _K4 = np.uint64(0xE7037ED1A0B428DB), np.uint64(0x8EBC6AF09C88C6E3)
 
 # Purposes: one constant per kind of draw, so no two draws ever share a counter.
 PLACE, OBSTACLE, HEADING, INIT_CHROMOSOME, CROSSOVER, MUTATE_P, MUTATE_WORD, MUTATE_ACTION, \
-    SENSE_NOISE, SENSE_STATE, GA, SENSE_MISS = range(1, 13)
+    SENSE_NOISE, SENSE_STATE, GA, SENSE_MISS, GA_INIT, GA_SELECT, GA_CROSS, GA_MUTANT, GA_GENE, GA_VALUE, \
+    FAILURES = range(1, 20)
 
 
 def _mix(z: np.ndarray) -> np.ndarray:

@@ -1,0 +1,87 @@
+"""``evomas humanoid evolve``: the GA over the 44 coefficients (chapter sections 4.5-4.6).
+
+Each generation evaluates every individual on every target with the batch kernel (B = n x
+targets rollouts from half-sitting, up to ``--cycles`` of 5 ms), split over ``--workers``
+processes. Fitnesses are minimised, per target, then averaged over the targets:
+
+- ``time``: cycles until the hand is within the threshold;
+- ``distance``: the hand's path length (m);
+- ``energy``: eq. 7, the kinetic energy of every link summed over the motion's cycles (J);
+
+plus penalties, in the fitness's own unit: a target not reached within the budget adds
+``PENALTY[fitness] * (1 + final distance / 0.1 m)``; a COM projection that left the footprint
+(the robot falls) adds ``PENALTY[fitness]`` once more. The 18 targets (the chapter's figure
+11 gives no coordinates) are a 3 x 2 x 3 grid in front of the left shoulder: x 0.25/0.35/0.45,
+y 0.15/0.35, z 0.7/0.9/1.1 m (left-sole frame); ``--targets random7`` draws 7 in the box they
+span. Defaults: 40 individuals and 50 generations (the issue's budget: 40 x 18 x 500 cycles a
+generation), 10 % mutation, no elitism (as the chapter).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents import rng
+from experiments.humanoid_kernel import Humanoid, Rollout, rollout
+
+FITNESSES = ("time", "distance", "energy")
+PENALTY = {"time": 500.0, "distance": 2.0, "energy": 500.0}
+GRID = np.array(list(itertools.product([0.25, 0.35, 0.45], [0.15, 0.35], [0.7, 0.9, 1.1])))
+
+
+def targets(kind: str, seed: int = 0) -> np.ndarray:
+    """(T, 3) the 18-point grid or 7 random points in the box it spans (m)."""
+    if kind == "grid18":
+        return GRID.copy()
+    u = rng.uniform(seed, np.arange(7)[:, None], 0, rng.GA, np.arange(3)[None, :])
+    low, high = GRID.min(axis=0), GRID.max(axis=0)
+    return low + (high - low) * u
+
+
+@dataclass(frozen=True)
+class Scores:
+    """Per individual (n,): the mean ``fitness`` and the share of targets reached; per
+    (individual, target) the raw rollout."""
+
+    fitness: np.ndarray
+    reached: np.ndarray
+    rollout: Rollout
+
+
+def per_target(kind: str, out: Rollout, budget: int) -> np.ndarray:
+    """(B,) the minimised fitness of each rollout, penalties included."""
+    raw = {"time": np.where(out.reached_at >= 0, out.reached_at, budget).astype(float),
+           "distance": out.path, "energy": out.energy}[kind]
+    missed = out.reached_at < 0
+    return raw + PENALTY[kind] * (missed * (1 + out.distance / 0.1) + (out.margin < 0))
+
+
+def evaluate(h: Humanoid, population: np.ndarray, points: np.ndarray, kind: str, budget: int,
+             held: np.ndarray | None = None) -> Scores:
+    """Every individual of ``population (n, 44)`` on every target of ``points (T, 3)``."""
+    n, t = len(population), len(points)
+    a = len(h.tree.agents)
+    alpha_target = np.repeat(population[:, :a], t, axis=0)
+    alpha_com = np.repeat(population[:, a:], t, axis=0)
+    out = rollout(h, h.start(n * t), np.tile(points, (n, 1)), alpha_target, alpha_com, budget,
+                  held=None if held is None else np.repeat(held, t, axis=0))
+    f = per_target(kind, out, budget).reshape(n, t)
+    return Scores(f.mean(axis=1), (out.reached_at >= 0).reshape(n, t).mean(axis=1), out)
+
+
+def _evaluate_chunk(args: tuple) -> tuple[np.ndarray, np.ndarray]:
+    h, population, points, kind, budget, held = args
+    s = evaluate(h, population, points, kind, budget, held)
+    return s.fitness, s.reached
+
+
+def evaluate_parallel(pool, h: Humanoid, population: np.ndarray, points: np.ndarray, kind: str, budget: int,
+                      workers: int) -> tuple[np.ndarray, np.ndarray]:
+    """(fitness, reached) of every individual, the population split over ``workers`` processes."""
+    chunks = np.array_split(population, workers)
+    jobs = [(h, c, points, kind, budget, None) for c in chunks if len(c)]
+    results = list(pool.map(_evaluate_chunk, jobs)) if pool else [_evaluate_chunk(j) for j in jobs]
+    return np.concatenate([r[0] for r in results]), np.concatenate([r[1] for r in results])

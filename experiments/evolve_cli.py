@@ -1,0 +1,116 @@
+"""The ``evomas humanoid evolve`` command: progress bar, figure 12 (CSV and PNG), best coefficients.
+
+Writes ``<out>/evolve_<fitness>.csv`` (per generation: mean, best, the best's share of targets
+reached), ``<out>/evolve_<fitness>.png`` (average and best fitness per generation, like the
+chapter's figure 12) and ``<out>/best_<fitness>.json``, a coefficients file that ``evomas
+humanoid reach --params`` and the joint actors load. The same seed gives the same evolution
+(counter-based draws; the split over worker processes does not change any number).
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from agents import ga_ops
+from agents.coefficients import Coefficients
+from experiments.args import positive_int
+from experiments.evolve import FITNESSES, evaluate_parallel, targets
+from experiments.humanoid_kernel import Humanoid
+from experiments.tables import pyplot, write_csv
+
+
+def evolve(ns: argparse.Namespace, on_generation=None) -> tuple[list[dict], np.ndarray, float]:
+    """Run the GA; returns the history rows, the best individual ever and its fitness."""
+    h, points = Humanoid(), targets(ns.targets, ns.seed)
+    population = ga_ops.initial_population(ns.seed, ns.population)
+    history, best, best_f = [], population[0], np.inf
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(ns.workers, mp_context=context) if ns.workers > 1 else _NoPool() as pool:
+        for gen in range(ns.generations):
+            start = time.monotonic()
+            fitness, reached = evaluate_parallel(pool, h, population, points, ns.fitness, ns.cycles, ns.workers)
+            i = int(np.argmin(fitness))
+            if fitness[i] < best_f:
+                best, best_f = population[i].copy(), float(fitness[i])
+            history.append({"generation": gen, "mean": float(fitness.mean()), "best": float(fitness[i]),
+                            "best_reached": float(reached[i]), "seconds": time.monotonic() - start})
+            if on_generation:
+                on_generation(history[-1])
+            population = ga_ops.next_generation(ns.seed, gen, population, fitness, ns.mutation, ns.elite)
+    return history, best, best_f
+
+
+class _NoPool:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+
+def draw(history: list[dict], fitness: str, path: Path) -> Path:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    gens = [r["generation"] for r in history]
+    ax.plot(gens, [r["mean"] for r in history], "o-", label="population average")
+    ax.plot(gens, [r["best"] for r in history], "s-", label="best individual")
+    ax.set_xlabel("generation")
+    ax.set_ylabel(f"fitness ({fitness}, minimised, penalties included)")
+    ax.set_title(f"Evolution of the fitness ({fitness}), chapter figure 12")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def run(ns: argparse.Namespace) -> int:
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+               TextColumn("{task.fields[note]}"))
+    start = time.monotonic()
+    with Progress(*columns, disable=not ns.progress) as bar:
+        task = bar.add_task(f"evolve ({ns.fitness})", total=ns.generations, note="")
+
+        def tick(row: dict) -> None:
+            bar.update(task, advance=1, note=f"best {row['best']:.1f} mean {row['mean']:.1f}")
+
+        history, best, best_f = evolve(ns, tick)
+    ns.out.mkdir(parents=True, exist_ok=True)
+    agents = Humanoid().tree.agents
+    info = {"fitness": ns.fitness, "seed": ns.seed, "population": ns.population,
+            "generations": ns.generations, "best_fitness": best_f, "targets": ns.targets}
+    a = len(agents)
+    coeffs = Coefficients(agents, best[:a], best[a:], info).save(ns.out / f"best_{ns.fitness}.json")
+    paths = [write_csv(ns.out / f"evolve_{ns.fitness}.csv", history),
+             draw(history, ns.fitness, ns.out / f"evolve_{ns.fitness}.png"), coeffs]
+    first, last = history[0], history[-1]
+    wall = time.monotonic() - start
+    print(f"fitness {ns.fitness}: best {first['best']:.1f} -> {last['best']:.1f} (best ever {best_f:.1f}), "
+          f"mean {first['mean']:.1f} -> {last['mean']:.1f} over {ns.generations} generations; "
+          f"the last best reaches {100 * last['best_reached']:.0f} % of the targets")
+    print(f"wall time {wall:.0f} s ({np.median([r['seconds'] for r in history]):.1f} s per generation, median); "
+          f"wrote {', '.join(map(str, paths))}")
+    return 0
+
+
+def add_parser(verbs: argparse._SubParsersAction) -> None:
+    e = verbs.add_parser("evolve", help="evolve the 44 coefficients (figure 12)")
+    e.add_argument("--fitness", choices=FITNESSES, default="time")
+    e.add_argument("--population", type=positive_int, default=40)
+    e.add_argument("--generations", type=positive_int, default=50)
+    e.add_argument("--cycles", type=positive_int, default=500, help="step budget per target")
+    e.add_argument("--targets", choices=("grid18", "random7"), default="grid18")
+    e.add_argument("--mutation", type=float, default=0.1, help="share of the population mutated")
+    e.add_argument("--elite", type=int, default=0, help="best individuals kept unchanged (0: the chapter)")
+    e.add_argument("--seed", type=int, default=1)
+    e.add_argument("--workers", type=positive_int, default=2, help="evaluation processes")
+    e.add_argument("--out", type=Path, default=Path("results/evolve"))
+    e.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True)
+    e.set_defaults(func=run)

@@ -1,0 +1,32 @@
+"""The humanoid GA over the batch kernel: a small seeded evolution improves and repeats exactly."""
+
+import numpy as np
+import pytest
+
+from experiments.cli import build_parser
+from experiments.evolve import GRID, targets
+from experiments.evolve_cli import evolve
+
+pytestmark = pytest.mark.timeout(300)
+
+
+def small(*extra: str):
+    return build_parser().parse_args(["humanoid", "evolve", "--population", "16", "--generations", "8",
+                                      "--cycles", "150", "--targets", "random7", "--elite", "1",
+                                      "--workers", "1", "--seed", "3", *extra])
+
+
+def test_a_small_seeded_evolution_improves_and_repeats():
+    history, best, best_f = evolve(small("--fitness", "distance"))
+    bests = [r["best"] for r in history]
+    assert bests[-1] < bests[0] and all(b <= a for a, b in zip(bests, bests[1:]))  # elitism: never worse
+    again, best_again, _ = evolve(small("--fitness", "distance", "--workers", "2"))
+    assert [r["best"] for r in again] == bests and np.array_equal(best, best_again)
+    assert best.shape == (44,) and np.abs(best).max() <= 1 and best_f == min(bests)
+
+
+def test_the_18_targets_are_in_front_of_the_left_shoulder():
+    assert GRID.shape == (18, 3) and len(np.unique(GRID, axis=0)) == 18
+    assert (GRID[:, 0] > 0.2).all() and (GRID[:, 1] > 0).all()
+    seven = targets("random7", 1)
+    assert seven.shape == (7, 3) and (seven >= GRID.min(0)).all() and (seven <= GRID.max(0)).all()
