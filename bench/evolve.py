@@ -1,0 +1,52 @@
+"""Benchmark of the humanoid GA: one generation (``--population`` x 18 targets x up to
+``--cycles`` cycles, random initial coefficients) with the batch kernel over ``--workers``
+processes; target 5 s. ``generation_s`` is the median of ``--repeat`` generations (seeds 1..);
+``single_worker_s`` the same work in one process, the baseline of ``speedup``.
+
+Usage: ``python bench/evolve.py``; the last line is JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent.resolve()]
+
+from agents import ga_ops  # noqa: E402
+from experiments.evolve import evaluate_parallel, targets  # noqa: E402
+from experiments.humanoid_kernel import Humanoid  # noqa: E402
+
+
+def generation_s(pool, workers: int, seed: int, population: int, cycles: int) -> float:
+    h, pop = Humanoid(), ga_ops.initial_population(seed, population)
+    start = time.perf_counter()
+    evaluate_parallel(pool, h, pop, targets("grid18"), "time", cycles, workers)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--population", type=int, default=40)
+    ap.add_argument("--cycles", type=int, default=500)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        generation_s(pool, args.workers, 0, args.workers, 5)  # start the workers before timing
+        runs = [generation_s(pool, args.workers, s, args.population, args.cycles) for s in range(1, args.repeat + 1)]
+    single = generation_s(None, 1, 1, args.population, args.cycles)
+    med = statistics.median(runs)
+    print(json.dumps({"generation_s": round(med, 3), "generation_runs_s": [round(r, 3) for r in runs],
+                      "single_worker_s": round(single, 3), "speedup": round(single / med, 3),
+                      "ratio_to_5s_target": round(5 / med, 3), "full_run_50_estimate_s": round(50 * med, 1)}))
+
+
+if __name__ == "__main__":
+    main()
