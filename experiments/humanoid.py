@@ -19,7 +19,7 @@ from agents.joint_rule import ReachParams
 from agents.joint_tree import JointTree, hrp2_tree, make_tree, neighbours
 from bus.keys import joint_name
 from bus.launcher import ActorSpec
-from experiments import evolve_cli
+from experiments import evolve_cli, robustness
 from experiments.args import UsageError, add_run_options, positive_float, positive_int
 from experiments.runner import RunResult, run_experiment
 from world.reach import TargetPath
@@ -151,4 +151,5 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
     add_body_options(r, 2000)
     r.set_defaults(func=run_reach)
     evolve_cli.add_parser(verbs)
+    robustness.add_parsers(verbs)
     return verbs

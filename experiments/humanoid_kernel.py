@@ -45,7 +45,8 @@ class Rollout:
     ``distance`` final hand-target distance (m), ``path`` hand path length (m), ``energy``
     eq. 7 summed over the motion (J), ``margin`` the smallest COM margin (m, < 0: fell),
     ``drift`` the right sole's largest displacement (m), ``tracking`` mean hand-target distance
-    (m); ``q (T+1, B, A)`` and ``hand (T+1, B, 3)`` when traced."""
+    (m), ``excursion`` the COM projection's largest distance from the footprint's centre (m);
+    ``q (T+1, B, A)`` and ``hand (T+1, B, 3)`` when traced."""
 
     reached_at: np.ndarray
     distance: np.ndarray
@@ -54,6 +55,7 @@ class Rollout:
     margin: np.ndarray
     drift: np.ndarray
     tracking: np.ndarray
+    excursion: np.ndarray
     cycles: int
     q: np.ndarray | None = None
     hand: np.ndarray | None = None
@@ -75,8 +77,9 @@ def rollout(h: Humanoid, q0: np.ndarray, targets: Targets, alpha_target: np.ndar
     held = np.zeros(q.shape, bool) if held is None else held
     now = measure(h.body, h.tree, q)
     start_sole = now.right_sole
-    out = Rollout(np.full(len(q), -1), np.zeros(len(q)), np.zeros(len(q)), np.zeros(len(q)), now.margin.copy(),
-                  np.zeros(len(q)), np.zeros(len(q)), 0)
+    zeros = np.zeros(len(q))
+    out = Rollout(np.full(len(q), -1), zeros.copy(), zeros.copy(), zeros.copy(), now.margin.copy(), zeros.copy(),
+                  zeros.copy(), _excursion(h, now), 0)
     qs, hands = [q], [now.hand]
     for tick in range(steps):
         target = _target(targets, tick)
@@ -107,3 +110,8 @@ def _accumulate(h: Humanoid, out: Rollout, before: Measures, after: Measures, st
     out.energy += kinetic_energy(h.body, before, after, h.dt)
     out.margin = np.minimum(out.margin, after.margin)
     out.drift = np.maximum(out.drift, np.linalg.norm(after.right_sole - start_sole, axis=1))
+    out.excursion = np.maximum(out.excursion, _excursion(h, after))
+
+
+def _excursion(h: Humanoid, m: Measures) -> np.ndarray:
+    return np.linalg.norm(m.com[:, :2] - h.tree.footprint_centre(), axis=1)

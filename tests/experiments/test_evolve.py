@@ -19,7 +19,7 @@ def small(*extra: str):
 def test_a_small_seeded_evolution_improves_and_repeats():
     history, best, best_f = evolve(small("--fitness", "distance"))
     bests = [r["best"] for r in history]
-    assert bests[-1] < bests[0] and all(b <= a for a, b in zip(bests, bests[1:]))  # elitism: never worse
+    assert bests[-1] < bests[0] and all(b <= a for a, b in zip(bests, bests[1:], strict=False))  # elitism: never worse
     again, best_again, _ = evolve(small("--fitness", "distance", "--workers", "2"))
     assert [r["best"] for r in again] == bests and np.array_equal(best, best_again)
     assert best.shape == (44,) and np.abs(best).max() <= 1 and best_f == min(bests)
