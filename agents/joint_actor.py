@@ -5,7 +5,8 @@ hosts one tree node (a left-leg agent two: its own and the right-leg joint copyi
 plays the two waves of :mod:`agents.joint_rule` with its neighbours: ``up`` messages from
 its children, its own ``up`` to its parent, ``down`` from its parent, its own ``down`` to its
 children, then the speed command on ``act``. Messages of a tick may come before its encoder;
-they wait in a per-tick buffer.
+they wait in a per-tick buffer. With the realtime clock it computes once per encoder tick
+with the newest neighbour messages it has instead (see :meth:`JointActor._on_realtime`).
 
 Healing: it also reads its grandparent's ``down`` and its grandchildren's ``up`` (the ACL
 allows two hops) and watches its neighbours' liveliness tokens. When a neighbour's agent
@@ -67,6 +68,8 @@ class JointActor(Actor):
         self.last_local: dict[int, np.ndarray] = {}
         self.ticks: dict[int, _Tick] = {}
         self.done = -1
+        self.realtime = p.get("clock") == "realtime"
+        self.latest = _Tick()  # realtime: the newest up and down of every neighbour node
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
@@ -95,19 +98,40 @@ class JointActor(Actor):
         return node
 
     def on_message(self, key: str, msg: Message) -> None:
+        if self.realtime:
+            return self._on_realtime(key, msg)
         if msg.tick <= self.done:
             return
-        st, b = self.ticks.setdefault(msg.tick, _Tick()), msg.body
+        st = self.ticks.setdefault(msg.tick, _Tick())
         if msg.type == "joint_sense":
-            st.q, st.target = b["q"], b.get("target")
-        elif msg.type in ("joint_up", "joint_down") and (node := self._node_of(key, b)) is not None:
-            self.last_local[node] = b["local"][None]
-            if msg.type == "joint_up":
-                st.ups[node] = Up(b["moment"][None], b["chain"][None], b["local"][None])
-            else:
-                st.downs[node] = (b["frame"][None], Global(b["target"][None], b["hand"][None], b["com"][None],
-                                                            np.array([b["gamma"]]), np.array([b["reached"]])))
+            st.q, st.target = msg.body["q"], msg.body.get("target")
+        else:
+            self._store(st, key, msg)
         self._advance(msg.tick)
+
+    def _on_realtime(self, key: str, msg: Message) -> None:
+        """Realtime clock: one computation per encoder tick, with the newest message of every
+        neighbour whatever its tick (information then ages one tick per hop); waiting for a
+        wave of 30 hops every 5 ms would never complete."""
+        if msg.type != "joint_sense":
+            self._store(self.latest, key, msg)
+            return
+        if msg.tick <= self.done:
+            return
+        self.ticks = {msg.tick: _Tick(msg.body["q"], msg.body.get("target"), ups=dict(self.latest.ups),
+                                      downs=dict(self.latest.downs))}
+        self._advance(msg.tick)
+
+    def _store(self, st: _Tick, key: str, msg: Message) -> None:
+        b = msg.body
+        if msg.type not in ("joint_up", "joint_down") or (node := self._node_of(key, b)) is None:
+            return
+        self.last_local[node] = b["local"][None]
+        if msg.type == "joint_up":
+            st.ups[node] = Up(b["moment"][None], b["chain"][None], b["local"][None])
+        else:
+            st.downs[node] = (b["frame"][None], Global(b["target"][None], b["hand"][None], b["com"][None],
+                                                        np.array([b["gamma"]]), np.array([b["reached"]])))
 
     # ---- the waves ---------------------------------------------------------------------
     def _dead_node(self, k: int) -> bool:

@@ -86,7 +86,7 @@ def run_body(experiment: str, spec: dict, coeffs: Coefficients, world: dict, ns:
     for kill in ns.kill:
         if kill.name not in topology(tree):
             raise UsageError(f"--kill names {kill.name}, not a joint of this body")
-    agent = {"tree": spec, "reach": world["reach"]}
+    agent = {"tree": spec, "reach": world["reach"], "clock": ns.clock}
     actors = [ActorSpec(joint_name(a), "agents.joint_actor", {**agent, "alpha_target": coeffs.of(a)[0],
                                                                 "alpha_com": coeffs.of(a)[1]})
               for a in tree.agents]
