@@ -25,11 +25,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents import rng
+from agents.joint_tree import JointTree
+from experiments.args import UsageError
 from experiments.humanoid_kernel import Humanoid, Rollout, rollout
 
 FITNESSES = ("time", "distance", "energy")
 PENALTY = {"time": 500.0, "distance": 2.0, "energy": 500.0}
 GRID = np.array(list(itertools.product([0.25, 0.35, 0.45], [0.15, 0.35], [0.7, 0.9, 1.1])))
+
+
+def failed_mask(text: str | None, tree: JointTree) -> np.ndarray | None:
+    """(A,) the agents named in ``--fail`` (comma-separated), None for none; UsageError if unknown."""
+    names = [n for n in (text or "").split(",") if n]
+    unknown = [n for n in names if n not in tree.agents]
+    if unknown:
+        raise UsageError(f"--fail: unknown joint {unknown[0]!r} (one of {', '.join(tree.agents)})")
+    return np.isin(tree.agents, names) if names else None
 
 
 def targets(kind: str, seed: int = 0) -> np.ndarray:
@@ -61,13 +72,14 @@ def per_target(kind: str, out: Rollout, budget: int) -> np.ndarray:
 
 def evaluate(h: Humanoid, population: np.ndarray, points: np.ndarray, kind: str, budget: int,
              held: np.ndarray | None = None) -> Scores:
-    """Every individual of ``population (n, 44)`` on every target of ``points (T, 3)``."""
+    """Every individual of ``population (n, 44)`` on every target of ``points (T, 3)``; ``held
+    (A,)`` marks locked actuators (the same in every rollout)."""
     n, t = len(population), len(points)
     a = len(h.tree.agents)
     alpha_target = np.repeat(population[:, :a], t, axis=0)
     alpha_com = np.repeat(population[:, a:], t, axis=0)
     out = rollout(h, h.start(n * t), np.tile(points, (n, 1)), alpha_target, alpha_com, budget,
-                  held=None if held is None else np.repeat(held, t, axis=0))
+                  held=None if held is None else np.broadcast_to(held, (n * t, a)))
     f = per_target(kind, out, budget).reshape(n, t)
     return Scores(f.mean(axis=1), (out.reached_at >= 0).reshape(n, t).mean(axis=1), out)
 
@@ -79,9 +91,9 @@ def _evaluate_chunk(args: tuple) -> tuple[np.ndarray, np.ndarray]:
 
 
 def evaluate_parallel(pool, h: Humanoid, population: np.ndarray, points: np.ndarray, kind: str, budget: int,
-                      workers: int) -> tuple[np.ndarray, np.ndarray]:
+                      workers: int, held: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(fitness, reached) of every individual, the population split over ``workers`` processes."""
     chunks = np.array_split(population, workers)
-    jobs = [(h, c, points, kind, budget, None) for c in chunks if len(c)]
+    jobs = [(h, c, points, kind, budget, held) for c in chunks if len(c)]
     results = list(pool.map(_evaluate_chunk, jobs)) if pool else [_evaluate_chunk(j) for j in jobs]
     return np.concatenate([r[0] for r in results]), np.concatenate([r[1] for r in results])

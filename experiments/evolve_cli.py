@@ -20,14 +20,24 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from agents import ga_ops
 from agents.coefficients import Coefficients
-from experiments.args import positive_int
-from experiments.evolve import FITNESSES, evaluate_parallel, targets
+from experiments.args import UsageError, positive_int
+from experiments.evolve import FITNESSES, evaluate_parallel, failed_mask, targets
 from experiments.humanoid_kernel import Humanoid
 from experiments.tables import pyplot, write_csv
 
 
+def check(ns: argparse.Namespace) -> np.ndarray | None:
+    """Refuse bad settings before anything starts; returns the locked-actuator mask."""
+    if not 0 <= ns.elite < ns.population:
+        raise UsageError(f"--elite must be between 0 and the population - 1, got {ns.elite}")
+    if not 0 <= ns.mutation <= 1:
+        raise UsageError(f"--mutation is a share of the population in [0, 1], got {ns.mutation}")
+    return failed_mask(ns.fail, Humanoid().tree)
+
+
 def evolve(ns: argparse.Namespace, on_generation=None) -> tuple[list[dict], np.ndarray, float]:
     """Run the GA; returns the history rows, the best individual ever and its fitness."""
+    held = check(ns)
     h, points = Humanoid(), targets(ns.targets, ns.seed)
     population = ga_ops.initial_population(ns.seed, ns.population)
     history, best, best_f = [], population[0], np.inf
@@ -35,7 +45,8 @@ def evolve(ns: argparse.Namespace, on_generation=None) -> tuple[list[dict], np.n
     with ProcessPoolExecutor(ns.workers, mp_context=context) if ns.workers > 1 else _NoPool() as pool:
         for gen in range(ns.generations):
             start = time.monotonic()
-            fitness, reached = evaluate_parallel(pool, h, population, points, ns.fitness, ns.cycles, ns.workers)
+            fitness, reached = evaluate_parallel(pool, h, population, points, ns.fitness, ns.cycles, ns.workers,
+                                                 held)
             i = int(np.argmin(fitness))
             if fitness[i] < best_f:
                 best, best_f = population[i].copy(), float(fitness[i])
@@ -74,6 +85,7 @@ def draw(history: list[dict], fitness: str, path: Path) -> Path:
 def run(ns: argparse.Namespace) -> int:
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TextColumn("{task.fields[note]}"))
+    check(ns)
     start = time.monotonic()
     with Progress(*columns, disable=not ns.progress) as bar:
         task = bar.add_task(f"evolve ({ns.fitness})", total=ns.generations, note="")
@@ -84,7 +96,7 @@ def run(ns: argparse.Namespace) -> int:
         history, best, best_f = evolve(ns, tick)
     ns.out.mkdir(parents=True, exist_ok=True)
     agents = Humanoid().tree.agents
-    info = {"fitness": ns.fitness, "seed": ns.seed, "population": ns.population,
+    info = {"fitness": ns.fitness, "failed": ns.fail or "", "seed": ns.seed, "population": ns.population,
             "generations": ns.generations, "best_fitness": best_f, "targets": ns.targets}
     a = len(agents)
     coeffs = Coefficients(agents, best[:a], best[a:], info).save(ns.out / f"best_{ns.fitness}.json")
@@ -111,6 +123,7 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     e.add_argument("--elite", type=int, default=0, help="best individuals kept unchanged (0: the chapter)")
     e.add_argument("--seed", type=int, default=1)
     e.add_argument("--workers", type=positive_int, default=2, help="evaluation processes")
+    e.add_argument("--fail", metavar="JOINT[,JOINT...]", help="lock these actuators while evolving")
     e.add_argument("--out", type=Path, default=Path("results/evolve"))
     e.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True)
     e.set_defaults(func=run)

@@ -21,6 +21,7 @@ from bus.keys import joint_name
 from bus.launcher import ActorSpec
 from experiments import evolve_cli, robustness
 from experiments.args import UsageError, add_run_options, positive_float, positive_int
+from experiments.evolve import failed_mask
 from experiments.runner import RunResult, run_experiment
 from world.reach import TargetPath
 
@@ -73,11 +74,8 @@ def coefficients(ns: argparse.Namespace, tree: JointTree) -> Coefficients:
 
 
 def failed_joints(text: str | None, tree: JointTree) -> list[str]:
-    names = [n for n in (text or "").split(",") if n]
-    unknown = [n for n in names if n not in tree.agents]
-    if unknown:
-        raise UsageError(f"--fail: unknown joint {unknown[0]!r} (one of {', '.join(tree.agents)})")
-    return names
+    mask = failed_mask(text, tree)
+    return [] if mask is None else [a for a, f in zip(tree.agents, mask, strict=True) if f]
 
 
 def run_body(experiment: str, spec: dict, coeffs: Coefficients, world: dict, ns: argparse.Namespace) -> RunResult:

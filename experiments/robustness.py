@@ -23,7 +23,7 @@ import numpy as np
 from agents import rng
 from agents.coefficients import Coefficients, load
 from experiments.args import UsageError, positive_int
-from experiments.evolve import FITNESSES, per_target, targets
+from experiments.evolve import FITNESSES, failed_mask, per_target, targets
 from experiments.humanoid_kernel import Humanoid, rollout
 from experiments.tables import pyplot, write_csv
 
@@ -71,11 +71,13 @@ def jerk(hand: np.ndarray, dt: float) -> np.ndarray:
     return (third ** 2).sum(axis=2).mean(axis=0)
 
 
-def compare(h: Humanoid, sets: dict[str, Coefficients], points: np.ndarray, budget: int) -> list[dict]:
+def compare(h: Humanoid, sets: dict[str, Coefficients], points: np.ndarray, budget: int,
+            held: np.ndarray | None = None) -> list[dict]:
     rows, t = [], len(points)
+    held = None if held is None else np.broadcast_to(held, (t, len(held)))
     for name, c in sets.items():
         out = rollout(h, h.start(t), points, np.tile(c.alpha_target, (t, 1)), np.tile(c.alpha_com, (t, 1)),
-                      budget, trace=True)
+                      budget, held=held, trace=True)
         reached = out.reached_at >= 0
         rows.append({"coefficients": name, "reach_rate": float(reached.mean()),
                      "cycles": float(out.reached_at[reached].mean()) if reached.any() else float("nan"),
@@ -127,7 +129,8 @@ def run_failures(ns: argparse.Namespace) -> int:
 
 def run_compare(ns: argparse.Namespace) -> int:
     h = Humanoid()
-    rows = compare(h, coefficient_sets(ns.params, h.tree.agents), targets(ns.targets, ns.seed), ns.cycles)
+    rows = compare(h, coefficient_sets(ns.params, h.tree.agents), targets(ns.targets, ns.seed), ns.cycles,
+                   failed_mask(ns.fail, h.tree))
     _print(rows)
     print(f"wrote {write_csv(ns.out / 'compare.csv', rows)}")
     return 0
@@ -144,4 +147,6 @@ def add_parsers(verbs: argparse._SubParsersAction) -> None:
         p.add_argument("--out", type=Path, default=Path("results/robustness"))
         if verb == "failures":
             p.add_argument("--draws", type=positive_int, default=10, help="random failure draws per count")
+        else:
+            p.add_argument("--fail", metavar="JOINT[,JOINT...]", help="lock these actuators")
         p.set_defaults(func=func)

@@ -3,8 +3,9 @@
 It is the only process that knows the body's posture. Each tick it sends every live joint
 agent its encoder angle (the root agent also the target, which enters the body there),
 collects the speed commands and integrates them with :func:`world.reach.integrate`, the
-same function the batch kernel calls. A joint whose agent is dead, silent this tick or whose
-actuator is marked failed (``failed``) is braked: it keeps its angle. The world measures the
+same function the batch kernel calls. A joint whose agent is dead, whose newest command is
+older than ``command_ttl`` ticks (realtime clock) or whose actuator is marked failed
+(``failed``) is braked: it keeps its angle. The world measures the
 hand, the COM margin, the right sole's drift and the energy of eq. 7 with its own model, and
 stops once the hand is within the reach threshold (``until_reached``) or at ``max_ticks``.
 """
@@ -45,6 +46,7 @@ class BodyWorld(ClockedWorld):
         self.dt = float(p.get("dt", 0.005))
         self.path = TargetPath(**p.get("target", {}))
         self.until_reached = bool(p.get("until_reached", True))
+        self.command_ttl = int(p.get("command_ttl", 2))
         self.failed = {self.tree.agents.index(a) for a in p.get("failed", [])}
         self.q = np.array([p["q0"]], float) if "q0" in p else \
             agent_posture(self.tree, self.body, hm.half_sitting(self.body))
@@ -87,10 +89,13 @@ class BodyWorld(ClockedWorld):
         return out
 
     def step(self, tick: int, actions: dict[str, Message]) -> None:
+        # A command older than command_ttl ticks (realtime clock) is void: the joint brakes
+        # rather than repeat a stale speed.
+        fresh = {n: m for n, m in actions.items() if m.tick >= tick - self.command_ttl}
         dq = np.zeros(self.q.shape)
-        for name, msg in actions.items():
+        for name, msg in fresh.items():
             dq[0, self.names.index(name)] = msg.body["dq"]
-        held = np.array([[a in self.failed or n not in actions for a, n in enumerate(self.names)]])
+        held = np.array([[a in self.failed or n not in fresh for a, n in enumerate(self.names)]])
         self.q = integrate(self.tree, self.q, dq, self.dt, held)
         after = self._measure(self.q)
         target = self.path.at(tick)

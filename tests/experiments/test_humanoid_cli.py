@@ -27,14 +27,22 @@ def evomas(*args, cwd):
     ["humanoid", "reach", "--speed", "0"],
     ["humanoid"],
     ["planar", "--ticks", "0"],
+    ["humanoid", "evolve", "--fitness", "speed"],
+    ["humanoid", "evolve", "--fail", "HEAD_JOINT0"],
+    ["humanoid", "evolve", "--elite", "40"],
+    ["humanoid", "evolve", "--mutation", "2"],
+    ["humanoid", "evolve", "--population", "0"],
+    ["humanoid", "failures", "--params", "bad.json"],
+    ["humanoid", "compare", "--fail", "X"],
 ])
 def test_bad_humanoid_arguments_give_one_line_and_exit_2(tmp_path, args):
     (tmp_path / "bad.json").write_text(json.dumps({"agents": ["A"], "alpha_target": [1], "alpha_com": [1]}))
-    out = evomas(*args, "--recordings", str(tmp_path / "rec"), cwd=tmp_path) if args != ["humanoid"] else \
-        evomas(*args, cwd=tmp_path)
+    with_rec = args[:2] == ["humanoid", "reach"] or args[0] == "planar"
+    out = evomas(*args, *(["--recordings", str(tmp_path / "rec")] if with_rec else []), cwd=tmp_path)
     assert out.returncode == 2, out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and out.stderr.startswith("evomas: error:"), out.stderr
     assert not (tmp_path / "rec").exists() or not any((tmp_path / "rec").iterdir())
+    assert not (tmp_path / "results").exists()
 
 
 def test_reach_with_a_locked_joint_and_a_params_file(tmp_path):
