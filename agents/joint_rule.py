@@ -170,13 +170,14 @@ def _along(diff: np.ndarray, derivative: np.ndarray) -> np.ndarray:
 def node_gradients(tree: JointTree, k: int, parent_frame: np.ndarray, dt: np.ndarray, subtree: np.ndarray,
                    to_hand: np.ndarray, glob: Global) -> tuple[np.ndarray, np.ndarray]:
     """Node k's ``d eps_Target/dq`` (eqs. 4-5, corrected sign) and ``d eps_COM/dq`` (B,) in m/rad."""
-    lever = parent_frame[:, :3] @ dt  # the rows of positions only
+    # Matrix-vector products right to left: only positions are needed, not the 4x4 products.
     g_target = np.zeros(len(dt))
     if tree.on_path(k):
-        g_target = _along(glob.hand - glob.target, (lever @ to_hand[:, :, 3:])[..., 0])
+        d_hand = parent_frame[:, :3] @ (dt @ to_hand[:, :, 3:])
+        g_target = _along(glob.hand - glob.target, d_hand[..., 0])
     g_com = np.zeros(len(dt))
     if tree.stability:
-        d_com = (lever[:, :2] @ subtree[..., None])[..., 0] / tree.total_mass
+        d_com = (parent_frame[:, :2] @ (dt @ subtree[..., None]))[..., 0] / tree.total_mass
         g_com = _along(glob.com[:, :2] - tree.footprint_centre(), d_com)
     return g_target, g_com
 
