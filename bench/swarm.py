@@ -5,7 +5,9 @@
 - ``late_fraction_16``: the realtime clock at 15 ms with 16 robot processes; late actions /
   (cycles x robots).
 - ``kernel_robot_steps_per_s``: the batch kernel's stepping (``--runs`` runs of ``--kernel-robots``
-  robots), set-up excluded; ``kernel_ratio`` is that over the 1 M/s target.
+  robots, default 500 x 10), set-up excluded; ``kernel_ratio`` is that over the 1 M/s target.
+  ``kernel_robot_steps_per_s_30``: ``--runs / 5`` runs of 30 robots (robot-robot sensing and
+  collisions grow with the group, so big groups step slower).
 
 Usage: ``python bench/swarm.py [--ticks 2000]``; the last line is JSON. Medians of ``--repeat`` runs.
 """
@@ -70,7 +72,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--ticks", type=int, default=2000)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--runs", type=int, default=200)
+    ap.add_argument("--runs", type=int, default=500)
     ap.add_argument("--kernel-robots", type=int, default=10)
     ns = ap.parse_args()
 
@@ -83,6 +85,7 @@ def main() -> None:
         "realtime_factor_32": med(realtime_factor, 32, ns.ticks // 4, False),
         "late_fraction_16": med(late_fraction, 16, ns.ticks // 2),
         "kernel_robot_steps_per_s": med(kernel_rate, ns.runs, ns.kernel_robots, 300),
+        "kernel_robot_steps_per_s_30": med(kernel_rate, ns.runs // 5, 30, 300),
     }
     out["kernel_ratio"] = out["kernel_robot_steps_per_s"] / 1e6
     print(json.dumps({k: round(v, 4) for k, v in out.items()}))
