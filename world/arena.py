@@ -10,7 +10,8 @@ States (table 1): 0 no obstacle, 1 left obstacle, 2 right obstacle, 3 front obst
 4 jammed. Sensing geometry: seven IR rays (``SENSOR_BEARINGS``: 0 and +-15 degrees in front,
 +-45 and +-75 on the sides) measure the free distance from the robot's edge to the first wall,
 obstacle or other robot (other robots are obstacles too). A robot is *jammed* when something
-touches it (gap below ``jam_gap``) in its front half; otherwise *front* when a front ray sees
+touches it (gap below ``jam_gap``) within ``jam_half_angle`` (45 degrees) of its heading;
+otherwise *front* when a front ray sees
 something within ``sense_range``, or both sides do (a passage too narrow to pass); otherwise
 *left*/*right* for the side whose rays see something; otherwise *no obstacle*. Rays, not
 nearest points, so that a corner straight ahead reads "front" (nearest points put its two
@@ -22,8 +23,14 @@ is never used, never selected, and the population drifts instead of converging o
 With unreliable echoes good robots still run into things now and then (0.7 % of their cycles
 jammed here), a jammed robot that does not back away stays stuck (a head-on contact blocks
 both translation and rotation), and the jam word is selected like the others. Measured with
-fixed chromosomes (4 robots, 5000 cycles, mean R / R_max): optimum 0.93, "always turn left"
-0.89, jammed -> forward 0.27, side -> forward 0.07.
+fixed chromosomes (4 robots, 8 seeds, 5000 cycles, mean R / R_max): optimum 0.94, "always turn
+left" 0.91, jammed -> forward 0.43, side -> forward 0.06.
+
+Why the jam cone is 45 degrees, not the whole front half: a robot sliding along a wall touches
+it at a bearing just under 90 degrees; read as "jammed" (it cannot rotate) with the other wall
+of a corner behind it, only "jammed -> forward" frees it, so robots carrying the optimum were
+trapped in corners for good. With +-90 degrees 4 of 16 seeded runs (4 and 7 robots) had not
+converged after 800 000 cycles; with +-45 all 32 runs of seeds 0-15 converged within 550 000.
 """
 
 from __future__ import annotations
@@ -59,7 +66,7 @@ class ArenaParams:
     side_range: float = 0.10             # obstacle sensing of the side rays
     robot_sense_range: float = 0.10      # how far another robot is seen (a smaller, moving reflector)
     jam_gap: float = 0.006               # more than one cycle's travel (4.5 mm)
-    jam_half_angle: float = np.pi / 2    # a contact within this bearing of the heading jams
+    jam_half_angle: float = np.pi / 4    # a contact within this bearing of the heading jams
     ir_range: float = 0.5                # robot-to-robot IR, centre to centre, line of sight
     sense_noise: float = 0.0             # probability that a state reading is replaced at random
     miss_rate: float = 0.6               # probability that the IR misses every echo in a cycle (see below)
@@ -180,7 +187,7 @@ def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray
 
     A translation is applied only if the new disc overlaps no wall, obstacle, or other solid
     robot (at its old or its new place), so no two bodies ever overlap. Rotation applies
-    unless the robot is ``jammed`` (pressed against something in its front half, its skirt
+    unless the robot is ``jammed`` (pressed against something ahead of it, its skirt
     cannot slide) and does not actually move: only backing away frees it. "Go backward"
     reverses straight by default; ``reverse_turn`` > 0 makes it an arc (a setting: measured
     here, an arc lets "side -> forward" chromosomes escape their collisions almost for free,

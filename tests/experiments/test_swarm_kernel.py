@@ -19,17 +19,16 @@ def test_a_run_does_not_depend_on_the_batch_it_is_in():
 
 
 @pytest.mark.timeout(900)
-def test_seeded_groups_of_4_and_7_mostly_converge_to_an_optimum():
-    """Seeds 0-7 with 4 and with 7 robots, 200 000 cycles (50 min of robot time).
+def test_seeded_groups_of_4_and_7_every_run_converges_to_an_optimum():
+    """Seeds 0-7 with 4 and with 7 robots, budget 200 000 cycles (50 min of robot time).
 
-    Measured with the defaults: 12 of the 16 runs converge (4 robots: 35 967 to 193 445 cycles;
-    7 robots: 29 484 to 145 951); the other 4 were still searching. The chapter claims every run
-    converges; this holds us to what we measured, not to that claim yet.
+    Measured with the defaults: all 16 converge (4 robots: 22 280 to 106 114 cycles; 7 robots:
+    22 443 to 154 746). Seeds 8-15 need up to 547 829 cycles (README).
     """
     seeds = np.concatenate([np.arange(8), np.arange(8)])
     sizes = np.repeat([4, 7], 8)
     out = simulate(SETTINGS, seeds, sizes, 200_000)
     done = out.converged > 0
-    assert done.sum() >= 11, f"only {done.sum()} of 16 runs converged: {out.converged.tolist()}"
+    assert done.all(), f"only {done.sum()} of 16 runs converged: {out.converged.tolist()}"
     for run in np.flatnonzero(done):
         assert is_optimal(out.chrom[run, :sizes[run]]).all()
