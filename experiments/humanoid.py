@@ -111,10 +111,11 @@ def print_summary(result: RunResult, path: TargetPath) -> None:
     status = f"reached after {s['reached_at']} cycles" if s["reached_at"] else "not reached"
     print(f"run {result.run}: {status} ({s['ticks']} cycles, {s['clock']}, {s['wall_s']:.1f} s wall, "
           f"{s['ticks'] / max(s['wall_s'], 1e-9):.0f} cycles/s)")
-    print(f"  final distance {100 * s['distance']:.2f} cm, hand path {s['path_length']:.3f} m, "
-          f"energy (eq. 7) {s['energy']:.1f} J, smallest COM margin {100 * s['com_margin']:.1f} cm"
-          f"{' (outside the footprint: falls)' if s['com_margin'] < 0 else ''}, "
-          f"right-sole drift {100 * s['sole_drift']:.1f} cm")
+    body = "" if s["com_margin"] == float("inf") else (  # the planar arm has no mass and no feet
+        f", energy (eq. 7) {s['energy']:.1f} J, smallest COM margin {100 * s['com_margin']:.1f} cm"
+        f"{' (outside the footprint: falls)' if s['com_margin'] < 0 else ''}, "
+        f"right-sole drift {100 * s['sole_drift']:.1f} cm")
+    print(f"  final distance {100 * s['distance']:.2f} cm, hand path {s['path_length']:.3f} m{body}")
     if path.kind != "fixed":
         print(f"  {path.kind} path: mean tracking error {100 * s['tracking_error']:.2f} cm")
     for tick, name in s["dead"]:
