@@ -93,37 +93,42 @@ def hrp2() -> Body:
     return Body(names, parent, column(2), axis, column(4), column(5), column(6), column(7))
 
 
-def rotation(axis: int, q: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotations by ``q`` (rad) about the frame axis ``axis`` (0 x, 1 y, 2 z)."""
-    c, s = np.cos(q), np.sin(q)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    out = np.zeros(np.shape(q) + (3, 3))
-    out[..., axis, axis] = 1.0
-    out[..., i, i] = c
-    out[..., j, j] = c
-    out[..., i, j] = -s
-    out[..., j, i] = s
-    return out
+def _chain(body: Body, q: np.ndarray) -> tuple[list[list[np.ndarray]], list[np.ndarray]]:
+    """Every joint frame in the waist frame as contiguous pieces: per joint, the three columns
+    of its rotation and its origin, each (B, 3).
 
-
-def joint_transforms(body: Body, q: np.ndarray) -> np.ndarray:
-    """(B, 30, 4, 4) local transforms ``Trans(origin) Rot(axis, q)`` of every joint."""
+    ``child = parent . Trans(origin) . Rot(axis, q)`` written out: a rotation about one frame
+    axis only mixes two columns of the parent's rotation, so a joint costs a few products of
+    (B, 3) arrays instead of a stacked 4x4 matrix product (the batch kernel's hot path)."""
     q = np.atleast_2d(q)
-    t = np.zeros(q.shape + (4, 4))
-    for k in range(len(body.names)):
-        t[:, k, :3, :3] = rotation(int(body.axis[k]), q[:, k])
-    t[..., :3, 3] = body.origin
-    t[..., 3, 3] = 1.0
-    return t
+    eye = [np.broadcast_to(np.eye(3)[:, m], (len(q), 3)) for m in range(3)]
+    cols: list[list[np.ndarray]] = []
+    trans: list[np.ndarray] = []
+    for k, p in enumerate(body.parent):
+        i, j = [(1, 2), (2, 0), (0, 1)][int(body.axis[k])]
+        c, s = np.cos(q[:, k])[:, None], np.sin(q[:, k])[:, None]
+        rp = eye if p < 0 else cols[p]
+        r = list(rp)
+        r[i], r[j] = c * rp[i] + s * rp[j], c * rp[j] - s * rp[i]
+        cols.append(r)
+        trans.append(np.broadcast_to(body.origin[k], (len(q), 3)) if p < 0 else _at(rp, trans[p], body.origin[k]))
+    return cols, trans
+
+
+def _at(cols: list[np.ndarray], origin: np.ndarray, point) -> np.ndarray:
+    """(B, 3) a point given in a frame (its rotation's columns and origin), in the outer frame."""
+    return origin + sum(cols[m] * point[m] for m in range(3) if point[m])
 
 
 def waist_frames(body: Body, q: np.ndarray) -> np.ndarray:
     """(B, 30, 4, 4) every joint frame in the waist frame (parents come first in the table)."""
-    local = joint_transforms(body, q)
-    world = np.empty_like(local)
-    for k, p in enumerate(body.parent):
-        world[:, k] = local[:, k] if p < 0 else world[:, p] @ local[:, k]
-    return world
+    cols, trans = _chain(body, q)
+    out = np.zeros((len(trans[0]), len(body.names), 4, 4))
+    for m in range(3):
+        out[..., :3, m] = np.stack([r[m] for r in cols], axis=1)
+    out[..., :3, 3] = np.stack(trans, axis=1)
+    out[..., 3, 3] = 1.0
+    return out
 
 
 def full_posture(body: Body, q22: np.ndarray) -> np.ndarray:
@@ -176,16 +181,21 @@ def centre_of_mass(body: Body, q: np.ndarray) -> np.ndarray:
 def link_points(body: Body, q: np.ndarray) -> dict[str, np.ndarray]:
     """Points of the posture ``q (B, 30)`` in the left-sole frame, for measures and drawing:
     ``coms (B, 31, 3)`` every link's centre of mass (the waist last), ``joints (B, 31, 3)``
-    every joint's origin (the waist's last), ``right_sole (B, 3)`` and ``hand (B, 3)`` (m)."""
-    frames = waist_frames(body, q)
-    w = sole_frame(body, q, frames)
-    frames = w[:, None] @ frames
-    coms = (frames[..., :3, :3] @ body.com[..., None])[..., 0] + frames[..., :3, 3]
-    waist = w[:, :3, :3] @ np.asarray(WAIST_COM) + w[:, :3, 3]
-    return {"coms": np.concatenate([coms, waist[:, None]], axis=1),
-            "joints": np.concatenate([frames[..., :3, 3], w[:, None, :3, 3]], axis=1),
-            "right_sole": _point(frames[:, body.index("RLEG_JOINT5")], SOLE),
-            "hand": _point(frames[:, body.index("LARM_JOINT5")], LEFT_HAND)}
+    every joint's origin (the waist's last), ``right_sole (B, 3)`` and ``hand (B, 3)`` (m).
+
+    Every point is found in the waist frame, then all change frame at once: ``R5^T (p - s)``
+    with ``R5`` the left ankle's rotation and ``s`` the sole point (runs at every kernel cycle)."""
+    cols, trans = _chain(body, q)
+    n, b = len(body.names), len(trans[0])
+    foot = body.index("LLEG_JOINT5")
+    sole = _at(cols[foot], trans[foot], SOLE)
+    points = np.stack([_at(cols[k], trans[k], body.com[k]) for k in range(n)]
+                      + [np.broadcast_to(np.asarray(WAIST_COM, float), (b, 3))] + trans + [np.zeros((b, 3))]
+                      + [_at(cols[body.index("RLEG_JOINT5")], trans[body.index("RLEG_JOINT5")], SOLE),
+                         _at(cols[body.index("LARM_JOINT5")], trans[body.index("LARM_JOINT5")], LEFT_HAND)], axis=1)
+    points = (points - sole[:, None]) @ np.stack(cols[foot], axis=2)
+    return {"coms": points[:, :n + 1], "joints": points[:, n + 1:2 * n + 2], "right_sole": points[:, -2],
+            "hand": points[:, -1]}
 
 
 def link_masses(body: Body) -> np.ndarray:

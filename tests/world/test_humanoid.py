@@ -14,13 +14,36 @@ def test_the_table_has_30_joints_and_58_kg():
     assert (BODY.lower < BODY.upper).all()
 
 
+def rotation(axis: int, q: np.ndarray) -> np.ndarray:
+    """The reference's convention, written plainly: (..., 3, 3) rotations about a frame axis."""
+    c, s = np.cos(q), np.sin(q)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    out = np.zeros(np.shape(q) + (3, 3))
+    out[..., axis, axis] = 1.0
+    out[..., i, i] = out[..., j, j] = c
+    out[..., i, j], out[..., j, i] = -s, s
+    return out
+
+
 def test_rotations_are_proper():
     q = np.linspace(-3, 3, 7)
     for axis in range(3):
-        r = H.rotation(axis, q)
+        r = rotation(axis, q)
         np.testing.assert_allclose(r @ np.swapaxes(r, -1, -2), np.broadcast_to(np.eye(3), r.shape), atol=1e-12)
         np.testing.assert_allclose(np.linalg.det(r), 1.0)
-    np.testing.assert_allclose(H.rotation(2, np.pi / 2) @ [1, 0, 0], [0, 1, 0], atol=1e-12)
+    np.testing.assert_allclose(rotation(2, np.pi / 2) @ [1, 0, 0], [0, 1, 0], atol=1e-12)
+
+
+def test_waist_frames_equal_the_plain_chain_of_4x4_products():
+    q = np.random.default_rng(5).uniform(-2, 2, (10, 30))
+    local = np.zeros((10, 30, 4, 4))
+    for k in range(30):
+        local[:, k, :3, :3] = rotation(int(BODY.axis[k]), q[:, k])
+    local[..., :3, 3], local[..., 3, 3] = BODY.origin, 1.0
+    chain = np.empty_like(local)
+    for k, p in enumerate(BODY.parent):
+        chain[:, k] = local[:, k] if p < 0 else chain[:, p] @ local[:, k]
+    np.testing.assert_allclose(H.waist_frames(BODY, q), chain, atol=1e-12)
 
 
 def test_half_sitting_matches_the_reference_checks():
@@ -69,3 +92,16 @@ def test_fk_and_com_agree_with_pinocchio_on_random_postures():
             np.testing.assert_allclose(data.oMi[model.getJointId(name)].homogeneous, frames[b, k], atol=1e-9)
         np.testing.assert_allclose(pin.centerOfMass(model, data, q_pin), com[b], atol=1e-9)
     assert sum(inertia.mass for inertia in model.inertias) == pytest.approx(BODY.total_mass)
+
+
+def test_link_points_agree_with_the_com_hand_and_frames():
+    hm = H
+    body = hm.hrp2()
+    q = np.random.default_rng(1).uniform(-0.5, 0.5, (20, 30))
+    pts, masses = hm.link_points(body, q), hm.link_masses(body)
+    np.testing.assert_allclose((pts["coms"] * masses[:, None]).sum(1) / masses.sum(), hm.centre_of_mass(body, q),
+                               atol=1e-12)
+    np.testing.assert_allclose(pts["hand"], hm.left_hand(body, q), atol=1e-12)
+    frames = hm.sole_frame(body, q)[:, None] @ hm.waist_frames(body, q)
+    np.testing.assert_allclose(pts["joints"][:, :30], frames[..., :3, 3], atol=1e-12)
+    assert pts["coms"].shape == (20, 31, 3) and pts["right_sole"].shape == (20, 3)
