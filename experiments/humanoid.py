@@ -81,8 +81,9 @@ def failed_joints(text: str | None, tree: JointTree) -> list[str]:
 def run_body(experiment: str, spec: dict, coeffs: Coefficients, world: dict, ns: argparse.Namespace) -> RunResult:
     """Start one world and one process per agent of the tree ``spec``; return the run's result."""
     tree = make_tree(spec)
+    topo = topology(tree)
     for kill in ns.kill:
-        if kill.name not in topology(tree):
+        if kill.name not in topo:
             raise UsageError(f"--kill names {kill.name}, not a joint of this body")
     agent = {"tree": spec, "reach": world["reach"], "clock": ns.clock}
     actors = [ActorSpec(joint_name(a), "agents.joint_actor", {**agent, "alpha_target": coeffs.of(a)[0],
@@ -90,7 +91,7 @@ def run_body(experiment: str, spec: dict, coeffs: Coefficients, world: dict, ns:
               for a in tree.agents]
     world_spec = ActorSpec("world", "world.humanoid_actor", {
         "tree": spec, "actors": [a.name for a in actors], "clock": ns.clock, "period_s": ns.period_ms / 1e3, **world})
-    return run_experiment(experiment, topology(tree), world_spec, actors, recordings=ns.recordings, record=ns.record,
+    return run_experiment(experiment, topo, world_spec, actors, recordings=ns.recordings, record=ns.record,
                           kills=list(ns.kill), progress=ns.progress, listen=ns.listen)
 
 
