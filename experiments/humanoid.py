@@ -123,6 +123,8 @@ def print_summary(result: RunResult, path: TargetPath) -> None:
         print(f"  {name} died at cycle {tick}; its joint was braked")
     if s["late"]:
         print(f"  late or missing commands: {s['late']}")
+    for line in result.exit_lines():
+        print(line)
     if s["dropped"]:
         print(f"  dropped messages: {s['dropped']}")
     if result.recording:

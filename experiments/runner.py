@@ -56,6 +56,12 @@ class RunResult:
     recording: Path | None
     events: list[Any] = field(default_factory=list)
     wall_s: float = 0.0
+    exits: dict[str, str] = field(default_factory=dict)
+
+    def exit_lines(self) -> list[str]:
+        """One line per actor that ended during the run without a scheduled kill, with the
+        last line of its log (what a user needs to tell a crash from a kill by hand)."""
+        return [f"  {name} ended during the run ({why})" for name, why in sorted(self.exits.items())]
 
 
 def _bar(enabled: bool) -> Progress:
@@ -89,13 +95,22 @@ def _resume_when_dead(launcher: Launcher, killed: list[str]) -> None:
     launcher.resume_world()
 
 
-def _supervise(launcher: Launcher, schedule: list[Kill | Spawn], show: bool, label: str, exact: bool) -> int:
+def _note_exits(launcher: Launcher, events: list, scheduled: set[str], exits: dict[str, str]) -> None:
+    for ev in events:
+        if ev.kind == "exited" and ev.name != "world" and ev.name not in scheduled:
+            last = (launcher.log_tail(ev.name, 1) or "no log").strip()
+            exits[ev.name] = f"exit code {launcher.procs[ev.name].returncode}; last log line: {last}"
+
+
+def _supervise(launcher: Launcher, schedule: list[Kill | Spawn], show: bool, label: str, exact: bool,
+               exits: dict[str, str]) -> int:
     todo = sorted(schedule, key=lambda k: k.tick)
+    scheduled = {k.name for k in schedule if isinstance(k, Kill)}
     resumed: set[int] = set()
     with _bar(show) as bar:
         task = bar.add_task(label, total=None)
         while launcher.procs["world"].poll() is None:
-            launcher.poll()
+            _note_exits(launcher, launcher.poll(), scheduled, exits)
             due = _due(todo, launcher, exact)
             for item in due:
                 todo.remove(item)
@@ -141,10 +156,11 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
             for spec in (world, *actors):
                 launcher.spawn(spec)
             launcher.wait_alive([world.name, *(a.name for a in actors)])
-            code = _supervise(launcher, list(kills), progress, experiment, exact)
+            exits: dict[str, str] = {}
+            code = _supervise(launcher, list(kills), progress, experiment, exact, exits)
             if code != 0:
                 raise RuntimeError(f"world exited with {code}:\n{launcher.log_tail('world')}")
         summary = json.loads(Path(summary_path).read_text())
     finally:
         os.unlink(summary_path)
-    return RunResult(run, summary, launcher.merged, launcher.events, time.monotonic() - started)
+    return RunResult(run, summary, launcher.merged, launcher.events, time.monotonic() - started, exits)

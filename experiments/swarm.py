@@ -91,6 +91,8 @@ def print_summary(result) -> None:
         print(f"  {name} joined at cycle {tick}")
     if s["dropped"]:
         print(f"  dropped messages: {s['dropped']}")
+    for line in result.exit_lines():
+        print(line)
     if result.recording:
         print(f"recording: {result.recording}\n  replay: evomas replay {result.recording}")
 

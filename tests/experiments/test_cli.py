@@ -90,3 +90,28 @@ def test_sweep_writes_figure4_csv_and_png(tmp_path):
     assert rows[0].startswith("robots,seed,cycles,converged") and len(rows) == 1 + 3 * 2
     assert (tmp_path / "out" / "figure4.png").stat().st_size > 1000
     assert "the shape of figure 4" in done.stdout or "need at least 3 sizes" in done.stdout
+
+
+def test_an_actor_that_crashes_is_reported_with_its_last_log_line(tmp_path):
+    from bus.launcher import ActorSpec
+    from experiments.runner import run_experiment
+
+    script = tmp_path / "crashing_echo.py"
+    script.write_text(
+        "import sys\n"
+        "from agents.echo import EchoActor\n"
+        "from bus.actor import run_actor\n"
+        "from bus.session import parse_context\n"
+        "class Crashing(EchoActor):\n"
+        "    def on_message(self, key, msg):\n"
+        "        if msg.tick == 50:\n"
+        "            raise RuntimeError('deliberate crash at tick 50')\n"
+        "        super().on_message(key, msg)\n"
+        "sys.exit(run_actor(Crashing(parse_context())))\n")
+    names = ["demo/0", "demo/1"]
+    world = ActorSpec("world", "world.demo", {"actors": names, "max_ticks": 300})
+    actors = [ActorSpec("demo/0", "agents.echo"), ActorSpec("demo/1", str(script))]
+    result = run_experiment("demo", {n: [] for n in names}, world, actors, recordings=tmp_path / "rec",
+                            record=False, progress=False)
+    assert result.summary["ticks"] == 300 and list(result.exits) == ["demo/1"]
+    assert "exit code" in result.exits["demo/1"] and "deliberate crash" in result.exit_lines()[0]
