@@ -6,11 +6,24 @@ at the router). Multicast and gossip scouting are off, the scouting delay is 0 (
 otherwise takes 0.5 s to start), the lease is about 1 s so a frozen process is declared
 dead after it, and clients retry the connection for ``connect_timeout_ms`` in case they
 start before the router is ready.
+
+Every actor process (the world included) runs zenoh's network and application tasks on one
+tokio thread (:func:`use_one_thread_runtime`: ``ZENOH_RUNTIME``, read when the process opens
+its first session; a value already in the environment wins). Zenoh's default spreads a
+message's path over several runtimes of two threads each, and every hand-over between them
+is a thread wake-up; with two cores and up to 34 processes those wake-ups are most of a
+hop's latency. Measured here (``/tmp``-style A/B, same hour): the 4-robot lockstep went from
+3.5-4.5x to 4.5-4.7x real time (with the subscriber callbacks also run on zenoh's thread,
+``bus/actor.py``), the 22 joints from 13.6 to 17.9 cycles/s, the actor-layer hop from 580 to
+445 us. The router keeps zenoh's default: with one thread (or one runtime of two) a router
+whose queue towards a busy subscriber is full blocks the thread that could empty it, and a
+20 000-message burst through it lost half its messages.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 
 import zenoh
@@ -18,6 +31,9 @@ import zenoh
 LEASE_MS = 1000
 KEEP_ALIVE = 4  # keep-alives per lease: a frozen peer misses them within LEASE_MS
 CONNECT_TIMEOUT_MS = 5000
+RUNTIME_ENV = "ZENOH_RUNTIME"
+ONE_THREAD_RUNTIME = "(rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app), " \
+                     "app: (worker_threads: 1))"
 
 
 @dataclass(frozen=True)
@@ -48,6 +64,11 @@ def _common() -> dict:
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}, "delay": 0},
         "transport": {"link": {"tx": {"lease": LEASE_MS, "keep_alive": KEEP_ALIVE}}},
     }
+
+
+def use_one_thread_runtime() -> None:
+    """Ask zenoh for a single runtime thread in this process (call before the first session)."""
+    os.environ.setdefault(RUNTIME_ENV, ONE_THREAD_RUNTIME)
 
 
 def client_config(endpoint: Endpoint, user: str, password: str,

@@ -18,7 +18,7 @@ from typing import Any
 import zenoh
 
 from bus.acl import read_password
-from bus.config import CONNECT_TIMEOUT_MS, Endpoint, client_config
+from bus.config import CONNECT_TIMEOUT_MS, Endpoint, client_config, use_one_thread_runtime
 from bus.keys import check_actor_name, check_run_id, user_of
 
 PASSWORD_ENV = "EVOMAS_PASSWORD"
@@ -42,6 +42,7 @@ class ProcessContext:
 
     def open_session(self, connect_timeout_ms: int = CONNECT_TIMEOUT_MS) -> zenoh.Session:
         """A client session with this process's credentials (close it!)."""
+        use_one_thread_runtime()
         return zenoh.open(client_config(self.endpoint, self.user, self.password,
                                         connect_timeout_ms))
 
