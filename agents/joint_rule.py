@@ -68,36 +68,19 @@ class Global:
     reached: np.ndarray
 
 
-def _rotation4(axis: int, angle: np.ndarray, derivative: bool) -> np.ndarray:
-    """(B, 4, 4) homogeneous rotation about ``axis`` or, if ``derivative``, its d/dangle."""
-    c, s = np.cos(angle), np.sin(angle)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    out = np.zeros(angle.shape + (4, 4))
-    if derivative:
-        c, s = -s, c
-    else:
-        out[..., axis, axis] = 1.0
-        out[..., 3, 3] = 1.0
-    out[..., i, i] = c
-    out[..., j, j] = c
-    out[..., i, j] = -s
-    out[..., j, i] = s
-    return out
-
-
 def local(tree: JointTree, k: int, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Node k's ``i-1T_i`` and ``d(i-1T_i)/dq`` (B, 4, 4) at its host's angle ``q (B,)`` rad."""
+    """Node k's ``i-1T_i = pre . Rot(axis, sign q) . post`` and ``d(i-1T_i)/dq`` (B, 4, 4) at its
+    host's angle ``q (B,)`` rad (figure 8: each agent from its own encoder).
+
+    The transform is affine in the angle's cosine and sine (:attr:`JointTree.affine`), so
+    both come out of one (B, 3) x (3, 16) product each instead of stacked 4x4 products (the
+    kernel's hot path)."""
     angle = tree.sign[k] * np.asarray(q, float)
-    axis = int(tree.axis[k])
-    return (_framed(tree, k, _rotation4(axis, angle, False)),
-            tree.sign[k] * _framed(tree, k, _rotation4(axis, angle, True)))
-
-
-def _framed(tree: JointTree, k: int, rot: np.ndarray) -> np.ndarray:
-    """``pre . rot . post``, skipping identity factors (most nodes have one): the kernel's hot path."""
-    if not tree.plain_pre[k]:
-        rot = tree.pre[k] @ rot
-    return rot if tree.plain_post[k] else rot @ tree.post[k]
+    cos_sin_one = np.ones((len(angle), 3))
+    np.cos(angle, out=cos_sin_one[:, 0])
+    np.sin(angle, out=cos_sin_one[:, 1])
+    t = cos_sin_one @ tree.affine[k]
+    return t.reshape(-1, 4, 4), (cos_sin_one[:, :2] @ tree.affine_derivative[k]).reshape(-1, 4, 4)
 
 
 def node_up(tree: JointTree, k: int, t: np.ndarray, child_ups: Sequence[Up]
@@ -115,7 +98,7 @@ def node_up(tree: JointTree, k: int, t: np.ndarray, child_ups: Sequence[Up]
         path = [up for c, up in zip(tree.children(k), child_ups, strict=True) if tree.on_path(c)]
         to_hand = path[0].chain if path else np.zeros_like(t)
     chain = t @ to_hand if tree.on_path(k) else np.zeros_like(t)
-    return Up((t @ subtree[..., None])[..., 0], chain, t), subtree, to_hand
+    return Up(np.einsum("bij,bj->bi", t, subtree), chain, t), subtree, to_hand
 
 
 def _point_frame(point: np.ndarray) -> np.ndarray:
@@ -140,7 +123,7 @@ def stability_gamma(tree: JointTree, com: np.ndarray) -> np.ndarray:
     if not tree.stability:
         return np.ones(len(com))
     d1 = np.maximum(edge_distance(tree.footprint, com[:, :2]), 0.0)
-    d2 = np.linalg.norm(com[:, :2] - tree.footprint_centre(), axis=1)
+    d2 = np.linalg.norm(com[:, :2] - tree.footprint_centre, axis=1)
     total = d1 + d2
     return np.where(total > 0, d1 / np.where(total > 0, total, 1.0), 0.0)
 
@@ -163,22 +146,29 @@ def node_down(parent_frame: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def _along(diff: np.ndarray, derivative: np.ndarray) -> np.ndarray:
     """``diff . derivative / |diff|`` per row (0 where ``diff`` is zero)."""
-    norm = np.linalg.norm(diff, axis=1)
-    return np.where(norm > 0, (diff * derivative).sum(axis=1) / np.where(norm > 0, norm, 1.0), 0.0)
+    norm = np.sqrt(np.einsum("bi,bi->b", diff, diff))
+    return np.where(norm > 0, np.einsum("bi,bi->b", diff, derivative) / np.where(norm > 0, norm, 1.0), 0.0)
 
 
 def node_gradients(tree: JointTree, k: int, parent_frame: np.ndarray, dt: np.ndarray, subtree: np.ndarray,
                    to_hand: np.ndarray, glob: Global) -> tuple[np.ndarray, np.ndarray]:
     """Node k's ``d eps_Target/dq`` (eqs. 4-5, corrected sign) and ``d eps_COM/dq`` (B,) in m/rad."""
-    # Matrix-vector products right to left: only positions are needed, not the 4x4 products.
-    g_target = np.zeros(len(dt))
-    if tree.on_path(k):
-        d_hand = parent_frame[:, :3] @ (dt @ to_hand[:, :, 3:])
-        g_target = _along(glob.hand - glob.target, d_hand[..., 0])
-    g_com = np.zeros(len(dt))
-    if tree.stability:
-        d_com = (parent_frame[:, :2] @ (dt @ subtree[..., None]))[..., 0] / tree.total_mass
-        g_com = _along(glob.com[:, :2] - tree.footprint_centre(), d_com)
+    # Only positions are needed, not 4x4 products: ``0T_{i-1} . dT_i`` applied to the hand
+    # point (eq. 5) and to the subtree's mass moment, both vectors in one stacked product.
+    on_path, stability = tree.on_path(k), tree.stability
+    g_target, g_com = np.zeros(len(dt)), np.zeros(len(dt))
+    if not (on_path or stability):
+        return g_target, g_com
+    vectors = np.empty((len(dt), 4, on_path + stability))
+    if on_path:
+        vectors[:, :, 0] = to_hand[:, :, 3]
+    if stability:
+        vectors[:, :, -1] = subtree
+    moved = parent_frame[:, :3] @ (dt @ vectors)
+    if on_path:
+        g_target = _along(glob.hand - glob.target, moved[..., 0])
+    if stability:
+        g_com = _along(glob.com[:, :2] - tree.footprint_centre, moved[:, :2, -1] / tree.total_mass)
     return g_target, g_com
 
 

@@ -57,13 +57,24 @@ class JointTree:
 
     # Derived tables, computed once (the rule asks for them for every node at every tick).
     @cached_property
-    def plain_pre(self) -> np.ndarray:
-        """(N,) bool: ``pre`` is the identity."""
-        return np.all(self.pre == np.eye(4), axis=(1, 2))
+    def affine(self) -> np.ndarray:
+        """(N, 3, 16): per node the flattened ``Ac, As, A0`` with ``pre . Rot(axis, a) . post =
+        A0 + cos(a) Ac + sin(a) As`` (a rotation about one frame axis is affine in cos and sin)."""
+        out = np.zeros((len(self.nodes), 3, 16))
+        for k, axis in enumerate(self.axis):
+            i, j = ((1, 2), (2, 0), (0, 1))[int(axis)]
+            rc, rs, r0 = np.zeros((3, 4, 4))
+            rc[i, i] = rc[j, j] = 1.0
+            rs[i, j], rs[j, i] = -1.0, 1.0
+            r0[axis, axis] = r0[3, 3] = 1.0
+            out[k] = [(self.pre[k] @ r @ self.post[k]).ravel() for r in (rc, rs, r0)]
+        return out
 
     @cached_property
-    def plain_post(self) -> np.ndarray:
-        return np.all(self.post == np.eye(4), axis=(1, 2))
+    def affine_derivative(self) -> np.ndarray:
+        """(N, 2, 16): ``d/dq`` of the local transform is ``(cos, sin) @`` this, with the angle
+        ``sign q``: ``sign (cos As - sin Ac)``."""
+        return self.sign[:, None, None] * np.stack([self.affine[:, 1], -self.affine[:, 0]], axis=1)
 
     @cached_property
     def total_mass(self) -> float:
@@ -94,7 +105,9 @@ class JointTree:
     def hosted(self, agent: int) -> list[int]:
         return [int(k) for k in np.flatnonzero(self.host == agent)]
 
+    @cached_property
     def footprint_centre(self) -> np.ndarray:
+        """(2,) m: the footprint's mean vertex (the eq. 6 D2 reference)."""
         return self.footprint.mean(axis=0) if self.stability else np.zeros(2)
 
 

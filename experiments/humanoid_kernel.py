@@ -114,4 +114,4 @@ def _accumulate(h: Humanoid, out: Rollout, before: Measures, after: Measures, st
 
 
 def _excursion(h: Humanoid, m: Measures) -> np.ndarray:
-    return np.linalg.norm(m.com[:, :2] - h.tree.footprint_centre(), axis=1)
+    return np.linalg.norm(m.com[:, :2] - h.tree.footprint_centre, axis=1)

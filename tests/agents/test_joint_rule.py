@@ -47,7 +47,7 @@ def test_each_agents_target_and_com_derivatives_match_central_differences(seed):
     q = random_postures(5, seed)
     target = np.array([0.35, 0.25, 0.9])
     got = cycle(q, target)
-    centre = TREE.footprint_centre()
+    centre = TREE.footprint_centre
 
     def eps_target(x):
         return np.linalg.norm(hm.left_hand(BODY, hm.full_posture(BODY, x)) - target, axis=1)
@@ -63,7 +63,7 @@ def test_each_agents_target_and_com_derivatives_match_central_differences(seed):
 
 
 def test_gamma_is_one_at_the_footprint_centre_and_zero_at_its_edge():
-    centre = TREE.footprint_centre()
+    centre = TREE.footprint_centre
     edge_x = TREE.footprint[:, 0].max()
     com = np.array([[*centre, 0.8], [edge_x, centre[1], 0.8], [edge_x + 0.05, centre[1], 0.8],
                     [edge_x / 2, centre[1], 0.8]])
