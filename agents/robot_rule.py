@@ -136,12 +136,13 @@ def _changed(brain: Brain, changed: np.ndarray, make_chrom) -> Brain:
                    since=np.where(new, 0, brain.since), since_cross=np.where(changed, 0, brain.since_cross))
 
 
-def _crossing(p: RobotParams, b: Brain, their: np.ndarray, r_their: np.ndarray, tick: int):
+def _crossing(p: RobotParams, b: Brain, their: np.ndarray, r_their: np.ndarray, tick: np.ndarray):
     return lambda rows: crossover(b.chrom[rows], their[rows], b.fitness[rows], r_their[rows], b.seed[rows],
-                                  b.ids[rows], tick, p.crossover_mode)
+                                  b.ids[rows], tick[rows], p.crossover_mode)
 
 
-def _finish_handshakes(p: RobotParams, b: Brain, inbox: Messages, tick: int) -> tuple[Brain, np.ndarray, np.ndarray]:
+def _finish_handshakes(p: RobotParams, b: Brain, inbox: Messages, tick: np.ndarray
+                       ) -> tuple[Brain, np.ndarray, np.ndarray]:
     """Proposers: apply the crossover on ACCEPT from the partner, or abort at the timeout."""
     waiting = b.partner >= 0
     if not waiting.any():
@@ -160,7 +161,7 @@ def _finish_handshakes(p: RobotParams, b: Brain, inbox: Messages, tick: int) -> 
     return b, got, aborted
 
 
-def _answer_or_propose(p: RobotParams, b: Brain, inbox: Messages, tick: int, free: np.ndarray):
+def _answer_or_propose(p: RobotParams, b: Brain, inbox: Messages, tick: np.ndarray, free: np.ndarray):
     """Free robots: accept the lowest proposer, else propose to the lowest higher beacon, else beacon."""
     if not free.any():
         return b, Messages(np.zeros_like(b.ids), np.full_like(b.ids, -1), np.full_like(b.ids, -1), b.fitness.copy(),
@@ -182,26 +183,29 @@ def _answer_or_propose(p: RobotParams, b: Brain, inbox: Messages, tick: int, fre
     return b, outbox, accept
 
 
-def _mutations(p: RobotParams, b: Brain, tick: int, eligible: np.ndarray) -> tuple[Brain, np.ndarray]:
+def _mutations(p: RobotParams, b: Brain, tick: np.ndarray, eligible: np.ndarray) -> tuple[Brain, np.ndarray]:
     chance = np.nonzero(eligible & (b.since_mutation >= p.mutation_period) & (b.since >= p.evaluation))
     if not len(chance[0]):
         return b, np.zeros(b.ids.shape, dtype=bool)
-    draw = rng.uniform(b.seed[chance], b.ids[chance], tick, rng.MUTATE_P)
+    draw = rng.uniform(b.seed[chance], b.ids[chance], tick[chance], rng.MUTATE_P)
     hit = np.zeros(b.ids.shape, dtype=bool)
     hit[chance] = draw < mutation_probability(b.fitness[chance], p.r_max, p.p_min, p.k) / p.mutation_period
-    b = _changed(b, hit, lambda rows: mutate(b.chrom[rows], b.seed[rows], b.ids[rows], tick))
+    b = _changed(b, hit, lambda rows: mutate(b.chrom[rows], b.seed[rows], b.ids[rows], tick[rows]))
     return replace(b, mutations=b.mutations + hit, since_mutation=np.where(hit, 0, b.since_mutation)), hit
 
 
 def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np.ndarray, inbox: Messages,
-               tick: int) -> tuple[Brain, np.ndarray, Messages, np.ndarray]:
+               tick) -> tuple[Brain, np.ndarray, Messages, np.ndarray]:
     """One sensorimotor cycle of a batch of robots (any leading batch shape ``B``).
 
     ``state (B,)`` int: table 1 reading; ``forward (B,)`` m: encoders' forward distance of the
     last cycle (the instantaneous reward F of eq. 1); ``inbox``: delivered IR messages
-    ``(B, M)``. Returns the new brains, the action ``(B,)`` (table 2 index), the outbox
-    ``(B,)`` and the event code ``(B,)`` (EV_*).
+    ``(B, M)``. ``tick``: an int, or per robot (anything that broadcasts to ``B``): the
+    batch kernel keeps runs that started at different times in one batch. Returns the new
+    brains, the action ``(B,)`` (table 2 index), the outbox ``(B,)`` and the event code
+    ``(B,)`` (EV_*).
     """
+    tick = np.broadcast_to(np.asarray(tick, dtype=np.int64), brain.ids.shape)
     fitness, steps = update_fitness(brain.fitness, brain.steps, forward)
     b = replace(brain, fitness=fitness, steps=steps, since=brain.since + 1, since_cross=brain.since_cross + 1,
                 since_mutation=brain.since_mutation + 1)

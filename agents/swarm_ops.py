@@ -49,14 +49,14 @@ def keep_probability(r_own: np.ndarray, r_other: np.ndarray) -> np.ndarray:
 
 
 def crossover(own: np.ndarray, other: np.ndarray, r_own: np.ndarray, r_other: np.ndarray,
-              seed, ids: np.ndarray, tick: int, mode: str = "uniform") -> np.ndarray:
+              seed, ids: np.ndarray, tick, mode: str = "uniform") -> np.ndarray:
     """New (B, 5) chromosomes: each word kept from ``own`` with probability P(i) (eq. 2).
 
     ``mode="copy"`` (ablation) keeps or replaces the whole chromosome with that probability.
     """
     p = keep_probability(r_own, r_other)[:, None]
     lanes = np.arange(N_WORDS)[None] if mode == "uniform" else np.zeros((1, 1), dtype=np.int64)
-    u = rng.uniform(np.asarray(seed)[..., None], ids[:, None], tick, rng.CROSSOVER, lanes)
+    u = rng.uniform(np.asarray(seed)[..., None], ids[:, None], np.asarray(tick)[..., None], rng.CROSSOVER, lanes)
     return np.where(u < p, own, other)
 
 
@@ -66,8 +66,8 @@ def mutation_probability(fitness: np.ndarray, r_max: float, p_min: float, k: flo
     return p_min + (1.0 - p_min) * low**k
 
 
-def mutate(chrom: np.ndarray, seed, ids: np.ndarray, tick: int) -> np.ndarray:
-    """(B, 5) copies with one random word set to a different action."""
+def mutate(chrom: np.ndarray, seed, ids: np.ndarray, tick) -> np.ndarray:
+    """(B, 5) copies with one random word set to a different action (``tick``: int or (B,))."""
     word = rng.integers(N_WORDS, seed, ids, tick, rng.MUTATE_WORD)
     shift = 1 + rng.integers(N_ACTIONS - 1, seed, ids, tick, rng.MUTATE_ACTION)
     out = chrom.copy()

@@ -13,10 +13,10 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from agents.robot_rule import NONE, Brain, RobotParams, new_brains, robot_step
+from agents.robot_rule import NONE, Brain, Messages, RobotParams, new_brains, robot_step
 from agents.swarm_ops import is_optimal
-from world.arena import ArenaParams, make_arena
-from world.swarm import Observation, first_observation, initial_state, kill, world_tick
+from world.arena import ArenaParams, make_arena, robot_d2
+from world.swarm import Observation, SwarmState, first_observation, initial_state, kill, world_tick
 
 
 @dataclass(frozen=True)
@@ -32,7 +32,8 @@ class SwarmSettings:
 @dataclass
 class KernelResult:
     """Per run: ``converged (R,)`` cycles until every live robot carried an optimum (-1: not
-    within the budget), ``crossovers (R,)`` and ``mutations (R,)`` counts, final ``chrom (R, N, 5)``;
+    within the budget), ``crossovers (R,)`` and ``mutations (R,)`` counts, final ``chrom (R, N, 5)``
+    (-1 in the slots beyond the run's group);
     with ``trace``, per tick ``pos``, ``heading``, ``chrom`` and ``event`` of run 0."""
 
     converged: np.ndarray
@@ -48,6 +49,11 @@ def _keep(obj, keep: np.ndarray):
     return type(obj)(**{f.name: getattr(obj, f.name)[keep] for f in fields(obj)})
 
 
+def _join(a, b):
+    """Two dataclasses of the same type, their runs one after the other."""
+    return type(a)(**{f.name: np.concatenate([getattr(a, f.name), getattr(b, f.name)]) for f in fields(a)})
+
+
 def _frozen_where_silent(old: Brain, new: Brain, talking: np.ndarray) -> Brain:
     """Dead or absent robots keep their brain as it was."""
     def pick(a, b):
@@ -55,29 +61,86 @@ def _frozen_where_silent(old: Brain, new: Brain, talking: np.ndarray) -> Brain:
     return Brain(**{f.name: pick(getattr(old, f.name), getattr(new, f.name)) for f in fields(Brain)})
 
 
-class _Batch:
-    """The live part of a kernel run: brains, world state and observation of the active runs."""
+def _slots(obj, m: int, axes: tuple[int, ...]):
+    """The dataclass ``obj`` with its slot axes cut to the first ``m`` robots."""
+    def cut(a):
+        index = [slice(None)] * a.ndim
+        for axis in axes:
+            if axis < a.ndim and a.shape[axis] > m:
+                index[axis] = slice(m)
+        return a[tuple(index)]
+    return type(obj)(**{f.name: cut(getattr(obj, f.name)) for f in fields(obj)})
 
-    def __init__(self, settings: SwarmSettings, seeds: np.ndarray, counts: np.ndarray):
-        n = int(counts.max())
-        self.settings, self.seeds, self.active = settings, seeds, np.arange(len(seeds))
-        self.arena = make_arena(settings.arena, settings.arena_seed)
+
+class _Batch:
+    """The live part of a kernel run: brains, world state and observation of the active runs.
+
+    Each run keeps its own clock (``start``: the global tick it joined at), so runs can join a
+    batch that is already going and still draw exactly what they would draw alone; slots are
+    padded to the largest group present and cut back when the largest groups have left.
+    """
+
+    def __init__(self, settings: SwarmSettings, seeds: np.ndarray, counts: np.ndarray, tick: int = 0,
+                 runs: np.ndarray | None = None):
+        self.settings, self.arena = settings, make_arena(settings.arena, settings.arena_seed)
+        self.seeds, self.counts = seeds, counts
+        self.active = np.arange(len(seeds)) if runs is None else runs
+        self.start = np.full(len(seeds), tick)
+        self.world, self.obs, self.brain = self._fresh(seeds, counts, int(counts.max()))
+
+    def _fresh(self, seeds: np.ndarray, counts: np.ndarray, n: int) -> tuple[SwarmState, Observation, Brain]:
+        st = self.settings
         present = np.arange(n)[None] < counts[:, None]
-        self.world = initial_state(settings.arena, self.arena, seeds, n, present)
-        self.obs = first_observation(settings.arena, self.arena, self.world, seeds)
-        self.brain = new_brains(settings.robot, seeds[:, None], np.broadcast_to(np.arange(n), present.shape))
+        world = initial_state(st.arena, self.arena, seeds, n, present)
+        return world, first_observation(st.arena, self.arena, world, seeds), \
+            new_brains(st.robot, seeds[:, None], np.broadcast_to(np.arange(n), present.shape))
+
+    def local(self, tick: int) -> np.ndarray:
+        """(runs,) each active run's own tick."""
+        return tick - self.start
 
     def step(self, tick: int) -> np.ndarray:
         """One cycle of every active run; returns the robots' event codes ``(runs, N)``."""
-        st = self.settings
+        st, local = self.settings, self.local(tick)[:, None]
         new, action, outbox, event = robot_step(st.robot, self.brain, self.obs.state, self.obs.forward,
-                                                self.obs.inbox, tick)
+                                                self.obs.inbox, local)
         talking = self.world.talking
         self.brain = _frozen_where_silent(self.brain, new, talking)
         outbox = replace(outbox, kind=np.where(talking, outbox.kind, NONE))
-        self.world, self.obs = world_tick(st.arena, self.arena, self.world, action, outbox, self.seeds, tick,
+        self.world, self.obs = world_tick(st.arena, self.arena, self.world, action, outbox, self.seeds, local,
                                           st.dead_mode)
         return np.where(talking, event, 0)
+
+    def admit(self, runs: np.ndarray, seeds: np.ndarray, counts: np.ndarray, tick: int) -> None:
+        """Runs ``runs`` (original indices) join at global ``tick``, with their own clocks at 0."""
+        if counts.max() > self.world.solid.shape[1]:
+            self._widen(int(counts.max()))
+        world, obs, brain = self._fresh(seeds, counts, self.world.solid.shape[1])
+        inbox = Messages.empty(obs.state.shape + self.obs.inbox.kind.shape[2:])  # no message yet
+        self.world, self.brain = _join(self.world, world), _join(self.brain, brain)
+        self.obs = Observation(np.concatenate([self.obs.state, obs.state]),
+                               np.concatenate([self.obs.forward, obs.forward]), _join(self.obs.inbox, inbox))
+        self.seeds, self.counts = np.concatenate([self.seeds, seeds]), np.concatenate([self.counts, counts])
+        self.active = np.concatenate([self.active, runs])
+        self.start = np.concatenate([self.start, np.full(len(runs), tick)])
+
+    def _widen(self, m: int) -> None:
+        """Add empty slots up to ``m``: bodies absent, brains as a fresh run of ``m`` slots has them."""
+        w, n = self.world, self.world.solid.shape[1]
+        extra = (len(self.seeds), m - n)
+
+        def pad(a: np.ndarray, value, axes=(1,)) -> np.ndarray:
+            return np.pad(a, [(0, m - n) if i in axes else (0, 0) for i in range(a.ndim)], constant_values=value)
+        pos = pad(w.pos, 0.0)
+        self.world = SwarmState(pos, pad(w.heading, 0.0), pad(w.solid, False), pad(w.talking, False),
+                                pad(w.last_action, -1), pad(w.jammed, False), robot_d2(pos))
+        more = new_brains(self.settings.robot, self.seeds[:, None], np.broadcast_to(np.arange(n, m), extra))
+        self.brain = Brain(**{f.name: np.concatenate([getattr(self.brain, f.name), getattr(more, f.name)], axis=1)
+                              for f in fields(Brain)})
+        box = self.obs.inbox
+        inbox = Messages(pad(box.kind, NONE, (1, 2)), pad(box.src, -1, (1, 2)), pad(box.dst, -1, (1, 2)),
+                         pad(box.fitness, 0.0, (1, 2)), pad(box.chrom, 0, (1, 2)))
+        self.obs = Observation(pad(self.obs.state, 0), pad(self.obs.forward, 0.0), inbox)
 
     def converged(self) -> np.ndarray:
         """(runs,) every live robot carries one of the two optima (and some robot lives)."""
@@ -91,54 +154,80 @@ class _Batch:
             self.world = kill(self.world, int(where[0]), robot, self.settings.dead_mode)
 
     def drop(self, keep: np.ndarray) -> None:
+        """Keep only the runs ``keep``; cut the slots no remaining run uses."""
         self.brain, self.world = _keep(self.brain, keep), _keep(self.world, keep)
         self.obs = Observation(self.obs.state[keep], self.obs.forward[keep], _keep(self.obs.inbox, keep))
-        self.seeds, self.active = self.seeds[keep], self.active[keep]
+        self.seeds, self.counts, self.active, self.start = (a[keep] for a in (self.seeds, self.counts, self.active,
+                                                                               self.start))
+        m = int(self.counts.max()) if len(self.counts) else 0
+        if len(self.counts) and m < self.world.solid.shape[1]:
+            self.world, self.brain = _slots(self.world, m, (1, 2)), _slots(self.brain, m, (1,))
+            self.obs = Observation(self.obs.state[:, :m], self.obs.forward[:, :m], _slots(self.obs.inbox, m, (1, 2)))
 
 
-def _record(out: KernelResult, batch: _Batch, which: np.ndarray, tick: int | None) -> None:
+def _record(out: KernelResult, batch: _Batch, which: np.ndarray, ticks: np.ndarray | None) -> None:
     runs = batch.active[which]
-    if tick is not None:
-        out.converged[runs] = tick
-    out.chrom[runs] = batch.brain.chrom[which]
+    if ticks is not None:
+        out.converged[runs] = ticks
+    m = batch.brain.chrom.shape[1]
+    present = np.arange(m) < batch.counts[which, None]
+    out.chrom[runs, :m] = np.where(present[..., None], batch.brain.chrom[which], -1)
     out.crossovers[runs] = batch.brain.crossovers[which].sum(axis=1)
     out.mutations[runs] = batch.brain.mutations[which].sum(axis=1)
 
 
 def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bool = False,
              on_tick: Callable[[int, int], None] | None = None,
-             kills: list[tuple[int, int, int]] = ()) -> KernelResult:
-    """Run ``len(seeds)`` independent runs until every live robot is optimal, or ``max_ticks``.
+             kills: list[tuple[int, int, int]] = (), width: int | None = None) -> KernelResult:
+    """Run ``len(seeds)`` independent runs, each until every live robot is optimal or for
+    ``max_ticks`` of its own cycles.
 
-    ``n_robots``: robots per run (an int or one per run); ``on_tick(tick, runs_left)`` reports
-    progress; ``kills``: (run, robot, tick) deaths, before that tick, as in an exact actor run.
-    With ``trace`` the runs are kept to the budget and run 0's trajectory is kept.
+    ``n_robots``: robots per run (an int or one per run); ``width``: at most this many runs
+    step together (default all); the others wait in order and join as runs finish, each with
+    its own clock, so a run's result does not depend on the width or on its neighbours.
+    ``on_tick(tick, runs_left)`` reports progress; ``kills``: (run, robot, tick) deaths,
+    before that tick of the run, as in an exact actor run. With ``trace`` the runs are kept
+    to the budget and run 0's trajectory is kept.
     """
     seeds = np.asarray(seeds, dtype=np.uint64)
     counts = np.broadcast_to(np.asarray(n_robots), seeds.shape)
-    batch = _Batch(settings, seeds, counts)
     r, n = len(seeds), int(counts.max())
-    out = KernelResult(np.full(r, -1), np.zeros(r, np.int64), np.zeros(r, np.int64), np.zeros((r, n, 5), np.int64))
+    width = r if width is None or trace else width
+    out = KernelResult(np.full(r, -1), np.zeros(r, np.int64), np.zeros(r, np.int64), np.full((r, n, 5), -1))
     tr: dict[str, list[np.ndarray]] = {"pos": [], "heading": [], "chrom": [], "event": []}
-    for tick in range(max_ticks):
+    batch, queued, tick = _Batch(settings, seeds[:width], counts[:width]), min(width, r), 0
+    while len(batch.active):
+        local = batch.local(tick)
         for run, robot, when in kills:
-            if when == tick:
+            if np.any((batch.active == run) & (local == when)):
                 batch.kill(run, robot)
         event = batch.step(tick)
-        out.ticks = tick + 1
+        tick = out.ticks = tick + 1
         if trace:
             for key, value in (("pos", batch.world.pos), ("heading", batch.world.heading),
                                ("chrom", batch.brain.chrom), ("event", event)):
                 tr[key].append(value[0].copy())
-            continue
-        done = batch.converged()
-        if done.any():
-            _record(out, batch, done, tick + 1)
-            batch.drop(~done)
+        done = np.zeros(len(batch.active), bool) if trace else batch.converged()
+        spent = batch.local(tick) >= max_ticks
+        _record(out, batch, done, batch.local(tick)[done])
+        _record(out, batch, spent & ~done, None)
+        batch.drop(~(done | spent))
+        batch, queued = _fill(batch, settings, seeds, counts, queued, width, tick)
         if on_tick is not None:
-            on_tick(tick + 1, len(batch.active))
-        if not len(batch.active):
-            break
-    _record(out, batch, np.ones(len(batch.active), dtype=bool), None)
+            on_tick(tick, len(batch.active) + r - queued)
     out.trace = tr if trace else {}
     return out
+
+
+def _fill(batch: _Batch, settings: SwarmSettings, seeds: np.ndarray, counts: np.ndarray, queued: int, width: int,
+          tick: int) -> tuple[_Batch, int]:
+    """Let waiting runs join until ``width`` step together; returns the batch and the next waiting run."""
+    k = min(width - len(batch.active), len(seeds) - queued)
+    if k <= 0:
+        return batch, queued
+    runs = np.arange(queued, queued + k)
+    if len(batch.active):
+        batch.admit(runs, seeds[runs], counts[runs], tick)
+    else:
+        batch = _Batch(settings, seeds[runs], counts[runs], tick, runs)
+    return batch, queued + k

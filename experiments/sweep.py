@@ -3,8 +3,10 @@
 For each group size (default 1 to 30) and each of ``--runs`` seeds (default 20), the batch
 kernel runs the swarm in the same arena until every robot carries one of the two optima or
 the cycle budget is spent (such a run is reported as not converged and counted at the
-budget, a lower bound). Sizes are batched together in blocks, and finished runs leave the
-batch, so the sweep costs what its slowest runs cost. Writes ``figure4_runs.csv`` (one row
+budget, a lower bound). The runs are shared among ``--workers`` processes (default 2, this
+machine's cores); in each, up to ``WIDTH`` runs step together in one batch and a finished
+run's place goes to the next waiting one at once, so the batch stays full until the queue is
+empty (a nearly empty batch costs per cycle almost what a full one does). Writes ``figure4_runs.csv`` (one row
 per run), ``figure4.csv`` (per size: runs, converged, mean, std, median) and ``figure4.png``,
 and says whether the chapter's shape holds: the mean falls up to about 10 robots, then stays
 flat.
@@ -13,7 +15,11 @@ flat.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import multiprocessing
+import queue
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +30,8 @@ from experiments.swarm_kernel import SwarmSettings, simulate
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
 
-BLOCK = 5  # group sizes simulated together (padding to the largest costs at most BLOCK - 1 slots)
+WIDTH = 120  # runs stepping together in one worker: large enough to amortise numpy's per-call cost
+PROGRESS_EVERY = 200  # ticks between a worker's progress reports
 
 
 def size_range(text: str) -> list[int]:
@@ -42,27 +49,52 @@ def size_range(text: str) -> list[int]:
     return sorted(sizes)
 
 
+def _plan(sizes: list[int], runs: int, seed: int, workers: int) -> list[list[tuple[int, int]]]:
+    """Per worker, its (robots, seed) runs, largest groups first.
+
+    Largest first, so that a worker's slots only shrink as its queue goes on (a small run in
+    a batch padded for a large one pays for the padding). Dealt round-robin, so the workers
+    get the same mix of sizes and finish together."""
+    items = sorted(((n, seed + k) for k, n in enumerate(np.repeat(sizes, runs))), key=lambda i: (-i[0], i[1]))
+    return [items[w::workers] for w in range(workers)]
+
+
+def _simulate_share(args: tuple) -> list[dict]:
+    settings, items, budget, worker, report = args
+
+    def on_tick(tick: int, left: int) -> None:
+        if report is not None and tick % PROGRESS_EVERY == 0:
+            report.put((worker, left))
+    n, seeds = np.array([i[0] for i in items]), np.array([i[1] for i in items])
+    out = simulate(settings, seeds, n, budget, on_tick=on_tick, width=WIDTH)
+    if report is not None:
+        report.put((worker, 0))
+    return [{"robots": int(n[k]), "seed": int(seeds[k]), "cycles": int(out.converged[k]) if out.converged[k] > 0
+             else budget, "converged": bool(out.converged[k] > 0), "crossovers": int(out.crossovers[k]),
+             "mutations": int(out.mutations[k])} for k in range(len(items))]
+
+
 def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int, seed: int,
-              progress: bool = True) -> list[dict]:
-    """One dict per run: robots, seed, cycles (budget if not converged), converged, counts."""
-    rows: list[dict] = []
-    blocks = [sizes[i:i + BLOCK] for i in range(0, len(sizes), BLOCK)]
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[left]} runs left"),
-                  TimeElapsedColumn(), disable=not progress) as bar:
-        for block in blocks:
-            task = bar.add_task(f"robots {block[0]}-{block[-1]}", total=budget, left=len(block) * runs)
-            counts = np.repeat(block, runs)
-            seeds = seed + np.arange(len(counts))
-            out = simulate(settings, seeds, counts, budget,
-                           on_tick=lambda t, left, task=task: bar.update(task, completed=t, left=left)
-                           if t % 100 == 0 else None)
-            bar.update(task, completed=budget, left=0)
-            for k, n in enumerate(counts):
-                done = out.converged[k] > 0
-                cycles = int(out.converged[k]) if done else budget
-                rows.append({"robots": int(n), "seed": int(seeds[k]), "cycles": cycles, "converged": bool(done),
-                             "crossovers": int(out.crossovers[k]), "mutations": int(out.mutations[k])})
-    return rows
+              progress: bool = True, workers: int = 2) -> list[dict]:
+    """One dict per run: robots, seed, cycles (budget if not converged), converged, counts.
+
+    Run k of the sweep (sizes in order, ``runs`` each) has seed ``seed + k``; its result does
+    not depend on ``workers`` (each run keeps its own clock in the kernel)."""
+    plan = [share for share in _plan(sizes, runs, seed, workers) if share]
+    total = sum(len(share) for share in plan)
+    with Progress(TextColumn("figure 4"), BarColumn(), TextColumn("{task.completed}/{task.total} runs done"),
+                  TimeElapsedColumn(), disable=not progress) as bar, \
+            multiprocessing.get_context("spawn").Manager() as manager, \
+            ProcessPoolExecutor(len(plan), mp_context=multiprocessing.get_context("spawn")) as pool:
+        task, report = bar.add_task("sweep", total=total), manager.Queue()
+        futures = [pool.submit(_simulate_share, (settings, share, budget, w, report)) for w, share in enumerate(plan)]
+        left = [len(share) for share in plan]
+        while not all(f.done() for f in futures) or not report.empty():
+            with contextlib.suppress(queue.Empty):
+                worker, left[worker] = report.get(timeout=0.5)
+                bar.update(task, completed=total - sum(left))
+        rows = [row for f in futures for row in f.result()]
+    return sorted(rows, key=lambda r: r["seed"])
 
 
 def per_size(rows: list[dict]) -> list[dict]:
@@ -115,7 +147,7 @@ def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str) 
 def run(ns: argparse.Namespace) -> int:
     settings = SwarmSettings(arena=ArenaParams(n_obstacles=ns.obstacles), arena_seed=ns.arena_seed)
     start = time.monotonic()
-    rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed, ns.progress)
+    rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed, ns.progress, ns.workers)
     stats = per_size(rows)
     ok, verdict = shape_holds(stats)
     paths = write_outputs(rows, stats, ns.out, verdict)
@@ -136,5 +168,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--obstacles", type=int, default=ArenaParams.n_obstacles, choices=range(0, 31), metavar="K")
     p.add_argument("--arena-seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("results/sweep"))
+    p.add_argument("--workers", type=positive_int, default=2, help="kernel processes")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True)
     p.set_defaults(func=run)

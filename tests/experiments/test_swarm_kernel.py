@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from agents.swarm_ops import is_optimal
-from experiments.swarm_kernel import SwarmSettings, simulate
+from experiments.swarm_kernel import SwarmSettings, _Batch, simulate
 
 SETTINGS = SwarmSettings()
 
@@ -16,6 +16,40 @@ def test_a_run_does_not_depend_on_the_batch_it_is_in():
     np.testing.assert_array_equal(np.array(alone.trace["pos"]), np.array(batched.trace["pos"])[:, :5])
     np.testing.assert_array_equal(alone.chrom[0], together.chrom[1][:5])
     assert alone.mutations[0] == together.mutations[1]
+
+
+def _stepped(batch: _Batch, first: int, last: int) -> None:
+    for tick in range(first, last):
+        batch.step(tick)
+
+
+def test_a_run_that_joins_a_going_batch_runs_on_its_own_clock():
+    """Run B (5 robots) joins run A (3 robots) at tick 400, which widens the slots; A leaves
+    at tick 900, which cuts them back: both end exactly as when run alone."""
+    seeds = np.array([11, 12], dtype=np.uint64)
+    a_alone, b_alone = _Batch(SETTINGS, seeds[:1], np.array([3])), _Batch(SETTINGS, seeds[1:], np.array([5]))
+    _stepped(a_alone, 0, 900)
+    _stepped(b_alone, 0, 1100)
+    mixed = _Batch(SETTINGS, seeds[:1], np.array([3]))
+    _stepped(mixed, 0, 400)
+    mixed.admit(np.array([1]), seeds[1:], np.array([5]), 400)
+    assert mixed.world.solid.shape == (2, 5)
+    _stepped(mixed, 400, 900)
+    np.testing.assert_array_equal(mixed.world.pos[0, :3], a_alone.world.pos[0])
+    np.testing.assert_array_equal(mixed.brain.chrom[0, :3], a_alone.brain.chrom[0])
+    mixed.drop(np.array([False, True]))
+    _stepped(mixed, 900, 1500)
+    np.testing.assert_array_equal(mixed.world.pos, b_alone.world.pos)
+    np.testing.assert_array_equal(mixed.brain.chrom, b_alone.brain.chrom)
+    np.testing.assert_array_equal(mixed.brain.fitness, b_alone.brain.fitness)
+
+
+def test_queued_runs_give_what_they_give_all_at_once():
+    together = simulate(SETTINGS, [4, 5, 6], [2, 6, 3], 600)
+    queued = simulate(SETTINGS, [4, 5, 6], [2, 6, 3], 600, width=1)
+    for field in ("converged", "crossovers", "mutations", "chrom"):
+        np.testing.assert_array_equal(getattr(together, field), getattr(queued, field))
+    assert (together.crossovers + together.mutations).sum() > 0  # something happened to compare
 
 
 @pytest.mark.timeout(900)

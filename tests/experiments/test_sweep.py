@@ -1,0 +1,22 @@
+"""The figure 4 sweep: its runs do not depend on how the work is shared among processes."""
+
+from experiments.swarm_kernel import SwarmSettings
+from experiments.sweep import _plan, run_sweep
+
+
+def test_the_plan_deals_every_run_once_largest_groups_first():
+    plan = _plan([1, 2, 5], runs=3, seed=10, workers=2)
+    items = sorted(i for share in plan for i in share)
+    assert items == sorted((n, 10 + k) for k, n in enumerate([1, 1, 1, 2, 2, 2, 5, 5, 5]))
+    for share in plan:
+        assert [n for n, _ in share] == sorted((n for n, _ in share), reverse=True)
+    assert abs(len(plan[0]) - len(plan[1])) <= 1
+
+
+def test_one_or_two_workers_give_the_same_runs():
+    args = (SwarmSettings(), [1, 3, 4], 2, 700, 5)
+    one = run_sweep(*args, progress=False, workers=1)
+    two = run_sweep(*args, progress=False, workers=2)
+    assert one == two
+    assert sorted(r["seed"] for r in one) == list(range(5, 11))
+    assert sum(r["crossovers"] + r["mutations"] for r in one) > 0  # the runs did something to compare
