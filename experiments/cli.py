@@ -103,8 +103,13 @@ def build_parser() -> Parser:
     return parser
 
 
+def _interrupted(signum: int, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `evomas inspect ... | head` ends quietly
+    signal.signal(signal.SIGTERM, _interrupted)  # like Ctrl-C: every command cleans up after itself
     parser = build_parser()
     ns = parser.parse_args(argv)
     if getattr(ns, "needs_file", False) and not ns.file.is_file():

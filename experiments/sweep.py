@@ -17,9 +17,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import multiprocessing
+import os
 import queue
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -59,16 +59,25 @@ def _plan(sizes: list[int], runs: int, seed: int, workers: int) -> list[list[tup
     return [items[w::workers] for w in range(workers)]
 
 
-def _simulate_share(args: tuple) -> list[dict]:
-    settings, items, budget, worker, report = args
+_report = None  # a worker's progress queue, set by the pool's initializer
+
+
+def _init_worker(report) -> None:
+    global _report
+    _report = report
+
+
+def _simulate_share(settings: SwarmSettings, items: list[tuple[int, int]], budget: int, worker: int) -> list[dict]:
+    parent = os.getppid()
 
     def on_tick(tick: int, left: int) -> None:
-        if report is not None and tick % PROGRESS_EVERY == 0:
-            report.put((worker, left))
+        if tick % PROGRESS_EVERY == 0:
+            if os.getppid() != parent:  # the sweep was killed: do not run on as an orphan
+                raise SystemExit(1)
+            _report.put((worker, left))
     n, seeds = np.array([i[0] for i in items]), np.array([i[1] for i in items])
     out = simulate(settings, seeds, n, budget, on_tick=on_tick, width=WIDTH)
-    if report is not None:
-        report.put((worker, 0))
+    _report.put((worker, 0))
     return [{"robots": int(n[k]), "seed": int(seeds[k]), "cycles": int(out.converged[k]) if out.converged[k] > 0
              else budget, "converged": bool(out.converged[k] > 0), "crossovers": int(out.crossovers[k]),
              "mutations": int(out.mutations[k])} for k in range(len(items))]
@@ -79,21 +88,28 @@ def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int,
     """One dict per run: robots, seed, cycles (budget if not converged), converged, counts.
 
     Run k of the sweep (sizes in order, ``runs`` each) has seed ``seed + k``; its result does
-    not depend on ``workers`` (each run keeps its own clock in the kernel)."""
+    not depend on ``workers`` (each run keeps its own clock in the kernel). The worker
+    processes end with the sweep, also when it is interrupted."""
     plan = [share for share in _plan(sizes, runs, seed, workers) if share]
     total = sum(len(share) for share in plan)
-    with Progress(TextColumn("figure 4"), BarColumn(), TextColumn("{task.completed}/{task.total} runs done"),
-                  TimeElapsedColumn(), disable=not progress) as bar, \
-            multiprocessing.get_context("spawn").Manager() as manager, \
-            ProcessPoolExecutor(len(plan), mp_context=multiprocessing.get_context("spawn")) as pool:
-        task, report = bar.add_task("sweep", total=total), manager.Queue()
-        futures = [pool.submit(_simulate_share, (settings, share, budget, w, report)) for w, share in enumerate(plan)]
-        left = [len(share) for share in plan]
-        while not all(f.done() for f in futures) or not report.empty():
-            with contextlib.suppress(queue.Empty):
-                worker, left[worker] = report.get(timeout=0.5)
-                bar.update(task, completed=total - sum(left))
-        rows = [row for f in futures for row in f.result()]
+    context = multiprocessing.get_context("spawn")
+    report = context.Queue()
+    pool = context.Pool(len(plan), initializer=_init_worker, initargs=(report,))
+    try:
+        with Progress(TextColumn("figure 4"), BarColumn(), TextColumn("{task.completed}/{task.total} runs done"),
+                      TimeElapsedColumn(), disable=not progress) as bar:
+            task = bar.add_task("sweep", total=total)
+            jobs = [pool.apply_async(_simulate_share, (settings, share, budget, w)) for w, share in enumerate(plan)]
+            left = [len(share) for share in plan]
+            while not all(job.ready() for job in jobs):
+                with contextlib.suppress(queue.Empty):
+                    worker, left[worker] = report.get(timeout=0.5)
+                    bar.update(task, completed=total - sum(left))
+            rows = [row for job in jobs for row in job.get()]
+            bar.update(task, completed=total)
+    finally:
+        pool.terminate()
+        pool.join()
     return sorted(rows, key=lambda r: r["seed"])
 
 

@@ -1,7 +1,11 @@
 """The command line: one-line errors with exit code 2, nothing half-written; a real demo run."""
 
+import contextlib
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -90,6 +94,30 @@ def test_sweep_writes_figure4_csv_and_png(tmp_path):
     assert rows[0].startswith("robots,seed,cycles,converged") and len(rows) == 1 + 3 * 2
     assert (tmp_path / "out" / "figure4.png").stat().st_size > 1000
     assert "the shape of figure 4" in done.stdout or "need at least 3 sizes" in done.stdout
+
+
+def test_a_terminated_sweep_leaves_no_worker_behind(tmp_path):
+    """SIGTERM acts like Ctrl-C: the sweep stops its worker processes and writes nothing."""
+    proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "sweep", "--robots", "8-9", "--runs", "4",
+                             "--budget", "200000", "--no-progress", "--out", str(tmp_path / "out")],
+                            cwd=tmp_path, start_new_session=True, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(6)  # the workers are up and simulating
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(30) == 130, proc.stderr.read()
+        end = time.monotonic() + 10
+        while time.monotonic() < end:
+            try:
+                os.killpg(proc.pid, 0)  # anything left in the sweep's process group?
+            except ProcessLookupError:
+                break
+            time.sleep(0.2)
+        else:
+            pytest.fail("sweep workers still running 10 s after the sweep ended")
+        assert not (tmp_path / "out").exists()
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
 
 
 def test_an_actor_that_crashes_is_reported_with_its_last_log_line(tmp_path):
