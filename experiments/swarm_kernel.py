@@ -15,7 +15,7 @@ import numpy as np
 
 from agents.robot_rule import NONE, Brain, Messages, RobotParams, new_brains, robot_step
 from agents.swarm_ops import is_optimal
-from world.arena import ArenaParams, make_arena, robot_d2
+from world.arena import ArenaParams, make_arena
 from world.swarm import Observation, SwarmState, first_observation, initial_state, kill, world_tick
 
 
@@ -131,9 +131,8 @@ class _Batch:
 
         def pad(a: np.ndarray, value, axes=(1,)) -> np.ndarray:
             return np.pad(a, [(0, m - n) if i in axes else (0, 0) for i in range(a.ndim)], constant_values=value)
-        pos = pad(w.pos, 0.0)
-        self.world = SwarmState(pos, pad(w.heading, 0.0), pad(w.solid, False), pad(w.talking, False),
-                                pad(w.last_action, -1), pad(w.jammed, False), robot_d2(pos))
+        self.world = SwarmState(pad(w.pos, 0.0), pad(w.heading, 0.0), pad(w.solid, False), pad(w.talking, False),
+                                pad(w.last_action, -1), pad(w.jammed, False))
         more = new_brains(self.settings.robot, self.seeds[:, None], np.broadcast_to(np.arange(n, m), extra))
         self.brain = Brain(**{f.name: np.concatenate([getattr(self.brain, f.name), getattr(more, f.name)], axis=1)
                               for f in fields(Brain)})
@@ -161,7 +160,7 @@ class _Batch:
                                                                                self.start))
         m = int(self.counts.max()) if len(self.counts) else 0
         if len(self.counts) and m < self.world.solid.shape[1]:
-            self.world, self.brain = _slots(self.world, m, (1, 2)), _slots(self.brain, m, (1,))
+            self.world, self.brain = _slots(self.world, m, (1,)), _slots(self.brain, m, (1,))
             self.obs = Observation(self.obs.state[:, :m], self.obs.forward[:, :m], _slots(self.obs.inbox, m, (1, 2)))
 
 

@@ -159,18 +159,47 @@ def _velocities(params: ArenaParams, action: np.ndarray) -> tuple[np.ndarray, np
     return v, w
 
 
+@dataclass(frozen=True)
+class Pairs:
+    """Sparse ordered pairs of distinct solid robots of one run: run ``b``, robots ``i`` and
+    ``j`` (each pair twice, in both orders) and their squared centre distance ``d2`` (P,) m^2."""
+
+    b: np.ndarray
+    i: np.ndarray
+    j: np.ndarray
+    d2: np.ndarray
+
+    def closer(self, limit_d2: float, strict: bool = True) -> np.ndarray:
+        """(P,) mask of the pairs with ``d2 < limit_d2`` (``<=`` if not ``strict``)."""
+        return self.d2 < limit_d2 if strict else self.d2 <= limit_d2
+
+
 @lru_cache(maxsize=64)
-def _others(n: int) -> np.ndarray:
-    """(1, N, N) True off the diagonal: robot i and a different robot j."""
-    return ~np.eye(n, dtype=bool)[None]
+def _triangle(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.triu_indices(n, 1)
 
 
-def robot_d2(pos: np.ndarray, other: np.ndarray | None = None) -> np.ndarray:
-    """(B, N, N) squared centre distances from each robot in ``pos`` to each in ``other``."""
-    other = pos if other is None else other
-    dx = pos[:, :, None, 0] - other[:, None, :, 0]
-    dy = pos[:, :, None, 1] - other[:, None, :, 1]
-    return dx * dx + dy * dy
+def robot_pairs(pos: np.ndarray, solid: np.ndarray, radius: float) -> Pairs:
+    """The pairs of solid robots whose centres lie within ``radius`` (m) of each other.
+
+    Each unordered pair's distance is computed once (the upper triangle), and only pairs that
+    are close enough survive: the sensing, collisions and IR links all work on this short
+    list instead of (B, N, N) matrices."""
+    upper_i, upper_j = _triangle(pos.shape[1])
+    dx = pos[:, upper_i, 0] - pos[:, upper_j, 0]
+    dy = pos[:, upper_i, 1] - pos[:, upper_j, 1]
+    d2 = dx * dx + dy * dy
+    b, p = np.nonzero(d2 <= radius * radius)
+    i, j, d2 = upper_i[p], upper_j[p], d2[b, p]
+    keep = solid[b, i] & solid[b, j]
+    b, i, j, d2 = b[keep], i[keep], j[keep], d2[keep]
+    return Pairs(np.concatenate([b, b]), np.concatenate([i, j]), np.concatenate([j, i]), np.concatenate([d2, d2]))
+
+
+def sensing_radius(params: ArenaParams) -> float:
+    """(m) the farthest centre distance at which two robots sense or hear each other."""
+    near = max(params.robot_sense_range, params.jam_gap)
+    return max(2 * params.robot_radius + near, params.ir_range)
 
 
 def _obstacle_d2(arena: Arena, pos: np.ndarray) -> np.ndarray:
@@ -181,8 +210,7 @@ def _obstacle_d2(arena: Arena, pos: np.ndarray) -> np.ndarray:
 
 
 def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
-         action: np.ndarray, jammed: np.ndarray, rr_d2: np.ndarray | None = None,
-         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+         action: np.ndarray, jammed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One cycle of differential-drive motion with collisions.
 
     A translation is applied only if the new disc overlaps no wall, obstacle, or other solid
@@ -193,8 +221,7 @@ def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray
     here, an arc lets "side -> forward" chromosomes escape their collisions almost for free,
     which flattens the top of the fitness landscape, so the default stays straight).
     Returns ``pos'``, ``heading'`` and the encoders' forward distance of the cycle ``(B, N)``
-    in metres (negative when going backward, 0 when blocked or turning). ``rr_d2`` may pass
-    in :func:`robot_d2` of ``pos`` when the caller has it already.
+    in metres (negative when going backward, 0 when blocked or turning).
     """
     v, w = _velocities(params, action)
     dist = v * params.dt
@@ -204,21 +231,20 @@ def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray
     ok = solid & (v != 0) & (px >= r) & (px <= params.width - r) & (py >= r) & (py <= params.height - r)
     if len(arena.radii):
         ok &= (_obstacle_d2(arena, prop) >= (arena.radii + r) ** 2).all(axis=-1)
-    moved = ok & _robots_clear(params, pos, prop, solid, robot_d2(pos) if rr_d2 is None else rr_d2)
+    moved = ok & _robots_clear(params, pos, prop, solid)
     turned = np.where(~jammed | moved, w, 0.0)  # pressed against something, only a real move turns
     new_heading = np.angle(np.exp(1j * (heading + turned * params.dt)))
     return np.where(moved[..., None], prop, pos), new_heading, np.where(moved, dist, 0.0)
 
 
-def _robots_clear(params: ArenaParams, pos: np.ndarray, prop: np.ndarray, solid: np.ndarray,
-                  rr_d2: np.ndarray) -> np.ndarray:
+def _robots_clear(params: ArenaParams, pos: np.ndarray, prop: np.ndarray, solid: np.ndarray) -> np.ndarray:
     """(B, N) robot i's proposed disc overlaps no other solid robot's old or proposed disc.
 
     Only pairs closer than two radii plus two steps can meet within a cycle, so the exact test
     runs on those sparse pairs alone.
     """
-    reach = 2 * params.robot_radius + 2 * params.step + 1e-9
-    b, i, j = np.nonzero((rr_d2 < reach**2) & solid[:, None, :] & _others(pos.shape[1]))
+    pairs = robot_pairs(pos, solid, 2 * params.robot_radius + 2 * params.step + 1e-9)
+    b, i, j = pairs.b, pairs.i, pairs.j
     limit = (2 * params.robot_radius) ** 2
     hit = (_pair_d2(prop[b, i], pos[b, j]) < limit) | (_pair_d2(prop[b, i], prop[b, j]) < limit)
     clear = np.ones(solid.shape, dtype=bool)
@@ -231,7 +257,7 @@ def _pair_d2(a: np.ndarray, c: np.ndarray) -> np.ndarray:
     return (a[:, 0] - c[:, 0]) ** 2 + (a[:, 1] - c[:, 1]) ** 2
 
 
-def _near_pairs(params: ArenaParams, arena: Arena, pos: np.ndarray, solid: np.ndarray, rr_d2: np.ndarray):
+def _near_pairs(params: ArenaParams, arena: Arena, pos: np.ndarray, pairs: Pairs):
     """Sparse (robot, thing) pairs whose surfaces lie within sensing range of a robot's edge.
 
     Returns ``b, i`` (the robot), ``centre (P, 2)``, ``radius (P,)`` and the IR range ``(P,)``
@@ -241,8 +267,8 @@ def _near_pairs(params: ArenaParams, arena: Arena, pos: np.ndarray, solid: np.nd
     r, reach = params.robot_radius, max(params.sense_range, params.side_range)
     bo, io, ko = np.nonzero(_obstacle_d2(arena, pos) < (arena.radii + r + reach) ** 2)
     near = max(params.robot_sense_range, params.jam_gap)
-    close = (rr_d2 < (2 * r + near) ** 2) & solid[:, None, :] & _others(pos.shape[1])
-    br, ir, jr = np.nonzero(close)
+    close = pairs.closer((2 * r + near) ** 2)
+    br, ir, jr = pairs.b[close], pairs.i[close], pairs.j[close]
     b = np.concatenate([bo, br])
     i = np.concatenate([io, ir])
     centre = np.concatenate([arena.centers[ko], pos[br, jr]])
@@ -331,17 +357,19 @@ def classify(params: ArenaParams, ranges: np.ndarray, jammed: np.ndarray) -> np.
 
 
 def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
-          seed=0, ids=0, tick=0, rr_d2: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+          seed=0, ids=0, tick=0, pairs: Pairs | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The five-state reading of table 1 for every robot, ``(B, N)`` int64, and the true
     (noise-free) jammed mask ``(B, N)`` that the next :func:`move` needs.
 
-    ``rr_d2`` may pass in :func:`robot_d2` of ``pos`` when the caller has it already. With
+    ``pairs`` may pass in :func:`robot_pairs` (at least :func:`sensing_radius`) when the caller
+    has them already; ``tick`` is an int or per run (broadcast against ``seed``). With
     ``sense_noise > 0`` a reading is replaced by a uniformly random state with that
     probability, the draw keyed by (seed, robot id, tick).
     """
-    pairs = _near_pairs(params, arena, pos, solid, robot_d2(pos) if rr_d2 is None else rr_d2)
-    jammed = _jammed(params, pos, heading, pairs)
-    state = classify(params, _ray_ranges(params, pos, heading, pairs), jammed)
+    pairs = robot_pairs(pos, solid, sensing_radius(params)) if pairs is None else pairs
+    near = _near_pairs(params, arena, pos, pairs)
+    jammed = _jammed(params, pos, heading, near)
+    state = classify(params, _ray_ranges(params, pos, heading, near), jammed)
     if params.miss_rate > 0:  # a missed echo: the IR sees nothing this cycle (contact still jams)
         miss = rng.uniform(seed, ids, tick, rng.SENSE_MISS) < params.miss_rate
         state = np.where(miss & ~jammed, NO_OBSTACLE, state)
@@ -362,18 +390,22 @@ def line_of_sight(arena: Arena, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def ir_links(params: ArenaParams, arena: Arena, pos: np.ndarray, talking: np.ndarray,
-             rr_d2: np.ndarray | None = None) -> np.ndarray:
+             pairs: Pairs | None = None) -> np.ndarray:
     """(B, N_receiver, N_sender) True where an IR message gets through.
 
     Both robots must be talking (alive brains), distinct, within ``ir_range`` centre to
-    centre, and the segment between them must not cross an obstacle.
+    centre, and the segment between them must not cross an obstacle. ``pairs``: as in
+    :func:`sense`.
     """
-    d2 = robot_d2(pos) if rr_d2 is None else rr_d2
-    close = (d2 <= params.ir_range**2) & talking[:, :, None] & talking[:, None, :] & _others(pos.shape[1])
-    bi, ri, si = np.nonzero(close)
+    pairs = robot_pairs(pos, talking, sensing_radius(params)) if pairs is None else pairs
+    # Line of sight is symmetric: test each unordered pair once (i < j) and link both ways.
+    close = pairs.closer(params.ir_range**2, strict=False) & talking[pairs.b, pairs.i] & talking[pairs.b, pairs.j] \
+        & (pairs.i < pairs.j)
+    bi, ri, si = pairs.b[close], pairs.i[close], pairs.j[close]
     clear = line_of_sight(arena, pos[bi, ri], pos[bi, si])
-    links = np.zeros_like(close)
+    links = np.zeros(talking.shape + talking.shape[-1:], dtype=bool)
     links[bi[clear], ri[clear], si[clear]] = True
+    links[bi[clear], si[clear], ri[clear]] = True
     return links
 
 

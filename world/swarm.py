@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from agents.robot_rule import NONE, Messages
-from world.arena import Arena, ArenaParams, ir_links, move, place_robots, robot_d2, sense
+from world.arena import Arena, ArenaParams, Pairs, ir_links, move, place_robots, robot_pairs, sense, sensing_radius
 
 DEAD_MODES = ("obstacle", "broken", "removed")
 
@@ -26,8 +26,7 @@ class SwarmState:
 
     ``solid``: the body is in the arena; ``talking``: its brain is alive (sends, receives, acts);
     ``last_action``: what a broken robot keeps doing; ``jammed``: the contact mask of the last
-    sensing, which stops rotation in the next move; ``rr_d2 (B, N, N)``: squared distances
-    between the robots' centres, kept so that each tick computes them once.
+    sensing, which stops rotation in the next move.
     """
 
     pos: np.ndarray
@@ -36,7 +35,6 @@ class SwarmState:
     talking: np.ndarray
     last_action: np.ndarray
     jammed: np.ndarray
-    rr_d2: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -57,7 +55,7 @@ def initial_state(params: ArenaParams, arena: Arena, seeds, n_slots: int, presen
         ids = np.flatnonzero(present[run])
         pos[run, ids], heading[run, ids] = place_robots(params, arena, int(seed), ids)
     return SwarmState(pos, heading, present.copy(), present.copy(), np.full((b, n_slots), -1),
-                      np.zeros((b, n_slots), dtype=bool), robot_d2(pos))
+                      np.zeros((b, n_slots), dtype=bool))
 
 
 def deliver(outbox: Messages, links: np.ndarray) -> Messages:
@@ -75,11 +73,11 @@ def deliver(outbox: Messages, links: np.ndarray) -> Messages:
     return Messages(kind, view(outbox.src), view(outbox.dst), view(outbox.fitness), view(outbox.chrom))
 
 
-def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick: int,
-              rr_d2: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick,
+              pairs: Pairs | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Table 1 readings and contact masks for every slot at ``tick`` (noise keyed by run seed, robot, tick)."""
     ids = np.arange(s.pos.shape[1])[None]
-    return sense(params, arena, s.pos, s.heading, s.solid, np.asarray(seeds)[:, None], ids, tick, rr_d2)
+    return sense(params, arena, s.pos, s.heading, s.solid, np.asarray(seeds)[:, None], ids, tick, pairs)
 
 
 def first_observation(params: ArenaParams, arena: Arena, s: SwarmState, seeds) -> Observation:
@@ -99,12 +97,12 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
                seeds, tick: int, dead_mode: str = "obstacle") -> tuple[SwarmState, Observation]:
     """Move with the actions of tick t, then sense and deliver for tick t+1."""
     act = effective_actions(s, actions, dead_mode)
-    pos, heading, forward = move(params, arena, s.pos, s.heading, s.solid, act, s.jammed, s.rr_d2)
-    rr_d2 = robot_d2(pos)
-    s = replace(s, pos=pos, heading=heading, last_action=np.where(s.talking, actions, s.last_action), rr_d2=rr_d2)
-    state, jammed = sense_all(params, arena, s, seeds, tick + 1, rr_d2)
+    pos, heading, forward = move(params, arena, s.pos, s.heading, s.solid, act, s.jammed)
+    s = replace(s, pos=pos, heading=heading, last_action=np.where(s.talking, actions, s.last_action))
+    pairs = robot_pairs(pos, s.solid, sensing_radius(params))  # one list for the sensing and the IR links
+    state, jammed = sense_all(params, arena, s, seeds, tick + 1, pairs)
     s = replace(s, jammed=jammed)
-    links = ir_links(params, arena, pos, s.talking, rr_d2)
+    links = ir_links(params, arena, pos, s.talking, pairs)
     return s, Observation(state, forward, deliver(outbox, links))
 
 
@@ -126,4 +124,4 @@ def add_robot(params: ArenaParams, arena: Arena, s: SwarmState, run: int, robot:
     pos[run, robot], heading[run, robot] = pos_new[0], heading_new[0]
     solid, talking = s.solid.copy(), s.talking.copy()
     solid[run, robot] = talking[run, robot] = True
-    return replace(s, pos=pos, heading=heading, solid=solid, talking=talking, rr_d2=robot_d2(pos))
+    return replace(s, pos=pos, heading=heading, solid=solid, talking=talking)

@@ -88,7 +88,7 @@ def test_no_body_ever_overlaps_another_under_random_actions():
     r = P.robot_radius
     for t in range(1500):
         s, obs = world_tick(P, arena, s, rng.integers(0, 4, (3, n)), Messages.empty((3, n)), seeds, t)
-        d = np.sqrt(A.robot_d2(s.pos)) + np.eye(n)[None] * 10
+        d = np.sqrt(((s.pos[:, :, None] - s.pos[:, None]) ** 2).sum(-1)) + np.eye(n)[None] * 10
         assert d.min() >= 2 * r - 1e-12
         d_obs = np.sqrt(((s.pos[:, :, None] - arena.centers[None, None]) ** 2).sum(-1)) - arena.radii
         assert d_obs.min() >= r - 1e-12
