@@ -175,6 +175,64 @@ def _record(out: KernelResult, batch: _Batch, which: np.ndarray, ticks: np.ndarr
     out.mutations[runs] = batch.brain.mutations[which].sum(axis=1)
 
 
+class RunQueue:
+    """Runs waiting in order, at most ``width`` of them stepping together in one batch, each on
+    its own clock until it converges or has spent ``max_ticks`` cycles. ``kills``: (run, robot,
+    tick) deaths before that tick of the run. ``advance`` steps the batch once; several queues
+    can advance side by side (the figure 4 sweep keeps one per band of group sizes, so that a
+    small group never pays for the padding of a large one)."""
+
+    def __init__(self, settings: SwarmSettings, seeds, n_robots, max_ticks: int, width: int | None = None,
+                 kills: list[tuple[int, int, int]] = ()):
+        self.settings, self.max_ticks, self.kills = settings, max_ticks, kills
+        self.seeds = np.asarray(seeds, dtype=np.uint64)
+        self.counts = np.broadcast_to(np.asarray(n_robots), self.seeds.shape)
+        r, n = len(self.seeds), int(self.counts.max())
+        self.width = r if width is None else width
+        self.out = KernelResult(np.full(r, -1), np.zeros(r, np.int64), np.zeros(r, np.int64),
+                                np.full((r, n, 5), -1))
+        self.batch = _Batch(settings, self.seeds[:self.width], self.counts[:self.width])
+        self.queued = min(self.width, r)
+
+    @property
+    def left(self) -> int:
+        """Runs not finished yet (stepping or waiting)."""
+        return len(self.batch.active) + len(self.seeds) - self.queued
+
+    def advance(self, tick: int, keep_all: bool = False,
+                seen: Callable[[_Batch, np.ndarray], None] | None = None) -> None:
+        """One cycle at global ``tick``. ``keep_all``: no run leaves before its budget;
+        ``seen(batch, events)`` looks at the batch and the robots' events ``(runs, N)`` right
+        after the step, before finished runs leave (for traces)."""
+        batch = self.batch
+        local = batch.local(tick)
+        for run, robot, when in self.kills:
+            if np.any((batch.active == run) & (local == when)):
+                batch.kill(run, robot)
+        event = batch.step(tick)
+        if seen is not None:
+            seen(batch, event)
+        self.out.ticks = tick + 1
+        done = np.zeros(len(batch.active), bool) if keep_all else batch.converged()
+        spent = batch.local(tick + 1) >= self.max_ticks
+        _record(self.out, batch, done, batch.local(tick + 1)[done])
+        _record(self.out, batch, spent & ~done, None)
+        batch.drop(~(done | spent))
+        self._fill(tick + 1)
+
+    def _fill(self, tick: int) -> None:
+        """Let waiting runs join until ``width`` step together."""
+        k = min(self.width - len(self.batch.active), len(self.seeds) - self.queued)
+        if k <= 0:
+            return
+        runs = np.arange(self.queued, self.queued + k)
+        if len(self.batch.active):
+            self.batch.admit(runs, self.seeds[runs], self.counts[runs], tick)
+        else:
+            self.batch = _Batch(self.settings, self.seeds[runs], self.counts[runs], tick, runs)
+        self.queued += k
+
+
 def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bool = False,
              on_tick: Callable[[int, int], None] | None = None,
              kills: list[tuple[int, int, int]] = (), width: int | None = None) -> KernelResult:
@@ -188,45 +246,18 @@ def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bo
     before that tick of the run, as in an exact actor run. With ``trace`` the runs are kept
     to the budget and run 0's trajectory is kept.
     """
-    seeds = np.asarray(seeds, dtype=np.uint64)
-    counts = np.broadcast_to(np.asarray(n_robots), seeds.shape)
-    r, n = len(seeds), int(counts.max())
-    width = r if width is None or trace else width
-    out = KernelResult(np.full(r, -1), np.zeros(r, np.int64), np.zeros(r, np.int64), np.full((r, n, 5), -1))
+    runs = RunQueue(settings, seeds, n_robots, max_ticks, None if trace else width, kills)
     tr: dict[str, list[np.ndarray]] = {"pos": [], "heading": [], "chrom": [], "event": []}
-    batch, queued, tick = _Batch(settings, seeds[:width], counts[:width]), min(width, r), 0
-    while len(batch.active):
-        local = batch.local(tick)
-        for run, robot, when in kills:
-            if np.any((batch.active == run) & (local == when)):
-                batch.kill(run, robot)
-        event = batch.step(tick)
-        tick = out.ticks = tick + 1
-        if trace:
-            for key, value in (("pos", batch.world.pos), ("heading", batch.world.heading),
-                               ("chrom", batch.brain.chrom), ("event", event)):
-                tr[key].append(value[0].copy())
-        done = np.zeros(len(batch.active), bool) if trace else batch.converged()
-        spent = batch.local(tick) >= max_ticks
-        _record(out, batch, done, batch.local(tick)[done])
-        _record(out, batch, spent & ~done, None)
-        batch.drop(~(done | spent))
-        batch, queued = _fill(batch, settings, seeds, counts, queued, width, tick)
+
+    def keep(b: _Batch, event: np.ndarray) -> None:
+        for key, value in (("pos", b.world.pos), ("heading", b.world.heading), ("chrom", b.brain.chrom),
+                           ("event", event)):
+            tr[key].append(value[0].copy())
+    tick = 0
+    while runs.left:
+        runs.advance(tick, keep_all=trace, seen=keep if trace else None)
+        tick += 1
         if on_tick is not None:
-            on_tick(tick, len(batch.active) + r - queued)
-    out.trace = tr if trace else {}
-    return out
-
-
-def _fill(batch: _Batch, settings: SwarmSettings, seeds: np.ndarray, counts: np.ndarray, queued: int, width: int,
-          tick: int) -> tuple[_Batch, int]:
-    """Let waiting runs join until ``width`` step together; returns the batch and the next waiting run."""
-    k = min(width - len(batch.active), len(seeds) - queued)
-    if k <= 0:
-        return batch, queued
-    runs = np.arange(queued, queued + k)
-    if len(batch.active):
-        batch.admit(runs, seeds[runs], counts[runs], tick)
-    else:
-        batch = _Batch(settings, seeds[runs], counts[runs], tick, runs)
-    return batch, queued + k
+            on_tick(tick, runs.left)
+    runs.out.trace = tr if trace else {}
+    return runs.out

@@ -4,12 +4,14 @@ For each group size (default 1 to 30) and each of ``--runs`` seeds (default 20),
 kernel runs the swarm in the same arena until every robot carries one of the two optima or
 the cycle budget is spent (such a run is reported as not converged and counted at the
 budget, a lower bound). The runs are shared among ``--workers`` processes (default 2, this
-machine's cores); in each, up to ``WIDTH`` runs step together in one batch and a finished
-run's place goes to the next waiting one at once, so the batch stays full until the queue is
-empty (a nearly empty batch costs per cycle almost what a full one does). Writes ``figure4_runs.csv`` (one row
-per run), ``figure4.csv`` (per size: runs, converged, mean, std, median) and ``figure4.png``,
-and says whether the chapter's shape holds: the mean falls up to about 10 robots, then stays
-flat.
+machine's cores). In each, the group sizes are split into a few bands (``BANDS``), each with
+its own batch of about ``ROBOTS_PER_BATCH`` robot slots; a finished run's place goes to the
+next waiting run of its band at once, so the batches stay full until their queues are empty
+(a nearly empty batch costs per cycle almost what a full one does), and all bands start at
+the first tick, so the small groups, which converge slowest, are not left for the end.
+Writes ``figure4_runs.csv`` (one row per run), ``figure4.csv`` (per size: runs, converged,
+mean, std, median) and ``figure4.png``, and says whether the chapter's shape holds: the mean
+falls up to about 10 robots, then stays flat.
 """
 
 from __future__ import annotations
@@ -26,11 +28,14 @@ import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from experiments.args import positive_int
-from experiments.swarm_kernel import SwarmSettings, simulate
+from experiments.swarm_kernel import KernelResult, RunQueue, SwarmSettings
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
 
-WIDTH = 120  # runs stepping together in one worker: large enough to amortise numpy's per-call cost
+# Group sizes stepped in one batch: a run is padded to the largest group of its band, and
+# every band of a worker costs numpy's per-call overhead at each tick, so a few narrow bands.
+BANDS = ((1, 2), (3, 4), (5, 7), (8, 11), (12, 17), (18, 25), (26, 10_000))
+ROBOTS_PER_BATCH = 2400  # a band's batch holds about this many robot slots (amortises the per-call cost)
 PROGRESS_EVERY = 200  # ticks between a worker's progress reports
 
 
@@ -49,14 +54,14 @@ def size_range(text: str) -> list[int]:
     return sorted(sizes)
 
 
-def _plan(sizes: list[int], runs: int, seed: int, workers: int) -> list[list[tuple[int, int]]]:
-    """Per worker, its (robots, seed) runs, largest groups first.
+def _plan(sizes: list[int], runs: int, seed: int, workers: int) -> list[list[list[tuple[int, int]]]]:
+    """Per worker, per band of group sizes, its (robots, seed) runs, largest groups first.
 
-    Largest first, so that a worker's slots only shrink as its queue goes on (a small run in
-    a batch padded for a large one pays for the padding). Dealt round-robin, so the workers
-    get the same mix of sizes and finish together."""
-    items = sorted(((n, seed + k) for k, n in enumerate(np.repeat(sizes, runs))), key=lambda i: (-i[0], i[1]))
-    return [items[w::workers] for w in range(workers)]
+    Run k of the sweep (sizes in order, ``runs`` each) has seed ``seed + k``. Each band's runs
+    are dealt round-robin, so the workers get the same mix of sizes and finish together."""
+    items = sorted(((int(n), seed + k) for k, n in enumerate(np.repeat(sizes, runs))), key=lambda i: (-i[0], i[1]))
+    bands = [[i for i in items if lo <= i[0] <= hi] for lo, hi in BANDS]
+    return [[band[w::workers] for band in bands if band[w::workers]] for w in range(workers)]
 
 
 _report = None  # a worker's progress queue, set by the pool's initializer
@@ -67,20 +72,32 @@ def _init_worker(report) -> None:
     _report = report
 
 
-def _simulate_share(settings: SwarmSettings, items: list[tuple[int, int]], budget: int, worker: int) -> list[dict]:
+def _simulate_share(settings: SwarmSettings, bands: list[list[tuple[int, int]]], budget: int,
+                    worker: int) -> list[dict]:
+    """A worker's runs: one queue per band, all advancing side by side from the first tick, so
+    the long-lived small groups do not wait for the large ones."""
     parent = os.getppid()
-
-    def on_tick(tick: int, left: int) -> None:
+    queues = [RunQueue(settings, [i[1] for i in band], [i[0] for i in band], budget,
+                       width=max(1, ROBOTS_PER_BATCH // max(i[0] for i in band))) for band in bands]
+    tick = 0
+    while any(q.left for q in queues):
+        for q in queues:
+            if q.left:
+                q.advance(tick)
+        tick += 1
         if tick % PROGRESS_EVERY == 0:
             if os.getppid() != parent:  # the sweep was killed: do not run on as an orphan
                 raise SystemExit(1)
-            _report.put((worker, left))
-    n, seeds = np.array([i[0] for i in items]), np.array([i[1] for i in items])
-    out = simulate(settings, seeds, n, budget, on_tick=on_tick, width=WIDTH)
+            _report.put((worker, sum(q.left for q in queues)))
     _report.put((worker, 0))
-    return [{"robots": int(n[k]), "seed": int(seeds[k]), "cycles": int(out.converged[k]) if out.converged[k] > 0
-             else budget, "converged": bool(out.converged[k] > 0), "crossovers": int(out.crossovers[k]),
-             "mutations": int(out.mutations[k])} for k in range(len(items))]
+    return [_row(q.out, k, n, seed, budget) for band, q in zip(bands, queues, strict=True)
+            for k, (n, seed) in enumerate(band)]
+
+
+def _row(out: KernelResult, k: int, robots: int, seed: int, budget: int) -> dict:
+    done = bool(out.converged[k] > 0)
+    return {"robots": robots, "seed": seed, "cycles": int(out.converged[k]) if done else budget, "converged": done,
+            "crossovers": int(out.crossovers[k]), "mutations": int(out.mutations[k])}
 
 
 def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int, seed: int,
@@ -91,7 +108,7 @@ def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int,
     not depend on ``workers`` (each run keeps its own clock in the kernel). The worker
     processes end with the sweep, also when it is interrupted."""
     plan = [share for share in _plan(sizes, runs, seed, workers) if share]
-    total = sum(len(share) for share in plan)
+    total = sum(len(band) for share in plan for band in share)
     context = multiprocessing.get_context("spawn")
     report = context.Queue()
     pool = context.Pool(len(plan), initializer=_init_worker, initargs=(report,))
@@ -100,7 +117,7 @@ def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int,
                       TimeElapsedColumn(), disable=not progress) as bar:
             task = bar.add_task("sweep", total=total)
             jobs = [pool.apply_async(_simulate_share, (settings, share, budget, w)) for w, share in enumerate(plan)]
-            left = [len(share) for share in plan]
+            left = [sum(len(band) for band in share) for share in plan]
             while not all(job.ready() for job in jobs):
                 with contextlib.suppress(queue.Empty):
                     worker, left[worker] = report.get(timeout=0.5)

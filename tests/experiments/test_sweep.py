@@ -4,13 +4,15 @@ from experiments.swarm_kernel import SwarmSettings
 from experiments.sweep import _plan, run_sweep
 
 
-def test_the_plan_deals_every_run_once_largest_groups_first():
-    plan = _plan([1, 2, 5], runs=3, seed=10, workers=2)
-    items = sorted(i for share in plan for i in share)
-    assert items == sorted((n, 10 + k) for k, n in enumerate([1, 1, 1, 2, 2, 2, 5, 5, 5]))
+def test_the_plan_deals_every_run_once_by_bands_largest_groups_first():
+    plan = _plan([1, 2, 5, 6], runs=3, seed=10, workers=2)
+    items = sorted(i for share in plan for band in share for i in band)
+    assert items == sorted((n, 10 + k) for k, n in enumerate([1, 1, 1, 2, 2, 2, 5, 5, 5, 6, 6, 6]))
     for share in plan:
-        assert [n for n, _ in share] == sorted((n for n, _ in share), reverse=True)
-    assert abs(len(plan[0]) - len(plan[1])) <= 1
+        assert [sorted({n for n, _ in band}) for band in share] == [[1, 2], [5, 6]]
+        for band in share:
+            assert [n for n, _ in band] == sorted((n for n, _ in band), reverse=True)
+    assert abs(sum(map(len, plan[0])) - sum(map(len, plan[1]))) <= 1
 
 
 def test_one_or_two_workers_give_the_same_runs():
