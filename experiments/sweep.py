@@ -188,7 +188,9 @@ def run(ns: argparse.Namespace) -> int:
     for s in stats:
         print(f"  {s['robots']:3d} robots: {s['converged']}/{s['runs']} converged, mean {s['mean']:9.0f} "
               f"sd {s['std']:8.0f} median {s['median']:9.0f} cycles")
-    print(f"{verdict}\nwall time {wall:.0f} s; wrote {', '.join(map(str, paths))}")
+    steps = sum(r["robots"] * r["cycles"] for r in rows)
+    print(f"{verdict}\nwall time {wall:.0f} s ({steps / 1e6:.0f} M robot-steps, {steps / wall / 1e6:.2f} M/s "
+          f"over {ns.workers} workers); wrote {', '.join(map(str, paths))}")
     return 0
 
 
