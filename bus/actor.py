@@ -80,13 +80,11 @@ class Actor:
         ``remote_only`` skips this process's own puts (a session receives them otherwise).
         """
         origin = zenoh.Locality.REMOTE if remote_only else None
-        self._declared.append(self.session.declare_subscriber(
-            key_expr, zenoh.handlers.Callback(self._on_sample, indirect=False), allowed_origin=origin))
+        self._declared.append(self.session.declare_subscriber(key_expr, self._on_sample, allowed_origin=origin))
 
     def watch_liveliness(self, key_expr: str) -> None:
         """Receive ``on_liveliness`` for tokens on ``key_expr``, those already present too."""
-        sub = self.session.liveliness().declare_subscriber(
-            key_expr, zenoh.handlers.Callback(self._on_token, indirect=False), history=True)
+        sub = self.session.liveliness().declare_subscriber(key_expr, self._on_token, history=True)
         self._declared.append(sub)
 
     def publish(self, key: str, type_: str, tick: int, **body: Any) -> None:

@@ -13,11 +13,13 @@ its first session; a value already in the environment wins). Zenoh's default spr
 message's path over several runtimes of two threads each, and every hand-over between them
 is a thread wake-up; with two cores and up to 34 processes those wake-ups are most of a
 hop's latency. Measured here (``/tmp``-style A/B, same hour): the 4-robot lockstep went from
-3.5-4.5x to 4.5-4.7x real time (with the subscriber callbacks also run on zenoh's thread,
-``bus/actor.py``), the 22 joints from 13.6 to 17.9 cycles/s, the actor-layer hop from 580 to
-445 us. The router keeps zenoh's default: with one thread (or one runtime of two) a router
-whose queue towards a busy subscriber is full blocks the thread that could empty it, and a
-20 000-message burst through it lost half its messages.
+3.1-3.3x to 4.4-4.9x real time, the 22 joints from 13.6 to 17.9-18.4 cycles/s, the
+actor-layer hop from 580 to 410-445 us. (Running the subscriber callbacks on zenoh's thread
+as well, ``indirect=False``, was no faster and cut a one-way flood from 88 000 to 30 000
+messages/s: the one network thread then waits for the GIL at every sample.) The router
+keeps zenoh's default threads: with one thread (or one runtime of two) a router whose queue
+towards a busy subscriber is full blocks the thread that could empty it, and 20 000-message
+bursts through it lost 28-50 % of their messages.
 """
 
 from __future__ import annotations
