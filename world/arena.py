@@ -173,6 +173,16 @@ class Pairs:
         """(P,) mask of the pairs with ``d2 < limit_d2`` (``<=`` if not ``strict``)."""
         return self.d2 < limit_d2 if strict else self.d2 <= limit_d2
 
+    def moved(self, pos: np.ndarray, radius: float) -> Pairs:
+        """These pairs at the new places ``pos (B, N, 2)``, those within ``radius`` (m) kept: the
+        pairs :func:`robot_pairs` would find there, in the same order, when this list was taken
+        within ``radius`` plus the largest distance two robots can close in between."""
+        dx = pos[self.b, self.i, 0] - pos[self.b, self.j, 0]
+        dy = pos[self.b, self.i, 1] - pos[self.b, self.j, 1]
+        d2 = dx * dx + dy * dy
+        keep = d2 <= radius * radius
+        return Pairs(self.b[keep], self.i[keep], self.j[keep], d2[keep])
+
 
 @lru_cache(maxsize=64)
 def _triangle(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -210,7 +220,8 @@ def _obstacle_d2(arena: Arena, pos: np.ndarray) -> np.ndarray:
 
 
 def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
-         action: np.ndarray, jammed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+         action: np.ndarray, jammed: np.ndarray, pairs: Pairs | None = None
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One cycle of differential-drive motion with collisions.
 
     A translation is applied only if the new disc overlaps no wall, obstacle, or other solid
@@ -221,7 +232,8 @@ def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray
     here, an arc lets "side -> forward" chromosomes escape their collisions almost for free,
     which flattens the top of the fitness landscape, so the default stays straight).
     Returns ``pos'``, ``heading'`` and the encoders' forward distance of the cycle ``(B, N)``
-    in metres (negative when going backward, 0 when blocked or turning).
+    in metres (negative when going backward, 0 when blocked or turning). ``pairs``: the
+    :func:`robot_pairs` of ``pos`` within at least :func:`collision_radius`, if the caller has them.
     """
     v, w = _velocities(params, action)
     dist = v * params.dt
@@ -231,19 +243,32 @@ def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray
     ok = solid & (v != 0) & (px >= r) & (px <= params.width - r) & (py >= r) & (py <= params.height - r)
     if len(arena.radii):
         ok &= (_obstacle_d2(arena, prop) >= (arena.radii + r) ** 2).all(axis=-1)
-    moved = ok & _robots_clear(params, pos, prop, solid)
+    moved = ok & _robots_clear(params, pos, prop, solid, pairs)
     turned = np.where(~jammed | moved, w, 0.0)  # pressed against something, only a real move turns
-    new_heading = np.angle(np.exp(1j * (heading + turned * params.dt)))
+    new_heading = heading + turned * params.dt  # one cycle turns far less than a full turn:
+    new_heading = np.where(new_heading > np.pi, new_heading - 2 * np.pi,  # one wrap keeps it in [-pi, pi]
+                           np.where(new_heading < -np.pi, new_heading + 2 * np.pi, new_heading))
     return np.where(moved[..., None], prop, pos), new_heading, np.where(moved, dist, 0.0)
 
 
-def _robots_clear(params: ArenaParams, pos: np.ndarray, prop: np.ndarray, solid: np.ndarray) -> np.ndarray:
+def collision_radius(params: ArenaParams) -> float:
+    """(m) the centre distance within which two robots can touch after one cycle's moves."""
+    return 2 * params.robot_radius + 2 * params.step + 1e-9
+
+
+def _robots_clear(params: ArenaParams, pos: np.ndarray, prop: np.ndarray, solid: np.ndarray,
+                  pairs: Pairs | None) -> np.ndarray:
     """(B, N) robot i's proposed disc overlaps no other solid robot's old or proposed disc.
 
     Only pairs closer than two radii plus two steps can meet within a cycle, so the exact test
     runs on those sparse pairs alone.
     """
-    pairs = robot_pairs(pos, solid, 2 * params.robot_radius + 2 * params.step + 1e-9)
+    radius = collision_radius(params)
+    if pairs is None:
+        pairs = robot_pairs(pos, solid, radius)
+    else:
+        close = pairs.closer(radius * radius, strict=False)
+        pairs = Pairs(pairs.b[close], pairs.i[close], pairs.j[close], pairs.d2[close])
     b, i, j = pairs.b, pairs.i, pairs.j
     limit = (2 * params.robot_radius) ** 2
     hit = (_pair_d2(prop[b, i], pos[b, j]) < limit) | (_pair_d2(prop[b, i], prop[b, j]) < limit)
@@ -389,9 +414,19 @@ def line_of_sight(arena: Arena, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (((t * abx - cx) ** 2 + (t * aby - cy) ** 2) > arena.radii**2).all(axis=-1)
 
 
+@dataclass(frozen=True)
+class Links:
+    """IR links as a sparse list: run ``b``, ``receiver`` and ``sender`` robots (L,), each
+    linked pair listed in both directions."""
+
+    b: np.ndarray
+    receiver: np.ndarray
+    sender: np.ndarray
+
+
 def ir_links(params: ArenaParams, arena: Arena, pos: np.ndarray, talking: np.ndarray,
-             pairs: Pairs | None = None) -> np.ndarray:
-    """(B, N_receiver, N_sender) True where an IR message gets through.
+             pairs: Pairs | None = None) -> Links:
+    """The (receiver, sender) pairs between which an IR message gets through.
 
     Both robots must be talking (alive brains), distinct, within ``ir_range`` centre to
     centre, and the segment between them must not cross an obstacle. ``pairs``: as in
@@ -403,10 +438,8 @@ def ir_links(params: ArenaParams, arena: Arena, pos: np.ndarray, talking: np.nda
         & (pairs.i < pairs.j)
     bi, ri, si = pairs.b[close], pairs.i[close], pairs.j[close]
     clear = line_of_sight(arena, pos[bi, ri], pos[bi, si])
-    links = np.zeros(talking.shape + talking.shape[-1:], dtype=bool)
-    links[bi[clear], ri[clear], si[clear]] = True
-    links[bi[clear], si[clear], ri[clear]] = True
-    return links
+    b, i, j = bi[clear], ri[clear], si[clear]
+    return Links(np.concatenate([b, b]), np.concatenate([i, j]), np.concatenate([j, i]))
 
 
 def map_shape(params: ArenaParams) -> tuple[int, int]:

@@ -15,7 +15,18 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from agents.robot_rule import NONE, Messages
-from world.arena import Arena, ArenaParams, Pairs, ir_links, move, place_robots, robot_pairs, sense, sensing_radius
+from world.arena import (
+    Arena,
+    ArenaParams,
+    Links,
+    Pairs,
+    ir_links,
+    move,
+    place_robots,
+    robot_pairs,
+    sense,
+    sensing_radius,
+)
 
 DEAD_MODES = ("obstacle", "broken", "removed")
 
@@ -58,19 +69,31 @@ def initial_state(params: ArenaParams, arena: Arena, seeds, n_slots: int, presen
                       np.zeros((b, n_slots), dtype=bool))
 
 
-def deliver(outbox: Messages, links: np.ndarray) -> Messages:
-    """Inbox ``(B, N_receiver, N_sender)``: every message whose IR link holds, NONE elsewhere.
+def deliver(outbox: Messages, links: Links) -> Messages:
+    """Inbox ``(B, N_receiver, M)``: the messages (kind not NONE) of the senders linked to each
+    receiver, NONE-padded; M is the largest number any receiver gets (at least 1).
 
-    Only ``kind`` is masked; the other fields are read-only broadcast views of the outbox
-    (a receiver reads a field only through a matching ``kind``).
+    Compact rather than one column per sender: messages are few, and every robot-rule
+    operation on the inbox costs in proportion to its size.
     """
-    b, n = links.shape[:2]
-    kind = np.where(links, outbox.kind[:, None, :], NONE)
+    sent = outbox.kind[links.b, links.sender] != NONE
+    b, r, s = links.b[sent], links.receiver[sent], links.sender[sent]
+    shape = outbox.kind.shape
+    order = np.argsort(np.ravel_multi_index((b, r), shape), kind="stable")
+    b, r, s = b[order], r[order], s[order]
+    slot = _rank_in_group(b * shape[1] + r)
+    m = int(slot.max()) + 1 if len(slot) else 1
+    inbox = Messages.empty(shape + (m,))
+    for name in ("kind", "src", "dst", "fitness", "chrom"):
+        getattr(inbox, name)[b, r, slot] = getattr(outbox, name)[b, s]
+    return inbox
 
-    def view(a: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(a[:, None], (b, n) + a.shape[1:])
 
-    return Messages(kind, view(outbox.src), view(outbox.dst), view(outbox.fitness), view(outbox.chrom))
+def _rank_in_group(keys: np.ndarray) -> np.ndarray:
+    """(L,) position of each entry among the equal ``keys`` before it (``keys`` sorted)."""
+    first = np.r_[True, keys[1:] != keys[:-1]] if len(keys) else np.zeros(0, bool)
+    start = np.maximum.accumulate(np.where(first, np.arange(len(keys)), 0))
+    return np.arange(len(keys)) - start
 
 
 def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick,
@@ -97,9 +120,12 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
                seeds, tick: int, dead_mode: str = "obstacle") -> tuple[SwarmState, Observation]:
     """Move with the actions of tick t, then sense and deliver for tick t+1."""
     act = effective_actions(s, actions, dead_mode)
-    pos, heading, forward = move(params, arena, s.pos, s.heading, s.solid, act, s.jammed)
+    # One list of robot pairs per tick: taken at the old places, wide enough for what the
+    # robots can close in one cycle; it serves the collisions, then the sensing and IR links.
+    around = robot_pairs(s.pos, s.solid, sensing_radius(params) + 2 * params.step + 1e-9)
+    pos, heading, forward = move(params, arena, s.pos, s.heading, s.solid, act, s.jammed, around)
     s = replace(s, pos=pos, heading=heading, last_action=np.where(s.talking, actions, s.last_action))
-    pairs = robot_pairs(pos, s.solid, sensing_radius(params))  # one list for the sensing and the IR links
+    pairs = around.moved(pos, sensing_radius(params))
     state, jammed = sense_all(params, arena, s, seeds, tick + 1, pairs)
     s = replace(s, jammed=jammed)
     links = ir_links(params, arena, pos, s.talking, pairs)

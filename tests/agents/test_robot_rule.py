@@ -70,9 +70,11 @@ def brains(chroms, fitness):
 
 def exchange(outbox, links):
     """Deliver robot outboxes to every linked robot (links[receiver, sender])."""
+    from world.arena import Links
     from world.swarm import deliver
     box = R.Messages(*(getattr(outbox, f)[None] for f in ("kind", "src", "dst", "fitness", "chrom")))
-    inbox = deliver(box, links[None])
+    receiver, sender = np.nonzero(links)
+    inbox = deliver(box, Links(np.zeros_like(receiver), receiver, sender))
     return R.Messages(*(np.ascontiguousarray(getattr(inbox, f)[0]) for f in ("kind", "src", "dst", "fitness", "chrom")))
 
 

@@ -5,7 +5,7 @@ import pytest
 
 from agents.robot_rule import Messages
 from world import arena as A
-from world.swarm import first_observation, initial_state, world_tick
+from world.swarm import deliver, first_observation, initial_state, world_tick
 
 P = A.ArenaParams(miss_rate=0.0)  # geometry first; the missed echoes have their own test
 EMPTY = A.Arena(np.zeros((0, 2)), np.zeros(0))
@@ -96,17 +96,30 @@ def test_no_body_ever_overlaps_another_under_random_actions():
         assert (s.pos[..., 1] >= r).all() and (s.pos[..., 1] <= P.height - r).all()
 
 
+def linked(arena, pos, talking):
+    """{(receiver, sender)} of run 0's IR links."""
+    links = A.ir_links(P, arena, pos, talking)
+    return {(int(r), int(s)) for b, r, s in zip(links.b, links.receiver, links.sender, strict=True) if b == 0}
+
+
 def test_ir_messages_need_range_and_line_of_sight():
     pos = np.array([[[1.0, 1.8], [1.4, 1.8], [1.85, 1.8]]])
     talking = np.ones((1, 3), bool)
-    links = A.ir_links(P, EMPTY, pos, talking)[0]
-    assert links[0, 1] and links[1, 0] and links[1, 2]
-    assert not links[0, 2] and not links[0, 0]  # 0.85 m apart; never to itself
+    assert linked(EMPTY, pos, talking) == {(0, 1), (1, 0), (1, 2), (2, 1)}  # 0 and 2 are 0.85 m apart
     wall = A.Arena(np.array([[1.2, 1.8]]), np.array([0.05]))
-    assert not A.ir_links(P, wall, pos, talking)[0, 0, 1]
-    silent = np.array([[True, False, True]])
-    quiet = A.ir_links(P, EMPTY, pos, silent)[0]
-    assert not quiet[0, 1] and not quiet[1, 0] and not quiet[1, 2]
+    assert linked(wall, pos, talking) == {(1, 2), (2, 1)}
+    assert linked(EMPTY, pos, np.array([[True, False, True]])) == set()
+
+
+def test_inbox_holds_only_the_messages_sent_over_links():
+    box = Messages.empty((1, 4))
+    box.kind[0] = [1, 0, 2, 1]  # robot 1 sends nothing
+    box.src[0] = [0, 1, 2, 3]
+    links = A.Links(np.zeros(6, int), np.array([0, 0, 0, 1, 2, 3]), np.array([1, 2, 3, 0, 0, 0]))
+    inbox = deliver(box, links)
+    assert inbox.kind.shape == (1, 4, 2)  # the most any robot gets: robot 0, from 2 and 3
+    assert sorted(inbox.src[0, 0][inbox.kind[0, 0] != 0]) == [2, 3]
+    assert [list(inbox.src[0, r][inbox.kind[0, r] != 0]) for r in (1, 2, 3)] == [[0], [0], [0]]
 
 
 def test_arena_and_placement_are_seeded_and_free():
