@@ -7,9 +7,11 @@
 - ``kernel_robot_steps_per_s``: the batch kernel's stepping (``--runs`` runs of ``--kernel-robots``
   robots, default 500 x 10), set-up excluded; ``kernel_ratio`` is that over the 1 M/s target.
   ``kernel_robot_steps_per_s_30``: ``--runs / 5`` runs of 30 robots (robot-robot sensing and
-  collisions grow with the group, so big groups step slower).
+  collisions grow with the group, so big groups step slower). Both after ``WARM_TICKS`` untimed cycles.
+- ``kernel_call_ms``: ms per cycle of a batch holding one 2-robot run (numpy's per-call cost,
+  which the sweep's ``CALL_SLOTS`` stands for).
 
-Usage: ``python bench/swarm.py [--ticks 2000]``; the last line is JSON. Medians of ``--repeat`` runs.
+Usage: ``python bench/swarm.py [--ticks 2000] [--kernel-only]``; the last line is JSON. Medians of ``--repeat`` runs.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from experiments.swarm_kernel import SwarmSettings, _Batch  # noqa: E402
 
 SETTINGS = SwarmSettings()
 CYCLE_S = 0.015
+WARM_TICKS = 600
 
 
 def actor_run(n: int, ticks: int, clock: str, record: bool) -> dict:
@@ -60,12 +63,26 @@ def late_fraction(n: int, ticks: int) -> float:
     return s["late"] / (s["ticks"] * n)
 
 
-def kernel_rate(runs: int, robots: int, ticks: int) -> float:
+def _stepped_s(runs: int, robots: int, ticks: int, warm: int = WARM_TICKS) -> float:
+    """Seconds for ``ticks`` cycles of a batch, after ``warm`` untimed ones (the first 300
+    cycles are the refractory period: nobody talks yet, so they would flatter the kernel)."""
     batch = _Batch(SETTINGS, np.arange(runs, dtype=np.uint64), np.full(runs, robots))
-    start = time.perf_counter()
-    for tick in range(ticks):
+    for tick in range(warm):
         batch.step(tick)
-    return runs * robots * ticks / (time.perf_counter() - start)
+    start = time.perf_counter()
+    for tick in range(warm, warm + ticks):
+        batch.step(tick)
+    return time.perf_counter() - start
+
+
+def kernel_rate(runs: int, robots: int, ticks: int) -> float:
+    return runs * robots * ticks / _stepped_s(runs, robots, ticks)
+
+
+def kernel_call_ms(ticks: int) -> float:
+    """ms per cycle of a batch of one 2-robot run: numpy's per-call overhead, which a nearly
+    empty batch pays every cycle."""
+    return _stepped_s(1, 2, ticks) / ticks * 1e3
 
 
 def main() -> None:
@@ -74,19 +91,23 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--runs", type=int, default=500)
     ap.add_argument("--kernel-robots", type=int, default=10)
+    ap.add_argument("--kernel-only", action="store_true", help="skip the actor runs")
     ns = ap.parse_args()
 
     def med(fn, *args):
         return statistics.median(fn(*args) for _ in range(ns.repeat))
 
-    out = {
+    out = {} if ns.kernel_only else {
         "realtime_factor_4": med(realtime_factor, 4, ns.ticks, False),
         "realtime_factor_4_recorded": med(realtime_factor, 4, ns.ticks, True),
         "realtime_factor_32": med(realtime_factor, 32, ns.ticks // 4, False),
         "late_fraction_16": med(late_fraction, 16, ns.ticks // 2),
+    }
+    out.update({
         "kernel_robot_steps_per_s": med(kernel_rate, ns.runs, ns.kernel_robots, 300),
         "kernel_robot_steps_per_s_30": med(kernel_rate, ns.runs // 5, 30, 300),
-    }
+        "kernel_call_ms": med(kernel_call_ms, 2000),
+    })
     out["kernel_ratio"] = out["kernel_robot_steps_per_s"] / 1e6
     print(json.dumps({k: round(v, 4) for k, v in out.items()}))
 

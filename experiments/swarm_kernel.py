@@ -43,6 +43,11 @@ class KernelResult:
     ticks: int = 0
     trace: dict[str, list[np.ndarray]] = field(default_factory=dict)
 
+    @classmethod
+    def empty(cls, runs: int, slots: int) -> KernelResult:
+        """Nothing converged yet, no counts, every chromosome -1."""
+        return cls(np.full(runs, -1), np.zeros(runs, np.int64), np.zeros(runs, np.int64), np.full((runs, slots, 5), -1))
+
 
 def _keep(obj, keep: np.ndarray):
     """The dataclass ``obj`` with every array field restricted to the runs ``keep``."""
@@ -52,6 +57,20 @@ def _keep(obj, keep: np.ndarray):
 def _join(a, b):
     """Two dataclasses of the same type, their runs one after the other."""
     return type(a)(**{f.name: np.concatenate([getattr(a, f.name), getattr(b, f.name)]) for f in fields(a)})
+
+
+def _same_size(a: Messages, b: Messages) -> tuple[Messages, Messages]:
+    """Two inboxes ``(runs, N, M)`` NONE-padded to the larger M."""
+    m = max(a.kind.shape[2], b.kind.shape[2])
+
+    def pad(box: Messages) -> Messages:
+        extra = m - box.kind.shape[2]
+        if not extra:
+            return box
+        more = Messages.empty(box.kind.shape[:2] + (extra,))
+        return Messages(**{f.name: np.concatenate([getattr(box, f.name), getattr(more, f.name)], axis=2)
+                           for f in fields(Messages)})
+    return pad(a), pad(b)
 
 
 def _frozen_where_silent(old: Brain, new: Brain, talking: np.ndarray) -> Brain:
@@ -111,34 +130,44 @@ class _Batch:
                                           st.dead_mode)
         return np.where(talking, event, 0)
 
+    @property
+    def width(self) -> int:
+        """Robot slots per run."""
+        return self.world.solid.shape[1]
+
     def admit(self, runs: np.ndarray, seeds: np.ndarray, counts: np.ndarray, tick: int) -> None:
         """Runs ``runs`` (original indices) join at global ``tick``, with their own clocks at 0."""
-        if counts.max() > self.world.solid.shape[1]:
-            self._widen(int(counts.max()))
-        world, obs, brain = self._fresh(seeds, counts, self.world.solid.shape[1])
-        inbox = Messages.empty(obs.state.shape + self.obs.inbox.kind.shape[2:])  # no message yet
-        self.world, self.brain = _join(self.world, world), _join(self.brain, brain)
-        self.obs = Observation(np.concatenate([self.obs.state, obs.state]),
-                               np.concatenate([self.obs.forward, obs.forward]), _join(self.obs.inbox, inbox))
-        self.seeds, self.counts = np.concatenate([self.seeds, seeds]), np.concatenate([self.counts, counts])
-        self.active = np.concatenate([self.active, runs])
-        self.start = np.concatenate([self.start, np.full(len(runs), tick)])
+        self.merge(_Batch(self.settings, seeds, counts, tick, runs))
+
+    def merge(self, other: _Batch) -> None:
+        """Take over the runs of ``other`` (same settings), each keeping its clock and state."""
+        m = max(self.width, other.width)
+        for batch in (self, other):
+            if batch.width < m:
+                batch._widen(m)
+        inboxes = _same_size(self.obs.inbox, other.obs.inbox)
+        self.world, self.brain = _join(self.world, other.world), _join(self.brain, other.brain)
+        self.obs = Observation(np.concatenate([self.obs.state, other.obs.state]),
+                               np.concatenate([self.obs.forward, other.obs.forward]), _join(*inboxes))
+        self.seeds, self.counts = np.concatenate([self.seeds, other.seeds]), np.concatenate([self.counts, other.counts])
+        self.active = np.concatenate([self.active, other.active])
+        self.start = np.concatenate([self.start, other.start])
 
     def _widen(self, m: int) -> None:
         """Add empty slots up to ``m``: bodies absent, brains as a fresh run of ``m`` slots has them."""
-        w, n = self.world, self.world.solid.shape[1]
+        w, n = self.world, self.width
         extra = (len(self.seeds), m - n)
 
-        def pad(a: np.ndarray, value, axes=(1,)) -> np.ndarray:
-            return np.pad(a, [(0, m - n) if i in axes else (0, 0) for i in range(a.ndim)], constant_values=value)
+        def pad(a: np.ndarray, value) -> np.ndarray:
+            return np.pad(a, [(0, m - n) if i == 1 else (0, 0) for i in range(a.ndim)], constant_values=value)
         self.world = SwarmState(pad(w.pos, 0.0), pad(w.heading, 0.0), pad(w.solid, False), pad(w.talking, False),
                                 pad(w.last_action, -1), pad(w.jammed, False))
         more = new_brains(self.settings.robot, self.seeds[:, None], np.broadcast_to(np.arange(n, m), extra))
         self.brain = Brain(**{f.name: np.concatenate([getattr(self.brain, f.name), getattr(more, f.name)], axis=1)
                               for f in fields(Brain)})
         box = self.obs.inbox
-        inbox = Messages(pad(box.kind, NONE, (1, 2)), pad(box.src, -1, (1, 2)), pad(box.dst, -1, (1, 2)),
-                         pad(box.fitness, 0.0, (1, 2)), pad(box.chrom, 0, (1, 2)))
+        inbox = Messages(pad(box.kind, NONE), pad(box.src, -1), pad(box.dst, -1), pad(box.fitness, 0.0),
+                         pad(box.chrom, 0))
         self.obs = Observation(pad(self.obs.state, 0), pad(self.obs.forward, 0.0), inbox)
 
     def converged(self) -> np.ndarray:
@@ -161,7 +190,7 @@ class _Batch:
         m = int(self.counts.max()) if len(self.counts) else 0
         if len(self.counts) and m < self.world.solid.shape[1]:
             self.world, self.brain = _slots(self.world, m, (1,)), _slots(self.brain, m, (1,))
-            self.obs = Observation(self.obs.state[:, :m], self.obs.forward[:, :m], _slots(self.obs.inbox, m, (1, 2)))
+            self.obs = Observation(self.obs.state[:, :m], self.obs.forward[:, :m], _slots(self.obs.inbox, m, (1,)))
 
 
 def _record(out: KernelResult, batch: _Batch, which: np.ndarray, ticks: np.ndarray | None) -> None:
@@ -180,24 +209,46 @@ class RunQueue:
     its own clock until it converges or has spent ``max_ticks`` cycles. ``kills``: (run, robot,
     tick) deaths before that tick of the run. ``advance`` steps the batch once; several queues
     can advance side by side (the figure 4 sweep keeps one per band of group sizes, so that a
-    small group never pays for the padding of a large one)."""
+    small group never pays for the padding of a large one), writing into one shared ``out``
+    where run k of this queue is ``index[k]`` (default: its position), and a queue can take
+    over another's runs (:meth:`absorb`) when stepping them apart costs more than together."""
 
     def __init__(self, settings: SwarmSettings, seeds, n_robots, max_ticks: int, width: int | None = None,
-                 kills: list[tuple[int, int, int]] = ()):
-        self.settings, self.max_ticks, self.kills = settings, max_ticks, kills
+                 kills: list[tuple[int, int, int]] = (), out: KernelResult | None = None, index=None):
+        self.settings, self.max_ticks, self.kills = settings, max_ticks, list(kills)
         self.seeds = np.asarray(seeds, dtype=np.uint64)
         self.counts = np.broadcast_to(np.asarray(n_robots), self.seeds.shape)
-        r, n = len(self.seeds), int(self.counts.max())
+        r = len(self.seeds)
+        self.index = np.arange(r) if index is None else np.asarray(index)
+        self.out = KernelResult.empty(r, int(self.counts.max())) if out is None else out
         self.width = r if width is None else width
-        self.out = KernelResult(np.full(r, -1), np.zeros(r, np.int64), np.zeros(r, np.int64),
-                                np.full((r, n, 5), -1))
-        self.batch = _Batch(settings, self.seeds[:self.width], self.counts[:self.width])
         self.queued = min(self.width, r)
+        self.batch = _Batch(settings, self.seeds[:self.queued], self.counts[:self.queued],
+                            runs=self.index[:self.queued])
+
+    @property
+    def waiting(self) -> int:
+        """Runs not started yet."""
+        return len(self.seeds) - self.queued
 
     @property
     def left(self) -> int:
         """Runs not finished yet (stepping or waiting)."""
-        return len(self.batch.active) + len(self.seeds) - self.queued
+        return len(self.batch.active) + self.waiting
+
+    @property
+    def slots(self) -> int:
+        """Robot slots stepped per cycle: what a cycle of this queue costs beyond numpy's per-call overhead."""
+        return len(self.batch.active) * self.batch.width
+
+    def absorb(self, other: RunQueue) -> None:
+        """Step the runs of ``other`` in this queue's batch from now on; ``other`` is left empty.
+        Both must have nothing waiting and write into the same result."""
+        if self.waiting or other.waiting or other.out is not self.out or other.max_ticks != self.max_ticks:
+            raise ValueError("only queues with nothing waiting, one result and one budget can be merged")
+        self.batch.merge(other.batch)
+        self.kills += other.kills
+        other.batch.drop(np.zeros(len(other.batch.active), dtype=bool))
 
     def advance(self, tick: int, keep_all: bool = False,
                 seen: Callable[[_Batch, np.ndarray], None] | None = None) -> None:
@@ -222,14 +273,14 @@ class RunQueue:
 
     def _fill(self, tick: int) -> None:
         """Let waiting runs join until ``width`` step together."""
-        k = min(self.width - len(self.batch.active), len(self.seeds) - self.queued)
+        k = min(self.width - len(self.batch.active), self.waiting)
         if k <= 0:
             return
         runs = np.arange(self.queued, self.queued + k)
         if len(self.batch.active):
-            self.batch.admit(runs, self.seeds[runs], self.counts[runs], tick)
+            self.batch.admit(self.index[runs], self.seeds[runs], self.counts[runs], tick)
         else:
-            self.batch = _Batch(self.settings, self.seeds[runs], self.counts[runs], tick, runs)
+            self.batch = _Batch(self.settings, self.seeds[runs], self.counts[runs], tick, self.index[runs])
         self.queued += k
 
 

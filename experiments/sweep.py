@@ -22,6 +22,7 @@ import multiprocessing
 import os
 import queue
 import time
+from itertools import combinations
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,10 @@ from world.arena import ArenaParams
 BANDS = ((1, 2), (3, 4), (5, 7), (8, 11), (12, 17), (18, 25), (26, 10_000))
 ROBOTS_PER_BATCH = 2400  # a band's batch holds about this many robot slots (amortises the per-call cost)
 PROGRESS_EVERY = 200  # ticks between a worker's progress reports
+MERGE_EVERY = 1000  # ticks between looks at whether the bands' batches are cheaper merged
+# Numpy's per-call overhead of one batch cycle in robot slots: ``python bench/swarm.py`` gives
+# kernel_call_ms (0.37 ms, a batch of one 2-robot run) and about 1.2 us a slot here.
+CALL_SLOTS = 300
 
 
 def size_range(text: str) -> list[int]:
@@ -75,23 +80,46 @@ def _init_worker(report) -> None:
 def _simulate_share(settings: SwarmSettings, bands: list[list[tuple[int, int]]], budget: int,
                     worker: int) -> list[dict]:
     """A worker's runs: one queue per band, all advancing side by side from the first tick, so
-    the long-lived small groups do not wait for the large ones."""
+    the long-lived small groups do not wait for the large ones; queues are merged as they thin
+    out (:func:`merge_cheap`). Rows in the order of ``bands``."""
     parent = os.getppid()
+    items = [item for band in bands for item in band]
+    out = KernelResult.empty(len(items), max(n for n, _ in items))
+    first = np.cumsum([0] + [len(band) for band in bands])
     queues = [RunQueue(settings, [i[1] for i in band], [i[0] for i in band], budget,
-                       width=max(1, ROBOTS_PER_BATCH // max(i[0] for i in band))) for band in bands]
+                       width=max(1, ROBOTS_PER_BATCH // max(i[0] for i in band)), out=out,
+                       index=np.arange(first[k], first[k + 1])) for k, band in enumerate(bands)]
     tick = 0
-    while any(q.left for q in queues):
+    while queues:
         for q in queues:
-            if q.left:
-                q.advance(tick)
+            q.advance(tick)
         tick += 1
+        if tick % MERGE_EVERY == 0:
+            queues = merge_cheap(queues)
         if tick % PROGRESS_EVERY == 0:
             if os.getppid() != parent:  # the sweep was killed: do not run on as an orphan
                 raise SystemExit(1)
             _report.put((worker, sum(q.left for q in queues)))
+        queues = [q for q in queues if q.left]
     _report.put((worker, 0))
-    return [_row(q.out, k, n, seed, budget) for band, q in zip(bands, queues, strict=True)
-            for k, (n, seed) in enumerate(band)]
+    return [_row(out, k, n, seed, budget) for k, (n, seed) in enumerate(items)]
+
+
+def merge_cheap(queues: list[RunQueue]) -> list[RunQueue]:
+    """The queues with runs left, after merging pairs of them (both with nothing waiting) for
+    as long as one batch costs less per cycle than two: ``CALL_SLOTS`` plus the slots of both
+    apart, against their runs padded to the wider of the two together. Runs keep their clocks,
+    so merging changes when the sweep ends, never its results."""
+    live = [q for q in queues if q.left]
+    while True:
+        gains = [(CALL_SLOTS + a.slots + b.slots - (len(a.batch.active) + len(b.batch.active))
+                  * max(a.batch.width, b.batch.width), k, j)
+                 for (k, a), (j, b) in combinations(enumerate(live), 2) if not a.waiting and not b.waiting]
+        gain, k, j = max(gains, default=(0, 0, 0))
+        if gain <= 0:
+            return live
+        live[k].absorb(live[j])
+        live.pop(j)
 
 
 def _row(out: KernelResult, k: int, robots: int, seed: int, budget: int) -> dict:

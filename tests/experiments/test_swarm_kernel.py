@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from agents.swarm_ops import is_optimal
-from experiments.swarm_kernel import SwarmSettings, _Batch, simulate
+from experiments.swarm_kernel import KernelResult, RunQueue, SwarmSettings, _Batch, simulate
 
 SETTINGS = SwarmSettings()
 
@@ -50,6 +50,36 @@ def test_queued_runs_give_what_they_give_all_at_once():
     for field in ("converged", "crossovers", "mutations", "chrom"):
         np.testing.assert_array_equal(getattr(together, field), getattr(queued, field))
     assert (together.crossovers + together.mutations).sum() > 0  # something happened to compare
+
+
+def test_queues_merged_on_the_way_give_what_they_give_apart():
+    """Two queues writing into one result; at tick 300 one takes over the other's runs
+    (2-robot runs join 6-robot ones: slots widened, inboxes padded): every run ends as alone."""
+    seeds, sizes = [4, 5, 6, 8], [2, 6, 3, 2]
+    alone = simulate(SETTINGS, seeds, sizes, 900)
+    out = KernelResult.empty(4, 6)
+    wide = RunQueue(SETTINGS, seeds[1:3], sizes[1:3], 900, out=out, index=[1, 2])
+    small = RunQueue(SETTINGS, seeds[::3], sizes[::3], 900, out=out, index=[0, 3])
+    for tick in range(300):
+        wide.advance(tick)
+        small.advance(tick)
+    wide.absorb(small)
+    assert small.left == 0 and wide.left == 4 and wide.batch.width == 6
+    tick = 300
+    while wide.left:
+        wide.advance(tick)
+        tick += 1
+    for field in ("converged", "crossovers", "mutations", "chrom"):
+        np.testing.assert_array_equal(getattr(alone, field), getattr(out, field))
+    assert (alone.crossovers + alone.mutations).sum() > 0
+
+
+def test_a_queue_with_runs_waiting_is_not_merged():
+    out = KernelResult.empty(3, 2)
+    a = RunQueue(SETTINGS, [1, 2], 2, 100, width=1, out=out, index=[0, 1])
+    b = RunQueue(SETTINGS, [3], 2, 100, out=out, index=[2])
+    with pytest.raises(ValueError, match="nothing waiting"):
+        b.absorb(a)
 
 
 @pytest.mark.timeout(900)

@@ -1,7 +1,7 @@
 """The figure 4 sweep: its runs do not depend on how the work is shared among processes."""
 
-from experiments.swarm_kernel import SwarmSettings
-from experiments.sweep import _plan, run_sweep
+from experiments.swarm_kernel import KernelResult, RunQueue, SwarmSettings
+from experiments.sweep import _plan, merge_cheap, run_sweep
 
 
 def test_the_plan_deals_every_run_once_by_bands_largest_groups_first():
@@ -22,3 +22,13 @@ def test_one_or_two_workers_give_the_same_runs():
     assert one == two
     assert sorted(r["seed"] for r in one) == list(range(5, 11))
     assert sum(r["crossovers"] + r["mutations"] for r in one) > 0  # the runs did something to compare
+
+
+def test_thin_queues_are_merged_and_full_ones_kept_apart():
+    out = KernelResult.empty(154, 30)
+    thin = [RunQueue(SwarmSettings(), [1], n, 100, out=out, index=[k]) for k, n in enumerate((2, 3))]
+    merged = merge_cheap(thin)
+    assert len(merged) == 1 and merged[0].left == 2 and merged[0].batch.width == 3
+    big = RunQueue(SwarmSettings(), range(100), 30, 100, out=out, index=range(2, 102))
+    small = RunQueue(SwarmSettings(), range(50), 2, 100, out=out, index=range(102, 152))
+    assert merge_cheap([big, small]) == [big, small]  # 150 runs padded to 30 slots cost more than a call
