@@ -24,7 +24,7 @@ def as_bits(chrom: np.ndarray) -> np.ndarray:
 def is_optimal(chrom: np.ndarray) -> np.ndarray:
     """(B,) True for the two optima of section 3.5: F, right, left, left-or-right, backward."""
     return ((chrom[..., 0] == FORWARD) & (chrom[..., 1] == TURN_RIGHT) & (chrom[..., 2] == TURN_LEFT)
-            & np.isin(chrom[..., 3], (TURN_RIGHT, TURN_LEFT)) & (chrom[..., 4] == BACKWARD))
+            & ((chrom[..., 3] == TURN_RIGHT) | (chrom[..., 3] == TURN_LEFT)) & (chrom[..., 4] == BACKWARD))
 
 
 def initial_chromosomes(seed, ids: np.ndarray, mode: str = "random") -> np.ndarray:

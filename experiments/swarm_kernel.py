@@ -266,10 +266,11 @@ class RunQueue:
         self.out.ticks = tick + 1
         done = np.zeros(len(batch.active), bool) if keep_all else batch.converged()
         spent = batch.local(tick + 1) >= self.max_ticks
-        _record(self.out, batch, done, batch.local(tick + 1)[done])
-        _record(self.out, batch, spent & ~done, None)
-        batch.drop(~(done | spent))
-        self._fill(tick + 1)
+        if done.any() or spent.any():  # most cycles nobody finishes: skip the bookkeeping
+            _record(self.out, batch, done, batch.local(tick + 1)[done])
+            _record(self.out, batch, spent & ~done, None)
+            batch.drop(~(done | spent))
+            self._fill(tick + 1)
 
     def _fill(self, tick: int) -> None:
         """Let waiting runs join until ``width`` step together."""

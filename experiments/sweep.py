@@ -8,7 +8,10 @@ machine's cores). In each, the group sizes are split into a few bands (``BANDS``
 its own batch of about ``ROBOTS_PER_BATCH`` robot slots; a finished run's place goes to the
 next waiting run of its band at once, so the batches stay full until their queues are empty
 (a nearly empty batch costs per cycle almost what a full one does), and all bands start at
-the first tick, so the small groups, which converge slowest, are not left for the end.
+the first tick, so the small groups, which converge slowest, are not left for the end. As
+the bands thin out, their batches are merged (``merge_cheap``) whenever one batch costs less
+per cycle than two, so the long tail of slow small groups pays numpy's per-call overhead
+once per cycle, not once per band.
 Writes ``figure4_runs.csv`` (one row per run), ``figure4.csv`` (per size: runs, converged,
 mean, std, median) and ``figure4.png``, and says whether the chapter's shape holds: the mean
 falls up to about 10 robots, then stays flat.
@@ -21,6 +24,7 @@ import contextlib
 import multiprocessing
 import os
 import queue
+import textwrap
 import time
 from itertools import combinations
 from pathlib import Path
@@ -39,9 +43,11 @@ BANDS = ((1, 2), (3, 4), (5, 7), (8, 11), (12, 17), (18, 25), (26, 10_000))
 ROBOTS_PER_BATCH = 2400  # a band's batch holds about this many robot slots (amortises the per-call cost)
 PROGRESS_EVERY = 200  # ticks between a worker's progress reports
 MERGE_EVERY = 1000  # ticks between looks at whether the bands' batches are cheaper merged
-# Numpy's per-call overhead of one batch cycle in robot slots: ``python bench/swarm.py`` gives
-# kernel_call_ms (0.37 ms, a batch of one 2-robot run) and about 1.2 us a slot here.
-CALL_SLOTS = 300
+# Numpy's per-call overhead of one batch cycle, in robot slots. Measured on a tail of the
+# full sweep (37 runs of 1-29 robots in their 7 bands, 316 slots: 5.1 ms a cycle; merged into
+# 2 batches of 523 slots: 1.9 ms): 0.7 ms a call with runs in it that talk and mutate, about
+# 1 us a slot (bench/swarm.py's kernel_call_ms, 0.46 ms, is a quiet 2-robot run).
+CALL_SLOTS = 700
 
 
 def size_range(text: str) -> list[int]:
@@ -198,8 +204,8 @@ def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str) 
     ax.set_ylabel("convergence time (cycles)")
     ax.set_title("Convergence time versus number of robots (chapter figure 4)")
     ax.legend()
-    fig.text(0.01, 0.01, verdict, fontsize=7)
-    fig.tight_layout()
+    fig.text(0.01, 0.01, "\n".join(textwrap.wrap(verdict, 130)), fontsize=7)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.savefig(paths[2], dpi=120)
     plt.close(fig)
     return paths
