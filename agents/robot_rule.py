@@ -131,7 +131,8 @@ def _changed(brain: Brain, changed: np.ndarray, make_chrom) -> Brain:
         return brain
     chrom = brain.chrom.copy()
     chrom[rows] = make_chrom(rows)
-    new = (chrom != brain.chrom).any(axis=-1)
+    new = np.zeros(changed.shape, dtype=bool)
+    new[rows] = (chrom[rows] != brain.chrom[rows]).any(axis=-1)
     return replace(brain, chrom=chrom, fitness=np.where(new, 0.0, brain.fitness), steps=np.where(new, 0, brain.steps),
                    since=np.where(new, 0, brain.since), since_cross=np.where(changed, 0, brain.since_cross))
 

@@ -75,6 +75,9 @@ def _same_size(a: Messages, b: Messages) -> tuple[Messages, Messages]:
 
 def _frozen_where_silent(old: Brain, new: Brain, talking: np.ndarray) -> Brain:
     """Dead or absent robots keep their brain as it was."""
+    if talking.all():
+        return new
+
     def pick(a, b):
         return np.where(talking.reshape(talking.shape + (1,) * (a.ndim - 2)), b, a)
     return Brain(**{f.name: pick(getattr(old, f.name), getattr(new, f.name)) for f in fields(Brain)})

@@ -311,8 +311,10 @@ def _jammed(params: ArenaParams, pos: np.ndarray, heading: np.ndarray, pairs) ->
     x, y, r = pos[..., 0], pos[..., 1], params.robot_radius
     walls = np.stack([x - r, params.width - x - r, y - r, params.height - y - r], axis=-1)
     cone = np.cos(params.jam_half_angle)
-    facing = np.cos(_WALL_DIRECTIONS - heading[..., None]) > cone
-    jam = ((walls < params.jam_gap) & facing).any(axis=-1)
+    jam = np.zeros(heading.shape, dtype=bool)
+    wb, wi = np.nonzero((walls < params.jam_gap).any(axis=-1))  # few robots touch a wall: the bearings of those only
+    facing = np.cos(_WALL_DIRECTIONS - heading[wb, wi, None]) > cone
+    jam[wb, wi] = ((walls[wb, wi] < params.jam_gap) & facing).any(axis=-1)
     b, i, centre, radius, _ = pairs
     rel = centre - pos[b, i]
     gap = np.sqrt(rel[:, 0] ** 2 + rel[:, 1] ** 2) - radius - r
@@ -329,22 +331,31 @@ def _ray_directions(heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ch * _COS_BEARINGS - sh * _SIN_BEARINGS, sh * _COS_BEARINGS + ch * _SIN_BEARINGS
 
 
-def _ray_ranges(params: ArenaParams, pos: np.ndarray, heading: np.ndarray, pairs) -> np.ndarray:
-    """(B, N, S) free distance from the robot's edge along each IR ray (``SENSOR_BEARINGS``),
-    capped at each ray's range (:func:`ray_caps`): walls, obstacles and other robots reflect."""
+def _ray_ranges(params: ArenaParams, pos: np.ndarray, heading: np.ndarray, pairs
+                ) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
+    """The IR rays of the robots that have anything within reach: their indices ``(b, i)``
+    (R,) each, and their rays ``(R, S)``, the free distance from the robot's edge along each
+    ray (``SENSOR_BEARINGS``), capped at each ray's range (:func:`ray_caps`): walls, obstacles
+    and other robots reflect. Every other robot's rays all read their cap (nothing seen)."""
     r, cap = params.robot_radius, ray_caps(params)
-    ranges = np.broadcast_to(cap, heading.shape + cap.shape).copy()
     x, y = pos[..., 0], pos[..., 1]
     margin = r + cap.max()
-    wb, wi = np.nonzero((x < margin) | (x > params.width - margin) | (y < margin) | (y > params.height - margin))
+    by_wall = (x < margin) | (x > params.width - margin) | (y < margin) | (y > params.height - margin)
+    b, i, centre, radius, seen_at = pairs
+    involved = by_wall.copy()
+    involved[b, i] = True
+    rows = np.nonzero(involved)
+    row_of = np.zeros(involved.shape, dtype=np.int64)
+    row_of[rows] = np.arange(len(rows[0]))
+    ranges = np.broadcast_to(cap, (len(rows[0]), len(cap))).copy()
+    wb, wi = np.nonzero(by_wall)
     if len(wb):  # only robots near a wall can see it
         ux, uy = _ray_directions(heading[wb, wi])
         px, py = x[wb, wi][:, None], y[wb, wi][:, None]
         with np.errstate(divide="ignore", invalid="ignore"):
             tx = np.where(ux > 0, (params.width - px) / ux, np.where(ux < 0, -px / ux, np.inf))
             ty = np.where(uy > 0, (params.height - py) / uy, np.where(uy < 0, -py / uy, np.inf))
-        ranges[wb, wi] = np.minimum(np.minimum(tx, ty) - r, cap)
-    b, i, centre, radius, seen_at = pairs
+        ranges[row_of[wb, wi]] = np.minimum(np.minimum(tx, ty) - r, cap)
     if len(b):
         ux, uy = _ray_directions(heading[b, i])
         wx = (centre[:, 0] - pos[b, i, 0])[:, None]
@@ -353,8 +364,8 @@ def _ray_ranges(params: ArenaParams, pos: np.ndarray, heading: np.ndarray, pairs
         disc = proj**2 - (wx**2 + wy**2 - radius[:, None] ** 2)
         t = np.where((disc >= 0) & (proj > 0), proj - np.sqrt(np.maximum(disc, 0.0)), np.inf)
         gap = t - r
-        np.minimum.at(ranges, (b, i), np.where(gap < np.minimum(seen_at[:, None], cap), gap, cap))
-    return ranges
+        np.minimum.at(ranges, row_of[b, i], np.where(gap < np.minimum(seen_at[:, None], cap), gap, cap))
+    return rows, ranges
 
 
 # The IR receivers' bearings (rad): three facing front, two on each front side.
@@ -394,7 +405,10 @@ def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarra
     pairs = robot_pairs(pos, solid, sensing_radius(params)) if pairs is None else pairs
     near = _near_pairs(params, arena, pos, pairs)
     jammed = _jammed(params, pos, heading, near)
-    state = classify(params, _ray_ranges(params, pos, heading, near), jammed)
+    rows, ranges = _ray_ranges(params, pos, heading, near)
+    state = np.full(jammed.shape, NO_OBSTACLE, dtype=np.int64)
+    state[rows] = classify(params, ranges, jammed[rows])
+    state = np.where(jammed, JAMMED, state)  # also where a wall jams beyond the rays' reach (jam_gap > the ranges)
     if params.miss_rate > 0:  # a missed echo: the IR sees nothing this cycle (contact still jams)
         miss = rng.uniform(seed, ids, tick, rng.SENSE_MISS) < params.miss_rate
         state = np.where(miss & ~jammed, NO_OBSTACLE, state)
