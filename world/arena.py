@@ -179,9 +179,12 @@ class Pairs:
         within ``radius`` plus the largest distance two robots can close in between."""
         dx = pos[self.b, self.i, 0] - pos[self.b, self.j, 0]
         dy = pos[self.b, self.i, 1] - pos[self.b, self.j, 1]
-        d2 = dx * dx + dy * dy
-        keep = d2 <= radius * radius
-        return Pairs(self.b[keep], self.i[keep], self.j[keep], d2[keep])
+        return Pairs(self.b, self.i, self.j, dx * dx + dy * dy).within(radius)
+
+    def within(self, radius: float) -> Pairs:
+        """The pairs whose centres lie within ``radius`` (m), as :func:`robot_pairs` keeps them."""
+        keep = self.closer(radius * radius, strict=False)
+        return Pairs(self.b[keep], self.i[keep], self.j[keep], self.d2[keep])
 
 
 @lru_cache(maxsize=64)
@@ -251,9 +254,15 @@ def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray
     return np.where(moved[..., None], prop, pos), new_heading, np.where(moved, dist, 0.0)
 
 
+def closing_distance(params: ArenaParams) -> float:
+    """(m) the most two robots' centres can approach each other in one cycle (both move a step;
+    with a margin for rounding)."""
+    return 2 * params.step + 1e-9
+
+
 def collision_radius(params: ArenaParams) -> float:
     """(m) the centre distance within which two robots can touch after one cycle's moves."""
-    return 2 * params.robot_radius + 2 * params.step + 1e-9
+    return 2 * params.robot_radius + closing_distance(params)
 
 
 def _robots_clear(params: ArenaParams, pos: np.ndarray, prop: np.ndarray, solid: np.ndarray,
@@ -264,11 +273,7 @@ def _robots_clear(params: ArenaParams, pos: np.ndarray, prop: np.ndarray, solid:
     runs on those sparse pairs alone.
     """
     radius = collision_radius(params)
-    if pairs is None:
-        pairs = robot_pairs(pos, solid, radius)
-    else:
-        close = pairs.closer(radius * radius, strict=False)
-        pairs = Pairs(pairs.b[close], pairs.i[close], pairs.j[close], pairs.d2[close])
+    pairs = robot_pairs(pos, solid, radius) if pairs is None else pairs.within(radius)
     b, i, j = pairs.b, pairs.i, pairs.j
     limit = (2 * params.robot_radius) ** 2
     hit = (_pair_d2(prop[b, i], pos[b, j]) < limit) | (_pair_d2(prop[b, i], prop[b, j]) < limit)
@@ -307,7 +312,7 @@ _WALL_DIRECTIONS = np.array([np.pi, 0.0, -np.pi / 2, np.pi / 2])
 
 def _jammed(params: ArenaParams, pos: np.ndarray, heading: np.ndarray, pairs) -> np.ndarray:
     """(B, N) True where a wall, obstacle or robot touches the robot (gap < ``jam_gap``)
-    at a bearing within +-90 degrees of its heading."""
+    at a bearing within ``jam_half_angle`` of its heading."""
     x, y, r = pos[..., 0], pos[..., 1], params.robot_radius
     walls = np.stack([x - r, params.width - x - r, y - r, params.height - y - r], axis=-1)
     cone = np.cos(params.jam_half_angle)

@@ -20,6 +20,7 @@ from world.arena import (
     ArenaParams,
     Links,
     Pairs,
+    closing_distance,
     ir_links,
     move,
     place_robots,
@@ -122,7 +123,7 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
     act = effective_actions(s, actions, dead_mode)
     # One list of robot pairs per tick: taken at the old places, wide enough for what the
     # robots can close in one cycle; it serves the collisions, then the sensing and IR links.
-    around = robot_pairs(s.pos, s.solid, sensing_radius(params) + 2 * params.step + 1e-9)
+    around = robot_pairs(s.pos, s.solid, sensing_radius(params) + closing_distance(params))
     pos, heading, forward = move(params, arena, s.pos, s.heading, s.solid, act, s.jammed, around)
     s = replace(s, pos=pos, heading=heading, last_action=np.where(s.talking, actions, s.last_action))
     pairs = around.moved(pos, sensing_radius(params))
