@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.geometry import edge_distance
 from agents.joint_tree import JointTree
 
 
@@ -105,16 +106,6 @@ def _point_frame(point: np.ndarray) -> np.ndarray:
     frame = np.eye(4)
     frame[:, 3] = point
     return frame
-
-
-def edge_distance(footprint: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """(B,) signed distance (m) of ``xy (B, 2)`` to the closest edge of the counter-clockwise
-    convex ``footprint (P, 2)``: positive inside, negative outside (the chapter's D1)."""
-    a, b = footprint, np.roll(footprint, -1, axis=0)
-    edge = b - a
-    rel = xy[:, None, :] - a[None]
-    cross = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
-    return (cross / np.linalg.norm(edge, axis=1)).min(axis=1)
 
 
 def stability_gamma(tree: JointTree, com: np.ndarray) -> np.ndarray:

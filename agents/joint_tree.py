@@ -5,7 +5,7 @@ node's frame to its own, driven by the angle of one agent (its *host*), and carr
 homogeneous mass moment ``[m c; m]`` of the link fixed to its own frame. The hand point sits
 in the frame of ``hand_node``. Nodes are in topological order (a parent before its children).
 
-For the HRP-2-like body of :mod:`world.humanoid` the tree is rooted at the left sole, so the
+For the HRP-2-like body of :mod:`agents.body` the tree is rooted at the left sole, so the
 left leg is walked backwards: the node of LLEG_JOINTk goes from the frame of LLEG_JOINTk to
 that of its table parent, ``Rot(axis, -q) . Trans(-origin)``, and carries the parent's link
 (the waist for LLEG_JOINT0). The left foot is a constant of the root. The head, held at
@@ -26,7 +26,8 @@ from functools import cached_property
 
 import numpy as np
 
-from world import humanoid as hm
+from agents import body as hm
+from agents.geometry import convex_hull, moment, trans
 
 
 @dataclass(frozen=True)
@@ -109,34 +110,6 @@ class JointTree:
     def footprint_centre(self) -> np.ndarray:
         """(2,) m: the footprint's mean vertex (the eq. 6 D2 reference)."""
         return self.footprint.mean(axis=0) if self.stability else np.zeros(2)
-
-
-def trans(xyz) -> np.ndarray:
-    t = np.eye(4)
-    t[:3, 3] = xyz
-    return t
-
-
-def moment(mass: float, com) -> np.ndarray:
-    return np.array([*(mass * np.asarray(com, float)), mass])
-
-
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """(P, 2) counter-clockwise hull of ``points (K, 2)`` (Andrew's monotone chain)."""
-    pts = sorted(map(tuple, np.round(points, 12)))
-
-    def turn(o, a, b) -> float:  # > 0: o -> a -> b turns counter-clockwise
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    def half(seq):
-        out: list[tuple] = []
-        for p in seq:
-            while len(out) >= 2 and turn(out[-2], out[-1], p) <= 0:
-                out.pop()
-            out.append(p)
-        return out[:-1]
-
-    return np.array(half(pts) + half(pts[::-1]))
 
 
 def _sole_corners(frame: np.ndarray) -> np.ndarray:

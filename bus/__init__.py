@@ -1,1 +1,1 @@
-"""The message bus: keys, codec, Zenoh configuration, router with access control, actors, launcher."""
+"""The message bus: keys, codec, Zenoh configuration, router with access control, actors, launcher, recorder."""

@@ -30,8 +30,8 @@ import zenoh
 from bus import messages  # noqa: F401  (registers the bus message types)
 from bus.codec import Decoder, Message, encode
 from bus.keys import Keys
+from bus.recorder import Recorder
 from bus.session import ProcessContext
-from world.recorder import Recorder
 
 HEARTBEAT_S = 0.1
 PARENT_CHECK_S = 0.2

@@ -30,14 +30,16 @@ from typing import Any
 
 import zenoh
 
-from bus import messages  # noqa: F401  (registers the bus message types)
+from bus import (
+    messages,  # noqa: F401  (registers the bus message types)
+    recorder,
+)
 from bus.acl import access_control, generate_passwords, write_credentials
 from bus.codec import Decoder, encode
 from bus.config import Endpoint
 from bus.keys import Keys, user_of
 from bus.router import write_router_file
 from bus.session import PASSWORD_ENV, ProcessContext
-from world import recorder
 
 SOCKET_PATH_MAX = 100  # sun_path is 108 bytes on Linux
 STOP_GRACE_S = 5.0

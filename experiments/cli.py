@@ -29,7 +29,7 @@ def cmd_replay(ns: argparse.Namespace) -> int:
 
 
 def cmd_inspect(ns: argparse.Namespace) -> int:
-    from world.recorder import summarise
+    from bus.recorder import summarise
 
     print("\n".join(summarise(ns.file).lines()))
     return 0

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents import body as hm
 from agents.joint_rule import ReachParams, body_cycle
 from agents.joint_tree import JointTree, agent_posture, hrp2_tree
-from world import humanoid as hm
 from world.reach import Measures, integrate, kinetic_energy, measure
 
 DT = 0.005  # s, HRP-2's control period (reference S3)

@@ -47,7 +47,7 @@ MERGE_EVERY = 1000  # ticks between looks at whether the bands' batches are chea
 # full sweep's (one worker's half of the 75 runs still going at cycle 200 000, 1-29 robots,
 # started fresh: in their 7 bands, 316 slots, 5.1 ms a cycle; merged into 2 batches of 523
 # slots, 1.9 ms): 0.7 ms a call with runs in it that talk and mutate, about
-# 1 us a slot (bench/swarm.py's kernel_call_ms, 0.46 ms, is a quiet 2-robot run).
+# 1 us a slot (bench/bench_swarm.py's kernel_call_ms, 0.46 ms, is a quiet 2-robot run).
 CALL_SLOTS = 700
 
 

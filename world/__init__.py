@@ -1,1 +1,1 @@
-"""The world: arena physics and sensing, the humanoid body, world actors, the recorder."""
+"""The world: arena physics and sensing, the body's measures, world actors and their recordings."""

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from agents import body as hm
 from agents import joint_messages  # noqa: F401  (registers the joint message types)
 from agents.joint_rule import ReachParams, stability_gamma
 from agents.joint_tree import agent_posture, make_tree
@@ -24,7 +25,6 @@ from bus.actor import run_actor
 from bus.codec import Message
 from bus.keys import joint_name
 from bus.session import parse_context
-from world import humanoid as hm
 from world.clock import ClockedWorld
 from world.humanoid_record import BodyRecording
 from world.reach import TargetPath, integrate, kinetic_energy, measure, planar_measure

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from bus.recorder import Recorder
 from world.reach import Measures
-from world.recorder import Recorder
 
 BODY_COLOUR, HAND_COLOUR, TARGET_COLOUR, COM_COLOUR = (180, 180, 200), (250, 200, 0), (230, 60, 60), (60, 160, 250)
 

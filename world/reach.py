@@ -3,7 +3,7 @@
 The world integrates the agents' speed commands over one time step (default 5 ms, HRP-2's
 control period), clamps to the limits and holds still every joint that is *held*: its
 agent is dead or its actuator is marked failed. It alone measures the body with its own
-model (:mod:`world.humanoid`): the hand, the centre of mass and its margin inside the
+model (:mod:`agents.body`): the hand, the centre of mass and its margin inside the
 footprint, the right sole's drift and the kinetic energy of eq. 7.
 """
 
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.joint_rule import edge_distance
+from agents import body as hm
+from agents.geometry import edge_distance
 from agents.joint_tree import JointTree
-from world import humanoid as hm
 
 
 def integrate(tree: JointTree, q: np.ndarray, dq: np.ndarray, dt: float, held: np.ndarray) -> np.ndarray:

@@ -15,8 +15,8 @@ import numpy as np
 import rerun as rr
 
 from agents.robot_rule import EV_ABORTED, EV_ACCEPTED, EV_CROSSED, EV_MUTATED
+from bus.recorder import Recorder
 from world.arena import Arena, ArenaParams
-from world.recorder import Recorder
 
 OPTIMAL_COLOUR = (40, 200, 80)
 DEAD_COLOUR = (90, 90, 90)

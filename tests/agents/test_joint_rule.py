@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from agents import body as hm
 from agents.joint_rule import ReachParams, body_cycle, stability_gamma
 from agents.joint_tree import agent_posture, hrp2_tree, planar_tree
-from world import humanoid as hm
 
 BODY = hm.hrp2()
 TREE = hrp2_tree(BODY)

@@ -9,8 +9,8 @@ import time
 import pytest
 
 from bus.launcher import ActorSpec, Launcher
+from bus.recorder import summarise
 from tests.conftest import process_gone
-from world.recorder import summarise
 
 pytestmark = pytest.mark.timeout(90)
 TOPOLOGY = {"demo/0": [], "demo/1": []}

@@ -7,10 +7,10 @@ import pytest
 
 from agents.coefficients import Coefficients
 from agents.joint_tree import hrp2_tree
+from bus.recorder import summarise
 from experiments.cli import build_parser
 from experiments.humanoid import run_body, target_path
 from experiments.humanoid_kernel import Humanoid, rollout
-from world.recorder import summarise
 
 pytestmark = pytest.mark.timeout(300)
 

@@ -46,8 +46,8 @@ def test_bad_humanoid_arguments_give_one_line_and_exit_2(tmp_path, args):
 
 
 def test_reach_with_a_locked_joint_and_a_params_file(tmp_path):
+    from agents import body as hm
     from agents.coefficients import Coefficients
-    from world import humanoid as hm
 
     Coefficients.uniform(hm.AGENTS, 0.8).save(tmp_path / "c.json")
     out = evomas("humanoid", "reach", "--no-progress", "--no-record", "--params", "c.json", "--fail",

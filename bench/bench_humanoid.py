@@ -12,7 +12,7 @@
   node in turn, as the chapter's Matlab simulator did: 0.68 ms), with its breakdown into
   kinematics, derivative, distances and command (``share_*``).
 
-Usage: ``python bench/humanoid.py``; the last line is JSON. Medians of ``--repeat`` runs.
+Usage: ``python bench/bench_humanoid.py``; the last line is JSON. Medians of ``--repeat`` runs.
 """
 
 from __future__ import annotations
@@ -22,21 +22,18 @@ import json
 import statistics
 import sys
 import time
-from pathlib import Path
 
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent.resolve()]
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from agents import joint_rule as jr  # noqa: E402
-from agents.coefficients import Coefficients  # noqa: E402
-from agents.joint_tree import hrp2_tree, wave_depth  # noqa: E402
-from bus.launcher import ActorSpec  # noqa: E402
-from experiments.cli import build_parser  # noqa: E402
-from experiments.humanoid import run_body  # noqa: E402
-from experiments.humanoid_kernel import Humanoid, rollout  # noqa: E402
-from experiments.runner import run_experiment  # noqa: E402
-from world.reach import integrate  # noqa: E402
+from agents import joint_rule as jr
+from agents.coefficients import Coefficients
+from agents.joint_tree import hrp2_tree, wave_depth
+from bus.launcher import ActorSpec
+from experiments.cli import build_parser
+from experiments.humanoid import run_body
+from experiments.humanoid_kernel import Humanoid, rollout
+from experiments.runner import run_experiment
+from world.reach import integrate
 
 UNREACHABLE = "1.5,0.25,0.9"
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from world import humanoid as H
+from agents import body as H
 
 BODY = H.hrp2()
 

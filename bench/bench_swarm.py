@@ -11,7 +11,8 @@
 - ``kernel_call_ms``: ms per cycle of a batch holding one 2-robot run (numpy's per-call cost,
   which the sweep's ``CALL_SLOTS`` stands for).
 
-Usage: ``python bench/swarm.py [--ticks 2000] [--kernel-only]``; the last line is JSON. Medians of ``--repeat`` runs.
+Usage: ``python bench/bench_swarm.py [--ticks 2000] [--kernel-only]``; the last line is JSON.
+Medians of ``--repeat`` runs.
 """
 
 from __future__ import annotations
@@ -19,21 +20,17 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
-# bench/bus.py would shadow the ``bus`` package: drop this folder from the path first.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent.resolve()]
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from bus.keys import robot_name  # noqa: E402
-from bus.launcher import ActorSpec  # noqa: E402
-from experiments.runner import run_experiment  # noqa: E402
-from experiments.swarm_kernel import SwarmSettings, _Batch  # noqa: E402
+from bus.keys import robot_name
+from bus.launcher import ActorSpec
+from experiments.runner import run_experiment
+from experiments.swarm_kernel import SwarmSettings, _Batch
 
 SETTINGS = SwarmSettings()
 CYCLE_S = 0.015

@@ -9,7 +9,7 @@
   realtime clock does: measured here, the tails then grow to tens of ms for bare zenoh too
   (an OS socket pair stays under 1 ms), which is what the realtime clock's late actions are.
 
-Usage: ``python bench/bus.py [--rounds 2000] [--flood 100000] [--gap-ms 0] [--listen tcp/H:P]``;
+Usage: ``python bench/bench_bus.py [--rounds 2000] [--flood 100000] [--gap-ms 0] [--listen tcp/H:P]``;
 the last line is JSON.
 """
 
@@ -25,17 +25,14 @@ import time
 import uuid
 from pathlib import Path
 
-# This file is bench/bus.py: drop its folder from the path so ``bus`` is the package.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent.resolve()]
+import zenoh
 
-import zenoh  # noqa: E402
-
-from bus.actor import Actor, run_actor  # noqa: E402
-from bus.codec import Message, encode  # noqa: E402
-from bus.config import Endpoint, client_config  # noqa: E402
-from bus.keys import Keys  # noqa: E402
-from bus.launcher import ActorSpec, Launcher  # noqa: E402
-from bus.session import parse_context  # noqa: E402
+from bus.actor import Actor, run_actor
+from bus.codec import Message, encode
+from bus.config import Endpoint, client_config
+from bus.keys import Keys
+from bus.launcher import ActorSpec, Launcher
+from bus.session import parse_context
 
 PING, PONG = "bench/ping", "bench/pong"
 TOPOLOGY = {PING: [PONG], PONG: [PING]}

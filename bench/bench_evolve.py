@@ -3,7 +3,7 @@
 processes; target 5 s. ``generation_s`` is the median of ``--repeat`` generations (seeds 1..);
 ``single_worker_s`` the same work in one process, the baseline of ``speedup``.
 
-Usage: ``python bench/evolve.py``; the last line is JSON.
+Usage: ``python bench/bench_evolve.py``; the last line is JSON.
 """
 
 from __future__ import annotations
@@ -12,16 +12,12 @@ import argparse
 import json
 import multiprocessing
 import statistics
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent.resolve()]
-
-from agents import ga_ops  # noqa: E402
-from experiments.evolve import evaluate_parallel, targets  # noqa: E402
-from experiments.humanoid_kernel import Humanoid  # noqa: E402
+from agents import ga_ops
+from experiments.evolve import evaluate_parallel, targets
+from experiments.humanoid_kernel import Humanoid
 
 
 def generation_s(pool, workers: int, seed: int, population: int, cycles: int) -> float:

@@ -1,0 +1,67 @@
+"""Imports point down the layers: bus < agents' shared base < agents < world < experiments < bench.
+
+The agents' shared base is what the rules and the world both read (the body's description,
+the geometry, the counter-based draws, the chapter's tables); it imports nothing else of
+``agents``. Walked with ``ast``, so a test that adds nothing to the dependencies.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BASE = {"agents.rng", "agents.geometry", "agents.body", "agents.tables"}
+RANKS = {"bus": 0, "agents": 2, "world": 3, "experiments": 4, "bench": 5}
+
+
+def rank(module: str) -> int | None:
+    """The layer of a dotted module name of this project (None: not ours)."""
+    top = module.split(".")[0]
+    if top not in RANKS:
+        return None
+    return 1 if any(module == b or module.startswith(b + ".") for b in BASE) else RANKS[top]
+
+
+def module_of(path: Path, root: Path) -> str:
+    parts = path.relative_to(root).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imported(tree: ast.AST) -> list[tuple[int, str]]:
+    """(line, module) of every import of the tree; ``from a import b`` counts ``a.b`` too, so
+    that ``from agents import body`` is seen as the base module it is."""
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            out += [(node.lineno, f"{node.module}.{alias.name}") for alias in node.names]
+    return out
+
+
+def upward_imports(root: Path) -> list[str]:
+    """``file:line imports module`` for every import of a higher layer than the file's own."""
+    found = []
+    for top in RANKS:
+        for path in sorted((root / top).rglob("*.py")):
+            mine = module_of(path, root)
+            for line, target in imported(ast.parse(path.read_text(), str(path))):
+                theirs = rank(target)
+                if theirs is not None and theirs > rank(mine):
+                    found.append(f"{path.relative_to(root)}:{line} imports {target}")
+    return found
+
+
+def test_no_import_points_up():
+    assert upward_imports(ROOT) == []
+
+
+def test_an_upward_import_is_found(tmp_path):
+    for pkg, text in (("bus", "from world.recorder import Recorder\n"), ("agents", "from agents import body\n"),
+                      ("world", ""), ("experiments", ""), ("bench", "")):
+        (tmp_path / pkg).mkdir()
+        (tmp_path / pkg / "mod.py").write_text(text)
+    (tmp_path / "agents" / "body.py").write_text("from agents.joint_rule import local\n")
+    assert upward_imports(tmp_path) == ["bus/mod.py:1 imports world.recorder.Recorder",
+                                        "agents/body.py:1 imports agents.joint_rule.local"]
