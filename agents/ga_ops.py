@@ -27,7 +27,7 @@ LOW, HIGH = -1.0, 1.0
 
 def initial_population(seed: int, n: int, genes: int = 44) -> np.ndarray:
     """(n, genes) coefficients drawn uniformly in [-1, 1]."""
-    u = rng.uniform(seed, np.arange(n)[:, None], 0, rng.GA_INIT, np.arange(genes)[None, :])
+    u = rng.uniform(seed, np.arange(n)[:, None], 0, rng.Purpose.GA_INIT, np.arange(genes)[None, :])
     return LOW + (HIGH - LOW) * u
 
 
@@ -39,14 +39,15 @@ def selection_score(fitness: np.ndarray) -> np.ndarray:
 def roulette(seed: int, generation: int, score: np.ndarray, n_pairs: int) -> np.ndarray:
     """(n_pairs, 2) parent indices, each drawn with probability ``score / score.sum()``."""
     cumulative = np.cumsum(score)
-    u = rng.uniform(seed, np.arange(n_pairs)[:, None], generation, rng.GA_SELECT, np.arange(2)[None, :])
+    u = rng.uniform(seed, np.arange(n_pairs)[:, None], generation, rng.Purpose.GA_SELECT, np.arange(2)[None, :])
     return np.minimum(np.searchsorted(cumulative, u * cumulative[-1], side="right"), len(score) - 1)
 
 
 def uniform_crossover(seed: int, generation: int, mothers: np.ndarray, fathers: np.ndarray) -> np.ndarray:
     """(P, genes) one child per pair: each gene from the mother or the father with probability 1/2."""
     pairs, genes = mothers.shape
-    pick = rng.uniform(seed, np.arange(pairs)[:, None], generation, rng.GA_CROSS, np.arange(genes)[None, :]) < 0.5
+    lanes = np.arange(genes)[None, :]
+    pick = rng.uniform(seed, np.arange(pairs)[:, None], generation, rng.Purpose.GA_CROSS, lanes) < 0.5
     return np.where(pick, mothers, fathers)
 
 
@@ -57,10 +58,10 @@ def mutate(seed: int, generation: int, population: np.ndarray, rate: float = 0.1
     out = population.copy()
     candidates = np.arange(protected, len(out))
     count = min(int(round(rate * len(out))), len(candidates))
-    order = np.argsort(rng.uniform(seed, candidates, generation, rng.GA_MUTANT), kind="stable")
+    order = np.argsort(rng.uniform(seed, candidates, generation, rng.Purpose.GA_MUTANT), kind="stable")
     chosen = candidates[order[:count]]
-    gene = rng.integers(out.shape[1], seed, chosen, generation, rng.GA_GENE)
-    out[chosen, gene] = LOW + (HIGH - LOW) * rng.uniform(seed, chosen, generation, rng.GA_VALUE)
+    gene = rng.integers(out.shape[1], seed, chosen, generation, rng.Purpose.GA_GENE)
+    out[chosen, gene] = LOW + (HIGH - LOW) * rng.uniform(seed, chosen, generation, rng.Purpose.GA_VALUE)
     return out
 
 

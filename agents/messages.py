@@ -5,21 +5,25 @@ last cycle, and the IR messages delivered this tick (M of them, M <= MAX_INBOX).
 ``robot_act`` (robot -> world): the table 2 action and the IR message to send (the world
 stamps its sender from the key, which the router guarantees). ``robot_telemetry`` (robot ->
 observer only): chromosome, fitness and event of the tick, for displays and the stop rule.
+Every table code is range-checked by the codec: a message out of range is dropped and counted.
 """
 
+from agents.tables import N_WORDS, Action, Event, Kind, State
 from bus.codec import Field, Schema, register
 
 MAX_INBOX = 256
+CHROMOSOME = Field.code(Action, (N_WORDS,))
+INBOX_COLUMNS = ("in_kind", "in_src", "in_dst", "in_fitness", "in_chrom")
 
 SENSE = register(Schema("robot_sense", {
-    "state": Field("int"), "forward": Field("float"),
-    "in_kind": Field("array", "int64", (-1,), MAX_INBOX), "in_src": Field("array", "int64", (-1,), MAX_INBOX),
+    "state": Field.code(State), "forward": Field("float"),
+    "in_kind": Field.code(Kind, (-1,), MAX_INBOX), "in_src": Field("array", "int64", (-1,), MAX_INBOX),
     "in_dst": Field("array", "int64", (-1,), MAX_INBOX),
     "in_fitness": Field("array", "float64", (-1,), MAX_INBOX),
-    "in_chrom": Field("array", "int64", (-1, 5), MAX_INBOX)}))
+    "in_chrom": Field.code(Action, (-1, N_WORDS), MAX_INBOX)}, same_length=INBOX_COLUMNS))
 ACT = register(Schema("robot_act", {
-    "action": Field("int"), "out_kind": Field("int"), "out_dst": Field("int"),
-    "out_fitness": Field("float"), "out_chrom": Field("array", "int64", (5,))}))
+    "action": Field.code(Action), "out_kind": Field.code(Kind), "out_dst": Field("int"),
+    "out_fitness": Field("float"), "out_chrom": CHROMOSOME}))
 TELEMETRY = register(Schema("robot_telemetry", {
-    "chrom": Field("array", "int64", (5,)), "fitness": Field("float"), "crossovers": Field("int"),
-    "mutations": Field("int"), "event": Field("int"), "partner": Field("int")}))
+    "chrom": CHROMOSOME, "fitness": Field("float"), "crossovers": Field("int"),
+    "mutations": Field("int"), "event": Field.code(Event), "partner": Field("int")}))

@@ -7,6 +7,8 @@ simulates the same robot draw exactly the same numbers. All arguments broadcast.
 
 from __future__ import annotations
 
+from enum import IntEnum
+
 import numpy as np
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -15,10 +17,28 @@ _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _K1, _K2 = np.uint64(0xD6E8FEB86659FD93), np.uint64(0xA0761D6478BD642F)
 _K3, _K4 = np.uint64(0xE7037ED1A0B428DB), np.uint64(0x8EBC6AF09C88C6E3)
 
-# Purposes: one constant per kind of draw, so no two draws ever share a counter.
-PLACE, OBSTACLE, HEADING, INIT_CHROMOSOME, CROSSOVER, MUTATE_P, MUTATE_WORD, MUTATE_ACTION, \
-    SENSE_NOISE, SENSE_STATE, GA, SENSE_MISS, GA_INIT, GA_SELECT, GA_CROSS, GA_MUTANT, GA_GENE, GA_VALUE, \
-    FAILURES = range(1, 20)
+class Purpose(IntEnum):
+    """One counter value per kind of draw, so that no two draws ever share a counter. The
+    values are part of every result: never renumber them, only add new ones."""
+
+    PLACE = 1
+    OBSTACLE = 2
+    INIT_CHROMOSOME = 4
+    CROSSOVER = 5
+    MUTATE_P = 6
+    MUTATE_WORD = 7
+    MUTATE_ACTION = 8
+    SENSE_NOISE = 9
+    SENSE_STATE = 10
+    GA = 11
+    SENSE_MISS = 12
+    GA_INIT = 13
+    GA_SELECT = 14
+    GA_CROSS = 15
+    GA_MUTANT = 16
+    GA_GENE = 17
+    GA_VALUE = 18
+    FAILURES = 19
 
 
 def _mix(z: np.ndarray) -> np.ndarray:

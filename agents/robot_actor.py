@@ -13,26 +13,20 @@ import sys
 
 import numpy as np
 
-from agents import messages  # noqa: F401  (registers the swarm message types)
-from agents.robot_rule import EV_ACCEPTED, EV_CROSSED, EV_NONE, Messages, RobotParams, new_brains, robot_step
-from agents.swarm_ops import N_ACTIONS
+from agents.messages import INBOX_COLUMNS
+from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
+from agents.tables import Event
 from bus.actor import Actor, run_actor
 from bus.codec import Message
 from bus.session import parse_context
 
-N_STATES, N_KINDS = 5, 4
 
-def inbox_of(body: dict) -> Messages | None:
-    """The ``(1, M)`` inbox of a sensing message (NONE-padded to M >= 1), None if values are out of range."""
-    kind = body["in_kind"]
-    sizes = {len(body[k]) for k in ("in_kind", "in_src", "in_dst", "in_fitness", "in_chrom")}
-    if len(sizes) != 1 or ((kind < 0) | (kind >= N_KINDS)).any() or \
-            ((body["in_chrom"] < 0) | (body["in_chrom"] >= N_ACTIONS)).any():
-        return None
-    if not len(kind):
+def inbox_of(body: dict) -> Messages:
+    """The ``(1, M)`` inbox of a checked sensing message (NONE-padded to M >= 1)."""
+    if not len(body["in_kind"]):
         return Messages.empty((1, 1))
-    return Messages(kind[None].copy(), body["in_src"][None].copy(), body["in_dst"][None].copy(),
-                    body["in_fitness"][None].copy(), body["in_chrom"][None].copy())
+    return Messages(*(body[k][None].copy() for k in INBOX_COLUMNS))
+
 
 class RobotActor(Actor):
     """One swarm robot: chromosome, fitness, crossover and mutation; never knows its position."""
@@ -49,24 +43,21 @@ class RobotActor(Actor):
 
     def _partner(self, event: int, out: Messages, was_waiting_on: int) -> int:
         """The robot this tick's crossover was with, else the one it waits on (or -1)."""
-        if event == EV_ACCEPTED:
+        if event == Event.ACCEPTED:
             return int(out.dst[0])
-        if event == EV_CROSSED:
+        if event == Event.CROSSED:
             return was_waiting_on
         return int(self.brain.partner[0])
 
     def on_message(self, key: str, msg: Message) -> None:
         body = msg.body
         inbox = inbox_of(body)
-        if inbox is None or not 0 <= body["state"] < N_STATES:
-            self.decode.dropped["bad value"] += 1
-            return
         was_waiting_on = int(self.brain.partner[0])
         self.brain, action, out, event = robot_step(self.params, self.brain, np.array([body["state"]]),
                                                     np.array([body["forward"]]), inbox, msg.tick)
         b = self.brain
         started = was_waiting_on < 0 <= b.partner[0]  # a handshake began: observers may want to know
-        if event[0] != EV_NONE or started or msg.tick % self.telemetry_every == 0:
+        if event[0] != Event.NONE or started or msg.tick % self.telemetry_every == 0:
             self.publish(self.keys.telemetry(self.name), "robot_telemetry", msg.tick, chrom=b.chrom[0],
                          fitness=b.fitness[0], crossovers=b.crossovers[0], mutations=b.mutations[0],
                          event=event[0], partner=self._partner(event[0], out, was_waiting_on))

@@ -33,12 +33,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from agents import rng
-from agents.swarm_ops import N_WORDS, crossover, initial_chromosomes, mutate, mutation_probability, update_fitness
+from agents.swarm_ops import crossover, initial_chromosomes, mutate, mutation_probability, update_fitness
+from agents.tables import N_WORDS, Event, Kind
 
-NONE, BEACON, PROPOSE, ACCEPT = 0, 1, 2, 3
-EV_NONE, EV_ACCEPTED, EV_CROSSED, EV_MUTATED, EV_ABORTED = 0, 1, 2, 3, 4
-EVENT_NAMES = {EV_ACCEPTED: "crossover", EV_CROSSED: "crossover", EV_MUTATED: "mutation",
-               EV_ABORTED: "handshake aborted"}
 _NO_ID = np.iinfo(np.int64).max
 
 
@@ -148,7 +145,7 @@ def _finish_handshakes(p: RobotParams, b: Brain, inbox: Messages, tick: np.ndarr
     waiting = b.partner >= 0
     if not waiting.any():
         return b, waiting, waiting
-    mask = waiting[..., None] & (inbox.kind == ACCEPT) & (inbox.dst == b.ids[..., None]) \
+    mask = waiting[..., None] & (inbox.kind == Kind.ACCEPT) & (inbox.dst == b.ids[..., None]) \
         & (inbox.src == b.partner[..., None])
     got, idx = _pick(mask, inbox)
     at = _at(idx)
@@ -168,16 +165,16 @@ def _answer_or_propose(p: RobotParams, b: Brain, inbox: Messages, tick: np.ndarr
         return b, Messages(np.zeros_like(b.ids), np.full_like(b.ids, -1), np.full_like(b.ids, -1), b.fitness.copy(),
                            b.chrom.copy()), free
     me = b.ids[..., None]
-    got_prop, i_prop = _pick(free[..., None] & (inbox.kind == PROPOSE) & (inbox.dst == me), inbox)
+    got_prop, i_prop = _pick(free[..., None] & (inbox.kind == Kind.PROPOSE) & (inbox.dst == me), inbox)
     at = _at(i_prop)
     prop_src, prop_chrom, prop_r = inbox.src[at], inbox.chrom[at], inbox.fitness[at]
     accept = free & got_prop
-    heard, i_beacon = _pick(free[..., None] & (inbox.kind == BEACON) & (inbox.src > me), inbox)
+    heard, i_beacon = _pick(free[..., None] & (inbox.kind == Kind.BEACON) & (inbox.src > me), inbox)
     propose = free & ~accept & heard
     beacon_src = inbox.src[_at(i_beacon)]
-    kind = np.where(accept, ACCEPT, np.where(propose, PROPOSE, np.where(free, BEACON, NONE)))
+    kind = np.where(accept, Kind.ACCEPT, np.where(propose, Kind.PROPOSE, np.where(free, Kind.BEACON, Kind.NONE)))
     dst = np.where(accept, prop_src, np.where(propose, beacon_src, -1))
-    outbox = Messages(kind, np.where(kind != NONE, b.ids, -1), dst, b.fitness.copy(), b.chrom.copy())
+    outbox = Messages(kind, np.where(kind != Kind.NONE, b.ids, -1), dst, b.fitness.copy(), b.chrom.copy())
     b = _changed(b, accept, _crossing(p, b, prop_chrom, prop_r, tick))
     b = replace(b, partner=np.where(propose, beacon_src, b.partner),
                 timer=np.where(propose, p.handshake_timeout, b.timer), crossovers=b.crossovers + accept)
@@ -188,7 +185,7 @@ def _mutations(p: RobotParams, b: Brain, tick: np.ndarray, eligible: np.ndarray)
     chance = np.nonzero(eligible & (b.since_mutation >= p.mutation_period) & (b.since >= p.evaluation))
     if not len(chance[0]):
         return b, np.zeros(b.ids.shape, dtype=bool)
-    draw = rng.uniform(b.seed[chance], b.ids[chance], tick[chance], rng.MUTATE_P)
+    draw = rng.uniform(b.seed[chance], b.ids[chance], tick[chance], rng.Purpose.MUTATE_P)
     hit = np.zeros(b.ids.shape, dtype=bool)
     hit[chance] = draw < mutation_probability(b.fitness[chance], p.r_max, p.p_min, p.k) / p.mutation_period
     b = _changed(b, hit, lambda rows: mutate(b.chrom[rows], b.seed[rows], b.ids[rows], tick[rows]))
@@ -204,7 +201,7 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     ``(B, M)``. ``tick``: an int, or per robot (anything that broadcasts to ``B``): the
     batch kernel keeps runs that started at different times in one batch. Returns the new
     brains, the action ``(B,)`` (table 2 index), the outbox ``(B,)`` and the event code
-    ``(B,)`` (EV_*).
+    ``(B,)`` (:class:`agents.tables.Event`).
     """
     tick = np.broadcast_to(np.asarray(tick, dtype=np.int64), brain.ids.shape)
     fitness, steps = update_fitness(brain.fitness, brain.steps, forward)
@@ -214,7 +211,7 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     free = (b.partner < 0) & ~crossed & (b.since_cross >= params.refractory)
     b, outbox, accepted = _answer_or_propose(params, b, inbox, tick, free)
     b, mutated = _mutations(params, b, tick, (b.partner < 0) & ~crossed & ~accepted)
-    event = np.where(accepted, EV_ACCEPTED, np.where(crossed, EV_CROSSED, np.where(
-        mutated, EV_MUTATED, np.where(aborted, EV_ABORTED, EV_NONE))))
+    event = np.where(accepted, Event.ACCEPTED, np.where(crossed, Event.CROSSED, np.where(
+        mutated, Event.MUTATED, np.where(aborted, Event.ABORTED, Event.NONE))))
     action = np.take_along_axis(b.chrom, state[..., None], axis=-1)[..., 0]
     return b, action, outbox, event

@@ -11,9 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from agents import rng
-
-N_WORDS, N_ACTIONS = 5, 4
-FORWARD, TURN_RIGHT, TURN_LEFT, BACKWARD = 0, 1, 2, 3
+from agents.tables import N_ACTIONS, N_WORDS, Action, State
 
 
 def as_bits(chrom: np.ndarray) -> np.ndarray:
@@ -23,8 +21,11 @@ def as_bits(chrom: np.ndarray) -> np.ndarray:
 
 def is_optimal(chrom: np.ndarray) -> np.ndarray:
     """(B,) True for the two optima of section 3.5: F, right, left, left-or-right, backward."""
-    return ((chrom[..., 0] == FORWARD) & (chrom[..., 1] == TURN_RIGHT) & (chrom[..., 2] == TURN_LEFT)
-            & ((chrom[..., 3] == TURN_RIGHT) | (chrom[..., 3] == TURN_LEFT)) & (chrom[..., 4] == BACKWARD))
+    word = [chrom[..., s] for s in State]
+    return ((word[State.NO_OBSTACLE] == Action.FORWARD) & (word[State.LEFT_OBSTACLE] == Action.TURN_RIGHT)
+            & (word[State.RIGHT_OBSTACLE] == Action.TURN_LEFT)
+            & ((word[State.FRONT_OBSTACLE] == Action.TURN_RIGHT) | (word[State.FRONT_OBSTACLE] == Action.TURN_LEFT))
+            & (word[State.JAMMED] == Action.BACKWARD))
 
 
 def initial_chromosomes(seed, ids: np.ndarray, mode: str = "random") -> np.ndarray:
@@ -32,7 +33,7 @@ def initial_chromosomes(seed, ids: np.ndarray, mode: str = "random") -> np.ndarr
     if mode == "forward":
         return np.zeros((*np.shape(ids), N_WORDS), dtype=np.int64)
     lanes = np.arange(N_WORDS)
-    return rng.integers(N_ACTIONS, np.asarray(seed)[..., None], ids[..., None], 0, rng.INIT_CHROMOSOME, lanes)
+    return rng.integers(N_ACTIONS, np.asarray(seed)[..., None], ids[..., None], 0, rng.Purpose.INIT_CHROMOSOME, lanes)
 
 
 def update_fitness(fitness: np.ndarray, steps: np.ndarray, reward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -56,7 +57,8 @@ def crossover(own: np.ndarray, other: np.ndarray, r_own: np.ndarray, r_other: np
     """
     p = keep_probability(r_own, r_other)[:, None]
     lanes = np.arange(N_WORDS)[None] if mode == "uniform" else np.zeros((1, 1), dtype=np.int64)
-    u = rng.uniform(np.asarray(seed)[..., None], ids[:, None], np.asarray(tick)[..., None], rng.CROSSOVER, lanes)
+    u = rng.uniform(np.asarray(seed)[..., None], ids[:, None], np.asarray(tick)[..., None], rng.Purpose.CROSSOVER,
+                    lanes)
     return np.where(u < p, own, other)
 
 
@@ -68,8 +70,8 @@ def mutation_probability(fitness: np.ndarray, r_max: float, p_min: float, k: flo
 
 def mutate(chrom: np.ndarray, seed, ids: np.ndarray, tick) -> np.ndarray:
     """(B, 5) copies with one random word set to a different action (``tick``: int or (B,))."""
-    word = rng.integers(N_WORDS, seed, ids, tick, rng.MUTATE_WORD)
-    shift = 1 + rng.integers(N_ACTIONS - 1, seed, ids, tick, rng.MUTATE_ACTION)
+    word = rng.integers(N_WORDS, seed, ids, tick, rng.Purpose.MUTATE_WORD)
+    shift = 1 + rng.integers(N_ACTIONS - 1, seed, ids, tick, rng.Purpose.MUTATE_ACTION)
     out = chrom.copy()
     rows = np.arange(len(chrom))
     out[rows, word] = (chrom[rows, word] + shift) % N_ACTIONS

@@ -18,6 +18,7 @@ import math
 from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from enum import IntEnum
 from typing import Any
 
 import msgpack
@@ -44,7 +45,8 @@ class Field:
     """One body field: ``kind`` is int, float, str, bool or array.
 
     For arrays, ``dtype`` names the numpy dtype and ``shape`` gives each dimension, ``-1``
-    meaning any length up to ``max_len``. ``max_len`` also caps strings.
+    meaning any length up to ``max_len``. ``max_len`` also caps strings. ``lo`` and ``hi``
+    bound an int, or every element of an integer array, inclusively (a table's codes).
     """
 
     kind: str
@@ -52,14 +54,26 @@ class Field:
     shape: tuple[int, ...] = ()
     max_len: int = 4096
     required: bool = True
+    lo: int | None = None
+    hi: int | None = None
+
+    @classmethod
+    def code(cls, table: type[IntEnum], shape: tuple[int, ...] | None = None, max_len: int = 4096) -> Field:
+        """An int (or int64 array of ``shape``) holding one of ``table``'s values."""
+        lo, hi = min(table), max(table)
+        if shape is None:
+            return cls("int", lo=lo, hi=hi)
+        return cls("array", "int64", shape, max_len, lo=lo, hi=hi)
 
 
 @dataclass(frozen=True)
 class Schema:
-    """A message type and its body fields."""
+    """A message type and its body fields; the array fields named in ``same_length`` must
+    have the same first dimension (the columns of one table)."""
 
     type: str
     fields: Mapping[str, Field] = field(default_factory=dict)
+    same_length: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -143,12 +157,23 @@ def _check_array(value: Any, spec: Field) -> np.ndarray:
     arr = np.frombuffer(data, dtype=dtype).reshape(dims)
     if arr.dtype.kind == "f" and not np.isfinite(arr).all():
         raise DecodeError("not finite")
+    _check_bounds(arr, spec)
     return arr
+
+
+def _check_bounds(value: int | np.ndarray, spec: Field) -> None:
+    if (spec.lo is None and spec.hi is None) or (isinstance(value, np.ndarray) and not value.size):
+        return
+    low, high = (value.min(), value.max()) if isinstance(value, np.ndarray) else (value, value)
+    if (spec.lo is not None and low < spec.lo) or (spec.hi is not None and high > spec.hi):
+        raise DecodeError("out of range")
 
 
 def _check_value(value: Any, spec: Field) -> Any:
     if spec.kind == "int":
-        return _check_int(value)
+        checked = _check_int(value)
+        _check_bounds(checked, spec)
+        return checked
     if spec.kind == "float":
         return _check_float(value)
     if spec.kind == "bool":
@@ -174,6 +199,8 @@ def _check_body(body: Any, schema: Schema) -> dict[str, Any]:
             out[name] = _check_value(body[name], spec)
         elif spec.required:
             raise DecodeError("missing field", name)
+    if len({len(out[name]) for name in schema.same_length if name in out}) > 1:
+        raise DecodeError("wrong shape", "columns of unequal length")
     return out
 
 

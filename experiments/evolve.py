@@ -47,7 +47,7 @@ def targets(kind: str, seed: int = 0) -> np.ndarray:
     """(T, 3) the 18-point grid or 7 random points in the box it spans (m)."""
     if kind == "grid18":
         return GRID.copy()
-    u = rng.uniform(seed, np.arange(7)[:, None], 0, rng.GA, np.arange(3)[None, :])
+    u = rng.uniform(seed, np.arange(7)[:, None], 0, rng.Purpose.GA, np.arange(3)[None, :])
     low, high = GRID.min(axis=0), GRID.max(axis=0)
     return low + (high - low) * u
 

@@ -40,7 +40,7 @@ def coefficient_sets(files: list[Path], agents: tuple[str, ...]) -> dict[str, Co
 
 def failure_masks(seed: int, count: int, draws: int, agents: int) -> np.ndarray:
     """(draws, agents) bool: ``count`` distinct locked joints per draw."""
-    keys = rng.uniform(seed, np.arange(draws)[:, None], count, rng.FAILURES, np.arange(agents)[None, :])
+    keys = rng.uniform(seed, np.arange(draws)[:, None], count, rng.Purpose.FAILURES, np.arange(agents)[None, :])
     order = np.argsort(keys, axis=1, kind="stable")[:, :count]
     masks = np.zeros((draws, agents), bool)
     np.put_along_axis(masks, order, True, axis=1)

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.swarm_ops import as_bits
+from agents.tables import ACTION_NAMES
 from bus.keys import robot_name
 from bus.launcher import ActorSpec
 from experiments.args import UsageError, add_run_options, positive_float, positive_int
@@ -22,8 +23,6 @@ from experiments.runner import Spawn, run_experiment
 from experiments.swarm_kernel import SwarmSettings
 from world.arena import ArenaParams
 from world.swarm import DEAD_MODES
-
-ACTION_NAMES = ("forward", "turn right", "turn left", "backward")
 
 
 def join_spec(text: str) -> tuple[int, int]:

@@ -13,8 +13,9 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from agents.robot_rule import NONE, Brain, Messages, RobotParams, new_brains, robot_step
+from agents.robot_rule import Brain, Messages, RobotParams, new_brains, robot_step
 from agents.swarm_ops import is_optimal
+from agents.tables import Kind
 from world.arena import ArenaParams, make_arena
 from world.swarm import Observation, SwarmState, first_observation, initial_state, kill, world_tick
 
@@ -128,7 +129,7 @@ class _Batch:
                                                 self.obs.inbox, local)
         talking = self.world.talking
         self.brain = _frozen_where_silent(self.brain, new, talking)
-        outbox = replace(outbox, kind=np.where(talking, outbox.kind, NONE))
+        outbox = replace(outbox, kind=np.where(talking, outbox.kind, Kind.NONE))
         self.world, self.obs = world_tick(st.arena, self.arena, self.world, action, outbox, self.seeds, local,
                                           st.dead_mode)
         return np.where(talking, event, 0)
@@ -169,7 +170,7 @@ class _Batch:
         self.brain = Brain(**{f.name: np.concatenate([getattr(self.brain, f.name), getattr(more, f.name)], axis=1)
                               for f in fields(Brain)})
         box = self.obs.inbox
-        inbox = Messages(pad(box.kind, NONE), pad(box.src, -1), pad(box.dst, -1), pad(box.fitness, 0.0),
+        inbox = Messages(pad(box.kind, Kind.NONE), pad(box.src, -1), pad(box.dst, -1), pad(box.fitness, 0.0),
                          pad(box.chrom, 0))
         self.obs = Observation(pad(self.obs.state, 0), pad(self.obs.forward, 0.0), inbox)
 

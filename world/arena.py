@@ -5,17 +5,16 @@ Arrays carry a leading batch axis ``B`` (independent runs) and a robot axis ``N`
 arena (obstacle circles) is shared by the batch, as in the chapter's figure 4 ("in the same
 arena"). Every function returns new arrays; none mutates its inputs.
 
-Actions (table 2): 0 forward, 1 turn right, 2 turn left, 3 backward, -1 none (stopped).
-States (table 1): 0 no obstacle, 1 left obstacle, 2 right obstacle, 3 front obstacle,
-4 jammed. Sensing geometry: seven IR rays (``SENSOR_BEARINGS``: 0 and +-15 degrees in front,
-+-45 and +-75 on the sides) measure the free distance from the robot's edge to the first wall,
-obstacle or other robot (other robots are obstacles too). A robot is *jammed* when something
-touches it (gap below ``jam_gap``) within ``jam_half_angle`` (45 degrees) of its heading;
-otherwise *front* when a front ray sees
-something within ``sense_range``, or both sides do (a passage too narrow to pass); otherwise
-*left*/*right* for the side whose rays see something; otherwise *no obstacle*. Rays, not
-nearest points, so that a corner straight ahead reads "front" (nearest points put its two
-walls on the sides and the robot dithers).
+Actions are table 2's (:class:`agents.tables.Action`, ``STOPPED`` = -1 for none), states table
+1's (:class:`agents.tables.State`). Sensing geometry: seven IR rays (``SENSOR_BEARINGS``: 0 and
++-15 degrees in front, +-45 and +-75 on the sides) measure the free distance from the robot's
+edge to the first wall, obstacle or other robot (other robots are obstacles too). A robot is
+*jammed* when something touches it (gap below ``jam_gap``) within ``jam_half_angle`` (45
+degrees) of its heading; otherwise *front* when a front ray sees something within
+``sense_range``, or both sides do (a passage too narrow to pass); otherwise *left*/*right* for
+the side whose rays see something; otherwise *no obstacle*. Rays, not nearest points, so that a
+corner straight ahead reads "front" (nearest points put its two walls on the sides and the
+robot dithers).
 
 Why the IR misses echoes by default (``miss_rate = 0.6``): with perfect sensing a robot that
 turns away from what it sees never touches anything, so the "jammed" word of the chromosome
@@ -41,10 +40,7 @@ from functools import lru_cache
 import numpy as np
 
 from agents import rng
-
-FORWARD, TURN_RIGHT, TURN_LEFT, BACKWARD = 0, 1, 2, 3
-NO_OBSTACLE, LEFT_OBSTACLE, RIGHT_OBSTACLE, FRONT_OBSTACLE, JAMMED = 0, 1, 2, 3, 4
-N_STATES, N_ACTIONS = 5, 4
+from agents.tables import Action, State
 
 
 @dataclass(frozen=True)
@@ -109,7 +105,7 @@ def make_arena(params: ArenaParams, seed: int) -> Arena:
     for attempt in range(10_000):
         if len(centers) == params.n_obstacles:
             break
-        u = rng.uniform(seed, len(centers), attempt, rng.OBSTACLE, np.arange(3))
+        u = rng.uniform(seed, len(centers), attempt, rng.Purpose.OBSTACLE, np.arange(3))
         r = params.obstacle_radius_min + u[2] * (params.obstacle_radius_max - params.obstacle_radius_min)
         p = np.array([u[0] * params.width, u[1] * params.height])
         if _fits(p, r + gap, params, centers, radii, 0.0):
@@ -139,7 +135,7 @@ def place_robots(params: ArenaParams, arena: Arena, seed: int, ids, taken=()) ->
     pos, heading = [], []
     for rid in ids:
         for first in range(0, 100_000, 64):
-            u = rng.uniform(seed, rid, np.arange(first, first + 64)[:, None], rng.PLACE, np.arange(3))
+            u = rng.uniform(seed, rid, np.arange(first, first + 64)[:, None], rng.Purpose.PLACE, np.arange(3))
             k = _first_fit(params, u[:, :2] * [params.width, params.height], centers, radii)
             if k >= 0:
                 break
@@ -154,9 +150,12 @@ def place_robots(params: ArenaParams, arena: Arena, seed: int, ids, taken=()) ->
 
 
 def _velocities(params: ArenaParams, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    v = np.array([params.speed, 0.0, 0.0, -params.speed, 0.0])[action]  # index -1: stopped
-    w = np.array([0.0, -1.0, 1.0, -params.reverse_turn, 0.0])[action] * 2 * params.speed / params.wheel_base
-    return v, w
+    """Forward speed (m/s) and turn rate (rad/s) of each table 2 action ``(B, N)``; STOPPED
+    (-1) indexes the last entry, zero."""
+    v, turn = np.zeros(len(Action) + 1), np.zeros(len(Action) + 1)
+    v[Action.FORWARD], v[Action.BACKWARD] = params.speed, -params.speed
+    turn[Action.TURN_RIGHT], turn[Action.TURN_LEFT], turn[Action.BACKWARD] = -1.0, 1.0, -params.reverse_turn
+    return v[action], turn[action] * 2 * params.speed / params.wheel_base
 
 
 @dataclass(frozen=True)
@@ -392,9 +391,9 @@ def classify(params: ArenaParams, ranges: np.ndarray, jammed: np.ndarray) -> np.
     seen = ranges < ray_caps(params)
     left = (seen & _LEFT).any(axis=-1)
     right = (seen & _RIGHT).any(axis=-1)
-    state = np.where(left, LEFT_OBSTACLE, np.where(right, RIGHT_OBSTACLE, NO_OBSTACLE))
-    state = np.where((seen & _FRONT).any(axis=-1) | (left & right), FRONT_OBSTACLE, state)
-    return np.where(jammed, JAMMED, state).astype(np.int64)
+    state = np.where(left, State.LEFT_OBSTACLE, np.where(right, State.RIGHT_OBSTACLE, State.NO_OBSTACLE))
+    state = np.where((seen & _FRONT).any(axis=-1) | (left & right), State.FRONT_OBSTACLE, state)
+    return np.where(jammed, State.JAMMED, state).astype(np.int64)
 
 
 def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
@@ -411,15 +410,16 @@ def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarra
     near = _near_pairs(params, arena, pos, pairs)
     jammed = _jammed(params, pos, heading, near)
     rows, ranges = _ray_ranges(params, pos, heading, near)
-    state = np.full(jammed.shape, NO_OBSTACLE, dtype=np.int64)
+    state = np.full(jammed.shape, State.NO_OBSTACLE, dtype=np.int64)
     state[rows] = classify(params, ranges, jammed[rows])
-    state = np.where(jammed, JAMMED, state)  # also where a wall jams beyond the rays' reach (jam_gap > the ranges)
+    # Also where a wall jams beyond the rays' reach (jam_gap > the ranges).
+    state = np.where(jammed, State.JAMMED, state)
     if params.miss_rate > 0:  # a missed echo: the IR sees nothing this cycle (contact still jams)
-        miss = rng.uniform(seed, ids, tick, rng.SENSE_MISS) < params.miss_rate
-        state = np.where(miss & ~jammed, NO_OBSTACLE, state)
+        miss = rng.uniform(seed, ids, tick, rng.Purpose.SENSE_MISS) < params.miss_rate
+        state = np.where(miss & ~jammed, State.NO_OBSTACLE, state)
     if params.sense_noise > 0:
-        flip = rng.uniform(seed, ids, tick, rng.SENSE_NOISE) < params.sense_noise
-        state = np.where(flip, rng.integers(N_STATES, seed, ids, tick, rng.SENSE_STATE), state)
+        flip = rng.uniform(seed, ids, tick, rng.Purpose.SENSE_NOISE) < params.sense_noise
+        state = np.where(flip, rng.integers(len(State), seed, ids, tick, rng.Purpose.SENSE_STATE), state)
     return state, jammed
 
 

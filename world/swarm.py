@@ -14,7 +14,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from agents.robot_rule import NONE, Messages
+from agents.robot_rule import Messages
+from agents.tables import STOPPED, Kind
 from world.arena import (
     Arena,
     ArenaParams,
@@ -66,18 +67,18 @@ def initial_state(params: ArenaParams, arena: Arena, seeds, n_slots: int, presen
     for run, seed in enumerate(seeds):
         ids = np.flatnonzero(present[run])
         pos[run, ids], heading[run, ids] = place_robots(params, arena, int(seed), ids)
-    return SwarmState(pos, heading, present.copy(), present.copy(), np.full((b, n_slots), -1),
+    return SwarmState(pos, heading, present.copy(), present.copy(), np.full((b, n_slots), STOPPED),
                       np.zeros((b, n_slots), dtype=bool))
 
 
 def deliver(outbox: Messages, links: Links) -> Messages:
-    """Inbox ``(B, N_receiver, M)``: the messages (kind not NONE) of the senders linked to each
+    """Inbox ``(B, N_receiver, M)``: the messages (kind not Kind.NONE) of the senders linked to each
     receiver, NONE-padded; M is the largest number any receiver gets (at least 1).
 
     Compact rather than one column per sender: messages are few, and every robot-rule
     operation on the inbox costs in proportion to its size.
     """
-    sent = outbox.kind[links.b, links.sender] != NONE
+    sent = outbox.kind[links.b, links.sender] != Kind.NONE
     b, r, s = links.b[sent], links.receiver[sent], links.sender[sent]
     shape = outbox.kind.shape
     order = np.argsort(np.ravel_multi_index((b, r), shape), kind="stable")
@@ -113,7 +114,7 @@ def first_observation(params: ArenaParams, arena: Arena, s: SwarmState, seeds) -
 def effective_actions(s: SwarmState, actions: np.ndarray, dead_mode: str) -> np.ndarray:
     """Actions the bodies execute: talking robots their own, broken ones their last, others none."""
     keep = dead_mode == "broken"
-    silent = np.where(s.solid & keep, s.last_action, -1)
+    silent = np.where(s.solid & keep, s.last_action, STOPPED)
     return np.where(s.talking, actions, silent)
 
 

@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 
 from agents import messages  # noqa: F401  (registers the swarm message types)
-from agents.robot_rule import NONE, Messages
+from agents.robot_rule import Messages
 from agents.swarm_ops import is_optimal
+from agents.tables import N_WORDS, STOPPED, Kind
 from bus.actor import run_actor
 from bus.codec import Message
 from bus.keys import robot_name
@@ -45,7 +46,7 @@ class SwarmWorld(ClockedWorld):
         present[0, [self.slot(n) for n in self.expected]] = True
         self.state = initial_state(self.arena_params, self.arena, [self.seed], self.n_slots, present)
         self.obs = first_observation(self.arena_params, self.arena, self.state, [self.seed])
-        self.chrom = np.full((self.n_slots, 5), -1, dtype=np.int64)
+        self.chrom = np.full((self.n_slots, N_WORDS), -1, dtype=np.int64)
         self.fitness = np.zeros(self.n_slots)
         self.counts = np.zeros((self.n_slots, 2), dtype=np.int64)  # crossovers, mutations
         self.event = np.zeros(self.n_slots, dtype=np.int64)
@@ -97,7 +98,7 @@ class SwarmWorld(ClockedWorld):
         inbox, obs = self.obs.inbox, self.obs
         for name in names:
             i = self.slot(name)
-            got = np.flatnonzero(inbox.kind[0, i] != NONE)
+            got = np.flatnonzero(inbox.kind[0, i] != Kind.NONE)
             out[name] = ("robot_sense", {
                 "state": int(obs.state[0, i]), "forward": float(obs.forward[0, i]),
                 "in_kind": inbox.kind[0, i, got], "in_src": inbox.src[0, i, got], "in_dst": inbox.dst[0, i, got],
@@ -106,14 +107,10 @@ class SwarmWorld(ClockedWorld):
         return out
 
     def _actions(self, actions: dict[str, Message]) -> tuple[np.ndarray, Messages]:
-        action = np.full((1, self.n_slots), -1)
+        action = np.full((1, self.n_slots), STOPPED)
         outbox = Messages.empty((1, self.n_slots))
         for name, msg in actions.items():
             i, b = self.slot(name), msg.body
-            words_ok = ((b["out_chrom"] >= 0) & (b["out_chrom"] < 4)).all()
-            if not (0 <= b["action"] < 4 and 0 <= b["out_kind"] < 4 and words_ok):
-                self.decode.dropped["bad value"] += 1
-                continue
             action[0, i] = b["action"]
             outbox.kind[0, i], outbox.src[0, i], outbox.dst[0, i] = b["out_kind"], i, b["out_dst"]
             outbox.fitness[0, i], outbox.chrom[0, i] = b["out_fitness"], b["out_chrom"]

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from agents.robot_rule import EV_ABORTED, EV_ACCEPTED, EV_CROSSED, EV_MUTATED
+from agents.tables import Event
 from bus.recorder import Recorder
 from world.arena import Arena, ArenaParams
 
@@ -52,13 +52,13 @@ class SwarmRecording:
     def _events(self, tick: int, event: np.ndarray, partner: np.ndarray, pos: np.ndarray) -> None:
         links = []
         for i in np.flatnonzero(event):
-            if event[i] in (EV_ACCEPTED, EV_CROSSED):
+            if event[i] in (Event.ACCEPTED, Event.CROSSED):
                 self.event(tick, f"robot/{i} crossover with robot/{partner[i]}")
                 if 0 <= partner[i] < len(pos):
                     links.append([pos[i], pos[partner[i]]])
-            elif event[i] == EV_MUTATED:
+            elif event[i] == Event.MUTATED:
                 self.event(tick, f"robot/{i} mutation")
-            elif event[i] == EV_ABORTED:
+            elif event[i] == Event.ABORTED:
                 self.event(tick, f"robot/{i} handshake aborted", "WARN")
         if links:
             self.rec.log(tick, "arena/crossovers", rr.LineStrips2D(np.array(links), colors=[(250, 200, 0)]))

@@ -6,6 +6,7 @@ import pytest
 from agents import rng
 from agents import robot_rule as R
 from agents import swarm_ops as O
+from agents.tables import Event
 
 P = R.RobotParams(refractory=0, handshake_timeout=4)
 OPT_L, OPT_R = np.array([0, 1, 2, 2, 3]), np.array([0, 1, 2, 1, 3])
@@ -96,7 +97,7 @@ def test_a_handshake_changes_both_robots_once():
     linked = ~np.eye(2, dtype=bool)
     b, events = run_pair(b, 4, linked)
     assert b.crossovers.tolist() == [1, 1]
-    assert sorted(events[events != 0].tolist()) == [R.EV_ACCEPTED, R.EV_CROSSED]
+    assert sorted(events[events != 0].tolist()) == [Event.ACCEPTED, Event.CROSSED]
     assert (b.partner == -1).all()
     # robot 1 had the poor fitness: it took (almost) every word from robot 0
     assert (b.chrom[1] == OPT_L).sum() >= 4
@@ -108,7 +109,7 @@ def test_a_lost_accept_aborts_the_proposer_unchanged():
     b, events = run_pair(b0, 8, ~np.eye(2, dtype=bool), drop_from=2)
     assert b.crossovers.tolist() == [0, 1]
     np.testing.assert_array_equal(b.chrom[0], OPT_L)
-    assert R.EV_ABORTED in events[:, 0] and (b.partner == -1).all()
+    assert Event.ABORTED in events[:, 0] and (b.partner == -1).all()
 
 
 def test_a_robot_is_never_engaged_with_two_partners():
@@ -117,9 +118,9 @@ def test_a_robot_is_never_engaged_with_two_partners():
     b, events = run_pair(b, 8, links, params=R.RobotParams(refractory=100))
     # robot 0 proposes to 1 (the lowest higher beacon) while 1 proposes to 2: 1 is busy and
     # ignores 0, which times out; 2 accepts 1. Nobody changes twice, nobody is left engaged.
-    changes = (events == R.EV_ACCEPTED) | (events == R.EV_CROSSED)
+    changes = (events == Event.ACCEPTED) | (events == Event.CROSSED)
     assert changes.sum(axis=0).tolist() == [0, 1, 1]
-    assert R.EV_ABORTED in events[:, 0]
+    assert Event.ABORTED in events[:, 0]
     assert (b.partner == -1).all()
 
 
@@ -130,7 +131,7 @@ def test_mutation_needs_the_period_and_low_fitness():
     stuck = 0
     for t in range(60):
         b, _, _, ev = R.robot_step(p, b, np.zeros(400, np.int64), np.zeros(400), empty, t)
-        stuck += (ev == R.EV_MUTATED).sum() if t < 49 else 0
+        stuck += (ev == Event.MUTATED).sum() if t < 49 else 0
     assert stuck == 0  # nobody mutates before the period
     for t in range(60, 400):
         b, _, _, ev = R.robot_step(p, b, np.zeros(400, np.int64), np.zeros(400), empty, t)
@@ -148,4 +149,4 @@ def test_actions_follow_the_chromosome_and_draws_are_keyed():
     state = np.array([0, 1, 2, 3, 4, 0])
     _, action, _, _ = R.robot_step(R.RobotParams(refractory=10**6), b, state, np.zeros(6), R.Messages.empty((6, 1)), 0)
     np.testing.assert_array_equal(action, b.chrom[np.arange(6), state])
-    assert rng.uniform(1, 2, 3, rng.GA) == rng.uniform(1, 2, 3, rng.GA)
+    assert rng.uniform(1, 2, 3, rng.Purpose.GA) == rng.uniform(1, 2, 3, rng.Purpose.GA)

@@ -19,9 +19,37 @@ def sample_body(schema: Schema) -> dict:
         if f.kind == "array":
             shape = tuple(d if d >= 0 else 2 for d in f.shape)
             body[name] = np.arange(np.prod(shape), dtype=f.dtype).reshape(shape)
+            if f.hi is not None:  # a table's codes: keep inside the range
+                body[name] = body[name] % (f.hi - f.lo + 1) + f.lo
         else:
-            body[name] = values[f.kind]
+            body[name] = values[f.kind] if f.lo is None else f.hi
     return body
+
+
+CODES = register(Schema("test_codes", {"state": Field("int", lo=0, hi=4),
+                                       "words": Field("array", "int64", (-1,), 8, lo=0, hi=3),
+                                       "other": Field("array", "float64", (-1,), 8)},
+                        same_length=("words", "other")))
+
+
+@pytest.mark.parametrize("body, reason", [
+    ({"state": 5, "words": np.zeros(2, np.int64), "other": np.zeros(2)}, "out of range"),
+    ({"state": -1, "words": np.zeros(2, np.int64), "other": np.zeros(2)}, "out of range"),
+    ({"state": 0, "words": np.array([0, 4]), "other": np.zeros(2)}, "out of range"),
+    ({"state": 0, "words": np.array([-1, 0]), "other": np.zeros(2)}, "out of range"),
+    ({"state": 0, "words": np.zeros(2, np.int64), "other": np.zeros(3)}, "wrong shape"),
+])
+def test_codes_out_of_range_and_unequal_columns_are_dropped_and_counted(body, reason):
+    dec = Decoder("r1")
+    assert dec(encode("r1", 1, "test_codes", **body)) is None
+    assert dec.dropped == {reason: 1}
+
+
+def test_codes_at_their_bounds_and_empty_columns_pass():
+    ok = decode(encode("r1", 1, "test_codes", state=4, words=np.array([0, 3]), other=np.zeros(2)), "r1")
+    assert ok.body["state"] == 4
+    empty = decode(encode("r1", 1, "test_codes", state=0, words=np.zeros(0, np.int64), other=np.zeros(0)), "r1")
+    assert len(empty.body["words"]) == 0
 
 
 @pytest.mark.parametrize("type_", sorted(SCHEMAS))

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from agents.robot_rule import Messages
+from agents.tables import Action, State
 from world import arena as A
 from world.swarm import deliver, first_observation, initial_state, world_tick
 
@@ -24,13 +25,13 @@ def state_of(arena, x, y, heading, others=()):
 
 
 def test_free_space_reads_no_obstacle():
-    assert state_of(EMPTY, 2.4, 1.8, 0.3) == A.NO_OBSTACLE
+    assert state_of(EMPTY, 2.4, 1.8, 0.3) == State.NO_OBSTACLE
 
 
 @pytest.mark.parametrize(("bearing_deg", "expected"), [
-    (0, A.FRONT_OBSTACLE), (10, A.FRONT_OBSTACLE), (-10, A.FRONT_OBSTACLE),
-    (50, A.LEFT_OBSTACLE), (75, A.LEFT_OBSTACLE), (-50, A.RIGHT_OBSTACLE), (-75, A.RIGHT_OBSTACLE),
-    (120, A.NO_OBSTACLE), (180, A.NO_OBSTACLE)])
+    (0, State.FRONT_OBSTACLE), (10, State.FRONT_OBSTACLE), (-10, State.FRONT_OBSTACLE),
+    (50, State.LEFT_OBSTACLE), (75, State.LEFT_OBSTACLE), (-50, State.RIGHT_OBSTACLE), (-75, State.RIGHT_OBSTACLE),
+    (120, State.NO_OBSTACLE), (180, State.NO_OBSTACLE)])
 def test_an_obstacle_at_a_bearing_gives_the_state_of_its_sector(bearing_deg, expected):
     r_obs, gap = 0.1, 0.05
     d = P.robot_radius + r_obs + gap
@@ -44,38 +45,38 @@ def test_obstacles_on_both_sides_read_front():
     b = np.radians(50)
     arena = A.Arena(np.array([[2 + d * np.cos(b), 1.8 + d * np.sin(b)], [2 + d * np.cos(b), 1.8 - d * np.sin(b)]]),
                     np.array([0.1, 0.1]))
-    assert state_of(arena, 2.0, 1.8, 0.0) == A.FRONT_OBSTACLE
+    assert state_of(arena, 2.0, 1.8, 0.0) == State.FRONT_OBSTACLE
 
 
 def test_another_robot_is_an_obstacle():
     ahead = (2.0 + 2 * P.robot_radius + 0.05, 1.8)
-    assert state_of(EMPTY, 2.0, 1.8, 0.0, [ahead]) == A.FRONT_OBSTACLE
+    assert state_of(EMPTY, 2.0, 1.8, 0.0, [ahead]) == State.FRONT_OBSTACLE
     behind = (2.0 - 2 * P.robot_radius - 0.05, 1.8)
-    assert state_of(EMPTY, 2.0, 1.8, 0.0, [behind]) == A.NO_OBSTACLE
+    assert state_of(EMPTY, 2.0, 1.8, 0.0, [behind]) == State.NO_OBSTACLE
 
 
 def test_a_robot_pressed_against_a_wall_is_jammed_and_stays_put():
     pos, head, solid = one(P.width - P.robot_radius - 0.001, 1.8, 0.2)
     state, jammed = A.sense(P, EMPTY, pos, head, solid)
-    assert state[0, 0] == A.JAMMED and jammed[0, 0]
-    for action in (A.FORWARD, A.TURN_LEFT, A.TURN_RIGHT):
+    assert state[0, 0] == State.JAMMED and jammed[0, 0]
+    for action in (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT):
         new_pos, new_head, fwd = A.move(P, EMPTY, pos, head, solid, np.array([[action]]), jammed)
         np.testing.assert_array_equal(new_pos, pos)
         np.testing.assert_array_equal(new_head, head)
         assert fwd[0, 0] == 0.0
-    new_pos, _, fwd = A.move(P, EMPTY, pos, head, solid, np.array([[A.BACKWARD]]), jammed)
+    new_pos, _, fwd = A.move(P, EMPTY, pos, head, solid, np.array([[Action.BACKWARD]]), jammed)
     assert fwd[0, 0] == pytest.approx(-P.step) and new_pos[0, 0, 0] < pos[0, 0, 0]
 
 
 def test_encoders_report_the_forward_distance_of_the_cycle():
     pos, head, solid = one(2.0, 1.8, 0.7)
     no_jam = np.zeros((1, 1), bool)
-    expected = {A.FORWARD: P.step, A.BACKWARD: -P.step, A.TURN_LEFT: 0.0, A.TURN_RIGHT: 0.0}
+    expected = {Action.FORWARD: P.step, Action.BACKWARD: -P.step, Action.TURN_LEFT: 0.0, Action.TURN_RIGHT: 0.0}
     for action, dist in expected.items():
         new_pos, new_head, fwd = A.move(P, EMPTY, pos, head, solid, np.array([[action]]), no_jam)
         assert fwd[0, 0] == pytest.approx(dist)
         assert np.hypot(*(new_pos - pos)[0, 0]) == pytest.approx(abs(dist))
-    _, turned, _ = A.move(P, EMPTY, pos, head, solid, np.array([[A.TURN_LEFT]]), no_jam)
+    _, turned, _ = A.move(P, EMPTY, pos, head, solid, np.array([[Action.TURN_LEFT]]), no_jam)
     assert turned[0, 0] - head[0, 0] == pytest.approx(P.turn_step)
 
 
@@ -138,7 +139,7 @@ def test_sensor_noise_is_keyed_and_bounded():
     a, _ = A.sense(noisy, EMPTY, pos, head, solid, 1, np.arange(200), 7)
     b, _ = A.sense(noisy, EMPTY, pos, head, solid, 1, np.arange(200), 7)
     np.testing.assert_array_equal(a, b)
-    assert 0.2 < (a != A.NO_OBSTACLE).mean() < 0.6 and a.max() <= A.JAMMED
+    assert 0.2 < (a != State.NO_OBSTACLE).mean() < 0.6 and a.max() <= State.JAMMED
 
 
 def test_missed_echoes_read_no_obstacle_but_contact_still_jams():
@@ -147,8 +148,8 @@ def test_missed_echoes_read_no_obstacle_but_contact_still_jams():
     ahead = np.stack([np.full(n, 2.0), np.full(n, 1.8)], -1)[None]
     arena = A.Arena(np.array([[2.0 + P.robot_radius + 0.1 + 0.05, 1.8]]), np.array([0.1]))
     state, _ = A.sense(lossy, arena, ahead, np.zeros((1, n)), np.zeros((1, n), bool), 3, np.arange(n), 0)
-    assert set(np.unique(state)) == {A.NO_OBSTACLE, A.FRONT_OBSTACLE}
-    assert (state == A.NO_OBSTACLE).mean() == pytest.approx(0.6, abs=0.03)
+    assert set(np.unique(state)) == {State.NO_OBSTACLE, State.FRONT_OBSTACLE}
+    assert (state == State.NO_OBSTACLE).mean() == pytest.approx(0.6, abs=0.03)
     touching = np.array([[[P.width - P.robot_radius - 0.001, 1.8]]])
     jam, _ = A.sense(lossy, A.Arena(np.zeros((0, 2)), np.zeros(0)), touching, np.zeros((1, 1)), np.ones((1, 1), bool))
-    assert jam[0, 0] == A.JAMMED
+    assert jam[0, 0] == State.JAMMED
