@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bus.files import write_atomic
+
 
 @dataclass(frozen=True)
 class Coefficients:
@@ -42,10 +44,7 @@ class Coefficients:
     def save(self, path: Path) -> Path:
         data = {"agents": list(self.agents), "alpha_target": self.alpha_target.tolist(),
                 "alpha_com": self.alpha_com.tolist(), **self.info}
-        tmp = Path(path).with_suffix(".tmp")
-        tmp.write_text(json.dumps(data, indent=1))
-        tmp.replace(path)
-        return Path(path)
+        return write_atomic(Path(path), json.dumps(data, indent=1))
 
 
 def load(path: Path, agents: tuple[str, ...]) -> Coefficients:

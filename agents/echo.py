@@ -14,6 +14,8 @@ from bus.session import parse_context
 class EchoActor(Actor):
     """Subscribes to its own ``sense`` key only and answers on its own ``act`` key."""
 
+    records = True  # its running total, so that a test can read a part written by an actor
+
     def __init__(self, ctx) -> None:
         super().__init__(ctx)
         self.total = 0.0
@@ -29,4 +31,4 @@ class EchoActor(Actor):
 
 
 if __name__ == "__main__":
-    sys.exit(run_actor(EchoActor(parse_context())))
+    sys.exit(run_actor(EchoActor, parse_context()))

@@ -27,7 +27,7 @@ import numpy as np
 from agents import joint_messages  # noqa: F401  (registers the joint message types)
 from agents.coefficients import load
 from agents.joint_rule import Global, ReachParams, Up, command, local, node_down, node_gradients, node_up, root_global
-from agents.joint_tree import make_tree, neighbours
+from agents.joint_tree import BodySpec, make_tree, neighbours
 from bus.actor import Actor, run_actor
 from bus.codec import Message
 from bus.keys import joint_name
@@ -49,26 +49,42 @@ class _Tick:
     grads: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class JointSettings:
+    """A joint process: the body, the rule's settings, the agent's two coefficients (or, when
+    ``params_file`` is given, its pair from that coefficients file of ``evomas humanoid
+    evolve``) and the world's clock (lockstep or realtime), which decides how it waits."""
+
+    tree: BodySpec = field(default_factory=BodySpec)
+    reach: ReachParams = field(default_factory=ReachParams)
+    alpha_target: float = 1.0
+    alpha_com: float = 1.0
+    params_file: str = ""
+    clock: str = "lockstep"
+
+
 class JointActor(Actor):
     """One joint agent: its encoder in, its speed command out, transforms with neighbours only."""
 
+    Settings = JointSettings
+
     def __init__(self, ctx) -> None:
         super().__init__(ctx)
-        p = ctx.params
-        self.tree = make_tree(p.get("tree", {}))
+        p = self.settings
+        self.tree = make_tree(p.tree)
         self.agent = self.tree.agents.index(self.name.split("/", 1)[1])
         self.nodes = self.tree.hosted(self.agent)
-        self.params = ReachParams(**p.get("reach", {}))
-        alpha = (float(p.get("alpha_target", 1.0)), float(p.get("alpha_com", 1.0)))
-        if "params_file" in p:  # a coefficients file (evomas humanoid evolve), this agent's pair
-            alpha = load(Path(p["params_file"]), self.tree.agents).of(self.tree.agents[self.agent])
+        self.params = p.reach
+        alpha = (p.alpha_target, p.alpha_com)
+        if p.params_file:
+            alpha = load(Path(p.params_file), self.tree.agents).of(self.tree.agents[self.agent])
         self.alpha = np.array([alpha[0]]), np.array([alpha[1]])
         self.above, self.below = neighbours(self.tree, self.agent)
         self.dead: set[int] = set()
         self.last_local: dict[int, np.ndarray] = {}
         self.ticks: dict[int, _Tick] = {}
         self.done = -1
-        self.realtime = p.get("clock") == "realtime"
+        self.realtime = p.clock == "realtime"
         self.latest = _Tick()  # realtime: the newest up and down of every neighbour node
 
     async def on_start(self) -> None:
@@ -215,4 +231,4 @@ class JointActor(Actor):
 
 
 if __name__ == "__main__":
-    sys.exit(run_actor(JointActor(parse_context())))
+    sys.exit(run_actor(JointActor, parse_context()))

@@ -210,11 +210,29 @@ def agent_posture(tree: JointTree, body: hm.Body, q30: np.ndarray) -> np.ndarray
     return q30[:, [body.index(a) for a in tree.agents]]
 
 
-def make_tree(spec: dict) -> JointTree:
-    """The tree an experiment names: ``{"body": "hrp2"}`` or ``{"body": "planar", "lengths": [...]}``."""
-    if spec.get("body", "hrp2") == "planar":
-        return planar_tree(tuple(spec.get("lengths", (1.0, 1.0, 1.0))))
-    return hrp2_tree()
+BODIES = ("hrp2", "planar")
+
+
+@dataclass(frozen=True)
+class BodySpec:
+    """Which body a run drives: the HRP-2-like humanoid, or the 3R planar arm of figure 9 with
+    its link ``lengths`` (m)."""
+
+    body: str = "hrp2"
+    lengths: tuple[float, ...] = (1.0, 1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        if self.body not in BODIES:
+            raise ValueError(f"body {self.body!r}: expected one of {', '.join(BODIES)}")
+
+    @property
+    def planar(self) -> bool:
+        return self.body == "planar"
+
+
+def make_tree(spec: BodySpec) -> JointTree:
+    """The agents' tree of the body ``spec`` names."""
+    return planar_tree(spec.lengths) if spec.planar else hrp2_tree()
 
 
 def _grand(tree: JointTree, nodes: list[int], step) -> set[int]:

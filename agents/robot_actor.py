@@ -10,6 +10,7 @@ every tick.
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,15 +29,27 @@ def inbox_of(body: dict) -> Messages:
     return Messages(*(body[k][None].copy() for k in INBOX_COLUMNS))
 
 
+@dataclass(frozen=True)
+class RobotSettings:
+    """A robot process: the run's ``seed`` (its draws are keyed by it), the rule's settings,
+    and telemetry at least every ``telemetry_every`` ticks (and on every event)."""
+
+    seed: int = 0
+    robot: RobotParams = field(default_factory=RobotParams)
+    telemetry_every: int = 10
+
+
 class RobotActor(Actor):
     """One swarm robot: chromosome, fitness, crossover and mutation; never knows its position."""
 
+    Settings = RobotSettings
+
     def __init__(self, ctx) -> None:
         super().__init__(ctx)
-        self.params = RobotParams(**ctx.params.get("robot", {}))
+        self.params = self.settings.robot
         self.robot_id = int(self.name.split("/")[1])
-        self.brain = new_brains(self.params, ctx.params.get("seed", 0), np.array([self.robot_id]))
-        self.telemetry_every = int(ctx.params.get("telemetry_every", 10))
+        self.brain = new_brains(self.params, self.settings.seed, np.array([self.robot_id]))
+        self.telemetry_every = self.settings.telemetry_every
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
@@ -65,4 +78,4 @@ class RobotActor(Actor):
                      out_dst=out.dst[0], out_fitness=out.fitness[0], out_chrom=out.chrom[0])
 
 if __name__ == "__main__":
-    sys.exit(run_actor(RobotActor(parse_context())))
+    sys.exit(run_actor(RobotActor, parse_context()))

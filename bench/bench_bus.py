@@ -23,6 +23,7 @@ import subprocess
 import sys
 import time
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
@@ -38,8 +39,22 @@ PING, PONG = "bench/ping", "bench/pong"
 TOPOLOGY = {PING: [PONG], PONG: [PING]}
 
 
+@dataclass(frozen=True)
+class BenchSettings:
+    """The ping-pong pair: ``role`` ping or pong; the ping's rounds, flood size, idle gap (s)
+    between round trips and result file."""
+
+    role: str
+    rounds: int = 0
+    flood: int = 0
+    gap_s: float = 0.0
+    out: str = ""
+
+
 class PongActor(Actor):
     """Answers every ping; counts a flood and reports its rate when the flood ends."""
+
+    Settings = BenchSettings
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.act(PING))
@@ -58,7 +73,9 @@ class PongActor(Actor):
 
 
 class PingActor(Actor):
-    """Measures round trips, then floods; writes its figures to ``params['out']``."""
+    """Measures round trips, then floods; writes its figures to ``BenchSettings.out``."""
+
+    Settings = BenchSettings
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.act(PONG))
@@ -87,15 +104,15 @@ class PingActor(Actor):
     async def measure(self) -> None:
         await asyncio.wait_for(self.pong_alive.wait(), 30)
         await asyncio.sleep(0.3)
-        p = self.ctx.params
+        p = self.settings
         rtts = []
-        for i in range(p["rounds"] + 200):
+        for i in range(p.rounds + 200):
             rtts.append(await self.round_trip(i))
-            if p["gap_s"]:
-                await asyncio.sleep(p["gap_s"])
+            if p.gap_s:
+                await asyncio.sleep(p.gap_s)
         rtts = rtts[200:]
         key = self.keys.act(PING)
-        for i in range(p["flood"]):
+        for i in range(p.flood):
             self.publish(key, "demo_act", i, value=0.0, name="flood")
             if i % 2000 == 0:
                 await asyncio.sleep(0)  # let the heartbeat run
@@ -104,8 +121,8 @@ class PingActor(Actor):
         await asyncio.wait_for(self.reply.wait(), 60)
         q = statistics.quantiles(rtts, n=100)
         self.result.update(rtt_us=statistics.median(rtts) * 1e6, rtt_p99_us=q[98] * 1e6, rtt_max_us=max(rtts) * 1e6,
-                           sent=p["flood"])
-        Path(p["out"]).write_text(json.dumps(self.result))
+                           sent=p.flood)
+        Path(p.out).write_text(json.dumps(self.result))
         self.stop()
 
 
@@ -164,10 +181,8 @@ def main() -> None:
     listen = Endpoint.parse(ns.listen) if ns.listen else None
     with Launcher(f"bench-{uuid.uuid4().hex[:6]}", TOPOLOGY, record=False, listen=listen) as launcher:
         raw, raw_p99 = measure_raw(launcher, ns.rounds, ns.gap_ms / 1e3)
-        launcher.spawn(ActorSpec(PONG, __file__, {"role": "pong"}))
-        launcher.spawn(ActorSpec(PING, __file__, {"role": "ping", "rounds": ns.rounds,
-                                                  "flood": ns.flood, "out": str(out),
-                                                  "gap_s": ns.gap_ms / 1e3}))
+        launcher.spawn(ActorSpec(PONG, __file__, BenchSettings("pong")))
+        launcher.spawn(ActorSpec(PING, __file__, BenchSettings("ping", ns.rounds, ns.flood, ns.gap_ms / 1e3, str(out))))
         launcher.wait_exit(PING, 300)
     result = json.loads(out.read_text())
     out.unlink()
@@ -178,5 +193,5 @@ def main() -> None:
 if __name__ == "__main__":
     if "--name" in sys.argv:
         ctx = parse_context()
-        sys.exit(run_actor((PingActor if ctx.params["role"] == "ping" else PongActor)(ctx)))
+        sys.exit(run_actor(PingActor if ctx.params["role"] == "ping" else PongActor, ctx))
     main()

@@ -27,28 +27,32 @@ import numpy as np
 
 from agents import joint_rule as jr
 from agents.coefficients import Coefficients
-from agents.joint_tree import hrp2_tree, wave_depth
-from bus.launcher import ActorSpec
+from agents.joint_rule import ReachParams
+from agents.joint_tree import BodySpec, hrp2_tree, wave_depth
+from experiments import registry
 from experiments.cli import build_parser
-from experiments.humanoid import run_body
+from experiments.humanoid import body_world, run_body
 from experiments.humanoid_kernel import Humanoid, rollout
 from experiments.runner import run_experiment
-from world.reach import integrate
+from world.clock import ClockSettings
+from world.demo import DemoWorldSettings
+from world.reach import TargetPath, integrate
 
 UNREACHABLE = "1.5,0.25,0.9"
 
 
 def hop_s(ticks: int) -> float:
-    world = ActorSpec("world", "world.demo", {"actors": ["demo/0"], "max_ticks": ticks})
-    result = run_experiment("bench-hop", {"demo/0": []}, world, [ActorSpec("demo/0", "agents.echo")],
-                            record=False, progress=False)
+    world = registry.world(DemoWorldSettings(ClockSettings(("demo/0",), max_ticks=ticks)))
+    result = run_experiment("bench-hop", {"demo/0": []}, world, [registry.actor("demo/0")], record=False,
+                            progress=False)
     return result.summary["wall_s"] / ticks / 2
 
 
 def actor_cycles_per_s(ticks: int) -> float:
     ns = build_parser().parse_args(["humanoid", "reach", "--no-record", "--no-progress", "--target", UNREACHABLE])
-    world = {"reach": {}, "target": {"start": list(ns.target)}, "max_ticks": ticks}
-    s = run_body("bench-humanoid", {"body": "hrp2"}, Coefficients.uniform(hrp2_tree().agents), world, ns).summary
+    ns.ticks = ticks
+    world = body_world(ns, BodySpec(), ReachParams(), TargetPath("fixed", ns.target))
+    s = run_body("bench-humanoid", Coefficients.uniform(hrp2_tree().agents), world, ns).summary
     return s["ticks"] / s["wall_s"]
 
 
@@ -59,7 +63,7 @@ def kernel_us(batch: int, cycles: int) -> float:
     alphas = rng.uniform(-1, 1, (2, batch, 22))
     start = time.perf_counter()
     out = rollout(h, h.start(batch), targets, alphas[0], alphas[1], cycles, until_reached=False)
-    return (time.perf_counter() - start) / (out.cycles * batch) * 1e6
+    return (time.perf_counter() - start) / (out.totals.steps * batch) * 1e6
 
 
 def agent_cycle(cycles: int) -> dict[str, float]:

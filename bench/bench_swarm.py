@@ -21,16 +21,18 @@ import argparse
 import json
 import statistics
 import time
-from dataclasses import asdict
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
 import numpy as np
 
 from bus.keys import robot_name
-from bus.launcher import ActorSpec
 from experiments.runner import run_experiment
-from experiments.swarm_kernel import SwarmSettings, _Batch
+from experiments.swarm import swarm_run
+from experiments.swarm_kernel import SwarmBatch
+from world.clock import ClockSettings
+from world.swarm import SwarmSettings
+from world.swarm_actor import SwarmWorldSettings
 
 SETTINGS = SwarmSettings()
 CYCLE_S = 0.015
@@ -38,15 +40,12 @@ WARM_TICKS = 600
 
 
 def actor_run(n: int, ticks: int, clock: str, record: bool) -> dict:
-    names = [robot_name(i) for i in range(n)]
-    world = ActorSpec("world", "world.swarm_actor", {
-        "actors": names, "slots": n, "seed": 1, "arena": asdict(SETTINGS.arena), "max_ticks": ticks,
-        "until_converged": False, "clock": clock, "period_s": CYCLE_S})
-    robot = {"seed": 1, "robot": asdict(SETTINGS.robot)}
+    names = tuple(robot_name(i) for i in range(n))
+    plan = swarm_run(SwarmWorldSettings(ClockSettings(names, clock, CYCLE_S, max_ticks=ticks), n, 1, SETTINGS,
+                                        until_converged=False))
     with TemporaryDirectory() as tmp:
-        result = run_experiment("bench", {name: [] for name in names}, world,
-                                [ActorSpec(name, "agents.robot_actor", robot) for name in names],
-                                recordings=Path(tmp), record=record, progress=False)
+        result = run_experiment("bench", plan.topology, plan.world, plan.robots, recordings=Path(tmp), record=record,
+                                progress=False)
     return result.summary
 
 
@@ -63,7 +62,7 @@ def late_fraction(n: int, ticks: int) -> float:
 def _stepped_s(runs: int, robots: int, ticks: int, warm: int = WARM_TICKS) -> float:
     """Seconds for ``ticks`` cycles of a batch, after ``warm`` untimed ones (the first 300
     cycles are the refractory period: nobody talks yet, so they would flatter the kernel)."""
-    batch = _Batch(SETTINGS, np.arange(runs, dtype=np.uint64), np.full(runs, robots))
+    batch = SwarmBatch(SETTINGS, np.arange(runs, dtype=np.uint64), np.full(runs, robots))
     for tick in range(warm):
         batch.step(tick)
     start = time.perf_counter()

@@ -23,6 +23,7 @@ import logging
 import os
 import signal
 from collections import deque
+from dataclasses import dataclass
 from typing import Any
 
 import zenoh
@@ -32,6 +33,7 @@ from bus.codec import Decoder, Message, encode
 from bus.keys import Keys
 from bus.recorder import Recorder
 from bus.session import ProcessContext
+from bus.settings import SettingsError, from_params
 
 HEARTBEAT_S = 0.1
 PARENT_CHECK_S = 0.2
@@ -39,18 +41,30 @@ log = logging.getLogger(__name__)
 _DATA, _LIVE = 0, 1
 
 
-class Actor:
-    """Base class: subclass it, override the hooks, start it with :func:`run_actor`."""
+@dataclass(frozen=True)
+class NoSettings:
+    """The settings of an actor kind that has none."""
 
-    record_by_default = False
+
+class Actor:
+    """Base class: subclass it, override the hooks, start it with :func:`run_actor`.
+
+    ``Settings`` is the kind's frozen settings dataclass, rebuilt strictly from the process's
+    ``--params`` (:mod:`bus.settings`) as ``self.settings``; ``records``: whether the kind
+    writes a recording part when the run records (the world does; most actors have nothing
+    of their own to show).
+    """
+
+    Settings: type = NoSettings
+    records = False
 
     def __init__(self, ctx: ProcessContext) -> None:
         self.ctx = ctx
         self.name = ctx.name
+        self.settings = from_params(self.Settings, ctx.params)
         self.keys = Keys(ctx.run)
         self.decode = Decoder(ctx.run, owner=ctx.name)
-        self.recorder = Recorder(ctx.run, ctx.name, ctx.recordings,
-                                 enabled=bool(ctx.params.get("record", self.record_by_default)))
+        self.recorder = Recorder(ctx.run, ctx.name, ctx.recordings, enabled=self.records)
         self.session: zenoh.Session | None = None
         self._inbox: deque[tuple[int, str, Any]] = deque()
         self._wake_pending = False
@@ -226,8 +240,14 @@ class Actor:
             self.session.close()
 
 
-def run_actor(actor: Actor) -> int:
-    """Run ``actor`` until it stops; returns the process exit code."""
-    logging.basicConfig(level=logging.WARNING, format=f"%(levelname)s {actor.name}: %(message)s")
+def run_actor(make: type[Actor], ctx: ProcessContext) -> int:
+    """Build the actor of class ``make`` and run it until it stops; returns the process exit
+    code (2, with one line on stderr, for settings that do not fit its kind)."""
+    logging.basicConfig(level=logging.WARNING, format=f"%(levelname)s {ctx.name}: %(message)s")
+    try:
+        actor = make(ctx)
+    except SettingsError as err:
+        log.error("bad settings: %s", err)
+        return 2
     asyncio.run(actor._serve())
     return 1 if actor.error is not None else 0

@@ -24,7 +24,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,9 +37,11 @@ from bus import (
 from bus.acl import access_control, generate_passwords, write_credentials
 from bus.codec import Decoder, encode
 from bus.config import Endpoint
+from bus.files import write_atomic
 from bus.keys import Keys, user_of
 from bus.router import write_router_file
 from bus.session import PASSWORD_ENV, ProcessContext
+from bus.settings import round_trip, to_params
 
 SOCKET_PATH_MAX = 100  # sun_path is 108 bytes on Linux
 STOP_GRACE_S = 5.0
@@ -47,12 +49,23 @@ STOP_GRACE_S = 5.0
 
 @dataclass(frozen=True)
 class ActorSpec:
-    """One process to start: actor ``name`` running ``python -m module`` (or a ``.py`` script)."""
+    """One process to start: actor ``name`` running ``python -m module`` (or a ``.py`` script)
+    with ``settings``, the frozen settings dataclass of its kind (None: it has none). The
+    settings are sent and rebuilt here first, so a bad one fails before anything starts."""
 
     name: str
     module: str
-    params: dict[str, Any] = field(default_factory=dict)
+    settings: Any = None
     restart: bool = False
+
+    def __post_init__(self) -> None:
+        if self.settings is not None:
+            round_trip(self.settings)
+
+    @property
+    def params(self) -> dict[str, Any]:
+        """The settings' wire form."""
+        return {} if self.settings is None else to_params(self.settings)
 
 
 @dataclass(frozen=True)
@@ -153,7 +166,7 @@ class Launcher:
     def _context(self, name: str, params: dict[str, Any]) -> ProcessContext:
         recordings = self.recordings if self.record else None
         return ProcessContext(self.run, name, self.endpoint, self.passwords[user_of(name)],
-                              os.getpid(), recordings, {"record": self.record, **params})
+                              os.getpid(), recordings, params)
 
     def spawn(self, spec: ActorSpec) -> subprocess.Popen:
         """Start one actor process (its name must be in the topology or be the world)."""
@@ -172,10 +185,7 @@ class Launcher:
 
     def _write_pids(self) -> None:
         # For ``evomas kill NAME`` from another terminal.
-        pids = {name: proc.pid for name, proc in self.procs.items()}
-        tmp = self.run_dir / "pids.json.tmp"
-        tmp.write_text(json.dumps(pids))
-        os.replace(tmp, self.run_dir / "pids.json")
+        write_atomic(self.run_dir / "pids.json", json.dumps({name: proc.pid for name, proc in self.procs.items()}))
 
     # ---- zenoh threads: only enqueue ----------------------------------------------------
     def _on_token(self, sample: zenoh.Sample) -> None:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from bus.config import Endpoint
 from experiments.runner import Kill
+from world.clock import CLOCKS, ClockSettings
 
 
 class UsageError(Exception):
@@ -56,9 +57,15 @@ def kill_spec(text: str) -> Kill:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
+def clock_settings(ns: argparse.Namespace, actors: list[str], max_ticks: int) -> ClockSettings:
+    """The world's clock as the run options (``--clock``, ``--period-ms``) say."""
+    return ClockSettings(tuple(actors), ns.clock, ns.period_ms / 1e3, max_ticks=max_ticks)
+
+
 def add_run_options(p: argparse.ArgumentParser) -> None:
     """Options every multi-process experiment shares."""
-    p.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep")
+    p.add_argument("--clock", choices=CLOCKS, default="lockstep",
+                   help="lockstep: the world waits for every actor each tick (deterministic); realtime: fixed period")
     p.add_argument("--record", action=argparse.BooleanOptionalAction, default=True,
                    help="write recordings/<run>.rrd (default: on)")
     p.add_argument("--recordings", type=Path, default=Path("recordings"))

@@ -16,12 +16,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from bus.keys import check_actor_name, check_run_id
-from experiments import demo, humanoid, planar, swarm, sweep
+from experiments import demo, humanoid, planar, registry, swarm, sweep
 from experiments.args import Parser, UsageError, endpoint
 from experiments.runner import SIGNALS
-
-# Which module runs which kind of actor (for ``evomas actor KIND`` on another host).
-ACTOR_MODULES = {"robot": "agents.robot_actor", "joint": "agents.joint_actor", "demo": "agents.echo"}
 
 
 def cmd_replay(ns: argparse.Namespace) -> int:
@@ -57,7 +54,7 @@ def cmd_kill(ns: argparse.Namespace) -> int:
 def cmd_actor(ns: argparse.Namespace) -> int:
     """Run one actor in the foreground, e.g. on another host, against a running router."""
     name = ns.kind if ns.id is None else f"{ns.kind}/{ns.id}"
-    module = ACTOR_MODULES[ns.kind]
+    module = registry.ACTORS[ns.kind][0]
     argv = [sys.executable, "-m", module, "--run", ns.run, "--name", check_actor_name(name),
             "--connect", ns.connect.locator, "--credentials", str(ns.credentials)]
     return subprocess.call(argv)
@@ -94,7 +91,7 @@ def build_parser() -> Parser:
     p.add_argument("--recordings", type=Path, default=Path("recordings"))
     p.set_defaults(func=cmd_kill)
     p = sub.add_parser("actor", help="run one actor against a running router (multi-host)")
-    p.add_argument("kind", choices=sorted(ACTOR_MODULES))
+    p.add_argument("kind", choices=sorted(registry.ACTORS))
     p.add_argument("--id")
     p.add_argument("--run", required=True, type=_validated(check_run_id))
     p.add_argument("--connect", required=True, type=endpoint)

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from bus.launcher import ActorSpec
-from experiments.args import UsageError, add_run_options, positive_float, positive_int
+from experiments import registry
+from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int
 from experiments.runner import run_experiment
+from world.demo import DemoWorldSettings
 
 
 def topology(n_actors: int) -> dict[str, list[str]]:
@@ -19,9 +20,8 @@ def run(ns: argparse.Namespace) -> int:
     for kill in ns.kill:
         if kill.name not in topo:
             raise UsageError(f"--kill names {kill.name}, not an actor of this run")
-    world = ActorSpec("world", "world.demo", {"actors": list(topo), "max_ticks": ns.ticks,
-                                              "clock": ns.clock, "period_s": ns.period_ms / 1e3})
-    actors = [ActorSpec(name, "agents.echo") for name in topo]
+    world = registry.world(DemoWorldSettings(clock_settings(ns, list(topo), ns.ticks)))
+    actors = [registry.actor(name) for name in topo]
     result = run_experiment("demo", topo, world, actors, recordings=ns.recordings,
                             record=ns.record, kills=ns.kill, progress=ns.progress,
                             listen=ns.listen)

@@ -28,6 +28,7 @@ from agents import rng
 from agents.joint_tree import JointTree
 from experiments.args import UsageError
 from experiments.humanoid_kernel import Humanoid, Rollout, rollout
+from world.reach import Totals
 
 FITNESSES = ("time", "distance", "energy")
 PENALTY = {"time": 500.0, "distance": 2.0, "energy": 500.0}
@@ -62,7 +63,7 @@ class Scores:
     rollout: Rollout
 
 
-def per_target(kind: str, out: Rollout, budget: int) -> np.ndarray:
+def per_target(kind: str, out: Totals, budget: int) -> np.ndarray:
     """(B,) the minimised fitness of each rollout, penalties included."""
     raw = {"time": np.where(out.reached_at >= 0, out.reached_at, budget).astype(float),
            "distance": out.path, "energy": out.energy}[kind]
@@ -80,8 +81,8 @@ def evaluate(h: Humanoid, population: np.ndarray, points: np.ndarray, kind: str,
     alpha_com = np.repeat(population[:, a:], t, axis=0)
     out = rollout(h, h.start(n * t), np.tile(points, (n, 1)), alpha_target, alpha_com, budget,
                   held=None if held is None else np.broadcast_to(held, (n * t, a)))
-    f = per_target(kind, out, budget).reshape(n, t)
-    return Scores(f.mean(axis=1), (out.reached_at >= 0).reshape(n, t).mean(axis=1), out)
+    f = per_target(kind, out.totals, budget).reshape(n, t)
+    return Scores(f.mean(axis=1), (out.totals.reached_at >= 0).reshape(n, t).mean(axis=1), out)
 
 
 def _evaluate_chunk(args: tuple) -> tuple[np.ndarray, np.ndarray]:

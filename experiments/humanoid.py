@@ -11,18 +11,19 @@ whole budget and reports the mean tracking error.
 from __future__ import annotations
 
 import argparse
-from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 from agents.coefficients import Coefficients, load
+from agents.joint_actor import JointSettings
 from agents.joint_rule import ReachParams
-from agents.joint_tree import JointTree, hrp2_tree, make_tree, neighbours
+from agents.joint_tree import BodySpec, JointTree, hrp2_tree, make_tree, neighbours
 from bus.keys import joint_name
-from bus.launcher import ActorSpec
-from experiments import evolve_cli, robustness
-from experiments.args import UsageError, add_run_options, positive_float, positive_int
+from experiments import evolve_cli, registry, robustness
+from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int
 from experiments.evolve import failed_mask
 from experiments.runner import RunResult, run_experiment
+from world.humanoid_actor import BodyWorldSettings
 from world.reach import TargetPath
 
 DEFAULT_TARGET = (0.35, 0.25, 0.9)
@@ -78,31 +79,34 @@ def failed_joints(text: str | None, tree: JointTree) -> list[str]:
     return [] if mask is None else [a for a, f in zip(tree.agents, mask, strict=True) if f]
 
 
-def run_body(experiment: str, spec: dict, coeffs: Coefficients, world: dict, ns: argparse.Namespace) -> RunResult:
-    """Start one world and one process per agent of the tree ``spec``; return the run's result."""
-    tree = make_tree(spec)
+def body_world(ns: argparse.Namespace, spec: BodySpec, reach: ReachParams, path: TargetPath,
+               **extra: Any) -> BodyWorldSettings:
+    """The body world of a run: its clock from the run options, waiting for every joint of
+    ``spec``, the time step and the trace as the options say; ``extra`` settings beside."""
+    names = [joint_name(a) for a in make_tree(spec).agents]
+    extra.setdefault("trace_path", str(ns.trace or ""))
+    return BodyWorldSettings(clock_settings(ns, names, ns.ticks), spec, reach, ns.dt_ms / 1e3, path, **extra)
+
+
+def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns: argparse.Namespace) -> RunResult:
+    """Start the ``world`` and one process per agent of its body; return the run's result."""
+    tree = make_tree(world.tree)
     topo = topology(tree)
     for kill in ns.kill:
         if kill.name not in topo:
             raise UsageError(f"--kill names {kill.name}, not a joint of this body")
-    agent = {"tree": spec, "reach": world["reach"], "clock": ns.clock}
-    actors = [ActorSpec(joint_name(a), "agents.joint_actor", {**agent, "alpha_target": coeffs.of(a)[0],
-                                                                "alpha_com": coeffs.of(a)[1]})
+    actors = [registry.actor(joint_name(a), JointSettings(world.tree, world.reach, *coeffs.of(a), clock=ns.clock))
               for a in tree.agents]
-    world_spec = ActorSpec("world", "world.humanoid_actor", {
-        "tree": spec, "actors": [a.name for a in actors], "clock": ns.clock, "period_s": ns.period_ms / 1e3, **world})
-    return run_experiment(experiment, topo, world_spec, actors, recordings=ns.recordings, record=ns.record,
-                          kills=list(ns.kill), progress=ns.progress, listen=ns.listen)
+    return run_experiment(experiment, topo, registry.world(world), actors, recordings=ns.recordings,
+                          record=ns.record, kills=list(ns.kill), progress=ns.progress, listen=ns.listen)
 
 
 def run_reach(ns: argparse.Namespace) -> int:
     tree = hrp2_tree()
     path = target_path(ns)
-    reach = ReachParams(speed=ns.speed, reached=ns.threshold)
-    world = {"reach": asdict(reach), "target": asdict(path), "max_ticks": ns.ticks, "dt": ns.dt_ms / 1e3,
-             "until_reached": path.kind == "fixed", "failed": failed_joints(ns.fail, tree),
-             **({"trace_path": str(ns.trace)} if ns.trace else {})}
-    result = run_body("humanoid", {"body": "hrp2"}, coefficients(ns, tree), world, ns)
+    world = body_world(ns, BodySpec("hrp2"), ReachParams(speed=ns.speed, reached=ns.threshold), path,
+                       until_reached=path.kind == "fixed", failed=tuple(failed_joints(ns.fail, tree)))
+    result = run_body("humanoid", coefficients(ns, tree), world, ns)
     print_summary(result, path)
     return 0
 
@@ -123,12 +127,7 @@ def print_summary(result: RunResult, path: TargetPath) -> None:
         print(f"  {name} died at cycle {tick}; its joint was braked")
     if s["late"]:
         print(f"  late or missing commands: {s['late']}")
-    for line in result.exit_lines():
-        print(line)
-    if s["dropped"]:
-        print(f"  dropped messages: {s['dropped']}")
-    if result.recording:
-        print(f"recording: {result.recording}\n  replay: evomas replay {result.recording}")
+    print("\n".join(result.footer()))
 
 
 def add_body_options(p: argparse.ArgumentParser, ticks: int) -> None:

@@ -18,7 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from agents.coefficients import Coefficients
-from experiments.humanoid import add_body_options, point, print_summary, run_body
+from agents.joint_rule import ReachParams
+from agents.joint_tree import BodySpec
+from experiments.humanoid import add_body_options, body_world, point, print_summary, run_body
 from experiments.tables import pyplot, write_csv
 from world.reach import TargetPath, planar_measure
 
@@ -61,7 +63,7 @@ def draw(traces: dict[str, np.ndarray], target: np.ndarray, path: Path) -> Path:
 
 
 def run(ns: argparse.Namespace) -> int:
-    spec = {"body": "planar", "lengths": list(LENGTHS)}
+    spec = BodySpec("planar", LENGTHS)
     agents = ("A1", "A2", "A3")
     target = np.asarray(ns.target, float)
     traces, rows = {}, []
@@ -69,10 +71,9 @@ def run(ns: argparse.Namespace) -> int:
         for label, alphas in SETTINGS.items():
             coeffs = Coefficients(agents, np.array(alphas), np.array(alphas))
             trace = Path(tmp) / "trace.npz"
-            world = {"reach": {"speed": ns.speed, "reached": ns.threshold, "max_speed": 100.0},
-                     "target": {"kind": "fixed", "start": list(ns.target)}, "max_ticks": ns.ticks,
-                     "dt": ns.dt_ms / 1e3, "q0": list(START), "trace_path": str(trace)}
-            result = run_body("planar", spec, coeffs, world, ns)
+            world = body_world(ns, spec, ReachParams(ns.speed, ns.threshold, max_speed=100.0),
+                               TargetPath("fixed", tuple(ns.target)), q0=START, trace_path=str(trace))
+            result = run_body("planar", coeffs, world, ns)
             print(f"[{label}]", end=" ")
             print_summary(result, TargetPath("fixed", tuple(ns.target)))
             traces[label] = np.load(trace)["q"]

@@ -58,10 +58,10 @@ def failures(h: Humanoid, sets: dict[str, Coefficients], points: np.ndarray, cou
             n = len(held)
             out = rollout(h, h.start(n), np.tile(points, (len(masks), 1)), np.tile(c.alpha_target, (n, 1)),
                           np.tile(c.alpha_com, (n, 1)), budget, held=held)
-            share = (out.reached_at >= 0).reshape(len(masks), t).mean(axis=1)
+            share = (out.totals.reached_at >= 0).reshape(len(masks), t).mean(axis=1)
             rows.append({"coefficients": name, "failed_joints": count, "draws": len(masks),
                          "reached_share": float(share.mean()), "worst_draw": float(share.min()),
-                         "best_draw": float(share.max()), "falls": int((out.margin < 0).sum())})
+                         "best_draw": float(share.max()), "falls": int((out.totals.margin < 0).sum())})
     return rows
 
 
@@ -78,13 +78,14 @@ def compare(h: Humanoid, sets: dict[str, Coefficients], points: np.ndarray, budg
     for name, c in sets.items():
         out = rollout(h, h.start(t), points, np.tile(c.alpha_target, (t, 1)), np.tile(c.alpha_com, (t, 1)),
                       budget, held=held, trace=True)
-        reached = out.reached_at >= 0
+        m = out.totals
+        reached = m.reached_at >= 0
         rows.append({"coefficients": name, "reach_rate": float(reached.mean()),
-                     "cycles": float(out.reached_at[reached].mean()) if reached.any() else float("nan"),
-                     "path_m": float(out.path.mean()), "energy_J": float(out.energy.mean()),
-                     "com_excursion_m": float(out.excursion.max()), "com_margin_m": float(out.margin.min()),
+                     "cycles": float(m.reached_at[reached].mean()) if reached.any() else float("nan"),
+                     "path_m": float(m.path.mean()), "energy_J": float(m.energy.mean()),
+                     "com_excursion_m": float(m.excursion.max()), "com_margin_m": float(m.margin.min()),
                      "jerk": float(jerk(out.hand, h.dt).mean()),
-                     **{f"F_{kind}": float(per_target(kind, out, budget).mean()) for kind in FITNESSES}})
+                     **{f"F_{kind}": float(per_target(kind, m, budget).mean()) for kind in FITNESSES}})
     return rows
 
 

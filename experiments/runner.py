@@ -13,7 +13,7 @@ import secrets
 import signal
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +62,15 @@ class RunResult:
         """One line per actor that ended during the run without a scheduled kill, with the
         last line of its log (what a user needs to tell a crash from a kill by hand)."""
         return [f"  {name} ended during the run ({why})" for name, why in sorted(self.exits.items())]
+
+    def footer(self) -> list[str]:
+        """The end of every run's printed summary: dropped messages, actors that ended during
+        the run, and the recording with the command that replays it."""
+        lines = [f"  dropped messages: {self.summary['dropped']}"] if self.summary["dropped"] else []
+        lines += self.exit_lines()
+        if self.recording:
+            lines += [f"recording: {self.recording}", f"  replay: evomas replay {self.recording}"]
+        return lines
 
 
 def _bar(enabled: bool) -> Progress:
@@ -124,12 +133,12 @@ def _supervise(launcher: Launcher, schedule: list[Kill | Spawn], show: bool, lab
     return launcher.wait_exit("world")
 
 
-def _holds(kills: list[Kill | Spawn]) -> dict[str, list[str]]:
+def _holds(kills: list[Kill | Spawn]) -> dict[int, tuple[str, ...]]:
     """The world's hold table: tick -> names of the actors killed before it."""
-    hold: dict[str, list[str]] = {}
+    hold: dict[int, tuple[str, ...]] = {}
     for k in kills:
         if isinstance(k, Kill):
-            hold.setdefault(str(k.tick), []).append(k.name)
+            hold[k.tick] = (*hold.get(k.tick, ()), k.name)
     return hold
 
 
@@ -146,10 +155,10 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     run = run or new_run_id(experiment)
     fd, summary_path = tempfile.mkstemp(prefix=f"{run}-", suffix=".json")
     os.close(fd)
-    exact = world.params.get("clock", "lockstep") == "lockstep"
-    hold = {"hold": _holds(list(kills))} if exact else {}
-    world = ActorSpec(world.name, world.module, {**world.params, "summary_path": summary_path, **hold},
-                      world.restart)
+    clock = world.settings.clock
+    exact = clock.mode == "lockstep"
+    clock = replace(clock, summary_path=summary_path, hold=_holds(list(kills)) if exact else {})
+    world = replace(world, settings=replace(world.settings, clock=clock))
     started = time.monotonic()
     try:
         with Launcher(run, topology, recordings, record, listen) as launcher:

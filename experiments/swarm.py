@@ -9,20 +9,22 @@ the start (``--join`` and ``--spare``), since the router's policy cannot change 
 from __future__ import annotations
 
 import argparse
-from dataclasses import asdict
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from agents.robot_actor import RobotSettings
 from agents.swarm_ops import as_bits
 from agents.tables import ACTION_NAMES
 from bus.keys import robot_name
 from bus.launcher import ActorSpec
-from experiments.args import UsageError, add_run_options, positive_float, positive_int
+from experiments import registry
+from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int
 from experiments.runner import Spawn, run_experiment
-from experiments.swarm_kernel import SwarmSettings
 from world.arena import ArenaParams
-from world.swarm import DEAD_MODES
+from world.swarm import DEAD_MODES, SwarmSettings
+from world.swarm_actor import SwarmWorldSettings
 
 
 def join_spec(text: str) -> tuple[int, int]:
@@ -47,21 +49,35 @@ def _plan(ns: argparse.Namespace) -> tuple[list[str], list[tuple[int, str]]]:
     return names, late
 
 
+@dataclass(frozen=True)
+class SwarmRun:
+    """The processes of one swarm run: the ACL's topology (one area per robot slot), the world,
+    the robots that start and the robot settings any later joiner gets."""
+
+    topology: dict[str, list[str]]
+    world: ActorSpec
+    robots: list[ActorSpec]
+    robot: RobotSettings
+
+
+def swarm_run(world: SwarmWorldSettings) -> SwarmRun:
+    """The run of ``world``: its clock's actors start, every slot has an area in the ACL."""
+    robot = RobotSettings(world.seed, world.swarm.robot)
+    return SwarmRun({robot_name(i): [] for i in range(world.slots)}, registry.world(world),
+                    [registry.actor(n, robot) for n in world.clock.actors], robot)
+
+
 def run(ns: argparse.Namespace) -> int:
     names, late = _plan(ns)
     slots = len(names) + len(late) + ns.spare
-    topology = {robot_name(i): [] for i in range(slots)}
+    clock = clock_settings(ns, names, ns.ticks)
+    plan = swarm_run(SwarmWorldSettings(clock, slots, ns.seed, settings_from(ns), ns.until_converged,
+                                        str(ns.trace or "")))
     for kill in ns.kill:
-        if kill.name not in topology:
+        if kill.name not in plan.topology:
             raise UsageError(f"--kill names {kill.name}, not a robot of this run")
-    st = settings_from(ns)
-    world = ActorSpec("world", "world.swarm_actor", {
-        "actors": names, "slots": slots, "seed": ns.seed, "arena": asdict(st.arena), "arena_seed": ns.arena_seed,
-        "dead_mode": ns.dead, "until_converged": ns.until_converged, "max_ticks": ns.ticks, "clock": ns.clock,
-        "period_s": ns.period_ms / 1e3, **({"trace_path": str(ns.trace)} if ns.trace else {})})
-    robot = {"seed": ns.seed, "robot": asdict(st.robot)}
-    schedule = list(ns.kill) + [Spawn(ActorSpec(n, "agents.robot_actor", robot), t) for t, n in late]
-    result = run_experiment("swarm", topology, world, [ActorSpec(n, "agents.robot_actor", robot) for n in names],
+    schedule = list(ns.kill) + [Spawn(registry.actor(n, plan.robot), t) for t, n in late]
+    result = run_experiment("swarm", plan.topology, plan.world, plan.robots,
                             recordings=ns.recordings, record=ns.record, kills=schedule, progress=ns.progress,
                             listen=ns.listen)
     print_summary(result)
@@ -88,12 +104,7 @@ def print_summary(result) -> None:
         print(f"  {name} died at cycle {tick}")
     for tick, name in s["joined"]:
         print(f"  {name} joined at cycle {tick}")
-    if s["dropped"]:
-        print(f"  dropped messages: {s['dropped']}")
-    for line in result.exit_lines():
-        print(line)
-    if result.recording:
-        print(f"recording: {result.recording}\n  replay: evomas replay {result.recording}")
+    print("\n".join(result.footer()))
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -13,21 +13,22 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from agents.robot_rule import Brain, Messages, RobotParams, new_brains, robot_step
-from agents.swarm_ops import is_optimal
+from agents.robot_rule import Brain, Messages, new_brains, robot_step
 from agents.tables import Kind
-from world.arena import ArenaParams, make_arena
-from world.swarm import Observation, SwarmState, first_observation, initial_state, kill, world_tick
-
-
-@dataclass(frozen=True)
-class SwarmSettings:
-    """Everything that defines a swarm experiment except the run seeds and group sizes."""
-
-    arena: ArenaParams = field(default_factory=ArenaParams)
-    robot: RobotParams = field(default_factory=RobotParams)
-    arena_seed: int = 0
-    dead_mode: str = "obstacle"
+from world.arena import make_arena
+from world.swarm import (
+    TRACE,
+    Observation,
+    SwarmSettings,
+    SwarmState,
+    converged,
+    first_observation,
+    initial_state,
+    kill,
+    trace_tick,
+    world_tick,
+)
+from world.trace import Trace
 
 
 @dataclass
@@ -35,14 +36,14 @@ class KernelResult:
     """Per run: ``converged (R,)`` cycles until every live robot carried an optimum (-1: not
     within the budget), ``crossovers (R,)`` and ``mutations (R,)`` counts, final ``chrom (R, N, 5)``
     (-1 in the slots beyond the run's group);
-    with ``trace``, per tick ``pos``, ``heading``, ``chrom`` and ``event`` of run 0."""
+    with ``trace``, run 0's ``pos (T, N, 2)``, ``heading``, ``chrom`` and ``event`` per tick."""
 
     converged: np.ndarray
     crossovers: np.ndarray
     mutations: np.ndarray
     chrom: np.ndarray
     ticks: int = 0
-    trace: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    trace: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
     def empty(cls, runs: int, slots: int) -> KernelResult:
@@ -95,7 +96,7 @@ def _slots(obj, m: int, axes: tuple[int, ...]):
     return type(obj)(**{f.name: cut(getattr(obj, f.name)) for f in fields(obj)})
 
 
-class _Batch:
+class SwarmBatch:
     """The live part of a kernel run: brains, world state and observation of the active runs.
 
     Each run keeps its own clock (``start``: the global tick it joined at), so runs can join a
@@ -141,9 +142,9 @@ class _Batch:
 
     def admit(self, runs: np.ndarray, seeds: np.ndarray, counts: np.ndarray, tick: int) -> None:
         """Runs ``runs`` (original indices) join at global ``tick``, with their own clocks at 0."""
-        self.merge(_Batch(self.settings, seeds, counts, tick, runs))
+        self.merge(SwarmBatch(self.settings, seeds, counts, tick, runs))
 
-    def merge(self, other: _Batch) -> None:
+    def merge(self, other: SwarmBatch) -> None:
         """Take over the runs of ``other`` (same settings), each keeping its clock and state."""
         m = max(self.width, other.width)
         for batch in (self, other):
@@ -175,9 +176,8 @@ class _Batch:
         self.obs = Observation(pad(self.obs.state, 0), pad(self.obs.forward, 0.0), inbox)
 
     def converged(self) -> np.ndarray:
-        """(runs,) every live robot carries one of the two optima (and some robot lives)."""
-        talking = self.world.talking
-        return (is_optimal(self.brain.chrom) | ~talking).all(axis=1) & talking.any(axis=1)
+        """(runs,) the stop rule (:func:`world.swarm.converged`) holds."""
+        return converged(self.brain.chrom, self.world.talking)
 
     def kill(self, run: int, robot: int) -> None:
         """Robot ``robot`` of original run ``run`` dies (if that run is still active)."""
@@ -197,7 +197,7 @@ class _Batch:
             self.obs = Observation(self.obs.state[:, :m], self.obs.forward[:, :m], _slots(self.obs.inbox, m, (1,)))
 
 
-def _record(out: KernelResult, batch: _Batch, which: np.ndarray, ticks: np.ndarray | None) -> None:
+def _record(out: KernelResult, batch: SwarmBatch, which: np.ndarray, ticks: np.ndarray | None) -> None:
     runs = batch.active[which]
     if ticks is not None:
         out.converged[runs] = ticks
@@ -227,7 +227,7 @@ class RunQueue:
         self.out = KernelResult.empty(r, int(self.counts.max())) if out is None else out
         self.width = r if width is None else width
         self.queued = min(self.width, r)
-        self.batch = _Batch(settings, self.seeds[:self.queued], self.counts[:self.queued],
+        self.batch = SwarmBatch(settings, self.seeds[:self.queued], self.counts[:self.queued],
                             runs=self.index[:self.queued])
 
     @property
@@ -255,7 +255,7 @@ class RunQueue:
         other.batch.drop(np.zeros(len(other.batch.active), dtype=bool))
 
     def advance(self, tick: int, keep_all: bool = False,
-                seen: Callable[[_Batch, np.ndarray], None] | None = None) -> None:
+                seen: Callable[[SwarmBatch, np.ndarray], None] | None = None) -> None:
         """One cycle at global ``tick``. ``keep_all``: no run leaves before its budget;
         ``seen(batch, events)`` looks at the batch and the robots' events ``(runs, N)`` right
         after the step, before finished runs leave (for traces)."""
@@ -285,7 +285,7 @@ class RunQueue:
         if len(self.batch.active):
             self.batch.admit(self.index[runs], self.seeds[runs], self.counts[runs], tick)
         else:
-            self.batch = _Batch(self.settings, self.seeds[runs], self.counts[runs], tick, self.index[runs])
+            self.batch = SwarmBatch(self.settings, self.seeds[runs], self.counts[runs], tick, self.index[runs])
         self.queued += k
 
 
@@ -303,17 +303,15 @@ def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bo
     to the budget and run 0's trajectory is kept.
     """
     runs = RunQueue(settings, seeds, n_robots, max_ticks, None if trace else width, kills)
-    tr: dict[str, list[np.ndarray]] = {"pos": [], "heading": [], "chrom": [], "event": []}
+    path = Trace(*TRACE)
 
-    def keep(b: _Batch, event: np.ndarray) -> None:
-        for key, value in (("pos", b.world.pos), ("heading", b.world.heading), ("chrom", b.brain.chrom),
-                           ("event", event)):
-            tr[key].append(value[0].copy())
+    def keep(b: SwarmBatch, event: np.ndarray) -> None:
+        trace_tick(path, b.world, b.brain.chrom[0], event[0])
     tick = 0
     while runs.left:
         runs.advance(tick, keep_all=trace, seen=keep if trace else None)
         tick += 1
         if on_tick is not None:
             on_tick(tick, runs.left)
-    runs.out.trace = tr if trace else {}
+    runs.out.trace = path.arrays() if trace else {}
     return runs.out

@@ -33,9 +33,10 @@ import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from experiments.args import positive_int
-from experiments.swarm_kernel import KernelResult, RunQueue, SwarmSettings
+from experiments.swarm_kernel import KernelResult, RunQueue
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
+from world.swarm import SwarmSettings
 
 # Group sizes stepped in one batch: a run is padded to the largest group of its band, and
 # every band of a worker costs numpy's per-call overhead at each tick, so a few narrow bands.

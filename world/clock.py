@@ -12,7 +12,7 @@ of its kind the tick's sensing, collects the actions, and steps its physics:
 Subclasses give :meth:`sense`, :meth:`step` and :meth:`finished`; the base counts ticks,
 late actions and deaths.
 
-Exact fault injection: ``params["hold"]`` maps ticks to actor names. Before such a tick the
+Exact fault injection: ``ClockSettings.hold`` maps ticks to actor names. Before such a tick the
 world reports itself held and waits; the launcher kills those actors and sends ``resume``;
 the world then waits until their liveliness tokens are gone and runs the tick without them.
 A lockstep run with kills is therefore as deterministic as one without (and equals the batch
@@ -23,35 +23,57 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from bus.actor import Actor
 from bus.codec import Message
+from bus.files import write_atomic
 
 START_TIMEOUT_S = 30.0
 PROGRESS_EVERY = 20  # ticks between progress reports to the launcher (holds report themselves)
+
+
+CLOCKS = ("lockstep", "realtime")
+
+
+@dataclass(frozen=True)
+class ClockSettings:
+    """The clock of a world process. ``actors``: the names it waits for before the first
+    tick; ``mode``: lockstep or realtime; ``period_s``: the realtime period (s);
+    ``deadline_s``: how long a lockstep tick waits for an answer (s); ``max_ticks``: the
+    budget; ``hold``: tick -> actors killed before it (exact kills, see above);
+    ``summary_path``: where the run's summary is written at the end ('' for nowhere)."""
+
+    actors: tuple[str, ...]
+    mode: str = "lockstep"
+    period_s: float = 0.015
+    deadline_s: float = 2.0
+    max_ticks: int = 1000
+    hold: dict[int, tuple[str, ...]] = field(default_factory=dict)
+    summary_path: str = ""
+
+    def __post_init__(self) -> None:
+        if self.mode not in CLOCKS:
+            raise ValueError(f"clock {self.mode!r}: expected one of {', '.join(CLOCKS)}")
 
 
 class ClockedWorld(Actor):
     """Base class of world actors; ``kind`` is the actor kind it drives (``robot``...)."""
 
     kind = "actor"
-    record_by_default = True
+    records = True
     # None: every key of the kind (actions and telemetry); else only this leaf, e.g. "act",
     # so that the world does not receive the traffic the actors exchange among themselves.
     leaf: str | None = None
 
     def __init__(self, ctx: Any) -> None:
         super().__init__(ctx)
-        p = ctx.params
-        self.clock = p.get("clock", "lockstep")
-        self.period_s = float(p.get("period_s", 0.015))
-        self.deadline_s = float(p.get("deadline_s", 2.0))
-        self.max_ticks = int(p.get("max_ticks", 1000))
-        self.expected = list(p.get("actors", []))
+        c: ClockSettings = self.settings.clock
+        self.clock, self.period_s, self.deadline_s, self.max_ticks = c.mode, c.period_s, c.deadline_s, c.max_ticks
+        self.expected = list(c.actors)
         self.live: set[str] = set()
         self.unresponsive: set[str] = set()
         self.tick = 0
@@ -63,7 +85,7 @@ class ClockedWorld(Actor):
         self._task: asyncio.Task | None = None
         self.started_at = 0.0
         self.wall_s = 0.0
-        self.hold = {int(t): list(names) for t, names in p.get("hold", {}).items()}
+        self.hold = c.hold
         self._resumed = asyncio.Event()
 
     # ---- for subclasses -------------------------------------------------------------------
@@ -83,7 +105,7 @@ class ClockedWorld(Actor):
         """A driven actor's liveliness token disappeared."""
 
     def summary(self) -> dict[str, Any]:
-        """What the run reports at the end (written to ``params["summary_path"]``)."""
+        """What the run reports at the end (written to ``ClockSettings.summary_path``)."""
         return {"ticks": self.tick, "late": self.late, "answers": self.answers,
                 "clock": self.clock, "wall_s": self.wall_s,
                 "dropped": dict(self.decode.dropped)}
@@ -126,11 +148,8 @@ class ClockedWorld(Actor):
     async def on_stop(self) -> None:
         if self._task is not None:
             self._task.cancel()
-        path = self.ctx.params.get("summary_path")
-        if path:
-            tmp = Path(path).with_suffix(".tmp")
-            tmp.write_text(json.dumps(self.summary()))
-            os.replace(tmp, path)
+        if self.settings.clock.summary_path:
+            write_atomic(Path(self.settings.clock.summary_path), json.dumps(self.summary()))
 
     # ---- the clock ------------------------------------------------------------------------
     def _answered(self, name: str) -> None:

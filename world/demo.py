@@ -9,6 +9,7 @@ mismatch against t(t+1)/2. It records the answers (one series per actor) and sto
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 from typing import Any
 
 import rerun as rr
@@ -16,11 +17,19 @@ import rerun as rr
 from bus.actor import run_actor
 from bus.codec import Message
 from bus.session import parse_context
-from world.clock import ClockedWorld
+from world.clock import ClockedWorld, ClockSettings
+
+
+@dataclass(frozen=True)
+class DemoWorldSettings:
+    """The demo world has a clock and nothing else."""
+
+    clock: ClockSettings
 
 
 class DemoWorld(ClockedWorld):
     kind = "demo"
+    Settings = DemoWorldSettings
 
     def __init__(self, ctx: Any) -> None:
         super().__init__(ctx)
@@ -41,4 +50,4 @@ class DemoWorld(ClockedWorld):
 
 
 if __name__ == "__main__":
-    sys.exit(run_actor(DemoWorld(parse_context(name="world"))))
+    sys.exit(run_actor(DemoWorld, parse_context(name="world")))

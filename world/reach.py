@@ -88,3 +88,56 @@ def planar_measure(lengths: np.ndarray, q: np.ndarray) -> Measures:
     points = np.concatenate([np.zeros((len(q), 1, 3)), np.cumsum(steps, axis=1)], axis=1)
     zero = np.zeros((len(q), 3))
     return Measures(points[:, -1], zero, zero, np.full(len(q), np.inf), np.zeros((len(q), 0, 3)), points[:, :-1])
+
+
+@dataclass(frozen=True)
+class Totals:
+    """What a reach has measured so far, per body (B,), after ``steps`` cycles: ``reached_at``
+    the first cycle count after which the hand was within the threshold (-1: not yet),
+    ``distance`` the hand's distance to the target of the last cycle (m), ``path`` the hand's
+    path (m), ``energy`` eq. 7 summed over the cycles (J), ``margin`` the smallest COM margin
+    (m, < 0: fell), ``drift`` the right sole's largest displacement from ``start_sole`` (m),
+    ``tracking`` the summed hand-target distance after each cycle (m; :attr:`tracking_error`
+    is its mean), ``excursion`` the COM projection's largest distance from the footprint's
+    centre (m). The world process and the batch kernel both keep one (one implementation)."""
+
+    reached_at: np.ndarray
+    distance: np.ndarray
+    path: np.ndarray
+    energy: np.ndarray
+    margin: np.ndarray
+    drift: np.ndarray
+    tracking: np.ndarray
+    excursion: np.ndarray
+    start_sole: np.ndarray
+    steps: int = 0
+
+    @classmethod
+    def start(cls, tree: JointTree, m: Measures, target: np.ndarray) -> Totals:
+        """Nothing measured yet but the start posture ``m`` aiming at ``target (B, 3)``."""
+        zeros = np.zeros(len(m.hand))
+        return cls(np.full(len(m.hand), -1), np.linalg.norm(m.hand - target, axis=-1), zeros, zeros, m.margin.copy(),
+                   zeros, zeros, _excursion(tree, m), m.right_sole.copy())
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """(B,) m: the mean hand-target distance over the cycles."""
+        return self.tracking / max(self.steps, 1)
+
+
+def _excursion(tree: JointTree, m: Measures) -> np.ndarray:
+    return np.linalg.norm(m.com[:, :2] - tree.footprint_centre, axis=1)
+
+
+def accumulate(t: Totals, tree: JointTree, before: Measures, after: Measures, target: np.ndarray, energy: np.ndarray,
+               threshold: float) -> Totals:
+    """``t`` after one more cycle from ``before`` to ``after`` that aimed at ``target (B, 3)``
+    and cost ``energy (B,)`` J (:func:`kinetic_energy`); the stop rule is the hand within
+    ``threshold`` (m) of the target after the cycle."""
+    distance = np.linalg.norm(after.hand - target, axis=-1)
+    steps = t.steps + 1
+    return Totals(np.where((t.reached_at < 0) & (distance < threshold), steps, t.reached_at), distance,
+                  t.path + np.linalg.norm(after.hand - before.hand, axis=-1), t.energy + energy,
+                  np.minimum(t.margin, after.margin),
+                  np.maximum(t.drift, np.linalg.norm(after.right_sole - t.start_sole, axis=-1)), t.tracking + distance,
+                  np.maximum(t.excursion, _excursion(tree, after)), t.start_sole, steps)

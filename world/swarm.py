@@ -10,11 +10,12 @@ action, silent), a ``broken`` robot (solid and still executing its last action, 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from agents.robot_rule import Messages
+from agents.robot_rule import Messages, RobotParams
+from agents.swarm_ops import is_optimal
 from agents.tables import STOPPED, Kind
 from world.arena import (
     Arena,
@@ -29,8 +30,24 @@ from world.arena import (
     sense,
     sensing_radius,
 )
+from world.trace import Trace
 
 DEAD_MODES = ("obstacle", "broken", "removed")
+
+
+@dataclass(frozen=True)
+class SwarmSettings:
+    """Everything that defines a swarm experiment except the run seeds and group sizes: the
+    arena, the robot rule, the obstacles' seed and what a dead robot becomes (``DEAD_MODES``)."""
+
+    arena: ArenaParams = field(default_factory=ArenaParams)
+    robot: RobotParams = field(default_factory=RobotParams)
+    arena_seed: int = 0
+    dead_mode: str = "obstacle"
+
+    def __post_init__(self) -> None:
+        if self.dead_mode not in DEAD_MODES:
+            raise ValueError(f"dead mode {self.dead_mode!r}: expected one of {', '.join(DEAD_MODES)}")
 
 
 @dataclass(frozen=True)
@@ -132,6 +149,21 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
     s = replace(s, jammed=jammed)
     links = ir_links(params, arena, pos, s.talking, pairs)
     return s, Observation(state, forward, deliver(outbox, links))
+
+
+def converged(chrom: np.ndarray, talking: np.ndarray) -> np.ndarray:
+    """(B,) the stop rule of figure 4: every live robot carries one of the two optima of table 3
+    (and some robot lives); ``chrom (B, N, 5)``, ``talking (B, N)``."""
+    return (is_optimal(chrom) | ~talking).all(axis=-1) & talking.any(axis=-1)
+
+
+TRACE = ("pos", "heading", "chrom", "event")
+
+
+def trace_tick(trace: Trace, s: SwarmState, chrom: np.ndarray, event: np.ndarray, run: int = 0) -> None:
+    """One row of run ``run``'s trajectory: ``pos (N, 2)``, ``heading (N,)``, ``chrom (N, 5)``
+    and the events of the live robots ``(N,)`` (0 for the others)."""
+    trace.add(pos=s.pos[run], heading=s.heading[run], chrom=chrom, event=np.where(s.talking[run], event, 0))
 
 
 def kill(s: SwarmState, run: int, robot: int, dead_mode: str) -> SwarmState:

@@ -12,6 +12,7 @@ placed at a free spot and joins.
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -24,24 +25,50 @@ from bus.actor import run_actor
 from bus.codec import Message
 from bus.keys import robot_name
 from bus.session import parse_context
-from world.arena import ArenaParams, make_arena, map_shape, mark_explored
-from world.clock import ClockedWorld
-from world.swarm import add_robot, first_observation, initial_state, kill, world_tick
+from world.arena import make_arena, map_shape, mark_explored
+from world.clock import ClockedWorld, ClockSettings
+from world.swarm import (
+    TRACE,
+    SwarmSettings,
+    add_robot,
+    converged,
+    first_observation,
+    initial_state,
+    kill,
+    trace_tick,
+    world_tick,
+)
 from world.swarm_record import SwarmRecording
+from world.trace import Trace
+
+
+@dataclass(frozen=True)
+class SwarmWorldSettings:
+    """The swarm world: its clock, the experiment, the run's ``seed``, the robot ``slots`` of the
+    access-control list (the first ones start, the others are for robots that join), whether
+    to stop once converged, and where to write the trace (npz, '' for none)."""
+
+    clock: ClockSettings
+    slots: int
+    seed: int = 0
+    swarm: SwarmSettings = field(default_factory=SwarmSettings)
+    until_converged: bool = True
+    trace_path: str = ""
 
 
 class SwarmWorld(ClockedWorld):
     kind = "robot"
+    Settings = SwarmWorldSettings
 
     def __init__(self, ctx: Any) -> None:
         super().__init__(ctx)
-        p = ctx.params
-        self.arena_params = ArenaParams(**p.get("arena", {}))
-        self.arena = make_arena(self.arena_params, int(p.get("arena_seed", 0)))
-        self.seed = int(p.get("seed", 0))
-        self.n_slots = int(p["slots"])
-        self.dead_mode = p.get("dead_mode", "obstacle")
-        self.until_converged = bool(p.get("until_converged", True))
+        p = self.settings
+        self.arena_params = p.swarm.arena
+        self.arena = make_arena(self.arena_params, p.swarm.arena_seed)
+        self.seed = p.seed
+        self.n_slots = p.slots
+        self.dead_mode = p.swarm.dead_mode
+        self.until_converged = p.until_converged
         present = np.zeros((1, self.n_slots), dtype=bool)
         present[0, [self.slot(n) for n in self.expected]] = True
         self.state = initial_state(self.arena_params, self.arena, [self.seed], self.n_slots, present)
@@ -57,7 +84,7 @@ class SwarmWorld(ClockedWorld):
         self.dead: list[tuple[int, str]] = []
         self.joined: list[tuple[int, str]] = []
         self._joining: list[str] = []
-        self.trace: dict[str, list] = {"pos": [], "heading": [], "chrom": [], "event": []}
+        self.trace = Trace(*TRACE)
         self.record = SwarmRecording(self.recorder, self.arena_params, self.arena)
 
     @staticmethod
@@ -132,22 +159,20 @@ class SwarmWorld(ClockedWorld):
         live = self.state.talking[0]
         self.explored = mark_explored(self.arena_params, self.explored, self.state.pos[0], self.state.solid[0])
         optimal = is_optimal(self.chrom) & live
-        if self.converged_at is None and live.any() and optimal[live].all():
+        if self.converged_at is None and converged(self.chrom[None], live[None])[0]:
             self.converged_at = tick + 1
             self.record.event(tick, f"converged: every live robot carries an optimum after {tick + 1} cycles")
         self.record.tick(tick, self.state, self.chrom, self.fitness, self.event, self.partner, optimal, self.explored)
-        if "trace_path" in self.ctx.params:
-            for key, value in (("pos", self.state.pos[0]), ("heading", self.state.heading[0]),
-                               ("chrom", self.chrom), ("event", np.where(live, self.event, 0))):
-                self.trace[key].append(value.copy())
+        if self.settings.trace_path:
+            trace_tick(self.trace, self.state, self.chrom, self.event)
 
     def finished(self, tick: int) -> bool:
         return self.until_converged and self.converged_at is not None
 
     async def on_stop(self) -> None:
         self.record.close(self.tick, self.explored)
-        if "trace_path" in self.ctx.params and self.trace["pos"]:
-            np.savez(self.ctx.params["trace_path"], **{k: np.array(v) for k, v in self.trace.items()})
+        if self.settings.trace_path and len(self.trace):
+            self.trace.save(self.settings.trace_path)
         await super().on_stop()
 
     def summary(self) -> dict[str, Any]:
@@ -162,4 +187,4 @@ class SwarmWorld(ClockedWorld):
 
 
 if __name__ == "__main__":
-    sys.exit(run_actor(SwarmWorld(parse_context(name="world"))))
+    sys.exit(run_actor(SwarmWorld, parse_context(name="world")))

@@ -11,6 +11,8 @@ import pytest
 from bus.launcher import ActorSpec, Launcher
 from bus.recorder import summarise
 from tests.conftest import process_gone
+from world.clock import ClockSettings
+from world.demo import DemoWorldSettings
 
 pytestmark = pytest.mark.timeout(90)
 TOPOLOGY = {"demo/0": [], "demo/1": []}
@@ -60,8 +62,7 @@ def test_dead_actor_is_restarted_when_asked(run_id, recordings):
 
 
 def run_demo(launcher, ticks):
-    params = {"actors": list(TOPOLOGY), "max_ticks": ticks}
-    launcher.spawn(ActorSpec("world", "world.demo", params))
+    launcher.spawn(ActorSpec("world", "world.demo", DemoWorldSettings(ClockSettings(tuple(TOPOLOGY), max_ticks=ticks))))
     for name in TOPOLOGY:
         launcher.spawn(ActorSpec(name, "agents.echo"))
     launcher.wait_alive(["world", *TOPOLOGY])

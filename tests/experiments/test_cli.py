@@ -123,6 +123,8 @@ def test_a_terminated_sweep_leaves_no_worker_behind(tmp_path):
 def test_an_actor_that_crashes_is_reported_with_its_last_log_line(tmp_path):
     from bus.launcher import ActorSpec
     from experiments.runner import run_experiment
+    from world.clock import ClockSettings
+    from world.demo import DemoWorldSettings
 
     script = tmp_path / "crashing_echo.py"
     script.write_text(
@@ -135,9 +137,9 @@ def test_an_actor_that_crashes_is_reported_with_its_last_log_line(tmp_path):
         "        if msg.tick == 50:\n"
         "            raise RuntimeError('deliberate crash at tick 50')\n"
         "        super().on_message(key, msg)\n"
-        "sys.exit(run_actor(Crashing(parse_context())))\n")
+        "sys.exit(run_actor(Crashing, parse_context()))\n")
     names = ["demo/0", "demo/1"]
-    world = ActorSpec("world", "world.demo", {"actors": names, "max_ticks": 300})
+    world = ActorSpec("world", "world.demo", DemoWorldSettings(ClockSettings(tuple(names), max_ticks=300)))
     actors = [ActorSpec("demo/0", "agents.echo"), ActorSpec("demo/1", str(script))]
     result = run_experiment("demo", {n: [] for n in names}, world, actors, recordings=tmp_path / "rec",
                             record=False, progress=False)

@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 
 from agents.coefficients import Coefficients
-from agents.joint_tree import hrp2_tree
+from agents.joint_rule import ReachParams
+from agents.joint_tree import BodySpec, hrp2_tree
 from bus.recorder import summarise
 from experiments.cli import build_parser
-from experiments.humanoid import run_body, target_path
+from experiments.humanoid import body_world, run_body, target_path
 from experiments.humanoid_kernel import Humanoid, rollout
+from world.humanoid_actor import BodyWorldSettings
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -19,34 +21,57 @@ def reach_args(recordings, *extra: str):
     return build_parser().parse_args(["humanoid", "reach", "--no-progress", "--recordings", str(recordings), *extra])
 
 
-def world_params(ns, ticks: int, trace) -> dict:
-    from dataclasses import asdict
+def world_settings(ns, ticks: int, trace, until_reached: bool = True) -> BodyWorldSettings:
+    ns.ticks, ns.trace = ticks, trace
+    return body_world(ns, BodySpec(), ReachParams(), target_path(ns), until_reached=until_reached)
 
-    from agents.joint_rule import ReachParams
-    return {"reach": asdict(ReachParams()), "target": asdict(target_path(ns)), "max_ticks": ticks,
-            "until_reached": True, "trace_path": str(trace)}
+
+SUMMARY_OF_TOTALS = {"distance": "distance", "path_length": "path", "energy": "energy", "com_margin": "margin",
+                     "sole_drift": "drift", "com_excursion": "excursion"}
+
+
+def assert_summary_is_the_kernels(s: dict, k) -> None:
+    """Every figure of the actor run's summary equals the kernel's (one implementation)."""
+    assert s["ticks"] == k.steps
+    assert s["reached_at"] == (int(k.reached_at[0]) if k.reached_at[0] >= 0 else None)
+    for name, field in SUMMARY_OF_TOTALS.items():
+        assert s[name] == pytest.approx(float(getattr(k, field)[0]), rel=1e-9, abs=1e-9), name
+    assert s["tracking_error"] == pytest.approx(float(k.tracking_error[0]), rel=1e-9, abs=1e-9)
 
 
 def test_lockstep_joint_processes_equal_the_kernel(tmp_path):
-    ticks = 120
+    ticks = 300
     ns = reach_args(tmp_path / "rec", "--no-record")
     rng = np.random.default_rng(4)  # non-uniform coefficients, so that every agent's own pair matters
-    coeffs = Coefficients(hrp2_tree().agents, rng.uniform(0.2, 1.0, 22), rng.uniform(-1.0, 1.0, 22))
-    result = run_body("humanoid", {"body": "hrp2"}, coeffs, world_params(ns, ticks, tmp_path / "t.npz"), ns)
+    coeffs = Coefficients(hrp2_tree().agents, rng.uniform(0.5, 1.0, 22), rng.uniform(-0.2, 0.2, 22))  # reaches at 211
+    result = run_body("humanoid", coeffs, world_settings(ns, ticks, tmp_path / "t.npz"), ns)
     actors = np.load(tmp_path / "t.npz")["q"]
     h = Humanoid()
     kernel = rollout(h, h.start(1), np.array([ns.target]), coeffs.alpha_target[None], coeffs.alpha_com[None],
-                     ticks, trace=True, until_reached=False)
-    assert result.summary["ticks"] == ticks and actors.shape == (ticks + 1, 22)
-    assert np.abs(actors - kernel.q[:, 0]).max() < 1e-9
+                     ticks, trace=True)
+    assert result.summary["reached_at"] is not None, "the window must hold the reach and its stop"
+    assert actors.shape == kernel.q[:, 0].shape and np.abs(actors - kernel.q[:, 0]).max() < 1e-9
     assert np.ptp(actors, axis=0).max() > 0.05, "the window must hold a real motion"
+    assert_summary_is_the_kernels(result.summary, kernel.totals)
     assert result.summary["dropped"] == {} and result.summary["late"] == 0
+
+
+def test_a_moving_target_is_tracked_as_the_kernel_measures_it(tmp_path):
+    ticks = 80
+    ns = reach_args(tmp_path / "rec", "--no-record", "--path", "circle:0.1", "--period", "60")
+    result = run_body("humanoid", Coefficients.uniform(hrp2_tree().agents),
+                      world_settings(ns, ticks, tmp_path / "t.npz", until_reached=False), ns)
+    h, path = Humanoid(), target_path(ns)
+    kernel = rollout(h, h.start(1), lambda t: path.at(t)[None], np.ones((1, 22)), np.ones((1, 22)), ticks,
+                     until_reached=False)
+    assert result.summary["tracking_error"] > 0.01
+    assert_summary_is_the_kernels(result.summary, kernel.totals)
 
 
 def test_a_joint_killed_mid_reach_is_braked_and_bridged(tmp_path):
     ns = reach_args(tmp_path / "rec", "--kill", "joint/LARM_JOINT2@60")
     uniform = Coefficients.uniform(hrp2_tree().agents)
-    result = run_body("humanoid", {"body": "hrp2"}, uniform, world_params(ns, 1500, tmp_path / "t.npz"), ns)
+    result = run_body("humanoid", uniform, world_settings(ns, 1500, tmp_path / "t.npz"), ns)
     q = np.load(tmp_path / "t.npz")["q"]
     s = result.summary
     assert s["dead"] == [[60, "joint/LARM_JOINT2"]]

@@ -33,19 +33,19 @@ def test_locked_joints_stay_still_and_failures_count_reached_targets():
 
 
 def test_a_coefficients_file_deployed_to_the_joint_processes_equals_the_kernel(tmp_path):
-    from dataclasses import asdict
-
     from agents.joint_rule import ReachParams
+    from agents.joint_tree import BodySpec
+    from experiments.humanoid import body_world
     agents = Humanoid().tree.agents
     genes = np.abs(initial_population(9, 1)[0])  # an individual as evolve would save it
     Coefficients(agents, genes[:22], genes[22:], {"fitness": "time"}).save(tmp_path / "best.json")
     ns = build_parser().parse_args(["humanoid", "reach", "--no-record", "--no-progress", "--params",
                                     str(tmp_path / "best.json"), "--target", "0.45,0.15,0.9"])
     ticks = 80
-    world = {"reach": asdict(ReachParams()), "target": asdict(target_path(ns)), "max_ticks": ticks,
-             "trace_path": str(tmp_path / "t.npz")}
+    ns.ticks = ticks
+    world = body_world(ns, BodySpec(), ReachParams(), target_path(ns), trace_path=str(tmp_path / "t.npz"))
     c = coefficients(ns, Humanoid().tree)
-    run_body("humanoid", {"body": "hrp2"}, c, world, ns)
+    run_body("humanoid", c, world, ns)
     h = Humanoid()
     kernel = rollout(h, h.start(1), np.array([ns.target]), genes[None, :22], genes[None, 22:], ticks, trace=True,
                      until_reached=False)

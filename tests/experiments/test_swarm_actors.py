@@ -1,34 +1,35 @@
 """The swarm over real robot processes and a real router: equal to the kernel, fault tolerant."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from agents import messages  # noqa: F401  (the test decodes telemetry)
 from bus.keys import robot_name
-from bus.launcher import ActorSpec
 from experiments.runner import run_experiment
-from experiments.swarm_kernel import SwarmSettings, simulate
+from experiments.swarm import swarm_run
+from experiments.swarm_kernel import simulate
 from world.arena import ArenaParams
+from world.clock import ClockSettings
+from world.swarm import SwarmSettings
+from world.swarm_actor import SwarmWorldSettings
 
 pytestmark = pytest.mark.timeout(300)
 SETTINGS = SwarmSettings()
 
 
-def swarm_specs(n, seed, ticks, slots=None, until_converged=False, trace=None, **world_extra):
-    from dataclasses import asdict
-    names = [robot_name(i) for i in range(n)]
-    slots = slots or n
-    world = ActorSpec("world", "world.swarm_actor", {
-        "actors": names, "slots": slots, "seed": seed, "arena": asdict(SETTINGS.arena), "max_ticks": ticks,
-        "until_converged": until_converged, **({"trace_path": str(trace)} if trace else {}), **world_extra})
-    robot = {"seed": seed, "robot": asdict(SETTINGS.robot)}
-    topology = {robot_name(i): [] for i in range(slots)}
-    return topology, world, [ActorSpec(n, "agents.robot_actor", robot) for n in names], robot
+def swarm_specs(n, seed, ticks, settings=SETTINGS, until_converged=False, trace=None, **clock):
+    """topology, world spec, robot specs of an n-robot run"""
+    names = tuple(robot_name(i) for i in range(n))
+    plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=ticks, **clock), n, seed, settings,
+                                        until_converged, str(trace or "")))
+    return plan.topology, plan.world, plan.robots
 
 
 def test_lockstep_actor_run_equals_the_kernel(tmp_path):
     seed, ticks = 11, 3000
-    topology, world, robots, _ = swarm_specs(4, seed, ticks, trace=tmp_path / "trace.npz")
+    topology, world, robots = swarm_specs(4, seed, ticks, trace=tmp_path / "trace.npz")
     result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False)
     actors = np.load(tmp_path / "trace.npz")
     kernel = simulate(SETTINGS, [seed], 4, ticks, trace=True)
@@ -52,11 +53,8 @@ def test_a_robot_killed_mid_handshake_leaves_its_partner_whole(tmp_path, run_id)
     from bus.config import client_config
     from bus.launcher import Launcher
 
-    small = {"width": 1.0, "height": 1.0, "n_obstacles": 0}
-    arena = {**__import__("dataclasses").asdict(ArenaParams()), **small}
-    topology, world, robots, robot = swarm_specs(3, 5, 2000, clock="realtime", period_s=0.05, arena=arena)
-    fast = {"seed": 5, "robot": {**robot["robot"], "refractory": 10}}
-    robots = [ActorSpec(r.name, r.module, fast) for r in robots]
+    small = SwarmSettings(ArenaParams(width=1.0, height=1.0, n_obstacles=0), replace(SETTINGS.robot, refractory=10))
+    topology, world, robots = swarm_specs(3, 5, 2000, small, mode="realtime", period_s=0.05)
     waiting = []
     seen = threading.Event()
     with Launcher(run_id, topology, tmp_path / "rec", record=False) as launcher:
@@ -99,7 +97,7 @@ def test_an_exact_kill_keeps_the_actor_run_equal_to_the_kernel(tmp_path):
     from experiments.runner import Kill
 
     seed, ticks, when = 11, 2500, 1200
-    topology, world, robots, _ = swarm_specs(4, seed, ticks, trace=tmp_path / "trace.npz")
+    topology, world, robots = swarm_specs(4, seed, ticks, trace=tmp_path / "trace.npz")
     result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False,
                             kills=[Kill("robot/2", when)])
     actors = np.load(tmp_path / "trace.npz")
@@ -111,3 +109,16 @@ def test_an_exact_kill_keeps_the_actor_run_equal_to_the_kernel(tmp_path):
     pos = np.array(kernel.trace["pos"])
     assert (pos[when:, 2] == pos[when, 2]).all()  # the dead robot is a stopped obstacle
     assert actors["event"][when:, 2].sum() == 0 and actors["event"][when:].any()  # the others evolve on
+
+
+def test_a_converging_actor_run_sums_up_as_the_kernel(tmp_path):
+    """Every figure of the run's summary is the kernel's (seed 340 converges after about 2000 cycles)."""
+    seed, budget = 340, 6000
+    topology, world, robots = swarm_specs(4, seed, budget, until_converged=True)
+    s = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False).summary
+    kernel = simulate(SETTINGS, [seed], 4, budget)
+    assert kernel.converged[0] > 0 and s["converged_at"] == kernel.converged[0] == s["ticks"]
+    assert (s["crossovers"], s["mutations"]) == (kernel.crossovers[0], kernel.mutations[0])
+    assert s["policies"] == {robot_name(i): kernel.chrom[0, i].tolist() for i in range(4)}
+    assert s["optimal"] == {robot_name(i): True for i in range(4)}
+    assert s["dead"] == [] and s["dropped"] == {}

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from agents.swarm_ops import is_optimal
-from experiments.swarm_kernel import KernelResult, RunQueue, SwarmSettings, _Batch, simulate
+from experiments.swarm_kernel import KernelResult, RunQueue, SwarmBatch, simulate
+from world.swarm import SwarmSettings
 
 SETTINGS = SwarmSettings()
 
@@ -18,7 +19,7 @@ def test_a_run_does_not_depend_on_the_batch_it_is_in():
     assert alone.mutations[0] == together.mutations[1]
 
 
-def _stepped(batch: _Batch, first: int, last: int) -> None:
+def _stepped(batch: SwarmBatch, first: int, last: int) -> None:
     for tick in range(first, last):
         batch.step(tick)
 
@@ -27,10 +28,10 @@ def test_a_run_that_joins_a_going_batch_runs_on_its_own_clock():
     """Run B (5 robots) joins run A (3 robots) at tick 400, which widens the slots; A leaves
     at tick 900, which cuts them back: both end exactly as when run alone."""
     seeds = np.array([11, 12], dtype=np.uint64)
-    a_alone, b_alone = _Batch(SETTINGS, seeds[:1], np.array([3])), _Batch(SETTINGS, seeds[1:], np.array([5]))
+    a_alone, b_alone = SwarmBatch(SETTINGS, seeds[:1], np.array([3])), SwarmBatch(SETTINGS, seeds[1:], np.array([5]))
     _stepped(a_alone, 0, 900)
     _stepped(b_alone, 0, 1100)
-    mixed = _Batch(SETTINGS, seeds[:1], np.array([3]))
+    mixed = SwarmBatch(SETTINGS, seeds[:1], np.array([3]))
     _stepped(mixed, 0, 400)
     mixed.admit(np.array([1]), seeds[1:], np.array([5]), 400)
     assert mixed.world.solid.shape == (2, 5)

@@ -1,7 +1,8 @@
 """The figure 4 sweep: its runs do not depend on how the work is shared among processes."""
 
-from experiments.swarm_kernel import KernelResult, RunQueue, SwarmSettings
+from experiments.swarm_kernel import KernelResult, RunQueue
 from experiments.sweep import _plan, merge_cheap, run_sweep
+from world.swarm import SwarmSettings
 
 
 def test_the_plan_deals_every_run_once_by_bands_largest_groups_first():
