@@ -4,15 +4,41 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import TypeVar
 
 from bus.config import Endpoint
 from experiments.runner import Kill
 from world.clock import CLOCKS, ClockSettings
 
+T = TypeVar("T")
+
 
 class UsageError(Exception):
     """A bad argument found after parsing (reported like argparse's own errors)."""
+
+
+@contextmanager
+def usage_errors() -> Iterator[None]:
+    """Turn the ValueError of a settings class or compute function that refuses its input
+    into the CLI's one-line error (compute modules know nothing of the command line)."""
+    try:
+        yield
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def argument_type(parse: Callable[[str], T]) -> Callable[[str], T]:
+    """An argparse ``type`` from a parser that raises ValueError on bad text."""
+    def check(text: str) -> T:
+        try:
+            return parse(text)
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+    check.__name__ = parse.__name__
+    return check
 
 
 class Parser(argparse.ArgumentParser):
@@ -43,18 +69,8 @@ def positive_float(text: str) -> float:
     return value
 
 
-def endpoint(text: str) -> Endpoint:
-    try:
-        return Endpoint.parse(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-
-
-def kill_spec(text: str) -> Kill:
-    try:
-        return Kill.parse(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
+endpoint = argument_type(Endpoint.parse)
+kill_spec = argument_type(Kill.parse)
 
 
 def clock_settings(ns: argparse.Namespace, actors: list[str], max_ticks: int) -> ClockSettings:
@@ -68,11 +84,12 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    help="lockstep: the world waits for every actor each tick (deterministic); realtime: fixed period")
     p.add_argument("--record", action=argparse.BooleanOptionalAction, default=True,
                    help="write recordings/<run>.rrd (default: on)")
-    p.add_argument("--recordings", type=Path, default=Path("recordings"))
+    p.add_argument("--recordings", type=Path, default=Path("recordings"), help='folder of the recordings')
     p.add_argument("--kill", type=kill_spec, action="append", default=[],
                    metavar="NAME@TICK", help="SIGKILL an actor once the world reaches TICK")
     p.add_argument("--listen", type=endpoint, metavar="tcp/HOST:PORT",
                    help="router endpoint for multi-host runs (default: a Unix socket)")
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True)
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                   help='show a progress bar (default: on)')
 
 

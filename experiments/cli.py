@@ -12,12 +12,11 @@ import os
 import signal
 import subprocess
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
 from bus.keys import check_actor_name, check_run_id
 from experiments import demo, humanoid, planar, registry, swarm, sweep
-from experiments.args import Parser, UsageError, endpoint
+from experiments.args import Parser, UsageError, argument_type, endpoint
 from experiments.runner import SIGNALS
 
 
@@ -60,16 +59,6 @@ def cmd_actor(ns: argparse.Namespace) -> int:
     return subprocess.call(argv)
 
 
-def _validated(fn: Callable[[str], object]) -> Callable[[str], str]:
-    def check(text: str) -> str:
-        try:
-            fn(text)
-        except ValueError as err:
-            raise argparse.ArgumentTypeError(str(err)) from None
-        return text
-    return check
-
-
 def build_parser() -> Parser:
     parser = Parser(prog="evomas", description="Distributed evolutionary robotics laboratory.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
@@ -79,23 +68,23 @@ def build_parser() -> Parser:
     planar.add_parser(sub)
     demo.add_parser(sub)
     p = sub.add_parser("replay", help="open a recording in the rerun viewer")
-    p.add_argument("file", type=Path)
+    p.add_argument("file", type=Path, help="a merged recording, recordings/<run>.rrd")
     p.set_defaults(func=cmd_replay, needs_file=True)
     p = sub.add_parser("inspect", help="print what a recording holds (no viewer)")
-    p.add_argument("file", type=Path)
+    p.add_argument("file", type=Path, help="a merged recording, recordings/<run>.rrd")
     p.set_defaults(func=cmd_inspect, needs_file=True)
     p = sub.add_parser("kill", help="signal one actor of a running experiment")
-    p.add_argument("name", type=_validated(check_actor_name))
-    p.add_argument("--run", type=_validated(check_run_id))
-    p.add_argument("--signal", choices=sorted(SIGNALS), default="kill")
-    p.add_argument("--recordings", type=Path, default=Path("recordings"))
+    p.add_argument("name", type=argument_type(check_actor_name), help="the actor, e.g. robot/3")
+    p.add_argument("--run", type=argument_type(check_run_id), help="the run (needed when several are going)")
+    p.add_argument("--signal", choices=sorted(SIGNALS), default="kill", help="kill, term or stop (freeze)")
+    p.add_argument("--recordings", type=Path, default=Path("recordings"), help="folder of the running runs")
     p.set_defaults(func=cmd_kill)
     p = sub.add_parser("actor", help="run one actor against a running router (multi-host)")
-    p.add_argument("kind", choices=sorted(registry.ACTORS))
-    p.add_argument("--id")
-    p.add_argument("--run", required=True, type=_validated(check_run_id))
-    p.add_argument("--connect", required=True, type=endpoint)
-    p.add_argument("--credentials", required=True, type=Path)
+    p.add_argument("kind", choices=sorted(registry.ACTORS), help="the kind of actor")
+    p.add_argument("--id", help="its id within the kind, e.g. 7 for robot/7")
+    p.add_argument("--run", required=True, type=argument_type(check_run_id), help="the run to join")
+    p.add_argument("--connect", required=True, type=endpoint, help="the run's router, tcp/HOST:PORT")
+    p.add_argument("--credentials", required=True, type=Path, help="the credentials file holding its password")
     p.set_defaults(func=cmd_actor)
     return parser
 

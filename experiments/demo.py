@@ -35,8 +35,8 @@ def run(ns: argparse.Namespace) -> int:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="world + echo actors over the bus (checks every message)")
-    p.add_argument("--actors", type=int, default=2, choices=range(1, 65), metavar="N")
-    p.add_argument("--ticks", type=positive_int, default=500)
-    p.add_argument("--period-ms", type=positive_float, default=15.0)
+    p.add_argument("--actors", type=int, default=2, choices=range(1, 65), metavar="N", help='echo actor processes')
+    p.add_argument("--ticks", type=positive_int, default=500, help='ticks to run')
+    p.add_argument("--period-ms", type=positive_float, default=15.0, help='realtime clock period')
     add_run_options(p)
     p.set_defaults(func=run)

@@ -20,13 +20,17 @@ generation), 10 % mutation, no elitism (as the chapter).
 from __future__ import annotations
 
 import itertools
+import multiprocessing
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
 
-from agents import rng
+from agents import ga_ops, rng
 from agents.joint_tree import JointTree
-from experiments.args import UsageError
 from experiments.humanoid_kernel import Humanoid, Rollout, rollout
 from world.reach import Totals
 
@@ -36,11 +40,11 @@ GRID = np.array(list(itertools.product([0.25, 0.35, 0.45], [0.15, 0.35], [0.7, 0
 
 
 def failed_mask(text: str | None, tree: JointTree) -> np.ndarray | None:
-    """(A,) the agents named in ``--fail`` (comma-separated), None for none; UsageError if unknown."""
+    """(A,) the agents named in ``text`` (comma-separated), None for none; ValueError if unknown."""
     names = [n for n in (text or "").split(",") if n]
     unknown = [n for n in names if n not in tree.agents]
     if unknown:
-        raise UsageError(f"--fail: unknown joint {unknown[0]!r} (one of {', '.join(tree.agents)})")
+        raise ValueError(f"--fail: unknown joint {unknown[0]!r} (one of {', '.join(tree.agents)})")
     return np.isin(tree.agents, names) if names else None
 
 
@@ -98,3 +102,61 @@ def evaluate_parallel(pool, h: Humanoid, population: np.ndarray, points: np.ndar
     jobs = [(h, c, points, kind, budget, held) for c in chunks if len(c)]
     results = list(pool.map(_evaluate_chunk, jobs)) if pool else [_evaluate_chunk(j) for j in jobs]
     return np.concatenate([r[0] for r in results]), np.concatenate([r[1] for r in results])
+
+
+TARGET_SETS = ("grid18", "random7")
+
+
+@dataclass(frozen=True)
+class EvolveSettings:
+    """One evolution: the ``fitness`` to minimise, ``population`` individuals over
+    ``generations``, each rollout ``cycles`` long, on the ``targets`` set; the share of the
+    population mutated, the ``elite`` kept unchanged, the seed of every draw, the evaluation
+    ``workers`` and the actuators locked while evolving (comma-separated joint names).
+    Defaults are the chapter's where it gives them (no elitism) and the issue's budget."""
+
+    fitness: str = "time"
+    population: int = 40
+    generations: int = 50
+    cycles: int = 500
+    targets: str = "grid18"
+    mutation: float = 0.1
+    elite: int = 0
+    seed: int = 1
+    workers: int = 2
+    fail: str = ""
+
+    def __post_init__(self) -> None:
+        if self.fitness not in FITNESSES or self.targets not in TARGET_SETS:
+            raise ValueError(f"fitness {self.fitness!r} / targets {self.targets!r}: expected one of "
+                             f"{', '.join(FITNESSES)} / {', '.join(TARGET_SETS)}")
+        if min(self.population, self.generations, self.cycles, self.workers) < 1:
+            raise ValueError("--population, --generations, --cycles and --workers must be positive")
+        if not 0 <= self.elite < self.population:
+            raise ValueError(f"--elite must be between 0 and the population - 1, got {self.elite}")
+        if not 0 <= self.mutation <= 1:
+            raise ValueError(f"--mutation is a share of the population in [0, 1], got {self.mutation}")
+        failed_mask(self.fail, Humanoid().tree)
+
+
+def evolve(s: EvolveSettings, on_generation: Callable[[dict], None] | None = None
+           ) -> tuple[list[dict], np.ndarray, float]:
+    """Run the GA; returns the history rows (one per generation: mean, best, the best's share
+    of targets reached, seconds), the best individual ever and its fitness."""
+    h, points, held = Humanoid(), targets(s.targets, s.seed), failed_mask(s.fail, Humanoid().tree)
+    population = ga_ops.initial_population(s.seed, s.population)
+    history, best, best_f = [], population[0], np.inf
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(s.workers, mp_context=context) if s.workers > 1 else nullcontext() as pool:
+        for gen in range(s.generations):
+            start = time.monotonic()
+            fitness, reached = evaluate_parallel(pool, h, population, points, s.fitness, s.cycles, s.workers, held)
+            i = int(np.argmin(fitness))
+            if fitness[i] < best_f:
+                best, best_f = population[i].copy(), float(fitness[i])
+            history.append({"generation": gen, "mean": float(fitness.mean()), "best": float(fitness[i]),
+                            "best_reached": float(reached[i]), "seconds": time.monotonic() - start})
+            if on_generation:
+                on_generation(history[-1])
+            population = ga_ops.next_generation(s.seed, gen, population, fitness, s.mutation, s.elite)
+    return history, best, best_f

@@ -10,60 +10,24 @@ humanoid reach --params`` and the joint actors load. The same seed gives the sam
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from agents import ga_ops
 from agents.coefficients import Coefficients
-from experiments.args import UsageError, positive_int
-from experiments.evolve import FITNESSES, evaluate_parallel, failed_mask, targets
+from experiments.args import positive_int, usage_errors
+from experiments.evolve import FITNESSES, TARGET_SETS, EvolveSettings, evolve
 from experiments.humanoid_kernel import Humanoid
 from experiments.tables import pyplot, write_csv
 
 
-def check(ns: argparse.Namespace) -> np.ndarray | None:
-    """Refuse bad settings before anything starts; returns the locked-actuator mask."""
-    if not 0 <= ns.elite < ns.population:
-        raise UsageError(f"--elite must be between 0 and the population - 1, got {ns.elite}")
-    if not 0 <= ns.mutation <= 1:
-        raise UsageError(f"--mutation is a share of the population in [0, 1], got {ns.mutation}")
-    return failed_mask(ns.fail, Humanoid().tree)
-
-
-def evolve(ns: argparse.Namespace, on_generation=None) -> tuple[list[dict], np.ndarray, float]:
-    """Run the GA; returns the history rows, the best individual ever and its fitness."""
-    held = check(ns)
-    h, points = Humanoid(), targets(ns.targets, ns.seed)
-    population = ga_ops.initial_population(ns.seed, ns.population)
-    history, best, best_f = [], population[0], np.inf
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(ns.workers, mp_context=context) if ns.workers > 1 else _NoPool() as pool:
-        for gen in range(ns.generations):
-            start = time.monotonic()
-            fitness, reached = evaluate_parallel(pool, h, population, points, ns.fitness, ns.cycles, ns.workers,
-                                                 held)
-            i = int(np.argmin(fitness))
-            if fitness[i] < best_f:
-                best, best_f = population[i].copy(), float(fitness[i])
-            history.append({"generation": gen, "mean": float(fitness.mean()), "best": float(fitness[i]),
-                            "best_reached": float(reached[i]), "seconds": time.monotonic() - start})
-            if on_generation:
-                on_generation(history[-1])
-            population = ga_ops.next_generation(ns.seed, gen, population, fitness, ns.mutation, ns.elite)
-    return history, best, best_f
-
-
-class _NoPool:
-    def __enter__(self):
-        return None
-
-    def __exit__(self, *exc) -> None:
-        return None
+def settings_from(ns: argparse.Namespace) -> EvolveSettings:
+    """The evolution the options ask for; a refused setting is the CLI's one-line error."""
+    with usage_errors():
+        return EvolveSettings(ns.fitness, ns.population, ns.generations, ns.cycles, ns.targets, ns.mutation, ns.elite,
+                              ns.seed, ns.workers, ns.fail or "")
 
 
 def draw(history: list[dict], fitness: str, path: Path) -> Path:
@@ -85,7 +49,7 @@ def draw(history: list[dict], fitness: str, path: Path) -> Path:
 def run(ns: argparse.Namespace) -> int:
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TextColumn("{task.fields[note]}"))
-    check(ns)
+    settings = settings_from(ns)
     start = time.monotonic()
     with Progress(*columns, disable=not ns.progress) as bar:
         task = bar.add_task(f"evolve ({ns.fitness})", total=ns.generations, note="")
@@ -93,7 +57,7 @@ def run(ns: argparse.Namespace) -> int:
         def tick(row: dict) -> None:
             bar.update(task, advance=1, note=f"best {row['best']:.1f} mean {row['mean']:.1f}")
 
-        history, best, best_f = evolve(ns, tick)
+        history, best, best_f = evolve(settings, tick)
     ns.out.mkdir(parents=True, exist_ok=True)
     agents = Humanoid().tree.agents
     info = {"fitness": ns.fitness, "failed": ns.fail or "", "seed": ns.seed, "population": ns.population,
@@ -114,16 +78,19 @@ def run(ns: argparse.Namespace) -> int:
 
 def add_parser(verbs: argparse._SubParsersAction) -> None:
     e = verbs.add_parser("evolve", help="evolve the 44 coefficients (figure 12)")
-    e.add_argument("--fitness", choices=FITNESSES, default="time")
-    e.add_argument("--population", type=positive_int, default=40)
-    e.add_argument("--generations", type=positive_int, default=50)
+    e.add_argument("--fitness", choices=FITNESSES, default="time",
+                   help='what is minimised: cycles to reach, hand path or eq. 7 energy')
+    e.add_argument("--population", type=positive_int, default=40, help='individuals per generation')
+    e.add_argument("--generations", type=positive_int, default=50, help='generations to evolve')
     e.add_argument("--cycles", type=positive_int, default=500, help="step budget per target")
-    e.add_argument("--targets", choices=("grid18", "random7"), default="grid18")
+    e.add_argument("--targets", choices=TARGET_SETS, default="grid18", help="the 18-point grid or 7 random points")
     e.add_argument("--mutation", type=float, default=0.1, help="share of the population mutated")
     e.add_argument("--elite", type=int, default=0, help="best individuals kept unchanged (0: the chapter)")
-    e.add_argument("--seed", type=int, default=1)
+    e.add_argument("--seed", type=int, default=1, help='seed of every draw of the GA')
     e.add_argument("--workers", type=positive_int, default=2, help="evaluation processes")
     e.add_argument("--fail", metavar="JOINT[,JOINT...]", help="lock these actuators while evolving")
-    e.add_argument("--out", type=Path, default=Path("results/evolve"))
-    e.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True)
+    e.add_argument("--out", type=Path, default=Path("results/evolve"),
+                   help='folder of the CSV, PNG and best coefficients')
+    e.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                   help='show a progress bar (default: on)')
     e.set_defaults(func=run)

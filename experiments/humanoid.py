@@ -20,7 +20,7 @@ from agents.joint_rule import ReachParams
 from agents.joint_tree import BodySpec, JointTree, hrp2_tree, make_tree, neighbours
 from bus.keys import joint_name
 from experiments import evolve_cli, registry, robustness
-from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int
+from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int, usage_errors
 from experiments.evolve import failed_mask
 from experiments.runner import RunResult, run_experiment
 from world.humanoid_actor import BodyWorldSettings
@@ -68,14 +68,13 @@ def topology(tree: JointTree) -> dict[str, list[str]]:
 def coefficients(ns: argparse.Namespace, tree: JointTree) -> Coefficients:
     if ns.params is None:
         return Coefficients.uniform(tree.agents)
-    try:
+    with usage_errors():
         return load(ns.params, tree.agents)
-    except ValueError as err:
-        raise UsageError(str(err)) from None
 
 
 def failed_joints(text: str | None, tree: JointTree) -> list[str]:
-    mask = failed_mask(text, tree)
+    with usage_errors():
+        mask = failed_mask(text, tree)
     return [] if mask is None else [a for a, f in zip(tree.agents, mask, strict=True) if f]
 
 
@@ -146,7 +145,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
     r = verbs.add_parser("reach", help="reach a target (or follow a path) with the left hand")
     r.add_argument("--target", type=point, default=DEFAULT_TARGET, metavar="X,Y,Z", help="m, left-sole frame")
     r.add_argument("--params", type=Path, help="coefficients file (evomas humanoid evolve)")
-    r.add_argument("--path", type=path_spec, metavar="line:X,Y,Z|circle:R")
+    r.add_argument("--path", type=path_spec, metavar="line:X,Y,Z|circle:R",
+                   help='move the target: to X,Y,Z and back, or on a vertical circle of radius R')
     r.add_argument("--period", type=positive_int, default=800, help="cycles per path round trip or turn")
     r.add_argument("--fail", metavar="JOINT[,JOINT...]", help="lock these actuators")
     add_body_options(r, 2000)

@@ -91,7 +91,8 @@ def run(ns: argparse.Namespace) -> int:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("planar", help="figure 10: the 3R planar robot, three joint processes, three settings")
-    p.add_argument("--target", type=point, default=(2.0, 1.0, 0.0), metavar="X,Y,Z")
-    p.add_argument("--out", type=Path, default=Path("results/planar"))
+    p.add_argument("--target", type=point, default=(2.0, 1.0, 0.0), metavar="X,Y,Z",
+                   help="target of the hand (m, the arm's plane; z ignored)")
+    p.add_argument("--out", type=Path, default=Path("results/planar"), help='folder of figure10.png and figure10.csv')
     add_body_options(p, 1000)
     p.set_defaults(func=run, speed=20.0)

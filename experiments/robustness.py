@@ -22,20 +22,15 @@ import numpy as np
 
 from agents import rng
 from agents.coefficients import Coefficients, load
-from experiments.args import UsageError, positive_int
-from experiments.evolve import FITNESSES, failed_mask, per_target, targets
+from experiments.args import positive_int, usage_errors
+from experiments.evolve import FITNESSES, TARGET_SETS, failed_mask, per_target, targets
 from experiments.humanoid_kernel import Humanoid, rollout
 from experiments.tables import pyplot, write_csv
 
 
 def coefficient_sets(files: list[Path], agents: tuple[str, ...]) -> dict[str, Coefficients]:
-    sets = {"uniform": Coefficients.uniform(agents)}
-    for f in files:
-        try:
-            sets[f.stem] = load(f, agents)
-        except ValueError as err:
-            raise UsageError(str(err)) from None
-    return sets
+    """Uniform coefficients, then those of every file (ValueError for a file that does not fit)."""
+    return {"uniform": Coefficients.uniform(agents), **{f.stem: load(f, agents) for f in files}}
 
 
 def failure_masks(seed: int, count: int, draws: int, agents: int) -> np.ndarray:
@@ -120,8 +115,9 @@ def _print(rows: list[dict]) -> None:
 
 def run_failures(ns: argparse.Namespace) -> int:
     h = Humanoid()
-    rows = failures(h, coefficient_sets(ns.params, h.tree.agents), targets(ns.targets, ns.seed), [0, 1, 2, 3],
-                    ns.draws, ns.seed, ns.cycles)
+    with usage_errors():
+        sets = coefficient_sets(ns.params, h.tree.agents)
+    rows = failures(h, sets, targets(ns.targets, ns.seed), [0, 1, 2, 3], ns.draws, ns.seed, ns.cycles)
     _print(rows)
     paths = [write_csv(ns.out / "failures.csv", rows), draw_failures(rows, ns.out / "failures.png")]
     print(f"wrote {', '.join(map(str, paths))}")
@@ -130,8 +126,9 @@ def run_failures(ns: argparse.Namespace) -> int:
 
 def run_compare(ns: argparse.Namespace) -> int:
     h = Humanoid()
-    rows = compare(h, coefficient_sets(ns.params, h.tree.agents), targets(ns.targets, ns.seed), ns.cycles,
-                   failed_mask(ns.fail, h.tree))
+    with usage_errors():
+        sets, held = coefficient_sets(ns.params, h.tree.agents), failed_mask(ns.fail, h.tree)
+    rows = compare(h, sets, targets(ns.targets, ns.seed), ns.cycles, held)
     _print(rows)
     print(f"wrote {write_csv(ns.out / 'compare.csv', rows)}")
     return 0
@@ -142,10 +139,10 @@ def add_parsers(verbs: argparse._SubParsersAction) -> None:
                              ("compare", run_compare, "evolved against uniform coefficients on the targets")):
         p = verbs.add_parser(verb, help=text)
         p.add_argument("--params", type=Path, nargs="*", default=[], help="coefficients files to test")
-        p.add_argument("--targets", choices=("grid18", "random7"), default="grid18")
-        p.add_argument("--cycles", type=positive_int, default=500)
-        p.add_argument("--seed", type=int, default=1)
-        p.add_argument("--out", type=Path, default=Path("results/robustness"))
+        p.add_argument("--targets", choices=TARGET_SETS, default="grid18", help="the 18-point grid or 7 random points")
+        p.add_argument("--cycles", type=positive_int, default=500, help="step budget per target")
+        p.add_argument("--seed", type=int, default=1, help="seed of the random targets and failure draws")
+        p.add_argument("--out", type=Path, default=Path("results/robustness"), help="folder of the CSV and PNG")
         if verb == "failures":
             p.add_argument("--draws", type=positive_int, default=10, help="random failure draws per count")
         else:

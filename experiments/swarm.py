@@ -109,18 +109,22 @@ def print_summary(result) -> None:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("swarm", help="the distributed GA of chapter section 3, one process per robot")
-    p.add_argument("--robots", type=positive_int, default=4)
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--obstacles", type=int, default=ArenaParams.n_obstacles, choices=range(0, 31), metavar="K")
-    p.add_argument("--arena-seed", type=int, default=0)
+    p.add_argument("--robots", type=positive_int, default=4,
+                   help='robot processes at the start (default 4, the real experiment)')
+    p.add_argument("--seed", type=int, default=1, help="seed of the placement and of every robot's draws")
+    p.add_argument("--obstacles", type=int, default=ArenaParams.n_obstacles, choices=range(0, 31), metavar="K",
+                   help='circular obstacles in the arena')
+    p.add_argument("--arena-seed", type=int, default=0, help="seed of the obstacles' layout")
     p.add_argument("--ticks", type=positive_int, default=300_000, help="cycle budget")
-    p.add_argument("--until-converged", action=argparse.BooleanOptionalAction, default=True)
+    p.add_argument("--until-converged", action=argparse.BooleanOptionalAction, default=True,
+                   help='stop once every live robot carries an optimum (default: on)')
     p.add_argument("--period-ms", type=positive_float, default=15.0, help="realtime clock period")
     p.add_argument("--dead", choices=DEAD_MODES, default="obstacle", help="what a dead robot becomes")
     p.add_argument("--join", type=join_spec, action="append", default=[], metavar="COUNT@TICK",
                    help="start COUNT more robots once the world reaches TICK")
     p.add_argument("--spare", type=int, default=0, help="free robot slots for robots started by hand")
-    p.add_argument("--sense-noise", type=float, default=0.0)
+    p.add_argument("--sense-noise", type=float, default=0.0,
+                   help='probability that a state reading is replaced at random')
     p.add_argument("--trace", type=Path, help="write the trajectories (npz) here")
     add_run_options(p)
     p.set_defaults(func=run)

@@ -17,18 +17,16 @@ from agents.robot_rule import Brain, Messages, new_brains, robot_step
 from agents.tables import Kind
 from world.arena import make_arena
 from world.swarm import (
-    TRACE,
     Observation,
     SwarmSettings,
     SwarmState,
+    SwarmTrace,
     converged,
     first_observation,
     initial_state,
     kill,
-    trace_tick,
     world_tick,
 )
-from world.trace import Trace
 
 
 @dataclass
@@ -303,10 +301,10 @@ def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bo
     to the budget and run 0's trajectory is kept.
     """
     runs = RunQueue(settings, seeds, n_robots, max_ticks, None if trace else width, kills)
-    path = Trace(*TRACE)
+    path = SwarmTrace()
 
     def keep(b: SwarmBatch, event: np.ndarray) -> None:
-        trace_tick(path, b.world, b.brain.chrom[0], event[0])
+        path.tick(b.world, b.brain.chrom[0], event[0])
     tick = 0
     while runs.left:
         runs.advance(tick, keep_all=trace, seen=keep if trace else None)

@@ -232,13 +232,16 @@ def run(ns: argparse.Namespace) -> int:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="figure 4: convergence time versus number of robots (batch kernel)")
-    p.add_argument("--robots", type=size_range, default=list(range(1, 31)), metavar="LO-HI")
-    p.add_argument("--runs", type=positive_int, default=20)
+    p.add_argument("--robots", type=size_range, default=list(range(1, 31)), metavar="LO-HI",
+                   help='group sizes: LO-HI, N or a comma list (default 1-30)')
+    p.add_argument("--runs", type=positive_int, default=20, help='seeded runs per group size')
     p.add_argument("--budget", type=positive_int, default=300_000, help="cycle budget per run")
-    p.add_argument("--seed", type=int, default=1000)
-    p.add_argument("--obstacles", type=int, default=ArenaParams.n_obstacles, choices=range(0, 31), metavar="K")
-    p.add_argument("--arena-seed", type=int, default=0)
-    p.add_argument("--out", type=Path, default=Path("results/sweep"))
+    p.add_argument("--seed", type=int, default=1000, help='seed of the first run (run k has seed + k)')
+    p.add_argument("--obstacles", type=int, default=ArenaParams.n_obstacles, choices=range(0, 31), metavar="K",
+                   help='circular obstacles in the arena')
+    p.add_argument("--arena-seed", type=int, default=0, help="seed of the obstacles' layout")
+    p.add_argument("--out", type=Path, default=Path("results/sweep"), help='folder of figure4.png and the CSVs')
     p.add_argument("--workers", type=positive_int, default=2, help="kernel processes")
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True)
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                   help='show a progress bar (default: on)')
     p.set_defaults(func=run)

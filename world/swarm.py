@@ -157,13 +157,16 @@ def converged(chrom: np.ndarray, talking: np.ndarray) -> np.ndarray:
     return (is_optimal(chrom) | ~talking).all(axis=-1) & talking.any(axis=-1)
 
 
-TRACE = ("pos", "heading", "chrom", "event")
+class SwarmTrace(Trace):
+    """The trajectory of one run, as the world actor and the kernel both write it."""
 
+    def __init__(self) -> None:
+        super().__init__("pos", "heading", "chrom", "event")
 
-def trace_tick(trace: Trace, s: SwarmState, chrom: np.ndarray, event: np.ndarray, run: int = 0) -> None:
-    """One row of run ``run``'s trajectory: ``pos (N, 2)``, ``heading (N,)``, ``chrom (N, 5)``
-    and the events of the live robots ``(N,)`` (0 for the others)."""
-    trace.add(pos=s.pos[run], heading=s.heading[run], chrom=chrom, event=np.where(s.talking[run], event, 0))
+    def tick(self, s: SwarmState, chrom: np.ndarray, event: np.ndarray, run: int = 0) -> None:
+        """One row of run ``run``: ``pos (N, 2)``, ``heading (N,)``, ``chrom (N, 5)`` and the
+        events of the live robots ``(N,)`` (0 for the others)."""
+        self.add(pos=s.pos[run], heading=s.heading[run], chrom=chrom, event=np.where(s.talking[run], event, 0))
 
 
 def kill(s: SwarmState, run: int, robot: int, dead_mode: str) -> SwarmState:

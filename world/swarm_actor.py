@@ -28,18 +28,16 @@ from bus.session import parse_context
 from world.arena import make_arena, map_shape, mark_explored
 from world.clock import ClockedWorld, ClockSettings
 from world.swarm import (
-    TRACE,
     SwarmSettings,
+    SwarmTrace,
     add_robot,
     converged,
     first_observation,
     initial_state,
     kill,
-    trace_tick,
     world_tick,
 )
 from world.swarm_record import SwarmRecording
-from world.trace import Trace
 
 
 @dataclass(frozen=True)
@@ -84,7 +82,7 @@ class SwarmWorld(ClockedWorld):
         self.dead: list[tuple[int, str]] = []
         self.joined: list[tuple[int, str]] = []
         self._joining: list[str] = []
-        self.trace = Trace(*TRACE)
+        self.trace = SwarmTrace()
         self.record = SwarmRecording(self.recorder, self.arena_params, self.arena)
 
     @staticmethod
@@ -164,7 +162,7 @@ class SwarmWorld(ClockedWorld):
             self.record.event(tick, f"converged: every live robot carries an optimum after {tick + 1} cycles")
         self.record.tick(tick, self.state, self.chrom, self.fitness, self.event, self.partner, optimal, self.explored)
         if self.settings.trace_path:
-            trace_tick(self.trace, self.state, self.chrom, self.event)
+            self.trace.tick(self.state, self.chrom, self.event)
 
     def finished(self, tick: int) -> bool:
         return self.until_converged and self.converged_at is not None

@@ -145,3 +145,20 @@ def test_an_actor_that_crashes_is_reported_with_its_last_log_line(tmp_path):
                             record=False, progress=False)
     assert result.summary["ticks"] == 300 and list(result.exits) == ["demo/1"]
     assert "exit code" in result.exits["demo/1"] and "deliberate crash" in result.exit_lines()[0]
+
+
+def parsers(parser, path="evomas"):
+    """(command path, parser) of every command and sub-command."""
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, __import__("argparse")._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from parsers(sub, f"{path} {name}")
+
+
+def test_every_option_has_help_text():
+    from experiments.cli import build_parser
+
+    bare = [f"{path} {'/'.join(a.option_strings) or a.dest}" for path, p in parsers(build_parser())
+            for a in p._actions if not a.help and a.dest != "help" and not a.__class__.__name__.startswith("_Sub")]
+    assert bare == []
