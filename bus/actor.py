@@ -28,7 +28,10 @@ from typing import Any
 
 import zenoh
 
-from bus import messages  # noqa: F401  (registers the bus message types)
+from bus import (
+    messages,  # noqa: F401  (registers the bus message types)
+    stages,
+)
 from bus.codec import Decoder, Message, encode
 from bus.keys import Keys
 from bus.recorder import Recorder
@@ -65,6 +68,7 @@ class Actor:
         self.keys = Keys(ctx.run)
         self.decode = Decoder(ctx.run, owner=ctx.name)
         self.recorder = Recorder(ctx.run, ctx.name, ctx.recordings, enabled=self.records)
+        self.stages = stages.Stages(ctx.user)
         self.session: zenoh.Session | None = None
         self._inbox: deque[tuple[int, str, Any]] = deque()
         self._wake_pending = False
@@ -103,7 +107,17 @@ class Actor:
 
     def publish(self, key: str, type_: str, tick: int, **body: Any) -> None:
         """Encode and put one message on ``key``."""
+        if stages.ON:
+            start = stages.now()
+            payload = encode(self.ctx.run, tick, type_, **body)
+            self._timed("encode", start)
+            return self._put(key, payload)
         self._put(key, encode(self.ctx.run, tick, type_, **body))
+
+    def _timed(self, stage: str, start: int) -> None:
+        spent = stages.now() - start
+        self.stages.add(stage, spent)
+        self.stages.io_ns += spent
 
     def publish_many(self, batch: list[tuple[str, str, int, dict[str, Any]]]) -> None:
         """Encode every ``(key, type, tick, body)`` first, then put them back to back.
@@ -125,6 +139,10 @@ class Actor:
         expr = self._key_exprs.get(key)
         if expr is None:
             expr = self._key_exprs[key] = self.session.declare_keyexpr(key)
+        if stages.ON:
+            start = stages.now()
+            self.session.put(expr, payload, congestion_control=zenoh.CongestionControl.BLOCK, attachment=stages.stamp())
+            return self._timed("put", start)
         self.session.put(expr, payload, congestion_control=zenoh.CongestionControl.BLOCK)
 
     def stop(self) -> None:
@@ -143,7 +161,16 @@ class Actor:
             self._loop.call_soon_threadsafe(self._drain)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
+        if stages.ON:
+            return self._push((_DATA, str(sample.key_expr), sample.payload.to_bytes(), self._arrived(sample)))
         self._push((_DATA, str(sample.key_expr), sample.payload.to_bytes()))
+
+    def _arrived(self, sample: zenoh.Sample) -> int:
+        """(stages on) the hop's duration is recorded; returns the arrival time."""
+        arrived, sent = stages.now(), stages.sent_at(sample.attachment)
+        if sent is not None:
+            self.stages.add("hop", arrived - sent)
+        return arrived
 
     def _on_token(self, sample: zenoh.Sample) -> None:
         self._push((_LIVE, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
@@ -164,10 +191,12 @@ class Actor:
             log.error("%s: %r", self.name, exc, exc_info=exc)
             self.stop()
 
-    def _handle(self, kind: int, key: str, value: Any) -> None:
+    def _handle(self, kind: int, key: str, value: Any, arrived: int = 0) -> None:
         if kind == _LIVE:
             self.on_liveliness(self.keys.name_of(key), value)
             return
+        if arrived:
+            return self._handle_timed(key, value, arrived)
         msg = self.decode(value, key)
         if msg is None:
             return
@@ -175,6 +204,23 @@ class Actor:
             self._on_control(msg)
         else:
             self.on_message(key, msg)
+
+    def _handle_timed(self, key: str, value: bytes, arrived: int) -> None:
+        """:meth:`_handle` of a data message with the stages recorded (``EVOMAS_STAGES``)."""
+        start = stages.now()
+        self.stages.add("queue", start - arrived)
+        msg = self.decode(value, key)
+        decoded = stages.now()
+        self.stages.add("decode", decoded - start)
+        if msg is None:
+            return
+        if msg.type == "control" and key == self.keys.control(self.name):
+            return self._on_control(msg)
+        io = self.stages.io_ns
+        self.on_message(key, msg)
+        handled = stages.now() - decoded
+        self.stages.add("handle", handled)
+        self.stages.add("rule", handled - (self.stages.io_ns - io))
 
     def _on_control(self, msg: Message) -> None:
         if msg.body["command"] == "stop":
@@ -234,6 +280,7 @@ class Actor:
         try:
             await self.on_stop()
         finally:
+            self.stages.save()
             self.recorder.close()
             for entity in reversed(self._declared):
                 entity.undeclare()

@@ -285,7 +285,8 @@ class Launcher:
         self._session.put(self.keys.control("world"), encode(self.run, self.tick, "control", command="resume"))
 
     def pid(self, name: str) -> int:
-        return self.procs[name].pid
+        """The process id of actor ``name``, or of the router for ``"router"``."""
+        return self._router.pid if name == "router" else self.procs[name].pid
 
     def log_tail(self, name: str, lines: int = 15) -> str:
         path = self.run_dir / "logs" / f"{user_of(name)}.log"

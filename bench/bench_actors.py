@@ -1,0 +1,168 @@
+"""Where a tick goes: CPU per tick of each kind of process against bare zenoh-python's own cost.
+
+Measured in one run, on this machine:
+
+- ``bare_cpu_us_per_msg``: the CPU (utime + stime from ``/proc``, start-up excluded) that a
+  plain zenoh-python process spends per message it receives and answers through the run's
+  router (no codec, no asyncio), and ``bare_rtt_us``, the round trip seen by its partner;
+- a lockstep swarm of 4 robots (``--ticks`` timed after ``--warm``): ``cpu_ms_per_tick_robot``
+  (mean over the robots), ``_world`` and ``_router``, and each against its bound
+  (``*_to_bare``: a robot receives and answers one message a tick, the world 4, plus 0.1 ms of
+  physics in the issue's target); ``realtime_factor_4``;
+- with ``EVOMAS_STAGES`` on, a second run of the same swarm: per process kind the p50/p99 of
+  each stage of a message's path (:mod:`bus.stages`) and ``deliveries_per_tick``.
+
+Usage: ``python bench/bench_actors.py [--ticks 3000] [--repeat 3]``; the last line is JSON
+(medians of ``--repeat``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+import zenoh
+
+from bus import stages
+from bus.config import Endpoint, client_config
+from bus.keys import Keys, robot_name
+from bus.launcher import Launcher
+from experiments.swarm import swarm_run
+from world.clock import ClockSettings
+from world.swarm import SwarmSettings
+from world.swarm_actor import SwarmWorldSettings
+
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+CYCLE_S = 0.015
+ROBOTS = 4
+
+
+def cpu_s(pid: int) -> float:
+    """utime + stime of process ``pid`` (all its threads), seconds."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def bare_pong(endpoint: str, password: str, run: str, rounds: int) -> None:
+    """The bare echo: answer ``rounds`` messages with plain zenoh-python, then wait for the end."""
+    keys = Keys(run)
+    with zenoh.open(client_config(Endpoint(endpoint), "world", password)) as session:
+        sub = session.declare_subscriber(keys.act("demo/1"))
+        print("ready", flush=True)
+        for _ in range(rounds):
+            session.put(keys.act("demo/0"), sub.recv().payload)
+        sys.stdin.readline()  # stay alive until the partner has read our CPU
+
+
+def bare(launcher: Launcher, rounds: int, warm: int = 300) -> tuple[float, float]:
+    """(CPU us per message of the bare echo, round trip p50 us)."""
+    pong = subprocess.Popen([sys.executable, __file__, "--bare-pong", launcher.endpoint.locator,
+                             launcher.passwords["world"], launcher.run, str(rounds + warm)],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert pong.stdout.readline().strip() == "ready"
+        keys = Keys(launcher.run)
+        with zenoh.open(client_config(launcher.endpoint, "launcher", launcher.passwords["launcher"])) as s:
+            sub = s.declare_subscriber(keys.act("demo/0"))
+            time.sleep(0.3)
+            rtts = []
+            for i in range(rounds + warm):
+                if i == warm:
+                    before = cpu_s(pong.pid)
+                start = time.perf_counter()
+                s.put(keys.act("demo/1"), b"x" * 64)
+                sub.recv()
+                rtts.append(time.perf_counter() - start)
+            spent = cpu_s(pong.pid) - before
+            sub.undeclare()
+        return spent / rounds * 1e6, statistics.median(rtts[warm:]) * 1e6
+    finally:
+        pong.stdin.close()
+        pong.wait(30)
+
+
+def sample(launcher: Launcher, names: list[str]) -> dict[str, float]:
+    return {name: cpu_s(launcher.pid(name)) for name in names}
+
+
+def swarm(ticks: int, warm: int, stage_dir: str = "") -> dict:
+    """One lockstep run of 4 robots: CPU per tick per process kind over the timed window."""
+    names = tuple(robot_name(i) for i in range(ROBOTS))
+    plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=warm + ticks + 100), ROBOTS, 1,
+                                        SwarmSettings(), until_converged=False))
+    if stage_dir:
+        os.environ[stages.ENV] = stage_dir
+    try:
+        with Launcher(f"bench-{uuid.uuid4().hex[:6]}", plan.topology, record=False) as launcher:
+            for spec in (plan.world, *plan.robots):
+                launcher.spawn(spec)
+            launcher.wait_alive(["world", *names])
+            procs = ["world", "router", *names]
+            launcher.wait_for(lambda: launcher.tick >= warm, 120, 0.001)
+            t0, c0, w0 = launcher.tick, sample(launcher, procs), time.perf_counter()
+            launcher.wait_for(lambda: launcher.tick >= warm + ticks, 300, 0.001)
+            t1, c1, w1 = launcher.tick, sample(launcher, procs), time.perf_counter()
+            launcher.wait_exit("world", 120)
+    finally:
+        os.environ.pop(stages.ENV, None)
+    per_tick = {n: (c1[n] - c0[n]) / (t1 - t0) * 1e3 for n in procs}
+    return {"cpu_ms_per_tick_robot": statistics.mean(per_tick[n] for n in names),
+            "cpu_ms_per_tick_world": per_tick["world"], "cpu_ms_per_tick_router": per_tick["router"],
+            "realtime_factor_4": (t1 - t0) * CYCLE_S / (w1 - w0)}
+
+
+def stage_table(folder: Path, ticks: int) -> dict:
+    """Per process kind: p50/p99 of every stage (the median over processes of a kind)."""
+    out: dict[str, float] = {}
+    kinds: dict[str, list[dict]] = {}
+    for path in folder.glob("*.json"):
+        kinds.setdefault(path.stem.split("-")[0], []).append(json.loads(path.read_text()))
+    for kind, tables in kinds.items():
+        for stage in sorted({s for t in tables for s in t}):
+            for q in ("p50_us", "p99_us"):
+                out[f"{kind}_{stage}_{q}"] = statistics.median(t[stage][q] for t in tables if stage in t)
+    robots = kinds.get("robot", [])
+    out["robot_deliveries_per_tick"] = sum(t.get("queue", {}).get("n", 0) for t in robots) / max(ticks, 1)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ticks", type=int, default=3000)
+    ap.add_argument("--warm", type=int, default=400)
+    ap.add_argument("--rounds", type=int, default=2500)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-stages", action="store_true", help="skip the run with the per-stage split")
+    ap.add_argument("--bare-pong", nargs=4)
+    ns = ap.parse_args()
+    if ns.bare_pong:
+        endpoint, password, run, rounds = ns.bare_pong
+        return bare_pong(endpoint, password, run, int(rounds))
+    runs, bares = [], []
+    for _ in range(ns.repeat):
+        with Launcher(f"bench-{uuid.uuid4().hex[:6]}", {"demo/0": [], "demo/1": []}, record=False) as launcher:
+            bares.append(bare(launcher, ns.rounds))
+        runs.append(swarm(ns.ticks, ns.warm))
+    out = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
+    out["bare_cpu_us_per_msg"] = statistics.median(b[0] for b in bares)
+    out["bare_rtt_us"] = statistics.median(b[1] for b in bares)
+    bare_ms = out["bare_cpu_us_per_msg"] / 1e3
+    out["robot_to_bare"] = out["cpu_ms_per_tick_robot"] / bare_ms
+    out["world_to_bound"] = out["cpu_ms_per_tick_world"] / (ROBOTS * bare_ms + 0.1)
+    if not ns.no_stages:
+        with tempfile.TemporaryDirectory() as folder:
+            swarm(ns.ticks, ns.warm, folder)
+            out.update(stage_table(Path(folder), ns.warm + ns.ticks + 100))
+    print(json.dumps({k: round(v, 4) for k, v in out.items()}))
+
+
+if __name__ == "__main__":
+    main()
