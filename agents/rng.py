@@ -57,7 +57,7 @@ def bits(seed, agent, tick, purpose, lane=0) -> np.ndarray:
     with np.errstate(over="ignore"):
         z = u(seed) * _GOLDEN if np.ndim(seed) == 0 else np.asarray(seed, dtype=u) * _GOLDEN
         z = _mix(z ^ (_as_u64(agent) * _K1) ^ (_as_u64(tick) * _K2))
-        return _mix(z ^ (_as_u64(purpose) * _K3) ^ (_as_u64(lane) * _K4))
+        return _mix(z ^ (_as_u64(int(purpose)) * _K3) ^ (_as_u64(lane) * _K4))  # int: numpy is slow on IntEnums
 
 
 def _as_u64(x) -> np.ndarray:

@@ -145,7 +145,7 @@ def _finish_handshakes(p: RobotParams, b: Brain, inbox: Messages, tick: np.ndarr
     waiting = b.partner >= 0
     if not waiting.any():
         return b, waiting, waiting
-    mask = waiting[..., None] & (inbox.kind == Kind.ACCEPT) & (inbox.dst == b.ids[..., None]) \
+    mask = waiting[..., None] & (inbox.kind == Kind.ACCEPT.value) & (inbox.dst == b.ids[..., None]) \
         & (inbox.src == b.partner[..., None])
     got, idx = _pick(mask, inbox)
     at = _at(idx)
@@ -165,16 +165,17 @@ def _answer_or_propose(p: RobotParams, b: Brain, inbox: Messages, tick: np.ndarr
         return b, Messages(np.zeros_like(b.ids), np.full_like(b.ids, -1), np.full_like(b.ids, -1), b.fitness.copy(),
                            b.chrom.copy()), free
     me = b.ids[..., None]
-    got_prop, i_prop = _pick(free[..., None] & (inbox.kind == Kind.PROPOSE) & (inbox.dst == me), inbox)
+    got_prop, i_prop = _pick(free[..., None] & (inbox.kind == Kind.PROPOSE.value) & (inbox.dst == me), inbox)
     at = _at(i_prop)
     prop_src, prop_chrom, prop_r = inbox.src[at], inbox.chrom[at], inbox.fitness[at]
     accept = free & got_prop
-    heard, i_beacon = _pick(free[..., None] & (inbox.kind == Kind.BEACON) & (inbox.src > me), inbox)
+    heard, i_beacon = _pick(free[..., None] & (inbox.kind == Kind.BEACON.value) & (inbox.src > me), inbox)
     propose = free & ~accept & heard
     beacon_src = inbox.src[_at(i_beacon)]
-    kind = np.where(accept, Kind.ACCEPT, np.where(propose, Kind.PROPOSE, np.where(free, Kind.BEACON, Kind.NONE)))
+    kind = np.where(accept, Kind.ACCEPT.value,
+                    np.where(propose, Kind.PROPOSE.value, np.where(free, Kind.BEACON.value, Kind.NONE.value)))
     dst = np.where(accept, prop_src, np.where(propose, beacon_src, -1))
-    outbox = Messages(kind, np.where(kind != Kind.NONE, b.ids, -1), dst, b.fitness.copy(), b.chrom.copy())
+    outbox = Messages(kind, np.where(kind != Kind.NONE.value, b.ids, -1), dst, b.fitness.copy(), b.chrom.copy())
     b = _changed(b, accept, _crossing(p, b, prop_chrom, prop_r, tick))
     b = replace(b, partner=np.where(propose, beacon_src, b.partner),
                 timer=np.where(propose, p.handshake_timeout, b.timer), crossovers=b.crossovers + accept)
@@ -211,7 +212,7 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     free = (b.partner < 0) & ~crossed & (b.since_cross >= params.refractory)
     b, outbox, accepted = _answer_or_propose(params, b, inbox, tick, free)
     b, mutated = _mutations(params, b, tick, (b.partner < 0) & ~crossed & ~accepted)
-    event = np.where(accepted, Event.ACCEPTED, np.where(crossed, Event.CROSSED, np.where(
-        mutated, Event.MUTATED, np.where(aborted, Event.ABORTED, Event.NONE))))
+    event = np.where(accepted, Event.ACCEPTED.value, np.where(crossed, Event.CROSSED.value, np.where(
+        mutated, Event.MUTATED.value, np.where(aborted, Event.ABORTED.value, Event.NONE.value))))
     action = np.take_along_axis(b.chrom, state[..., None], axis=-1)[..., 0]
     return b, action, outbox, event

@@ -21,11 +21,11 @@ def as_bits(chrom: np.ndarray) -> np.ndarray:
 
 def is_optimal(chrom: np.ndarray) -> np.ndarray:
     """(B,) True for the two optima of section 3.5: F, right, left, left-or-right, backward."""
-    word = [chrom[..., s] for s in State]
-    return ((word[State.NO_OBSTACLE] == Action.FORWARD) & (word[State.LEFT_OBSTACLE] == Action.TURN_RIGHT)
-            & (word[State.RIGHT_OBSTACLE] == Action.TURN_LEFT)
-            & ((word[State.FRONT_OBSTACLE] == Action.TURN_RIGHT) | (word[State.FRONT_OBSTACLE] == Action.TURN_LEFT))
-            & (word[State.JAMMED] == Action.BACKWARD))
+    word = chrom[..., State.NO_OBSTACLE.value], chrom[..., State.LEFT_OBSTACLE.value], \
+        chrom[..., State.RIGHT_OBSTACLE.value], chrom[..., State.FRONT_OBSTACLE.value], chrom[..., State.JAMMED.value]
+    right, left = Action.TURN_RIGHT.value, Action.TURN_LEFT.value
+    return ((word[0] == Action.FORWARD.value) & (word[1] == right) & (word[2] == left)
+            & ((word[3] == right) | (word[3] == left)) & (word[4] == Action.BACKWARD.value))
 
 
 def initial_chromosomes(seed, ids: np.ndarray, mode: str = "random") -> np.ndarray:

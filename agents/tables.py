@@ -1,7 +1,9 @@
 """The chapter's tables of the swarm experiment (section 3), each defined once.
 
 Integer codes on the wire and in the batch arrays; the values are part of every recorded
-result, so they are fixed here, never derived from an order.
+result, so they are fixed here, never derived from an order. In numpy expressions on the hot
+paths write ``Kind.ACCEPT.value``: numpy takes an IntEnum member through a slow path (an
+``array == member`` costs 3.8 us against 0.7 us with the plain int, measured here).
 """
 
 from __future__ import annotations

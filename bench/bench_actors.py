@@ -27,14 +27,20 @@ import sys
 import tempfile
 import time
 import uuid
+from dataclasses import replace
 from pathlib import Path
 
+import msgpack
+import numpy as np
 import zenoh
 
+from agents import messages  # noqa: F401  (registers robot_act)
 from bus import stages
+from bus.actor import DATA, Actor, run_actor
 from bus.config import Endpoint, client_config
 from bus.keys import Keys, robot_name
-from bus.launcher import Launcher
+from bus.launcher import ActorSpec, Launcher
+from bus.session import parse_context
 from experiments.swarm import swarm_run
 from world.clock import ClockSettings
 from world.swarm import SwarmSettings
@@ -43,6 +49,7 @@ from world.swarm_actor import SwarmWorldSettings
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 CYCLE_S = 0.015
 ROBOTS = 4
+CHROM = np.zeros(5, np.int64)
 
 
 def cpu_s(pid: int) -> float:
@@ -89,15 +96,35 @@ def bare(launcher: Launcher, rounds: int, warm: int = 300) -> tuple[float, float
         pong.wait(30)
 
 
+class BoundRobot(Actor):
+    """The robot's message path with its rule and the strict codec removed (the bound of what
+    the actor layer costs): each sensing message is answered at once with "forward" and no IR
+    message. Only its tick is read (a bare msgpack unpack) and the answer encoded, because the
+    world takes an action only for the tick it is at."""
+
+    async def on_start(self) -> None:
+        self.subscribe(self.keys.sense(self.name))
+        self.key = self.keys.act(self.name)
+
+    def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
+        if kind != DATA or key != self.key.replace("/act", "/sense"):
+            return super()._handle(kind, key, value, arrived)
+        self.publish(self.key, "robot_act", msgpack.unpackb(value)["tick"], action=0, out_kind=0, out_dst=-1,
+                     out_fitness=0.0, out_chrom=CHROM)
+
+
 def sample(launcher: Launcher, names: list[str]) -> dict[str, float]:
     return {name: cpu_s(launcher.pid(name)) for name in names}
 
 
-def swarm(ticks: int, warm: int, stage_dir: str = "") -> dict:
-    """One lockstep run of 4 robots: CPU per tick per process kind over the timed window."""
+def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False) -> dict:
+    """One lockstep run of 4 robots: CPU per tick per process kind over the timed window;
+    ``bound``: with :class:`BoundRobot` instead of the robots."""
     names = tuple(robot_name(i) for i in range(ROBOTS))
     plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=warm + ticks + 100), ROBOTS, 1,
                                         SwarmSettings(), until_converged=False))
+    if bound:
+        plan = replace(plan, robots=[ActorSpec(n, __file__) for n in names])
     if stage_dir:
         os.environ[stages.ENV] = stage_dir
     try:
@@ -141,17 +168,21 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=2500)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-stages", action="store_true", help="skip the run with the per-stage split")
+    ap.add_argument("--bound", action="store_true", help="also the robots' path with the rule and codec removed")
     ap.add_argument("--bare-pong", nargs=4)
     ns = ap.parse_args()
     if ns.bare_pong:
         endpoint, password, run, rounds = ns.bare_pong
         return bare_pong(endpoint, password, run, int(rounds))
-    runs, bares = [], []
+    runs, bares, bounds = [], [], []
     for _ in range(ns.repeat):
         with Launcher(f"bench-{uuid.uuid4().hex[:6]}", {"demo/0": [], "demo/1": []}, record=False) as launcher:
             bares.append(bare(launcher, ns.rounds))
         runs.append(swarm(ns.ticks, ns.warm))
+        if ns.bound:
+            bounds.append(swarm(ns.ticks, ns.warm, bound=True))
     out = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
+    out.update({f"bound_{key}": statistics.median(r[key] for r in bounds) for key in (bounds[0] if bounds else {})})
     out["bare_cpu_us_per_msg"] = statistics.median(b[0] for b in bares)
     out["bare_rtt_us"] = statistics.median(b[1] for b in bares)
     bare_ms = out["bare_cpu_us_per_msg"] / 1e3
@@ -165,4 +196,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    if "--name" in sys.argv:
+        sys.exit(run_actor(BoundRobot, parse_context()))
     main()

@@ -41,7 +41,7 @@ from bus.settings import SettingsError, from_params
 HEARTBEAT_S = 0.1
 PARENT_CHECK_S = 0.2
 log = logging.getLogger(__name__)
-_DATA, _LIVE = 0, 1
+DATA, LIVENESS = 0, 1  # the kinds of inbox items: a data sample, a liveliness change
 
 
 @dataclass(frozen=True)
@@ -162,8 +162,8 @@ class Actor:
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         if stages.ON:
-            return self._push((_DATA, str(sample.key_expr), sample.payload.to_bytes(), self._arrived(sample)))
-        self._push((_DATA, str(sample.key_expr), sample.payload.to_bytes()))
+            return self._push((DATA, str(sample.key_expr), sample.payload.to_bytes(), self._arrived(sample)))
+        self._push((DATA, str(sample.key_expr), sample.payload.to_bytes()))
 
     def _arrived(self, sample: zenoh.Sample) -> int:
         """(stages on) the hop's duration is recorded; returns the arrival time."""
@@ -173,7 +173,7 @@ class Actor:
         return arrived
 
     def _on_token(self, sample: zenoh.Sample) -> None:
-        self._push((_LIVE, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
+        self._push((LIVENESS, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
 
     # ---- event loop ---------------------------------------------------------------------
     def _drain(self) -> None:
@@ -192,7 +192,7 @@ class Actor:
             self.stop()
 
     def _handle(self, kind: int, key: str, value: Any, arrived: int = 0) -> None:
-        if kind == _LIVE:
+        if kind == LIVENESS:
             self.on_liveliness(self.keys.name_of(key), value)
             return
         if arrived:

@@ -128,7 +128,7 @@ class SwarmBatch:
                                                 self.obs.inbox, local)
         talking = self.world.talking
         self.brain = _frozen_where_silent(self.brain, new, talking)
-        outbox = replace(outbox, kind=np.where(talking, outbox.kind, Kind.NONE))
+        outbox = replace(outbox, kind=np.where(talking, outbox.kind, Kind.NONE.value))
         self.world, self.obs = world_tick(st.arena, self.arena, self.world, action, outbox, self.seeds, local,
                                           st.dead_mode)
         return np.where(talking, event, 0)
@@ -169,7 +169,7 @@ class SwarmBatch:
         self.brain = Brain(**{f.name: np.concatenate([getattr(self.brain, f.name), getattr(more, f.name)], axis=1)
                               for f in fields(Brain)})
         box = self.obs.inbox
-        inbox = Messages(pad(box.kind, Kind.NONE), pad(box.src, -1), pad(box.dst, -1), pad(box.fitness, 0.0),
+        inbox = Messages(pad(box.kind, Kind.NONE.value), pad(box.src, -1), pad(box.dst, -1), pad(box.fitness, 0.0),
                          pad(box.chrom, 0))
         self.obs = Observation(pad(self.obs.state, 0), pad(self.obs.forward, 0.0), inbox)
 

@@ -149,12 +149,20 @@ def place_robots(params: ArenaParams, arena: Arena, seed: int, ids, taken=()) ->
     return np.array(pos).reshape(-1, 2), np.array(heading)
 
 
-def _velocities(params: ArenaParams, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Forward speed (m/s) and turn rate (rad/s) of each table 2 action ``(B, N)``; STOPPED
-    (-1) indexes the last entry, zero."""
+@lru_cache(maxsize=16)
+def _action_table(params: ArenaParams) -> tuple[np.ndarray, np.ndarray]:
+    """Per table 2 action, its forward speed (m/s) and its turn direction (turn rate in units of
+    ``2 v / wheel_base``); index STOPPED (-1), the last entry, is zero."""
     v, turn = np.zeros(len(Action) + 1), np.zeros(len(Action) + 1)
-    v[Action.FORWARD], v[Action.BACKWARD] = params.speed, -params.speed
-    turn[Action.TURN_RIGHT], turn[Action.TURN_LEFT], turn[Action.BACKWARD] = -1.0, 1.0, -params.reverse_turn
+    v[Action.FORWARD.value], v[Action.BACKWARD.value] = params.speed, -params.speed
+    turn[Action.TURN_RIGHT.value], turn[Action.TURN_LEFT.value], turn[Action.BACKWARD.value] = \
+        -1.0, 1.0, -params.reverse_turn
+    return v, turn
+
+
+def _velocities(params: ArenaParams, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward speed (m/s) and turn rate (rad/s) of each action ``(B, N)``."""
+    v, turn = _action_table(params)
     return v[action], turn[action] * 2 * params.speed / params.wheel_base
 
 
@@ -391,9 +399,10 @@ def classify(params: ArenaParams, ranges: np.ndarray, jammed: np.ndarray) -> np.
     seen = ranges < ray_caps(params)
     left = (seen & _LEFT).any(axis=-1)
     right = (seen & _RIGHT).any(axis=-1)
-    state = np.where(left, State.LEFT_OBSTACLE, np.where(right, State.RIGHT_OBSTACLE, State.NO_OBSTACLE))
-    state = np.where((seen & _FRONT).any(axis=-1) | (left & right), State.FRONT_OBSTACLE, state)
-    return np.where(jammed, State.JAMMED, state).astype(np.int64)
+    state = np.where(left, State.LEFT_OBSTACLE.value,
+                     np.where(right, State.RIGHT_OBSTACLE.value, State.NO_OBSTACLE.value))
+    state = np.where((seen & _FRONT).any(axis=-1) | (left & right), State.FRONT_OBSTACLE.value, state)
+    return np.where(jammed, State.JAMMED.value, state).astype(np.int64)
 
 
 def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
@@ -410,13 +419,13 @@ def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarra
     near = _near_pairs(params, arena, pos, pairs)
     jammed = _jammed(params, pos, heading, near)
     rows, ranges = _ray_ranges(params, pos, heading, near)
-    state = np.full(jammed.shape, State.NO_OBSTACLE, dtype=np.int64)
+    state = np.full(jammed.shape, State.NO_OBSTACLE.value, dtype=np.int64)
     state[rows] = classify(params, ranges, jammed[rows])
     # Also where a wall jams beyond the rays' reach (jam_gap > the ranges).
-    state = np.where(jammed, State.JAMMED, state)
+    state = np.where(jammed, State.JAMMED.value, state)
     if params.miss_rate > 0:  # a missed echo: the IR sees nothing this cycle (contact still jams)
         miss = rng.uniform(seed, ids, tick, rng.Purpose.SENSE_MISS) < params.miss_rate
-        state = np.where(miss & ~jammed, State.NO_OBSTACLE, state)
+        state = np.where(miss & ~jammed, State.NO_OBSTACLE.value, state)
     if params.sense_noise > 0:
         flip = rng.uniform(seed, ids, tick, rng.Purpose.SENSE_NOISE) < params.sense_noise
         state = np.where(flip, rng.integers(len(State), seed, ids, tick, rng.Purpose.SENSE_STATE), state)

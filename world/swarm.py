@@ -89,13 +89,13 @@ def initial_state(params: ArenaParams, arena: Arena, seeds, n_slots: int, presen
 
 
 def deliver(outbox: Messages, links: Links) -> Messages:
-    """Inbox ``(B, N_receiver, M)``: the messages (kind not Kind.NONE) of the senders linked to each
+    """Inbox ``(B, N_receiver, M)``: the messages (kind not ``Kind.NONE``) of the senders linked to each
     receiver, NONE-padded; M is the largest number any receiver gets (at least 1).
 
     Compact rather than one column per sender: messages are few, and every robot-rule
     operation on the inbox costs in proportion to its size.
     """
-    sent = outbox.kind[links.b, links.sender] != Kind.NONE
+    sent = outbox.kind[links.b, links.sender] != Kind.NONE.value
     b, r, s = links.b[sent], links.receiver[sent], links.sender[sent]
     shape = outbox.kind.shape
     order = np.argsort(np.ravel_multi_index((b, r), shape), kind="stable")
