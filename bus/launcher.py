@@ -284,6 +284,10 @@ class Launcher:
         """Let a world held for an exact fault injection run on (see :mod:`world.clock`)."""
         self._session.put(self.keys.control("world"), encode(self.run, self.tick, "control", command="resume"))
 
+    def router_code(self) -> int | None:
+        """The router's exit code if it has ended, else None."""
+        return None if self._router is None else self._router.poll()
+
     def pid(self, name: str) -> int:
         """The process id of actor ``name``, or of the router for ``"router"``."""
         return self._router.pid if name == "router" else self.procs[name].pid

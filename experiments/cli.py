@@ -17,7 +17,7 @@ from pathlib import Path
 from bus.keys import check_actor_name, check_run_id
 from experiments import demo, humanoid, planar, registry, swarm, sweep
 from experiments.args import Parser, UsageError, argument_type, endpoint
-from experiments.runner import SIGNALS
+from experiments.runner import SIGNALS, RunFailed
 
 
 def cmd_replay(ns: argparse.Namespace) -> int:
@@ -104,6 +104,9 @@ def main(argv: list[str] | None = None) -> int:
         return ns.func(ns)
     except UsageError as err:
         parser.error(str(err))
+    except RunFailed as err:
+        sys.stderr.write(f"evomas: {err}\n")
+        return 1
     except KeyboardInterrupt:
         sys.stderr.write("evomas: interrupted; every process of the run was stopped\n")
         return 130

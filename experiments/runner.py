@@ -159,7 +159,7 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     exact = clock.mode == "lockstep"
     clock = replace(clock, summary_path=summary_path, hold=_holds(list(kills)) if exact else {})
     world = replace(world, settings=replace(world.settings, clock=clock))
-    started = time.monotonic()
+    started, failure = time.monotonic(), None
     try:
         with Launcher(run, topology, recordings, record, listen) as launcher:
             for spec in (world, *actors):
@@ -167,9 +167,39 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
             launcher.wait_alive([world.name, *(a.name for a in actors)])
             exits: dict[str, str] = {}
             code = _supervise(launcher, list(kills), progress, experiment, exact, exits)
-            if code != 0:
-                raise RuntimeError(f"world exited with {code}:\n{launcher.log_tail('world')}")
-        summary = json.loads(Path(summary_path).read_text())
+            failure = _infrastructure_fault(launcher, code)
+        text = Path(summary_path).read_text()
+        if failure:
+            kept = f"; the recording so far: {launcher.merged}" if launcher.merged else ""
+            raise RunFailed(f"run {run}: {failure}{kept}", json.loads(text) if text else None)
+        summary = json.loads(text)
     finally:
         os.unlink(summary_path)
     return RunResult(run, summary, launcher.merged, launcher.events, time.monotonic() - started, exits)
+
+
+class RunFailed(RuntimeError):
+    """The run's infrastructure failed (the router or the world): one line says which;
+    ``summary`` is the world's, if it could still write one."""
+
+    def __init__(self, message: str, summary: dict | None = None) -> None:
+        super().__init__(message)
+        self.summary = summary
+
+
+def _ended(code: int) -> str:
+    return f"signal {-code}" if code < 0 else f"exit code {code}"
+
+
+def _infrastructure_fault(launcher: Launcher, world_code: int) -> str | None:
+    """What failed, in one line, when the world did not end normally: the router (the world
+    then stops without declaring anyone dead) or the world itself."""
+    router = launcher.router_code()
+    if router is not None:
+        return f"the router ended ({_ended(router)}) at cycle {launcher.tick}: the bus is gone and the run stopped " \
+               "there; no actor was declared dead"
+    if world_code != 0:
+        last = launcher.log_tail("world", 1).strip()
+        return f"the world process ended ({_ended(world_code)}) at cycle {launcher.tick}" + \
+            (f"; its last log line: {last}" if last else "")
+    return None

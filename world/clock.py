@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +38,11 @@ PROGRESS_EVERY = 20  # ticks between progress reports to the launcher (holds rep
 
 
 CLOCKS = ("lockstep", "realtime")
+log = logging.getLogger(__name__)
+
+
+class BusLost(RuntimeError):
+    """The world's session lost the router: the run cannot go on."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +93,7 @@ class ClockedWorld(Actor):
         self.wall_s = 0.0
         self.hold = c.hold
         self._resumed = asyncio.Event()
+        self.bus_lost_at: int | None = None
 
     # ---- for subclasses -------------------------------------------------------------------
     def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
@@ -108,7 +115,7 @@ class ClockedWorld(Actor):
         """What the run reports at the end (written to ``ClockSettings.summary_path``)."""
         return {"ticks": self.tick, "late": self.late, "answers": self.answers,
                 "clock": self.clock, "wall_s": self.wall_s,
-                "dropped": dict(self.decode.dropped)}
+                "dropped": dict(self.decode.dropped), "bus_lost_at": self.bus_lost_at}
 
     # ---- actor hooks ----------------------------------------------------------------------
     async def on_start(self) -> None:
@@ -125,9 +132,23 @@ class ClockedWorld(Actor):
         if alive:
             self.live.add(name)
             return
+        if not self.bus_up():
+            return self._bus_lost()
         self.live.discard(name)
         self._answered(name)
         self.actor_died(name)
+
+    def bus_up(self) -> bool:
+        """True while the session is connected to the router. When the router goes, every
+        token goes with it: that is the bus failing, not the actors dying."""
+        return bool(list(self.session.info.routers_zid()))
+
+    def _bus_lost(self) -> None:
+        if self.bus_lost_at is None:
+            self.bus_lost_at = self.tick
+            log.error("the router is gone at tick %d: the run stops (no actor is declared dead)", self.tick)
+            self.error = BusLost(f"router lost at tick {self.tick}")
+            self.stop()
 
     def observe(self, name: str, key: str, msg: Message) -> None:
         """A message from a live actor on a key other than ``act`` (telemetry, heartbeat)."""

@@ -1,0 +1,74 @@
+"""Infrastructure faults are named for what they are: a lost router or world ends the run in one line."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from bus.keys import robot_name
+from experiments.runner import RunFailed, run_experiment
+from experiments.swarm import swarm_run
+from world.clock import ClockSettings
+from world.swarm_actor import SwarmWorldSettings
+
+pytestmark = pytest.mark.timeout(180)
+
+
+def router_pid(recordings) -> int | None:
+    found = subprocess.run(["pgrep", "-f", f"bus.router {recordings}"], capture_output=True, text=True).stdout.split()
+    return int(found[0]) if found else None
+
+
+def kill_when(find, after_s: float = 3.0) -> threading.Thread:
+    """SIGKILL the process ``find()`` names once it exists and ``after_s`` have passed."""
+    def go() -> None:
+        end = time.monotonic() + 60
+        while (pid := find()) is None and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(after_s)
+        if pid is not None:
+            os.kill(pid, signal.SIGKILL)
+    thread = threading.Thread(target=go, daemon=True)
+    thread.start()
+    return thread
+
+
+def three_robots():
+    names = tuple(robot_name(i) for i in range(3))
+    return swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=10**6), 3, 1, until_converged=False))
+
+
+def test_a_lost_router_stops_the_run_and_nobody_is_declared_dead(tmp_path):
+    rec = tmp_path / "rec"
+    plan = three_robots()
+    killer = kill_when(lambda: router_pid(rec.resolve()))
+    with pytest.raises(RunFailed, match="the router ended \\(signal 9\\)") as failed:
+        run_experiment("swarm", plan.topology, plan.world, plan.robots, recordings=rec, progress=False)
+    killer.join(10)
+    summary = failed.value.summary
+    assert summary["bus_lost_at"] is not None and summary["dead"] == [], "the bus failing is not the robots dying"
+    assert summary["ticks"] < 10**6 and "recording so far" in str(failed.value)
+    assert list(rec.iterdir()) == [rec / f"{str(failed.value).split()[1].rstrip(':')}.rrd"]  # merged, folder gone
+
+
+def test_a_lost_world_ends_the_cli_with_one_line_and_exit_code_1(tmp_path):
+    rec = tmp_path / "rec"
+
+    def world_pid() -> int | None:
+        pids = list(rec.glob("*/pids.json"))
+        return json.loads(pids[0].read_text()).get("world") if pids else None
+    killer = kill_when(world_pid)
+    argv = ["swarm", "--robots", "2", "--no-progress", "--no-until-converged", "--recordings", str(rec)]
+    out = subprocess.run([sys.executable, "-m", "experiments.cli", *argv], capture_output=True, text=True, timeout=120)
+    killer.join(10)
+    assert out.returncode == 1, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "the world process ended (signal 9)" in lines[0], out.stderr
+    assert "Traceback" not in out.stderr and [p.suffix for p in rec.iterdir()] == [".rrd"]
