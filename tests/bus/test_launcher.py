@@ -112,7 +112,12 @@ def test_sigint_to_the_cli_stops_every_process(recordings):
             pids_file = found[0] if found else None
             time.sleep(0.05)
         assert pids_file is not None
-        time.sleep(1.0)
+        # Interrupt a run that is going: once the world records (a busy machine may take
+        # seconds to start it; interrupted before any part exists, there is nothing to merge).
+        part = pids_file.parent / "world.rrd"
+        while time.monotonic() < deadline + 30 and not (part.exists() and part.stat().st_size > 0):
+            time.sleep(0.05)
+        time.sleep(0.5)
         children = [int(p) for p in __import__("json").loads(pids_file.read_text()).values()]
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
