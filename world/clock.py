@@ -34,6 +34,7 @@ from bus.codec import Message
 from bus.files import write_atomic
 
 START_TIMEOUT_S = 30.0
+BUS_GRACE_S = 0.1  # how long a vanished token waits before it counts as a death (see on_liveliness)
 PROGRESS_EVERY = 20  # ticks between progress reports to the launcher (holds report themselves)
 
 
@@ -94,6 +95,7 @@ class ClockedWorld(Actor):
         self.hold = c.hold
         self._resumed = asyncio.Event()
         self.bus_lost_at: int | None = None
+        self._dying: set[str] = set()
 
     # ---- for subclasses -------------------------------------------------------------------
     def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
@@ -130,8 +132,20 @@ class ClockedWorld(Actor):
 
     def on_liveliness(self, name: str, alive: bool) -> None:
         if alive:
+            self._dying.discard(name)
             self.live.add(name)
             return
+        # Judged a moment later: when the router goes, zenoh drops every token first and
+        # forgets the router only after some of those callbacks have run (seen here: 2 of 3
+        # robots declared dead before the session had no router left).
+        self._dying.add(name)
+        self._loop.call_later(BUS_GRACE_S, self._judge, name)
+
+    def _judge(self, name: str) -> None:
+        """A token went ``BUS_GRACE_S`` ago: the bus is gone, or the actor is dead."""
+        if name not in self._dying:
+            return
+        self._dying.discard(name)
         if not self.bus_up():
             return self._bus_lost()
         self.live.discard(name)

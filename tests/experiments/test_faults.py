@@ -26,14 +26,19 @@ def router_pid(recordings) -> int | None:
     return int(found[0]) if found else None
 
 
-def kill_when(find, after_s: float = 3.0) -> threading.Thread:
-    """SIGKILL the process ``find()`` names once it exists and ``after_s`` have passed."""
+def ticking(rec) -> bool:
+    """The run's world has been ticking for a while: its recording part holds more than the
+    static arena (a busy machine may take seconds to start a run)."""
+    return any(part.stat().st_size > 60_000 for part in rec.glob("*/world.rrd"))
+
+
+def kill_when(find, rec) -> threading.Thread:
+    """SIGKILL the process ``find()`` names once the run in ``rec`` is ticking."""
     def go() -> None:
-        end = time.monotonic() + 60
-        while (pid := find()) is None and time.monotonic() < end:
+        end = time.monotonic() + 90
+        while not ticking(rec) and time.monotonic() < end:
             time.sleep(0.05)
-        time.sleep(after_s)
-        if pid is not None:
+        if (pid := find()) is not None:
             os.kill(pid, signal.SIGKILL)
     thread = threading.Thread(target=go, daemon=True)
     thread.start()
@@ -48,7 +53,7 @@ def three_robots():
 def test_a_lost_router_stops_the_run_and_nobody_is_declared_dead(tmp_path):
     rec = tmp_path / "rec"
     plan = three_robots()
-    killer = kill_when(lambda: router_pid(rec.resolve()))
+    killer = kill_when(lambda: router_pid(rec.resolve()), rec)
     with pytest.raises(RunFailed, match="the router ended \\(signal 9\\)") as failed:
         run_experiment("swarm", plan.topology, plan.world, plan.robots, recordings=rec, progress=False)
     killer.join(10)
@@ -64,7 +69,7 @@ def test_a_lost_world_ends_the_cli_with_one_line_and_exit_code_1(tmp_path):
     def world_pid() -> int | None:
         pids = list(rec.glob("*/pids.json"))
         return json.loads(pids[0].read_text()).get("world") if pids else None
-    killer = kill_when(world_pid)
+    killer = kill_when(world_pid, rec)
     argv = ["swarm", "--robots", "2", "--no-progress", "--no-until-converged", "--recordings", str(rec)]
     out = subprocess.run([sys.executable, "-m", "experiments.cli", *argv], capture_output=True, text=True, timeout=120)
     killer.join(10)
