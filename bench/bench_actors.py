@@ -103,13 +103,13 @@ class BoundRobot(Actor):
     world takes an action only for the tick it is at."""
 
     async def on_start(self) -> None:
-        self.subscribe(self.keys.sense(self.name))
-        self.key = self.keys.act(self.name)
+        self.sense_key, self.act_key = self.keys.sense(self.name), self.keys.act(self.name)
+        self.subscribe(self.sense_key)
 
     def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
-        if kind != DATA or key != self.key.replace("/act", "/sense"):
+        if kind != DATA or key != self.sense_key:
             return super()._handle(kind, key, value, arrived)
-        self.publish(self.key, "robot_act", msgpack.unpackb(value)["tick"], action=0, out_kind=0, out_dst=-1,
+        self.publish(self.act_key, "robot_act", msgpack.unpackb(value)["tick"], action=0, out_kind=0, out_dst=-1,
                      out_fitness=0.0, out_chrom=CHROM)
 
 
