@@ -19,16 +19,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
+import tempfile
 import time
+import uuid
+from pathlib import Path
 
 import numpy as np
+from bench_actors import bare
 
 from agents import joint_rule as jr
 from agents.coefficients import Coefficients
 from agents.joint_rule import ReachParams
 from agents.joint_tree import BodySpec, hrp2_tree, wave_depth
+from bus import stages
+from bus.launcher import Launcher
 from experiments import registry
 from experiments.cli import build_parser
 from experiments.humanoid import body_world, run_body
@@ -54,6 +61,27 @@ def actor_cycles_per_s(ticks: int) -> float:
     world = body_world(ns, BodySpec(), ReachParams(), TargetPath("fixed", ns.target))
     s = run_body("bench-humanoid", Coefficients.uniform(hrp2_tree().agents), world, ns).summary
     return s["ticks"] / s["wall_s"]
+
+
+def wave_stages(ticks: int) -> dict[str, float]:
+    """The 22-joint lockstep run with ``EVOMAS_STAGES`` on: the p50/p99 of one hop of the wave
+    (a neighbour's put to the joint's callback, median over the joints), the messages delivered
+    to the joints and to the world per tick, and a bare zenoh-python hop (half its round trip)
+    through a router measured just before."""
+    with Launcher(f"bench-{uuid.uuid4().hex[:6]}", {"demo/0": [], "demo/1": []}, record=False) as launcher:
+        _, bare_rtt = bare(launcher, 1000)
+    with tempfile.TemporaryDirectory() as folder:
+        os.environ[stages.ENV] = folder
+        try:
+            actor_cycles_per_s(ticks)
+        finally:
+            os.environ.pop(stages.ENV)
+        tables = {p.stem: json.loads(p.read_text()) for p in Path(folder).glob("*.json")}
+    joints = [t for name, t in tables.items() if name.startswith("joint-")]
+    return {"hop_p50_us": statistics.median(t["hop"]["p50_us"] for t in joints),
+            "hop_p99_us": statistics.median(t["hop"]["p99_us"] for t in joints), "bare_hop_us": bare_rtt / 2,
+            "deliveries_per_tick": sum(t["queue"]["n"] for t in joints) / ticks,
+            "world_deliveries_per_tick": tables["world"]["queue"]["n"] / ticks}
 
 
 def kernel_us(batch: int, cycles: int) -> float:
@@ -116,6 +144,7 @@ def main() -> None:
         print(json.dumps({k: round(v, 4) for k, v in runs[-1].items()}), file=sys.stderr)
     median = {k: round(statistics.median(r[k] for r in runs), 4) for k in runs[0]}
     median["wave_depth"] = wave_depth(hrp2_tree())
+    median.update({k: round(v, 2) for k, v in wave_stages(args.ticks).items()})
     median["kernel_ratio_to_20us"] = round(20 / median["kernel_us_per_robot_cycle"], 3)
     median["agent_cycle_ratio_to_matlab_0.68ms"] = round(0.68 / median["agent_cycle_ms"], 3)
     print(json.dumps(median))
