@@ -198,8 +198,10 @@ class Actor:
         if arrived:
             return self._handle_timed(key, value, arrived)
         msg = self.decode(value, key)
-        if msg is None:
-            return
+        if msg is not None:
+            self._dispatch(key, msg)
+
+    def _dispatch(self, key: str, msg: Message) -> None:
         if msg.type == "control" and key == self.keys.control(self.name):
             self._on_control(msg)
         else:
@@ -214,10 +216,8 @@ class Actor:
         self.stages.add("decode", decoded - start)
         if msg is None:
             return
-        if msg.type == "control" and key == self.keys.control(self.name):
-            return self._on_control(msg)
         io = self.stages.io_ns
-        self.on_message(key, msg)
+        self._dispatch(key, msg)
         handled = stages.now() - decoded
         self.stages.add("handle", handled)
         self.stages.add("rule", handled - (self.stages.io_ns - io))

@@ -87,5 +87,6 @@ def rollout(h: Humanoid, q0: np.ndarray, targets: Targets, alpha_target: np.ndar
             break
     out = Rollout(totals)
     if trace:
-        out.q, out.hand = path.arrays()["q"], path.arrays()["hand"]
+        arrays = path.arrays()
+        out.q, out.hand = arrays["q"], arrays["hand"]
     return out

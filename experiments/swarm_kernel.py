@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from agents.robot_rule import Brain, Messages, new_brains, robot_step
+from agents.swarm_ops import is_optimal
 from agents.tables import Kind
 from world.arena import make_arena
 from world.swarm import (
@@ -175,7 +176,7 @@ class SwarmBatch:
 
     def converged(self) -> np.ndarray:
         """(runs,) the stop rule (:func:`world.swarm.converged`) holds."""
-        return converged(self.brain.chrom, self.world.talking)
+        return converged(is_optimal(self.brain.chrom), self.world.talking)
 
     def kill(self, run: int, robot: int) -> None:
         """Robot ``robot`` of original run ``run`` dies (if that run is still active)."""

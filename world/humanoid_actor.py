@@ -119,7 +119,8 @@ class BodyWorld(ClockedWorld):
                                  self.settings.reach.reached)
         self.now = after
         self.record.tick(tick, after, target, float(stability_gamma(self.tree, after.com)[0]), float(energy[0]))
-        self.trace.add(q=self.q[0], hand=after.hand[0])
+        if self.settings.trace_path:
+            self.trace.add(q=self.q[0], hand=after.hand[0])
         if not was_reached and self.totals.reached_at[0] >= 0:
             self.record.event(tick, f"reached after {tick + 1} cycles")
 

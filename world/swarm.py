@@ -15,7 +15,6 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from agents.robot_rule import Messages, RobotParams
-from agents.swarm_ops import is_optimal
 from agents.tables import STOPPED, Kind
 from world.arena import (
     Arena,
@@ -151,10 +150,11 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
     return s, Observation(state, forward, deliver(outbox, links))
 
 
-def converged(chrom: np.ndarray, talking: np.ndarray) -> np.ndarray:
+def converged(optimal: np.ndarray, talking: np.ndarray) -> np.ndarray:
     """(B,) the stop rule of figure 4: every live robot carries one of the two optima of table 3
-    (and some robot lives); ``chrom (B, N, 5)``, ``talking (B, N)``."""
-    return (is_optimal(chrom) | ~talking).all(axis=-1) & talking.any(axis=-1)
+    (and some robot lives); ``optimal`` (:func:`agents.swarm_ops.is_optimal` of the
+    chromosomes) and ``talking`` are ``(B, N)``."""
+    return (optimal | ~talking).all(axis=-1) & talking.any(axis=-1)
 
 
 class SwarmTrace(Trace):

@@ -157,7 +157,7 @@ class SwarmWorld(ClockedWorld):
         live = self.state.talking[0]
         self.explored = mark_explored(self.arena_params, self.explored, self.state.pos[0], self.state.solid[0])
         optimal = is_optimal(self.chrom) & live
-        if self.converged_at is None and converged(self.chrom[None], live[None])[0]:
+        if self.converged_at is None and converged(optimal[None], live[None])[0]:
             self.converged_at = tick + 1
             self.record.event(tick, f"converged: every live robot carries an optimum after {tick + 1} cycles")
         self.record.tick(tick, self.state, self.chrom, self.fitness, self.event, self.partner, optimal, self.explored)
