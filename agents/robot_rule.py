@@ -28,15 +28,26 @@ over would never mutate. A crossover or a mutation resets eq. 1.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields
 
 import numpy as np
+from numba import njit
 
 from agents import rng
-from agents.swarm_ops import crossover, initial_chromosomes, mutate, mutation_probability, update_fitness
+from agents.swarm_ops import (
+    CROSSOVER_MODES,
+    crossover_one,
+    fitness_one,
+    initial_chromosomes,
+    mutate_one,
+    mutation_one,
+)
 from agents.tables import N_WORDS, Event, Kind
 
-_NO_ID = np.iinfo(np.int64).max
+_BEACON, _PROPOSE, _ACCEPT = Kind.BEACON.value, Kind.PROPOSE.value, Kind.ACCEPT.value
+_ACCEPTED, _CROSSED, _MUTATED, _ABORTED = (e.value for e in (Event.ACCEPTED, Event.CROSSED, Event.MUTATED,
+                                                             Event.ABORTED))
+_MUTATE_P = int(rng.Purpose.MUTATE_P)
 
 
 @dataclass(frozen=True)
@@ -52,6 +63,15 @@ class RobotParams:
     handshake_timeout: int = 4      # cycles a proposer waits for the accept
     crossover_mode: str = "uniform"  # or "copy" (whole-chromosome ablation)
     init: str = "random"            # or "forward"
+
+    def __post_init__(self) -> None:
+        if self.crossover_mode not in CROSSOVER_MODES:
+            raise ValueError(f"crossover mode {self.crossover_mode!r}: expected one of {', '.join(CROSSOVER_MODES)}")
+
+    def core(self) -> tuple:
+        """The settings as the compiled rule takes them."""
+        return (self.refractory, self.mutation_period, self.evaluation, self.p_min, self.k, self.r_max,
+                self.handshake_timeout, self.crossover_mode == "copy")
 
 
 @dataclass(frozen=True)
@@ -102,95 +122,8 @@ def new_brains(params: RobotParams, seed, ids: np.ndarray) -> Brain:
     return Brain(ids, seed, chrom, np.zeros(ids.shape), z, z, z, z, z - 1, z, z, z)
 
 
-def _pick(mask: np.ndarray, inbox: Messages) -> tuple[np.ndarray, np.ndarray]:
-    """Per robot: does any message match, and the index of the matching one with lowest src."""
-    src = np.where(mask, inbox.src, _NO_ID)
-    return mask.any(axis=-1), np.argmin(src, axis=-1)
-
-
-def _at(idx: np.ndarray) -> tuple:
-    """Index tuple selecting message ``idx[b]`` of each robot b (works on broadcast views)."""
-    return (*np.indices(idx.shape, sparse=True), idx)
-
-
-def _changed(brain: Brain, changed: np.ndarray, make_chrom) -> Brain:
-    """Apply a crossover or mutation where ``changed``.
-
-    The refractory clock restarts at every operation; eq. 1 and the evaluation clock restart
-    only where the chromosome really changed: two identical robots that cross over keep the
-    same policy, and resetting its estimate would let such a pair (stuck side by side) cross
-    every refractory period and never mutate. ``make_chrom(rows)`` builds the new chromosomes
-    of those rows only: most cycles change nobody, and the draws are keyed per robot, so
-    computing just these rows is exact.
-    """
-    rows = np.nonzero(changed)
-    if not len(rows[0]):
-        return brain
-    chrom = brain.chrom.copy()
-    chrom[rows] = make_chrom(rows)
-    new = np.zeros(changed.shape, dtype=bool)
-    new[rows] = (chrom[rows] != brain.chrom[rows]).any(axis=-1)
-    return replace(brain, chrom=chrom, fitness=np.where(new, 0.0, brain.fitness), steps=np.where(new, 0, brain.steps),
-                   since=np.where(new, 0, brain.since), since_cross=np.where(changed, 0, brain.since_cross))
-
-
-def _crossing(p: RobotParams, b: Brain, their: np.ndarray, r_their: np.ndarray, tick: np.ndarray):
-    return lambda rows: crossover(b.chrom[rows], their[rows], b.fitness[rows], r_their[rows], b.seed[rows],
-                                  b.ids[rows], tick[rows], p.crossover_mode)
-
-
-def _finish_handshakes(p: RobotParams, b: Brain, inbox: Messages, tick: np.ndarray
-                       ) -> tuple[Brain, np.ndarray, np.ndarray]:
-    """Proposers: apply the crossover on ACCEPT from the partner, or abort at the timeout."""
-    waiting = b.partner >= 0
-    if not waiting.any():
-        return b, waiting, waiting
-    mask = waiting[..., None] & (inbox.kind == Kind.ACCEPT.value) & (inbox.dst == b.ids[..., None]) \
-        & (inbox.src == b.partner[..., None])
-    got, idx = _pick(mask, inbox)
-    at = _at(idx)
-    their, r_their = inbox.chrom[at], inbox.fitness[at]
-    timer = np.where(waiting & ~got, b.timer - 1, 0)
-    aborted = waiting & ~got & (timer <= 0)
-    b = _changed(b, got, _crossing(p, b, their, r_their, tick))
-    done = got | aborted
-    b = replace(b, partner=np.where(done, -1, b.partner), timer=np.where(done, 0, timer),
-                crossovers=b.crossovers + got)
-    return b, got, aborted
-
-
-def _answer_or_propose(p: RobotParams, b: Brain, inbox: Messages, tick: np.ndarray, free: np.ndarray):
-    """Free robots: accept the lowest proposer, else propose to the lowest higher beacon, else beacon."""
-    if not free.any():
-        return b, Messages(np.zeros_like(b.ids), np.full_like(b.ids, -1), np.full_like(b.ids, -1), b.fitness.copy(),
-                           b.chrom.copy()), free
-    me = b.ids[..., None]
-    got_prop, i_prop = _pick(free[..., None] & (inbox.kind == Kind.PROPOSE.value) & (inbox.dst == me), inbox)
-    at = _at(i_prop)
-    prop_src, prop_chrom, prop_r = inbox.src[at], inbox.chrom[at], inbox.fitness[at]
-    accept = free & got_prop
-    heard, i_beacon = _pick(free[..., None] & (inbox.kind == Kind.BEACON.value) & (inbox.src > me), inbox)
-    propose = free & ~accept & heard
-    beacon_src = inbox.src[_at(i_beacon)]
-    kind = np.where(accept, Kind.ACCEPT.value,
-                    np.where(propose, Kind.PROPOSE.value, np.where(free, Kind.BEACON.value, Kind.NONE.value)))
-    dst = np.where(accept, prop_src, np.where(propose, beacon_src, -1))
-    outbox = Messages(kind, np.where(kind != Kind.NONE.value, b.ids, -1), dst, b.fitness.copy(), b.chrom.copy())
-    b = _changed(b, accept, _crossing(p, b, prop_chrom, prop_r, tick))
-    b = replace(b, partner=np.where(propose, beacon_src, b.partner),
-                timer=np.where(propose, p.handshake_timeout, b.timer), crossovers=b.crossovers + accept)
-    return b, outbox, accept
-
-
-def _mutations(p: RobotParams, b: Brain, tick: np.ndarray, eligible: np.ndarray) -> tuple[Brain, np.ndarray]:
-    chance = np.nonzero(eligible & (b.since_mutation >= p.mutation_period) & (b.since >= p.evaluation))
-    if not len(chance[0]):
-        return b, np.zeros(b.ids.shape, dtype=bool)
-    draw = rng.uniform(b.seed[chance], b.ids[chance], tick[chance], rng.Purpose.MUTATE_P)
-    hit = np.zeros(b.ids.shape, dtype=bool)
-    hit[chance] = draw < mutation_probability(b.fitness[chance], p.r_max, p.p_min, p.k) / p.mutation_period
-    b = _changed(b, hit, lambda rows: mutate(b.chrom[rows], b.seed[rows], b.ids[rows], tick[rows]))
-    return replace(b, mutations=b.mutations + hit, since_mutation=np.where(hit, 0, b.since_mutation)), hit
+_BRAIN = tuple(f.name for f in fields(Brain))
+_BOX = tuple(f.name for f in fields(Messages))
 
 
 def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np.ndarray, inbox: Messages,
@@ -202,17 +135,105 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     ``(B, M)``. ``tick``: an int, or per robot (anything that broadcasts to ``B``): the
     batch kernel keeps runs that started at different times in one batch. Returns the new
     brains, the action ``(B,)`` (table 2 index), the outbox ``(B,)`` and the event code
-    ``(B,)`` (:class:`agents.tables.Event`).
+    ``(B,)`` (:class:`agents.tables.Event`). The inputs are never modified.
     """
-    tick = np.broadcast_to(np.asarray(tick, dtype=np.int64), brain.ids.shape)
-    fitness, steps = update_fitness(brain.fitness, brain.steps, forward)
-    b = replace(brain, fitness=fitness, steps=steps, since=brain.since + 1, since_cross=brain.since_cross + 1,
-                since_mutation=brain.since_mutation + 1)
-    b, crossed, aborted = _finish_handshakes(params, b, inbox, tick)
-    free = (b.partner < 0) & ~crossed & (b.since_cross >= params.refractory)
-    b, outbox, accepted = _answer_or_propose(params, b, inbox, tick, free)
-    b, mutated = _mutations(params, b, tick, (b.partner < 0) & ~crossed & ~accepted)
-    event = np.where(accepted, Event.ACCEPTED.value, np.where(crossed, Event.CROSSED.value, np.where(
-        mutated, Event.MUTATED.value, np.where(aborted, Event.ABORTED.value, Event.NONE.value))))
-    action = np.take_along_axis(b.chrom, state[..., None], axis=-1)[..., 0]
-    return b, action, outbox, event
+    shape = brain.ids.shape
+    rows = int(np.prod(shape))
+
+    def flat(a: np.ndarray, tail: tuple = ()) -> np.ndarray:
+        return np.ascontiguousarray(a).reshape((rows, *tail))
+    m = inbox.kind.shape[-1]
+    new = [flat(getattr(brain, n), (N_WORDS,) if n == "chrom" else ()).copy() for n in _BRAIN]
+    box = [flat(getattr(inbox, n), (m, N_WORDS) if n == "chrom" else (m,)) for n in _BOX]
+    ticks = flat(np.broadcast_to(np.asarray(tick, dtype=np.int64), shape))
+    action, out, event = _step_rows(*new, flat(np.asarray(state, np.int64)), flat(np.asarray(forward, float)),
+                                    *box, ticks, *params.core())
+    back = {n: a.reshape(shape + a.shape[1:]) for n, a in zip(_BRAIN, new, strict=True)}
+    outbox = Messages(*(a.reshape(shape + a.shape[1:]) for a in out))
+    return Brain(**back), action.reshape(shape), outbox, event.reshape(shape)
+
+
+@njit(cache=True)
+def _lowest(kind, src, dst, want: int, to: int, above: int) -> int:
+    """Index of the message of kind ``want`` (to ``to`` unless -1, from a source above
+    ``above``) with the lowest source, or -1."""
+    best = -1
+    for k in range(kind.size):
+        if kind[k] == want and (to < 0 or dst[k] == to) and src[k] > above and (best < 0 or src[k] < src[best]):
+            best = k
+    return best
+
+
+@njit(cache=True)
+def _change(r, chrom, fitness, steps, since, since_cross, child) -> None:
+    """Robot ``r`` takes the chromosome ``child (5,)``. The refractory clock restarts at every
+    operation; eq. 1 and the evaluation clock restart only where the chromosome really
+    changed: two identical robots that cross over keep the same policy, and resetting its
+    estimate would let such a pair (stuck side by side) cross every refractory period and
+    never mutate."""
+    since_cross[r] = 0
+    if (child != chrom[r]).any():
+        chrom[r] = child
+        fitness[r], steps[r], since[r] = 0.0, 0, 0
+
+
+@njit(cache=True)
+def _step_rows(ids, seed, chrom, fitness, steps, since, since_cross, since_mutation, partner, timer, crossovers,
+               mutations, state, forward, in_kind, in_src, in_dst, in_fitness, in_chrom, tick,
+               refractory, period, evaluation, p_min, k, r_max, timeout, copy):
+    """The rule for rows ``R`` of robots, in place on the brain's (copied) arrays; returns the
+    actions, the outbox (kind, src, dst, fitness, chrom) and the events."""
+    n = ids.size
+    action, event = np.empty(n, np.int64), np.zeros(n, np.int64)
+    out_kind, out_src, out_dst = np.zeros(n, np.int64), np.full(n, -1), np.full(n, -1)
+    out_fitness, out_chrom = np.empty(n), np.empty((n, N_WORDS), np.int64)
+    child = np.empty(N_WORDS, np.int64)
+    for r in range(n):
+        me, kinds, srcs, dsts = ids[r], in_kind[r], in_src[r], in_dst[r]
+        fitness[r], steps[r] = fitness_one(fitness[r], steps[r], forward[r])
+        since[r] += 1
+        since_cross[r] += 1
+        since_mutation[r] += 1
+        crossed = aborted = accepted = mutated = False
+        if partner[r] >= 0:  # a proposer: crossover on the partner's ACCEPT, or abort at the timeout
+            got = _lowest(kinds, srcs, dsts, _ACCEPT, me, partner[r] - 1)
+            crossed = got >= 0 and srcs[got] == partner[r]
+            if crossed:
+                crossover_one(chrom[r], in_chrom[r, got], fitness[r], in_fitness[r, got], seed[r], me, tick[r], copy,
+                              child)
+                _change(r, chrom, fitness, steps, since, since_cross, child)
+                crossovers[r] += 1
+            timer[r] = 0 if crossed else timer[r] - 1
+            aborted = not crossed and timer[r] <= 0
+            if crossed or aborted:
+                partner[r], timer[r] = -1, 0
+        out_fitness[r] = fitness[r]
+        out_chrom[r] = chrom[r]
+        if partner[r] < 0 and not crossed and since_cross[r] >= refractory:  # free: accept, propose or beacon
+            proposal = _lowest(kinds, srcs, dsts, _PROPOSE, me, -2)
+            beacon = _lowest(kinds, srcs, dsts, _BEACON, -1, me)
+            out_src[r] = me
+            if proposal >= 0:
+                accepted = True
+                out_kind[r], out_dst[r] = _ACCEPT, srcs[proposal]
+                crossover_one(chrom[r], in_chrom[r, proposal], fitness[r], in_fitness[r, proposal], seed[r], me,
+                              tick[r], copy, child)
+                _change(r, chrom, fitness, steps, since, since_cross, child)
+                crossovers[r] += 1
+            elif beacon >= 0:
+                out_kind[r], out_dst[r] = _PROPOSE, srcs[beacon]
+                partner[r], timer[r] = srcs[beacon], timeout
+            else:
+                out_kind[r] = _BEACON
+        if partner[r] < 0 and not crossed and not accepted and since_mutation[r] >= period and since[r] >= evaluation:
+            draw = rng.draw_uniform(seed[r], me, tick[r], _MUTATE_P, 0)
+            mutated = draw < mutation_one(fitness[r], r_max, p_min, k) / period
+            if mutated:
+                mutate_one(chrom[r], seed[r], me, tick[r], child)
+                _change(r, chrom, fitness, steps, since, since_cross, child)
+                mutations[r] += 1
+                since_mutation[r] = 0
+        event[r] = _ACCEPTED if accepted else _CROSSED if crossed else _MUTATED if mutated else \
+            _ABORTED if aborted else 0
+        action[r] = chrom[r, state[r]]
+    return action, (out_kind, out_src, out_dst, out_fitness, out_chrom), event

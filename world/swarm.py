@@ -15,20 +15,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from agents.robot_rule import Messages, RobotParams
-from agents.tables import STOPPED, Kind
-from world.arena import (
-    Arena,
-    ArenaParams,
-    Links,
-    Pairs,
-    closing_distance,
-    ir_links,
-    move,
-    place_robots,
-    robot_pairs,
-    sense,
-    sensing_radius,
-)
+from agents.tables import STOPPED
+from world.arena import Arena, ArenaParams, Links, ir_links, move, place_robots, sense
+from world.arena_core import deliver_core
 from world.trace import Trace
 
 DEAD_MODES = ("obstacle", "broken", "removed")
@@ -94,31 +83,14 @@ def deliver(outbox: Messages, links: Links) -> Messages:
     Compact rather than one column per sender: messages are few, and every robot-rule
     operation on the inbox costs in proportion to its size.
     """
-    sent = outbox.kind[links.b, links.sender] != Kind.NONE.value
-    b, r, s = links.b[sent], links.receiver[sent], links.sender[sent]
-    shape = outbox.kind.shape
-    order = np.argsort(np.ravel_multi_index((b, r), shape), kind="stable")
-    b, r, s = b[order], r[order], s[order]
-    slot = _rank_in_group(b * shape[1] + r)
-    m = int(slot.max()) + 1 if len(slot) else 1
-    inbox = Messages.empty(shape + (m,))
-    for name in ("kind", "src", "dst", "fitness", "chrom"):
-        getattr(inbox, name)[b, r, slot] = getattr(outbox, name)[b, s]
-    return inbox
+    return Messages(*deliver_core(outbox.kind, outbox.src, outbox.dst, outbox.fitness, outbox.chrom, links.b,
+                                  links.receiver, links.sender))
 
 
-def _rank_in_group(keys: np.ndarray) -> np.ndarray:
-    """(L,) position of each entry among the equal ``keys`` before it (``keys`` sorted)."""
-    first = np.r_[True, keys[1:] != keys[:-1]] if len(keys) else np.zeros(0, bool)
-    start = np.maximum.accumulate(np.where(first, np.arange(len(keys)), 0))
-    return np.arange(len(keys)) - start
-
-
-def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick,
-              pairs: Pairs | None = None) -> tuple[np.ndarray, np.ndarray]:
+def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick) -> tuple[np.ndarray, np.ndarray]:
     """Table 1 readings and contact masks for every slot at ``tick`` (noise keyed by run seed, robot, tick)."""
     ids = np.arange(s.pos.shape[1])[None]
-    return sense(params, arena, s.pos, s.heading, s.solid, np.asarray(seeds)[:, None], ids, tick, pairs)
+    return sense(params, arena, s.pos, s.heading, s.solid, np.asarray(seeds)[:, None], ids, tick)
 
 
 def first_observation(params: ArenaParams, arena: Arena, s: SwarmState, seeds) -> Observation:
@@ -138,15 +110,11 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
                seeds, tick: int, dead_mode: str = "obstacle") -> tuple[SwarmState, Observation]:
     """Move with the actions of tick t, then sense and deliver for tick t+1."""
     act = effective_actions(s, actions, dead_mode)
-    # One list of robot pairs per tick: taken at the old places, wide enough for what the
-    # robots can close in one cycle; it serves the collisions, then the sensing and IR links.
-    around = robot_pairs(s.pos, s.solid, sensing_radius(params) + closing_distance(params))
-    pos, heading, forward = move(params, arena, s.pos, s.heading, s.solid, act, s.jammed, around)
+    pos, heading, forward = move(params, arena, s.pos, s.heading, s.solid, act, s.jammed)
     s = replace(s, pos=pos, heading=heading, last_action=np.where(s.talking, actions, s.last_action))
-    pairs = around.moved(pos, sensing_radius(params))
-    state, jammed = sense_all(params, arena, s, seeds, tick + 1, pairs)
+    state, jammed = sense_all(params, arena, s, seeds, tick + 1)
     s = replace(s, jammed=jammed)
-    links = ir_links(params, arena, pos, s.talking, pairs)
+    links = ir_links(params, arena, pos, s.talking)
     return s, Observation(state, forward, deliver(outbox, links))
 
 
