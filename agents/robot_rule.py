@@ -145,7 +145,7 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     m = inbox.kind.shape[-1]
     new = [flat(getattr(brain, n), (N_WORDS,) if n == "chrom" else ()).copy() for n in _BRAIN]
     box = [flat(getattr(inbox, n), (m, N_WORDS) if n == "chrom" else (m,)) for n in _BOX]
-    ticks = flat(np.broadcast_to(np.asarray(tick, dtype=np.int64), shape))
+    ticks = np.array(np.broadcast_to(np.asarray(tick, dtype=np.int64), shape)).reshape(rows)  # one array type
     action, out, event = _step_rows(*new, flat(np.asarray(state, np.int64)), flat(np.asarray(forward, float)),
                                     *box, ticks, *params.core())
     back = {n: a.reshape(shape + a.shape[1:]) for n, a in zip(_BRAIN, new, strict=True)}

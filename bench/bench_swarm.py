@@ -2,14 +2,19 @@
 
 - ``realtime_factor_N``: a lockstep run of N robot processes for ``--ticks`` cycles;
   (cycles x 15 ms) / wall time of the world's tick loop (the baseline is real time itself).
-- ``late_fraction_16``: the realtime clock at 15 ms with 16 robot processes; late actions /
-  (cycles x robots).
+- ``late_fraction_16``, ``late_fraction_32``: the realtime clock at 15 ms with 16 (32) robot
+  processes; late actions / (cycles x robots).
+- ``launch_s_4``: seconds from the run's start to the world's first tick with 4 robots
+  (processes started, compiled cores loaded from the cache, every actor alive).
 - ``kernel_robot_steps_per_s``: the batch kernel's stepping (``--runs`` runs of ``--kernel-robots``
   robots, default 500 x 10), set-up excluded; ``kernel_ratio`` is that over the 1 M/s target.
   ``kernel_robot_steps_per_s_30``: ``--runs / 5`` runs of 30 robots (robot-robot sensing and
   collisions grow with the group, so big groups step slower). Both after ``WARM_TICKS`` untimed cycles.
-- ``kernel_call_ms``: ms per cycle of a batch holding one 2-robot run (numpy's per-call cost,
-  which the sweep's ``CALL_SLOTS`` stands for).
+- ``kernel_call_ms``: ms per cycle of a batch holding one 2-robot run (the fixed cost of a
+  cycle, which the sweep's ``CALL_SLOTS`` stands for).
+- ``mesa_robot_steps_per_s``: the same arena and 10 robots in Mesa (``mesa_swarm.py``, needs
+  ``pip install -e '.[bench]'``; null without it), stepped in the same run, and
+  ``kernel_vs_mesa``, the kernel's rate over it.
 
 Usage: ``python bench/bench_swarm.py [--ticks 2000] [--kernel-only]``; the last line is JSON.
 Medians of ``--repeat`` runs.
@@ -27,7 +32,7 @@ from tempfile import TemporaryDirectory
 import numpy as np
 
 from bus.keys import robot_name
-from experiments.runner import run_experiment
+from experiments.runner import RunResult, run_experiment
 from experiments.swarm import swarm_run
 from experiments.swarm_kernel import SwarmBatch
 from world.clock import ClockSettings
@@ -39,24 +44,29 @@ CYCLE_S = 0.015
 WARM_TICKS = 600
 
 
-def actor_run(n: int, ticks: int, clock: str, record: bool) -> dict:
+def actor_run(n: int, ticks: int, clock: str, record: bool) -> RunResult:
     names = tuple(robot_name(i) for i in range(n))
     plan = swarm_run(SwarmWorldSettings(ClockSettings(names, clock, CYCLE_S, max_ticks=ticks), n, 1, SETTINGS,
                                         until_converged=False))
     with TemporaryDirectory() as tmp:
         result = run_experiment("bench", plan.topology, plan.world, plan.robots, recordings=Path(tmp), record=record,
                                 progress=False)
-    return result.summary
+    return result
 
 
 def realtime_factor(n: int, ticks: int, record: bool) -> float:
-    s = actor_run(n, ticks, "lockstep", record)
+    s = actor_run(n, ticks, "lockstep", record).summary
     return s["ticks"] * CYCLE_S / s["wall_s"]
 
 
 def late_fraction(n: int, ticks: int) -> float:
-    s = actor_run(n, ticks, "realtime", False)
+    s = actor_run(n, ticks, "realtime", False).summary
     return s["late"] / (s["ticks"] * n)
+
+
+def launch_s(n: int) -> float:
+    """Seconds from the run's start to the world's first tick, ``n`` robot processes."""
+    return actor_run(n, 10, "lockstep", False).launch_s
 
 
 def _stepped_s(runs: int, robots: int, ticks: int, warm: int = WARM_TICKS) -> float:
@@ -81,6 +91,16 @@ def kernel_call_ms(ticks: int) -> float:
     return _stepped_s(1, 2, ticks) / ticks * 1e3
 
 
+def _mesa(med, kernel: float) -> dict:
+    """Mesa's rate at 10 robots and the kernel's ratio to it (None without Mesa)."""
+    try:
+        from mesa_swarm import mesa_rate
+    except ImportError:
+        return {"mesa_robot_steps_per_s": None, "kernel_vs_mesa": None}
+    rate = med(mesa_rate, 10, 1000)
+    return {"mesa_robot_steps_per_s": rate, "kernel_vs_mesa": kernel / rate}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--ticks", type=int, default=2000)
@@ -98,6 +118,8 @@ def main() -> None:
         "realtime_factor_4_recorded": med(realtime_factor, 4, ns.ticks, True),
         "realtime_factor_32": med(realtime_factor, 32, ns.ticks // 4, False),
         "late_fraction_16": med(late_fraction, 16, ns.ticks // 2),
+        "late_fraction_32": med(late_fraction, 32, ns.ticks // 4),
+        "launch_s_4": med(launch_s, 4),
     }
     out.update({
         "kernel_robot_steps_per_s": med(kernel_rate, ns.runs, ns.kernel_robots, 300),
@@ -105,7 +127,8 @@ def main() -> None:
         "kernel_call_ms": med(kernel_call_ms, 2000),
     })
     out["kernel_ratio"] = out["kernel_robot_steps_per_s"] / 1e6
-    print(json.dumps({k: round(v, 4) for k, v in out.items()}))
+    out.update(_mesa(med, out["kernel_robot_steps_per_s"]))
+    print(json.dumps({k: None if v is None else round(v, 4) for k, v in out.items()}))
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from bus.config import Endpoint
 from bus.keys import check_actor_name
 from bus.launcher import ActorSpec, Launcher
+from experiments import cores
 
 SIGNALS = {"kill": signal.SIGKILL, "term": signal.SIGTERM, "stop": signal.SIGSTOP}
 
@@ -57,6 +58,7 @@ class RunResult:
     events: list[Any] = field(default_factory=list)
     wall_s: float = 0.0
     exits: dict[str, str] = field(default_factory=dict)
+    launch_s: float = 0.0  # from the call to the world's first tick (CLOCK_MONOTONIC is shared by processes)
 
     def exit_lines(self) -> list[str]:
         """One line per actor that ended during the run without a scheduled kill, with the
@@ -152,14 +154,16 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     With the lockstep clock a kill is exact: the world holds before the kill's tick until the
     actor is dead (see :mod:`world.clock`), so the run stays deterministic.
     """
+    started = time.monotonic()
     run = run or new_run_id(experiment)
+    cores.prepare(progress)  # compiled once here, so that no actor process compiles them
     fd, summary_path = tempfile.mkstemp(prefix=f"{run}-", suffix=".json")
     os.close(fd)
     clock = world.settings.clock
     exact = clock.mode == "lockstep"
     clock = replace(clock, summary_path=summary_path, hold=_holds(list(kills)) if exact else {})
     world = replace(world, settings=replace(world.settings, clock=clock))
-    started, failure = time.monotonic(), None
+    failure = None
     try:
         with Launcher(run, topology, recordings, record, listen) as launcher:
             for spec in (world, *actors):
@@ -175,7 +179,8 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
         summary = json.loads(text)
     finally:
         os.unlink(summary_path)
-    return RunResult(run, summary, launcher.merged, launcher.events, time.monotonic() - started, exits)
+    return RunResult(run, summary, launcher.merged, launcher.events, time.monotonic() - started, exits,
+                     summary["first_tick_at"] - started)
 
 
 class RunFailed(RuntimeError):

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from experiments import cores
 from experiments.args import positive_int
 from experiments.swarm_kernel import KernelResult, RunQueue
 from experiments.tables import pyplot, write_csv
@@ -143,6 +144,7 @@ def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int,
     Run k of the sweep (sizes in order, ``runs`` each) has seed ``seed + k``; its result does
     not depend on ``workers`` (each run keeps its own clock in the kernel). The worker
     processes end with the sweep, also when it is interrupted."""
+    cores.prepare(progress)  # compiled once here, not in every worker
     plan = [share for share in _plan(sizes, runs, seed, workers) if share]
     total = sum(len(band) for share in plan for band in share)
     context = multiprocessing.get_context("spawn")

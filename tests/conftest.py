@@ -7,6 +7,15 @@ import uuid
 
 import pytest
 
+from experiments import cores
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_cores() -> None:
+    """Compile (or load) the rule cores once, before any test spawns actor processes: a clean
+    clone would otherwise compile them in every actor process at once."""
+    cores.warm()
+
 
 @pytest.fixture
 def run_id() -> str:

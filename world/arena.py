@@ -227,8 +227,8 @@ def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarra
     robot id, tick); a missed echo (``miss_rate``) reads "no obstacle" unless jammed.
     """
     reach = max(params.sense_range, params.side_range)
-    keys = (np.broadcast_to(np.asarray(x, t), solid.shape) for x, t in ((seed, np.uint64), (ids, np.int64),
-                                                                         (tick, np.int64)))
+    keys = (np.array(np.broadcast_to(np.asarray(x, t), solid.shape)) for x, t in  # fresh arrays: one array type
+            ((seed, np.uint64), (ids, np.int64), (tick, np.int64)))
     return sense_core(geometry(params), ray_caps(params), _COS_BEARINGS, _SIN_BEARINGS, arena.centers, arena.radii,
                       (arena.radii + params.robot_radius + reach) ** 2, pos, heading, solid, *keys)
 

@@ -116,7 +116,7 @@ class ClockedWorld(Actor):
     def summary(self) -> dict[str, Any]:
         """What the run reports at the end (written to ``ClockSettings.summary_path``)."""
         return {"ticks": self.tick, "late": self.late, "answers": self.answers,
-                "clock": self.clock, "wall_s": self.wall_s,
+                "clock": self.clock, "wall_s": self.wall_s, "first_tick_at": self.started_at,
                 "dropped": dict(self.decode.dropped), "bus_lost_at": self.bus_lost_at}
 
     # ---- actor hooks ----------------------------------------------------------------------

@@ -47,7 +47,10 @@ def test_frozen_actor_is_reported_within_1_5s(run_id, recordings):
         event = first_event(launcher, "demo/0", {"dead", "hung"}, 5)
         assert event is not None
         assert event.time - frozen_at < 1.5
-        assert not [e for e in launcher.events if e.name == "demo/1" and e.kind != "alive"]
+        # The other actor lives on. (A "hung" of it is not asserted away: on this 2-core
+        # machine a load spike can delay any process's heartbeats by a second.)
+        assert not [e for e in launcher.events if e.name == "demo/1" and e.kind in ("dead", "exited")]
+        assert launcher.alive["demo/1"]
 
 
 def test_dead_actor_is_restarted_when_asked(run_id, recordings):

@@ -1,0 +1,58 @@
+"""The compiled rule cores, loaded (or compiled, the first time) before a run starts.
+
+numba compiles each core on its first call and caches the machine code next to the source
+(``__pycache__``), keyed by the source and the argument types. :func:`warm` calls every
+core with the argument types that the actors and the kernels pass, so that the first run
+compiles them once, in one process, and every actor process it then spawns loads them
+from the cache (about 0.2 s) instead of compiling them again (about 15 s of CPU each).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+from rich.console import Console
+
+from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
+from world.arena import make_arena
+from world.swarm import SwarmSettings, first_observation, initial_state, world_tick
+
+SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
+
+
+def _swarm(runs: int, robots: int) -> None:
+    """One cycle of the robot rule and of the swarm world for ``runs`` runs of ``robots``."""
+    st = SwarmSettings()
+    arena = make_arena(st.arena, 0)
+    seeds = np.arange(runs)
+    world = initial_state(st.arena, arena, seeds, robots, np.ones((runs, robots), bool))
+    obs = first_observation(st.arena, arena, world, seeds)
+    brain = new_brains(RobotParams(), seeds[:, None], np.broadcast_to(np.arange(robots), (runs, robots)))
+    _, action, outbox, _ = robot_step(RobotParams(), brain, obs.state, obs.forward, obs.inbox, 0)
+    world_tick(st.arena, arena, world, action, outbox, seeds, 0)
+    one = new_brains(RobotParams(), 0, np.array([0]))
+    robot_step(RobotParams(), one, np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0)
+
+
+def warm(say: Callable[[str], None] | None = None) -> float:
+    """Load or compile every core; returns the seconds it took. ``say`` gets one line if it
+    compiled (took longer than ``SLOW_S``)."""
+    start = time.perf_counter()
+    _swarm(1, 4)
+    _swarm(2, 3)
+    took = time.perf_counter() - start
+    if say is not None and took > SLOW_S:
+        say(f"compiled the rule cores in {took:.1f} s; later runs load them from numba's cache")
+    return took
+
+
+def prepare(progress: bool = True) -> None:
+    """:func:`warm`, with a status line on the terminal while it works if ``progress``."""
+    if not progress:
+        warm()
+        return
+    console = Console(stderr=True)
+    with console.status("loading the compiled rule cores (the first run compiles them)"):
+        warm(console.print)
