@@ -42,7 +42,7 @@ from agents.swarm_ops import (
     mutate_one,
     mutation_one,
 )
-from agents.tables import N_WORDS, Event, Kind
+from agents.tables import N_WORDS, STOPPED, Event, Kind
 
 _BEACON, _PROPOSE, _ACCEPT = Kind.BEACON.value, Kind.PROPOSE.value, Kind.ACCEPT.value
 _ACCEPTED, _CROSSED, _MUTATED, _ABORTED = (e.value for e in (Event.ACCEPTED, Event.CROSSED, Event.MUTATED,
@@ -127,7 +127,7 @@ _BOX = tuple(f.name for f in fields(Messages))
 
 
 def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np.ndarray, inbox: Messages,
-               tick) -> tuple[Brain, np.ndarray, Messages, np.ndarray]:
+               tick, active: np.ndarray | None = None) -> tuple[Brain, np.ndarray, Messages, np.ndarray]:
     """One sensorimotor cycle of a batch of robots (any leading batch shape ``B``).
 
     ``state (B,)`` int: table 1 reading; ``forward (B,)`` m: encoders' forward distance of the
@@ -135,7 +135,9 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     ``(B, M)``. ``tick``: an int, or per robot (anything that broadcasts to ``B``): the
     batch kernel keeps runs that started at different times in one batch. Returns the new
     brains, the action ``(B,)`` (table 2 index), the outbox ``(B,)`` and the event code
-    ``(B,)`` (:class:`agents.tables.Event`). The inputs are never modified.
+    ``(B,)`` (:class:`agents.tables.Event`). The inputs are never modified. ``active (B,)``:
+    the robots whose brains run (default all); the others keep their brains, send nothing
+    and act ``STOPPED`` (the kernel's dead and empty slots).
     """
     shape = brain.ids.shape
     rows = int(np.prod(shape))
@@ -146,8 +148,9 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     new = [flat(getattr(brain, n), (N_WORDS,) if n == "chrom" else ()).copy() for n in _BRAIN]
     box = [flat(getattr(inbox, n), (m, N_WORDS) if n == "chrom" else (m,)) for n in _BOX]
     ticks = np.array(np.broadcast_to(np.asarray(tick, dtype=np.int64), shape)).reshape(rows)  # one array type
+    active = np.ones(rows, bool) if active is None else flat(active)
     action, out, event = _step_rows(*new, flat(np.asarray(state, np.int64)), flat(np.asarray(forward, float)),
-                                    *box, ticks, *params.core())
+                                    *box, ticks, active, *params.core())
     back = {n: a.reshape(shape + a.shape[1:]) for n, a in zip(_BRAIN, new, strict=True)}
     outbox = Messages(*(a.reshape(shape + a.shape[1:]) for a in out))
     return Brain(**back), action.reshape(shape), outbox, event.reshape(shape)
@@ -179,16 +182,20 @@ def _change(r, chrom, fitness, steps, since, since_cross, child) -> None:
 
 @njit(cache=True)
 def _step_rows(ids, seed, chrom, fitness, steps, since, since_cross, since_mutation, partner, timer, crossovers,
-               mutations, state, forward, in_kind, in_src, in_dst, in_fitness, in_chrom, tick,
+               mutations, state, forward, in_kind, in_src, in_dst, in_fitness, in_chrom, tick, active,
                refractory, period, evaluation, p_min, k, r_max, timeout, copy):
     """The rule for rows ``R`` of robots, in place on the brain's (copied) arrays; returns the
     actions, the outbox (kind, src, dst, fitness, chrom) and the events."""
     n = ids.size
-    action, event = np.empty(n, np.int64), np.zeros(n, np.int64)
+    action, event = np.full(n, STOPPED), np.zeros(n, np.int64)
     out_kind, out_src, out_dst = np.zeros(n, np.int64), np.full(n, -1), np.full(n, -1)
     out_fitness, out_chrom = np.empty(n), np.empty((n, N_WORDS), np.int64)
     child = np.empty(N_WORDS, np.int64)
     for r in range(n):
+        if not active[r]:
+            out_fitness[r] = fitness[r]
+            out_chrom[r] = chrom[r]
+            continue
         me, kinds, srcs, dsts = ids[r], in_kind[r], in_src[r], in_dst[r]
         fitness[r], steps[r] = fitness_one(fitness[r], steps[r], forward[r])
         since[r] += 1

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from bus.keys import check_actor_name, check_run_id
-from experiments import demo, humanoid, planar, registry, swarm, sweep
+from experiments import demo, humanoid, landscape, planar, registry, swarm, sweep
 from experiments.args import Parser, UsageError, argument_type, endpoint
 from experiments.runner import SIGNALS, RunFailed
 
@@ -64,6 +64,7 @@ def build_parser() -> Parser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     swarm.add_parser(sub)
     sweep.add_parser(sub)
+    landscape.add_parser(sub)
     humanoid.add_parser(sub)
     planar.add_parser(sub)
     demo.add_parser(sub)

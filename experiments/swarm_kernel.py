@@ -9,7 +9,7 @@ costs what its slowest runs cost.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -74,16 +74,6 @@ def _same_size(a: Messages, b: Messages) -> tuple[Messages, Messages]:
     return pad(a), pad(b)
 
 
-def _frozen_where_silent(old: Brain, new: Brain, talking: np.ndarray) -> Brain:
-    """Dead or absent robots keep their brain as it was."""
-    if talking.all():
-        return new
-
-    def pick(a, b):
-        return np.where(talking.reshape(talking.shape + (1,) * (a.ndim - 2)), b, a)
-    return Brain(**{f.name: pick(getattr(old, f.name), getattr(new, f.name)) for f in fields(Brain)})
-
-
 def _slots(obj, m: int, axes: tuple[int, ...]):
     """The dataclass ``obj`` with its slot axes cut to the first ``m`` robots."""
     def cut(a):
@@ -125,14 +115,11 @@ class SwarmBatch:
     def step(self, tick: int) -> np.ndarray:
         """One cycle of every active run; returns the robots' event codes ``(runs, N)``."""
         st, local = self.settings, self.local(tick)[:, None]
-        new, action, outbox, event = robot_step(st.robot, self.brain, self.obs.state, self.obs.forward,
-                                                self.obs.inbox, local)
-        talking = self.world.talking
-        self.brain = _frozen_where_silent(self.brain, new, talking)
-        outbox = replace(outbox, kind=np.where(talking, outbox.kind, Kind.NONE.value))
+        self.brain, action, outbox, event = robot_step(st.robot, self.brain, self.obs.state, self.obs.forward,
+                                                       self.obs.inbox, local, self.world.talking)
         self.world, self.obs = world_tick(st.arena, self.arena, self.world, action, outbox, self.seeds, local,
                                           st.dead_mode)
-        return np.where(talking, event, 0)
+        return event
 
     @property
     def width(self) -> int:

@@ -217,7 +217,7 @@ def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray
 
 
 def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
-          seed=0, ids=0, tick=0) -> tuple[np.ndarray, np.ndarray]:
+          seed=0, ids=0, tick=0, present: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The five-state reading of table 1 for every robot, ``(B, N)`` int64, and the true
     (noise-free) jammed mask ``(B, N)`` that the next :func:`move` needs.
 
@@ -225,12 +225,14 @@ def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarra
     ``ids`` and ``tick`` broadcast to ``(B, N)``. With ``sense_noise > 0`` a reading is
     replaced by a uniformly random state with that probability, the draw keyed by (seed,
     robot id, tick); a missed echo (``miss_rate``) reads "no obstacle" unless jammed.
+    ``present (B, N)``: the slots to sense (default all); the others read "no obstacle".
     """
     reach = max(params.sense_range, params.side_range)
     keys = (np.array(np.broadcast_to(np.asarray(x, t), solid.shape)) for x, t in  # fresh arrays: one array type
             ((seed, np.uint64), (ids, np.int64), (tick, np.int64)))
+    present = np.ones(solid.shape, bool) if present is None else present
     return sense_core(geometry(params), ray_caps(params), _COS_BEARINGS, _SIN_BEARINGS, arena.centers, arena.radii,
-                      (arena.radii + params.robot_radius + reach) ** 2, pos, heading, solid, *keys)
+                      (arena.radii + params.robot_radius + reach) ** 2, pos, heading, solid, present, *keys)
 
 
 @dataclass(frozen=True)

@@ -60,8 +60,11 @@ def move_core(g, speed_of, rate_of, centers, block2, pos, heading, solid, action
     for b in range(runs):
         for i in range(n):
             dist = speed_of[action[b, i]] * g.dt
-            prop[i, 0] = pos[b, i, 0] + dist * np.cos(heading[b, i])
-            prop[i, 1] = pos[b, i, 1] + dist * np.sin(heading[b, i])
+            if dist != 0:  # pos + 0 * cos(h) is pos: the trigonometry only for robots that translate
+                prop[i, 0] = pos[b, i, 0] + dist * np.cos(heading[b, i])
+                prop[i, 1] = pos[b, i, 1] + dist * np.sin(heading[b, i])
+            else:
+                prop[i, 0], prop[i, 1] = pos[b, i, 0], pos[b, i, 1]
         for i in range(n):
             moved = solid[b, i] and speed_of[action[b, i]] != 0 and _free(g, centers, block2, prop[i, 0], prop[i, 1]) \
                 and _clear_of_robots(g, pos[b], prop, solid[b], i)
@@ -100,16 +103,19 @@ def _clear_of_robots(g, pos, prop, solid, i: int) -> bool:
 
 
 @njit(cache=True)
-def sense_core(g, caps, cos_b, sin_b, centers, radii, obstacle_near2, pos, heading, solid, seed, ids, tick):
+def sense_core(g, caps, cos_b, sin_b, centers, radii, obstacle_near2, pos, heading, solid, present, seed, ids, tick):
     """Table 1 readings ``(B, N)`` and the true contact mask (:func:`world.arena.sense`).
 
     ``caps, cos_b, sin_b (7,)``: each ray's range and bearing; ``obstacle_near2 (K,)``: the
-    squared centre distance within which each obstacle is in reach of a ray or a contact."""
+    squared centre distance within which each obstacle is in reach of a ray or a contact.
+    Slots not ``present`` are skipped (they read "no obstacle", unjammed)."""
     runs, n = solid.shape
     state, jammed = np.zeros((runs, n), np.int64), np.zeros((runs, n), np.bool_)
     ranges = np.empty(len(caps))
     for b in range(runs):
         for i in range(n):
+            if not present[b, i]:
+                continue
             x, y, h = pos[b, i, 0], pos[b, i, 1], heading[b, i]
             ch, sh = np.cos(h), np.sin(h)
             ranges[:] = caps

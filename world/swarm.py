@@ -88,9 +88,10 @@ def deliver(outbox: Messages, links: Links) -> Messages:
 
 
 def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick) -> tuple[np.ndarray, np.ndarray]:
-    """Table 1 readings and contact masks for every slot at ``tick`` (noise keyed by run seed, robot, tick)."""
+    """Table 1 readings and contact masks at ``tick`` (noise keyed by run seed, robot, tick) of
+    every slot with a body or a brain; empty slots read "no obstacle"."""
     ids = np.arange(s.pos.shape[1])[None]
-    return sense(params, arena, s.pos, s.heading, s.solid, np.asarray(seeds)[:, None], ids, tick)
+    return sense(params, arena, s.pos, s.heading, s.solid, np.asarray(seeds)[:, None], ids, tick, s.solid | s.talking)
 
 
 def first_observation(params: ArenaParams, arena: Arena, s: SwarmState, seeds) -> Observation:

@@ -69,6 +69,8 @@ def test_demo_with_a_scheduled_kill_finishes(tmp_path):
     ["swarm", "--obstacles", "99"],
     ["sweep", "--robots", "5-2"],
     ["sweep", "--runs", "0"],
+    ["landscape", "--arena", "miss=0"],
+    ["landscape", "--arena", "miss_rate=low"],
 ])
 def test_bad_swarm_arguments_give_one_line_and_exit_2(tmp_path, args):
     test_bad_arguments_give_one_line_and_exit_2(tmp_path, args)
