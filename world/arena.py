@@ -57,7 +57,8 @@ class ArenaParams:
     robot_radius: float = 0.065          # 13 cm diameter (section 3.2)
     speed: float = 0.3                   # m/s, limited as on the real robots (section 3.6)
     wheel_base: float = 0.10             # turning in place at 2 v / wheel_base rad/s
-    reverse_turn: float = 0.0            # "go backward" may turn at this fraction of that rate
+    inner_wheel: float = -1.0            # a turn's inner wheel speed / the outer's: -1 spins in place, 0 pivots
+    reverse_turn: float = 0.0            # "go backward" may turn at this fraction of the spin rate
     dt: float = 0.015                    # the 15 ms sensorimotor cycle
     sense_range: float = 0.10            # obstacle sensing of the front rays, from the robot's edge
     side_range: float = 0.10             # obstacle sensing of the side rays
@@ -76,8 +77,8 @@ class ArenaParams:
 
     @property
     def turn_step(self) -> float:
-        """Rotation of one turning cycle, radians."""
-        return 2 * self.speed / self.wheel_base * self.dt
+        """Rotation of one turning cycle, radians: (1 - inner_wheel) v / wheel_base x dt."""
+        return (1 - self.inner_wheel) * self.speed / self.wheel_base * self.dt
 
 
 @dataclass(frozen=True)
@@ -153,12 +154,19 @@ def place_robots(params: ArenaParams, arena: Arena, seed: int, ids, taken=()) ->
 @lru_cache(maxsize=16)
 def _velocities(params: ArenaParams) -> tuple[np.ndarray, np.ndarray]:
     """Per table 2 action, its forward speed (m/s) and its turn rate (rad/s); index STOPPED
-    (-1), the last entry, is zero."""
+    (-1), the last entry, is zero.
+
+    A turn drives the outer wheel at ``speed`` and the inner one at ``inner_wheel x speed``:
+    the centre advances at their mean and turns at their difference over the wheel base
+    (-1, the default, spins in place at 2 v / wheel_base; 0 pivots about the inner wheel,
+    advancing at v / 2 while it turns at v / wheel_base)."""
     v, turn = np.zeros(len(Action) + 1), np.zeros(len(Action) + 1)
     v[Action.FORWARD.value], v[Action.BACKWARD.value] = params.speed, -params.speed
+    v[Action.TURN_RIGHT.value] = v[Action.TURN_LEFT.value] = params.speed * (1 + params.inner_wheel) / 2
+    spin = 1 - params.inner_wheel
     turn[Action.TURN_RIGHT.value], turn[Action.TURN_LEFT.value], turn[Action.BACKWARD.value] = \
-        -1.0, 1.0, -params.reverse_turn
-    return v, turn * 2 * params.speed / params.wheel_base
+        -spin, spin, -2 * params.reverse_turn
+    return v, turn * params.speed / params.wheel_base
 
 
 def closing_distance(params: ArenaParams) -> float:

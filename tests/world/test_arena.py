@@ -153,3 +153,12 @@ def test_missed_echoes_read_no_obstacle_but_contact_still_jams():
     touching = np.array([[[P.width - P.robot_radius - 0.001, 1.8]]])
     jam, _ = A.sense(lossy, A.Arena(np.zeros((0, 2)), np.zeros(0)), touching, np.zeros((1, 1)), np.ones((1, 1), bool))
     assert jam[0, 0] == State.JAMMED
+
+
+def test_a_pivot_turn_advances_at_half_speed_and_turns_at_half_the_spin_rate():
+    pivot = A.ArenaParams(miss_rate=0.0, inner_wheel=0.0)
+    pos, head, solid = one(2.0, 1.8, 0.0)
+    new_pos, new_head, fwd = A.move(pivot, EMPTY, pos, head, solid, np.array([[Action.TURN_LEFT]]),
+                                    np.zeros((1, 1), bool))
+    assert fwd[0, 0] == pytest.approx(P.step / 2) and new_pos[0, 0, 0] == pytest.approx(2.0 + P.step / 2)
+    assert new_head[0, 0] == pytest.approx(P.turn_step / 2) == pytest.approx(pivot.turn_step)
