@@ -123,7 +123,6 @@ def new_brains(params: RobotParams, seed, ids: np.ndarray) -> Brain:
 
 
 _BRAIN = tuple(f.name for f in fields(Brain))
-_BOX = tuple(f.name for f in fields(Messages))
 
 
 def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np.ndarray, inbox: Messages,
@@ -139,21 +138,21 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     the robots whose brains run (default all); the others keep their brains, send nothing
     and act ``STOPPED`` (the kernel's dead and empty slots).
     """
-    shape = brain.ids.shape
-    rows = int(np.prod(shape))
-
-    def flat(a: np.ndarray, tail: tuple = ()) -> np.ndarray:
-        return np.ascontiguousarray(a).reshape((rows, *tail))
-    m = inbox.kind.shape[-1]
-    new = [flat(getattr(brain, n), (N_WORDS,) if n == "chrom" else ()).copy() for n in _BRAIN]
-    box = [flat(getattr(inbox, n), (m, N_WORDS) if n == "chrom" else (m,)) for n in _BOX]
-    ticks = np.array(np.broadcast_to(np.asarray(tick, dtype=np.int64), shape)).reshape(rows)  # one array type
-    active = np.ones(rows, bool) if active is None else flat(active)
-    action, out, event = _step_rows(*new, flat(np.asarray(state, np.int64)), flat(np.asarray(forward, float)),
-                                    *box, ticks, active, *params.core())
-    back = {n: a.reshape(shape + a.shape[1:]) for n, a in zip(_BRAIN, new, strict=True)}
-    outbox = Messages(*(a.reshape(shape + a.shape[1:]) for a in out))
-    return Brain(**back), action.reshape(shape), outbox, event.reshape(shape)
+    shape, rows, m = brain.ids.shape, brain.ids.size, inbox.kind.shape[-1]
+    new = [brain.ids.reshape(rows).copy(), brain.seed.reshape(rows).copy(), brain.chrom.reshape(rows, N_WORDS).copy(),
+           *(getattr(brain, n).reshape(rows).copy() for n in _BRAIN[3:])]
+    box = [inbox.kind.reshape(rows, m), inbox.src.reshape(rows, m), inbox.dst.reshape(rows, m),
+           inbox.fitness.reshape(rows, m), inbox.chrom.reshape(rows, m, N_WORDS)]
+    ticks = np.full(rows, tick, np.int64) if np.ndim(tick) == 0 else \
+        np.array(np.broadcast_to(tick, shape), np.int64).reshape(rows)  # a fresh array: one array type
+    active = np.ones(rows, bool) if active is None else active.reshape(rows)
+    action, out, event = _step_rows(*new, np.asarray(state, np.int64).reshape(rows),
+                                    np.asarray(forward, float).reshape(rows), *box, ticks, active, *params.core())
+    if len(shape) == 1:
+        return Brain(*new), action, Messages(*out), event
+    back = (a.reshape(shape + a.shape[1:]) for a in new)
+    return Brain(*back), action.reshape(shape), Messages(*(a.reshape(shape + a.shape[1:]) for a in out)), \
+        event.reshape(shape)
 
 
 @njit(cache=True)
