@@ -24,6 +24,7 @@ import os
 import signal
 from collections import deque
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -296,5 +297,19 @@ def run_actor(make: type[Actor], ctx: ProcessContext) -> int:
     except SettingsError as err:
         log.error("bad settings: %s", err)
         return 2
-    asyncio.run(actor._serve())
+    _serve_profiled(actor) if os.environ.get(PROFILE_ENV) else asyncio.run(actor._serve())
     return 1 if actor.error is not None else 0
+
+
+PROFILE_ENV = "EVOMAS_PROFILE"  # a folder: each actor writes <folder>/<name>.prof (cProfile) when it stops
+
+
+def _serve_profiled(actor: Actor) -> None:
+    """Serve under cProfile (a developer's switch, off unless ``EVOMAS_PROFILE`` is set)."""
+    import cProfile
+
+    profile = cProfile.Profile()
+    try:
+        profile.runcall(asyncio.run, actor._serve())
+    finally:
+        profile.dump_stats(Path(os.environ[PROFILE_ENV]) / f"{actor.name.replace('/', '_')}.prof")

@@ -60,7 +60,7 @@ class Field:
     @classmethod
     def code(cls, table: type[IntEnum], shape: tuple[int, ...] | None = None, max_len: int = 4096) -> Field:
         """An int (or int64 array of ``shape``) holding one of ``table``'s values."""
-        lo, hi = min(table), max(table)
+        lo, hi = int(min(table)), int(max(table))  # plain ints: numpy compares IntEnum members slowly
         if shape is None:
             return cls("int", lo=lo, hi=hi)
         return cls("array", "int64", shape, max_len, lo=lo, hi=hi)
@@ -155,16 +155,23 @@ def _check_array(value: Any, spec: Field) -> np.ndarray:
     if not isinstance(data, bytes) or len(data) != math.prod(dims) * np.dtype(dtype).itemsize:
         raise DecodeError("wrong size")
     arr = np.frombuffer(data, dtype=dtype).reshape(dims)
-    if arr.dtype.kind == "f" and not np.isfinite(arr).all():
+    small = arr.ravel().tolist() if arr.size <= SMALL else None  # a Python scan beats numpy's reductions here
+    if arr.dtype.kind == "f" and not (all(map(math.isfinite, small)) if small is not None else np.isfinite(arr).all()):
         raise DecodeError("not finite")
-    _check_bounds(arr, spec)
+    if arr.size and (spec.lo is not None or spec.hi is not None):
+        _check_range(*((min(small), max(small)) if small is not None else (arr.min(), arr.max())), spec)
     return arr
 
 
-def _check_bounds(value: int | np.ndarray, spec: Field) -> None:
-    if (spec.lo is None and spec.hi is None) or (isinstance(value, np.ndarray) and not value.size):
-        return
-    low, high = (value.min(), value.max()) if isinstance(value, np.ndarray) else (value, value)
+SMALL = 64  # arrays up to this many elements are checked in Python (measured here: faster up to about 64)
+
+
+def _check_bounds(value: int, spec: Field) -> None:
+    if spec.lo is not None or spec.hi is not None:
+        _check_range(value, value, spec)
+
+
+def _check_range(low, high, spec: Field) -> None:
     if (spec.lo is not None and low < spec.lo) or (spec.hi is not None and high > spec.hi):
         raise DecodeError("out of range")
 

@@ -123,7 +123,7 @@ class SwarmWorld(ClockedWorld):
         inbox, obs = self.obs.inbox, self.obs
         for name in names:
             i = self.slot(name)
-            got = np.flatnonzero(inbox.kind[0, i] != Kind.NONE)
+            got = np.flatnonzero(inbox.kind[0, i] != Kind.NONE.value)
             out[name] = ("robot_sense", {
                 "state": int(obs.state[0, i]), "forward": float(obs.forward[0, i]),
                 "in_kind": inbox.kind[0, i, got], "in_src": inbox.src[0, i, got], "in_dst": inbox.dst[0, i, got],
