@@ -2,6 +2,8 @@
 
 - ``actor_cycles_per_s``: a lockstep run of the 22 joint processes (target out of reach, so
   it runs ``--ticks`` cycles), cycles / wall time of the world's tick loop; target 200 (5 ms).
+- ``launch_s_22``: seconds from that run's start to its first tick (23 processes started, every
+  joint alive).
 - ``hop_us``: the actor layer's one-way hop, measured in the same run: half the tick time of
   a lockstep world with one echo actor (two hops per tick). ``hop_bound_cycles_per_s`` =
   1 / (hop x wave depth), the depth being encoder + up wave + down wave + command;
@@ -55,12 +57,13 @@ def hop_s(ticks: int) -> float:
     return result.summary["wall_s"] / ticks / 2
 
 
-def actor_cycles_per_s(ticks: int) -> float:
+def actor_run(ticks: int) -> tuple[float, float]:
+    """The 22 joint processes' cycles per second, and seconds from the run's start to its first tick."""
     ns = build_parser().parse_args(["humanoid", "reach", "--no-record", "--no-progress", "--target", UNREACHABLE])
     ns.ticks = ticks
     world = body_world(ns, BodySpec(), ReachParams(), TargetPath("fixed", ns.target))
-    s = run_body("bench-humanoid", Coefficients.uniform(hrp2_tree().agents), world, ns).summary
-    return s["ticks"] / s["wall_s"]
+    result = run_body("bench-humanoid", Coefficients.uniform(hrp2_tree().agents), world, ns)
+    return result.summary["ticks"] / result.summary["wall_s"], result.launch_s
 
 
 def wave_stages(ticks: int) -> dict[str, float]:
@@ -73,7 +76,7 @@ def wave_stages(ticks: int) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as folder:
         os.environ[stages.ENV] = folder
         try:
-            actor_cycles_per_s(ticks)
+            actor_run(ticks)
         finally:
             os.environ.pop(stages.ENV)
         tables = {p.stem: json.loads(p.read_text()) for p in Path(folder).glob("*.json")}
@@ -136,9 +139,10 @@ def main() -> None:
     runs = []
     for _ in range(args.repeat):
         hop = hop_s(1000)
-        cps = actor_cycles_per_s(args.ticks)
+        cps, launch = actor_run(args.ticks)
         bound = 1 / (hop * wave_depth(hrp2_tree()))
-        runs.append({"actor_cycles_per_s": cps, "hop_us": hop * 1e6, "hop_bound_cycles_per_s": bound,
+        runs.append({"actor_cycles_per_s": cps, "launch_s_22": launch, "hop_us": hop * 1e6,
+                     "hop_bound_cycles_per_s": bound,
                      "actor_to_hop_bound": cps / bound, "kernel_us_per_robot_cycle": kernel_us(args.batch, 50),
                      **agent_cycle(200)})
         print(json.dumps({k: round(v, 4) for k, v in runs[-1].items()}), file=sys.stderr)

@@ -15,10 +15,12 @@ import sys
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import rerun as rr
+
+if TYPE_CHECKING:
+    import rerun as rr
 
 APPLICATION_ID = "evomas"
 TIMELINE = "tick"
@@ -33,6 +35,14 @@ def _copied(value: Any) -> Any:
     return np.array(value, copy=True) if isinstance(value, np.ndarray) else value
 
 
+def _rr():
+    """rerun, imported on first use: a process that records nothing (robots, joints) never pays
+    its import (0.4-0.5 s of CPU, measured; 33 processes start on two cores)."""
+    import rerun
+
+    return rerun
+
+
 class Recorder:
     """One process's rerun stream; ``enabled=False`` makes every method a no-op."""
 
@@ -42,7 +52,7 @@ class Recorder:
         self._stream: rr.RecordingStream | None = None
         if self.enabled:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._stream = rr.RecordingStream(application_id=APPLICATION_ID, recording_id=run)
+            self._stream = _rr().RecordingStream(application_id=APPLICATION_ID, recording_id=run)
             self._stream.save(str(self.path))
 
     def log(self, tick: int, entity: str, archetype: Any, static: bool = False) -> None:
@@ -57,12 +67,13 @@ class Recorder:
         """Batched send of many ticks at once (``columns`` from ``Archetype.columns``)."""
         if self._stream is None:
             return
-        index = rr.TimeColumn(TIMELINE, sequence=np.array(ticks, dtype=np.int64, copy=True))
+        index = _rr().TimeColumn(TIMELINE, sequence=np.array(ticks, dtype=np.int64, copy=True))
         self._stream.send_columns(entity, indexes=[index], columns=columns)
 
     def text(self, tick: int, entity: str, message: str, level: str = "INFO") -> None:
         """A text-log line (events: crossovers, mutations, kills)."""
-        self.log(tick, entity, rr.TextLog(message, level=level))
+        if self._stream is not None:
+            self.log(tick, entity, _rr().TextLog(message, level=level))
 
     def close(self) -> None:
         """Flush and write the footer; safe to call twice."""
