@@ -1,4 +1,7 @@
-"""The swarm arena (chapter section 3): physics and sensing as pure numpy over a batch axis.
+"""The swarm arena (chapter section 3): physics and sensing as pure functions over a batch axis.
+
+The model is described here; its loops are compiled (:mod:`world.arena_core`), and the
+functions below are their thin numpy-facing shells.
 
 Arrays carry a leading batch axis ``B`` (independent runs) and a robot axis ``N``: positions
 ``pos (B, N, 2)`` in metres, headings ``heading (B, N)`` in radians, masks ``(B, N)``. One
