@@ -63,6 +63,11 @@ class Recorder:
             self._stream.set_time(TIMELINE, sequence=int(tick))
         self._stream.log(entity, archetype, static=static)
 
+    def blueprint(self, blueprint: Any) -> None:
+        """Send the recording's default views (a ``rerun.blueprint.Blueprint``)."""
+        if self._stream is not None:
+            self._stream.send_blueprint(blueprint)
+
     def send_columns(self, entity: str, ticks: np.ndarray, columns: Any) -> None:
         """Batched send of many ticks at once (``columns`` from ``Archetype.columns``)."""
         if self._stream is None:
@@ -112,10 +117,12 @@ class Summary:
     entities: Counter = field(default_factory=Counter)
     timelines: set[str] = field(default_factory=set)
     tick_range: tuple[int, int] | None = None
+    views: list[tuple[str, str]] = field(default_factory=list)  # (kind, name) of the blueprint's views
 
     def lines(self) -> list[str]:
         first, last = self.tick_range if self.tick_range else ("-", "-")
         out = [f"application: {self.application_id}", f"recording: {self.recording_id}",
+               f"views: {'; '.join(f'{name} ({kind})' for kind, name in self.views) or '- (automatic layout)'}",
                f"timelines: {', '.join(sorted(self.timelines)) or '-'}",
                f"ticks: {first} .. {last}", f"entities: {len(self.entities)}"]
         out += [f"  {path}  rows={n}" for path, n in sorted(self.entities.items())]
@@ -148,4 +155,18 @@ def summarise(path: Path) -> Summary:
             lo = bounds[0] if lo is None else min(lo, bounds[0])
             hi = bounds[1] if hi is None else max(hi, bounds[1])
     summary.tick_range = (lo, hi) if lo is not None else None
+    summary.views = _views(reader)
     return summary
+
+
+def _views(reader: Any) -> list[tuple[str, str]]:
+    """(kind, name) of every view in the recording's blueprint, in the order they were sent."""
+    out = []
+    for entry in reader.blueprints()[:1]:
+        for chunk in reader.store(store=entry).stream():
+            batch = chunk.to_record_batch()
+            names = [c for c in batch.schema.names if c.endswith("display_name")]
+            kinds = [c for c in batch.schema.names if c.endswith("class_identifier")]
+            if chunk.entity_path.startswith("/view/") and names and kinds:
+                out.append((batch.column(kinds[0]).to_pylist()[0][0], batch.column(names[0]).to_pylist()[0][0]))
+    return out

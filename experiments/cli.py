@@ -21,6 +21,11 @@ from experiments.runner import SIGNALS, RunFailed
 
 
 def cmd_replay(ns: argparse.Namespace) -> int:
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        sys.stderr.write(f"evomas: no display for the viewer (neither DISPLAY nor WAYLAND_DISPLAY is set): "
+                         f"`evomas inspect {ns.file}` prints what the recording holds; or copy it to a machine "
+                         f"with a screen and open it there with `rerun {ns.file.name}`\n")
+        return 1
     return subprocess.call([sys.executable, "-m", "rerun_cli", str(ns.file)])
 
 

@@ -74,6 +74,8 @@ class BodyWorld(ClockedWorld):
         self.trace.add(q=self.q[0], hand=self.now.hand[0])
         parents, hand_from = self._drawing()
         self.record = BodyRecording(self.recorder, parents, hand_from, self.tree.footprint)
+        self.joint_of = np.arange(len(self.tree.agents)) if self.planar else \
+            np.array([self.body.index(a) for a in self.tree.agents])  # each agent's joint among the drawn ones
 
     def _drawing(self) -> tuple[np.ndarray, int]:
         if self.planar:
@@ -118,7 +120,8 @@ class BodyWorld(ClockedWorld):
         self.totals = accumulate(self.totals, self.tree, self.now, after, target[None], energy,
                                  self.settings.reach.reached)
         self.now = after
-        self.record.tick(tick, after, target, float(stability_gamma(self.tree, after.com)[0]), float(energy[0]))
+        self.record.tick(tick, after, target, float(stability_gamma(self.tree, after.com)[0]), float(energy[0]),
+                         self.joint_of[held[0]])
         if self.settings.trace_path:
             self.trace.add(q=self.q[0], hand=after.hand[0])
         if not was_reached and self.totals.reached_at[0] >= 0:

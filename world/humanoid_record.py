@@ -1,9 +1,11 @@
 """What the humanoid world records (DESIGN section 7), through the process's :class:`Recorder`.
 
-Static: the footprint (hull of both soles) on the floor. Every ``every`` ticks: the body as 3D
-line strips (each joint to its parent, the hand), the target, the hand's trajectory so far,
-the COM and its projection on the floor, and the series distance to target, gamma, COM
-margin and energy of the step (eq. 7). Events (kills, braked joints, reached) as a text log.
+Static: the footprint (hull of both soles) on the floor, and the blueprint
+(:func:`world.blueprints.body`). Every ``every`` ticks: the body as 3D line strips (each joint
+to its parent, the hand), its joints as points (red while braked: dead or failed), the target
+(magenta), the hand's trajectory so far, the COM and its projection on the floor, and the
+series distance to target, gamma, COM margin and energy of the step (eq. 7). Events (kills,
+braked joints, reached) as a text log.
 """
 
 from __future__ import annotations
@@ -12,9 +14,11 @@ import numpy as np
 import rerun as rr
 
 from bus.recorder import Recorder
+from world import blueprints
 from world.reach import Measures
 
-BODY_COLOUR, HAND_COLOUR, TARGET_COLOUR, COM_COLOUR = (180, 180, 200), (250, 200, 0), (230, 60, 60), (60, 160, 250)
+BODY_COLOUR, HAND_COLOUR, TARGET_COLOUR, COM_COLOUR = (180, 180, 200), (250, 200, 0), (220, 80, 220), (60, 160, 250)
+JOINT_COLOUR, HELD_COLOUR = (200, 200, 220), (235, 40, 40)  # a dead or failed joint is red
 
 
 class BodyRecording:
@@ -28,6 +32,7 @@ class BodyRecording:
         self._hand: list[np.ndarray] = []
 
     def static(self) -> None:
+        self.rec.blueprint(blueprints.body())
         if len(self.footprint):
             ring = np.vstack([self.footprint, self.footprint[:1]])
             floor = np.column_stack([ring, np.zeros(len(ring))])
@@ -42,7 +47,9 @@ class BodyRecording:
         segs.append([joints[self.hand_from], m.hand[0]])
         return np.array(segs)
 
-    def tick(self, tick: int, m: Measures, target: np.ndarray, gamma: float, energy: float) -> None:
+    def tick(self, tick: int, m: Measures, target: np.ndarray, gamma: float, energy: float,
+             held: np.ndarray = ()) -> None:
+        """``held``: indices of the drawn joints that are braked this tick (dead or failed), drawn red."""
         if not self.rec.enabled:
             return
         self._hand.append(m.hand[0].copy())
@@ -50,6 +57,9 @@ class BodyRecording:
             return
         log = self.rec.log
         log(tick, "body/links", rr.LineStrips3D(self._segments(m), colors=[BODY_COLOUR]))
+        colours = np.tile(np.array(JOINT_COLOUR, np.uint8), (m.joints.shape[1], 1))
+        colours[np.asarray(held, int)] = HELD_COLOUR
+        log(tick, "body/joints", rr.Points3D(m.joints[0].copy(), colors=colours, radii=[0.015]))
         log(tick, "body/target", rr.Points3D([target], colors=[TARGET_COLOUR], radii=[0.02]))
         log(tick, "body/hand_path", rr.LineStrips3D([np.array(self._hand)], colors=[HAND_COLOUR]))
         if np.isfinite(m.margin[0]):

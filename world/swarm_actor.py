@@ -83,7 +83,7 @@ class SwarmWorld(ClockedWorld):
         self.joined: list[tuple[int, str]] = []
         self._joining: list[str] = []
         self.trace = SwarmTrace()
-        self.record = SwarmRecording(self.recorder, self.arena_params, self.arena)
+        self.record = SwarmRecording(self.recorder, self.arena_params, self.arena, p.swarm.robot.r_max)
 
     @staticmethod
     def slot(name: str) -> int:

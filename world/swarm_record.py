@@ -1,43 +1,54 @@
 """What the swarm world records (DESIGN section 7), through the process's :class:`Recorder`.
 
-Static: the arena walls and obstacles. Per tick: robots as points with their heading, coloured
-by policy (the two optima share one colour), sent in batches of ``batch`` ticks with
-``send_columns`` (one ``rr.log`` per tick and entity costs about 35 us); crossover links
-between partners, crossover and mutation events as a text log. Every ``series_every`` ticks:
-each robot's fitness and the fraction of live robots that carry an optimum. Every
-``map_every`` ticks and at the end: the explored-area map of the chapter's figure 3 (white:
-visited).
+Static: the arena walls and obstacles, and the blueprint (:func:`world.blueprints.swarm`).
+Per tick: robots as discs with their heading, coloured by chromosome (:func:`policy_colour`),
+sent in batches of ``batch`` ticks with ``send_columns`` (one ``rr.log`` per tick and entity
+costs about 35 us); crossover links between partners, crossover and mutation events as a
+text log. Every ``series_every`` ticks: each robot's fitness normalised by R_max (eq. 1's R
+over the distance of a forward cycle, so 1 is a robot that never turns or stops), the fraction
+of live robots that carry an optimum, and each robot's trail over the last ``trail`` ticks.
+Every ``map_every`` ticks and at the end: the explored-area map of the chapter's figure 3
+(white: visited).
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 import rerun as rr
 
 from agents.tables import Event
 from bus.recorder import Recorder
+from world import blueprints
 from world.arena import Arena, ArenaParams
 
-OPTIMAL_COLOUR = (40, 200, 80)
+# The optimum turning left in front of an obstacle, the one turning right, then by the number
+# of words away from the nearer optimum (1, 2, 3 or more); dead robots grey.
+OPTIMA = np.array([[0, 1, 2, 2, 3], [0, 1, 2, 1, 3]])
+OPTIMUM_COLOURS = ((40, 200, 80), (40, 140, 250))
+NEAR_COLOURS = ((240, 220, 40), (245, 140, 30), (220, 50, 50))
 DEAD_COLOUR = (90, 90, 90)
 
 
 def policy_colour(chrom: np.ndarray) -> tuple[int, int, int]:
-    """A stable colour per chromosome (base-4 number), away from the optimum's green."""
-    code = int(np.dot(np.maximum(chrom, 0), 4 ** np.arange(5)))
-    hue = (code * 0.618034) % 1.0
-    r, g, b = (np.array([0.0, 1 / 3, 2 / 3]) + hue) % 1.0
-    return int(120 + 135 * r), int(60 + 60 * g), int(120 + 135 * b)
+    """Green or blue for the two optima of table 3 (front -> left, front -> right); yellow,
+    orange, red for a chromosome 1, 2, 3 or more words away from the nearer optimum."""
+    away = int((chrom != OPTIMA).sum(axis=1).min())
+    return OPTIMUM_COLOURS[int(np.argmin((chrom != OPTIMA).sum(axis=1)))] if away == 0 else \
+        NEAR_COLOURS[min(away, 3) - 1]
 
 
 class SwarmRecording:
-    def __init__(self, recorder: Recorder, params: ArenaParams, arena: Arena, series_every: int = 10,
-                 map_every: int = 500, batch: int = 50) -> None:
-        self.rec, self.params, self.arena = recorder, params, arena
+    def __init__(self, recorder: Recorder, params: ArenaParams, arena: Arena, r_max: float, series_every: int = 10,
+                 map_every: int = 500, batch: int = 50, trail: int = 200) -> None:
+        self.rec, self.params, self.arena, self.r_max = recorder, params, arena, r_max
         self.series_every, self.map_every, self.batch = series_every, map_every, batch
         self._rows: list[tuple[int, np.ndarray, np.ndarray, list, list]] = []
+        self._trail: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=trail // series_every)
 
     def static(self) -> None:
+        self.rec.blueprint(blueprints.swarm())
         p = self.params
         walls = [[0, 0], [p.width, 0], [p.width, p.height], [0, p.height], [0, 0]]
         self.rec.log(0, "arena/walls", rr.LineStrips2D([walls], colors=[(200, 200, 200)]), static=True)
@@ -69,19 +80,29 @@ class SwarmRecording:
             return
         solid, live = state.solid[0], state.talking[0]
         pos, heading = state.pos[0][solid], state.heading[0][solid]
-        colours = [OPTIMAL_COLOUR if optimal[i] else policy_colour(chrom[i]) if live[i] else DEAD_COLOUR
-                   for i in np.flatnonzero(solid)]
-        labels = [f"robot/{i}" for i in np.flatnonzero(solid)]
+        colours = [policy_colour(chrom[i]) if live[i] else DEAD_COLOUR for i in np.flatnonzero(solid)]
+        labels = [f"robot/{i}" if live[i] else f"robot/{i} (dead)" for i in np.flatnonzero(solid)]
         self._rows.append((tick, pos.copy(), np.array([np.cos(heading), np.sin(heading)]).T.copy(), colours, labels))
         if len(self._rows) >= self.batch:
             self.flush()
         self._events(tick, event, partner, state.pos[0])
         if tick % self.series_every == 0:
             for i in np.flatnonzero(live):
-                self.rec.log(tick, f"fitness/robot/{i}", rr.Scalars(float(fitness[i])))
+                self.rec.log(tick, f"fitness/robot/{i}", rr.Scalars(float(fitness[i] / self.r_max)))
             self.rec.log(tick, "fraction_optimal", rr.Scalars(float(optimal[live].mean()) if live.any() else 0.0))
+            self._trails(tick, state.pos[0], solid, live, chrom)
         if tick % self.map_every == 0:
             self.explored_map(tick, explored)
+
+    def _trails(self, tick: int, pos: np.ndarray, solid: np.ndarray, live: np.ndarray, chrom: np.ndarray) -> None:
+        """Each live robot's path over the last ``trail`` ticks (while it was in the arena), in its colour."""
+        self._trail.append((pos.copy(), solid.copy()))
+        path, present = np.array([p for p, _ in self._trail]), np.array([m for _, m in self._trail])  # (T, N, ...)
+        robots = [i for i in np.flatnonzero(live) if present[:, i].sum() > 1]
+        if robots:
+            self.rec.log(tick, "arena/trails", rr.LineStrips2D(
+                [path[present[:, i], i] for i in robots], colors=[policy_colour(chrom[i]) for i in robots],
+                radii=[0.004]))
 
     def flush(self) -> None:
         """Send the buffered robot poses as columns, one row per tick."""

@@ -84,8 +84,14 @@ def test_swarm_survives_a_kill_and_a_join_and_records_them(tmp_path):
     assert "2500 cycles" in done.stdout
     (rrd,) = (tmp_path / "recordings").iterdir()
     shown = evomas("inspect", str(rrd), cwd=tmp_path).stdout
-    for entity in ("/arena/robots", "/events", "/fraction_optimal", "/fitness/robot/3", "/explored"):
+    for entity in ("/arena/robots", "/arena/trails", "/events", "/fraction_optimal", "/fitness/robot/3", "/explored"):
         assert entity in shown, shown
+    assert "views: arena (2D); fitness R / R_max, fraction optimal (TimeSeries)" in shown, shown
+    replay = subprocess.run([sys.executable, "-m", "experiments.cli", "replay", str(rrd)], cwd=tmp_path, timeout=60,
+                            capture_output=True, text=True, env={k: v for k, v in os.environ.items()
+                                                                 if k not in ("DISPLAY", "WAYLAND_DISPLAY")})
+    assert replay.returncode == 1 and len(replay.stderr.strip().splitlines()) == 1, replay.stderr
+    assert "no display" in replay.stderr and "evomas inspect" in replay.stderr
 
 
 def test_sweep_writes_figure4_csv_and_png(tmp_path):

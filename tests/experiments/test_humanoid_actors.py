@@ -80,3 +80,4 @@ def test_a_joint_killed_mid_reach_is_braked_and_bridged(tmp_path):
     assert np.ptp(q[60:], axis=0).max() > 0.05, "the other joints kept reaching"
     summary = summarise(result.recording)
     assert {"/body/links", "/body/com", "/series/distance", "/events"} <= set(summary.entities)
+    assert ("3D", "body") in summary.views and ("TextLog", "events") in summary.views  # the blueprint came along
