@@ -68,7 +68,7 @@ class Actor:
         self.settings = from_params(self.Settings, ctx.params)
         self.keys = Keys(ctx.run)
         self.decode = Decoder(ctx.run, owner=ctx.name)
-        self.recorder = Recorder(ctx.run, ctx.name, ctx.recordings, enabled=self.records)
+        self.recorder = Recorder(ctx.run, ctx.name, ctx.recordings, enabled=self.records, viewer=ctx.viewer)
         self.stages = stages.Stages(ctx.user)
         self.session: zenoh.Session | None = None
         self._inbox: deque[tuple[int, str, Any]] = deque()

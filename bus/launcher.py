@@ -81,13 +81,15 @@ class Launcher:
     """Start, supervise and clean up one run. Use as a context manager."""
 
     def __init__(self, run: str, topology: dict[str, list[str]], recordings: Path = Path("recordings"),
-                 record: bool = True, listen: Endpoint | None = None, hung_after_s: float = 1.0):
+                 record: bool = True, listen: Endpoint | None = None, hung_after_s: float = 1.0,
+                 viewer: str | None = None):
         self.keys = Keys(run)
         self.run = run
         self.topology = topology
         self.recordings = Path(recordings).resolve()
         self.run_dir = self.recordings / run
         self.record = record
+        self.viewer = viewer  # recording processes also stream to this rerun gRPC url
         self.listen = listen
         self.hung_after_s = hung_after_s
         self.procs: dict[str, subprocess.Popen] = {}
@@ -166,7 +168,7 @@ class Launcher:
     def _context(self, name: str, params: dict[str, Any]) -> ProcessContext:
         recordings = self.recordings if self.record else None
         return ProcessContext(self.run, name, self.endpoint, self.passwords[user_of(name)],
-                              os.getpid(), recordings, params)
+                              os.getpid(), recordings, params, self.viewer if self.record else None)
 
     def spawn(self, spec: ActorSpec) -> subprocess.Popen:
         """Start one actor process (its name must be in the topology or be the world)."""

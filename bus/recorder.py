@@ -10,6 +10,7 @@ A disabled recorder accepts every call and writes nothing.
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 from collections import Counter
@@ -44,36 +45,51 @@ def _rr():
 
 
 class Recorder:
-    """One process's rerun stream; ``enabled=False`` makes every method a no-op."""
+    """One process's rerun stream; ``enabled=False`` makes every method a no-op.
 
-    def __init__(self, run: str, process: str, recordings: Path | None, enabled: bool = True):
+    With ``viewer`` (a rerun gRPC url, ``rerun+http://HOST:PORT/proxy``) a second stream of
+    the same recording goes there: the file has a stream of its own, flushed in full at the
+    end, while the viewer's is given ``VIEWER_FLUSH_S`` and then dropped, so a slow, gone or
+    never-started viewer cannot stall the run or cut its file short.
+    """
+
+    VIEWER_FLUSH_S = 2.0
+
+    def __init__(self, run: str, process: str, recordings: Path | None, enabled: bool = True,
+                 viewer: str | None = None):
         self.enabled = enabled and recordings is not None
         self.path = part_path(recordings, run, process) if self.enabled else None
         self._stream: rr.RecordingStream | None = None
+        self._live: rr.RecordingStream | None = None
         if self.enabled:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._stream = _rr().RecordingStream(application_id=APPLICATION_ID, recording_id=run)
+            rr = _rr()
+            self._stream = rr.RecordingStream(application_id=APPLICATION_ID, recording_id=run)
             self._stream.save(str(self.path))
+            if viewer:
+                self._live = rr.RecordingStream(application_id=APPLICATION_ID, recording_id=run)
+                self._live.connect_grpc(viewer)
+
+    def _streams(self) -> list[rr.RecordingStream]:
+        return [s for s in (self._stream, self._live) if s is not None]
 
     def log(self, tick: int, entity: str, archetype: Any, static: bool = False) -> None:
         """Log one archetype at ``tick`` (or as static, for styling and the arena)."""
-        if self._stream is None:
-            return
-        if not static:
-            self._stream.set_time(TIMELINE, sequence=int(tick))
-        self._stream.log(entity, archetype, static=static)
+        for stream in self._streams():
+            if not static:
+                stream.set_time(TIMELINE, sequence=int(tick))
+            stream.log(entity, archetype, static=static)
 
     def blueprint(self, blueprint: Any) -> None:
         """Send the recording's default views (a ``rerun.blueprint.Blueprint``)."""
-        if self._stream is not None:
-            self._stream.send_blueprint(blueprint)
+        for stream in self._streams():
+            stream.send_blueprint(blueprint)
 
     def send_columns(self, entity: str, ticks: np.ndarray, columns: Any) -> None:
         """Batched send of many ticks at once (``columns`` from ``Archetype.columns``)."""
-        if self._stream is None:
-            return
-        index = _rr().TimeColumn(TIMELINE, sequence=np.array(ticks, dtype=np.int64, copy=True))
-        self._stream.send_columns(entity, indexes=[index], columns=columns)
+        for stream in self._streams():
+            index = _rr().TimeColumn(TIMELINE, sequence=np.array(ticks, dtype=np.int64, copy=True))
+            stream.send_columns(entity, indexes=[index], columns=columns)
 
     def text(self, tick: int, entity: str, message: str, level: str = "INFO") -> None:
         """A text-log line (events: crossovers, mutations, kills)."""
@@ -82,6 +98,10 @@ class Recorder:
 
     def close(self) -> None:
         """Flush and write the footer; safe to call twice."""
+        if self._live is not None:
+            with contextlib.suppress(Exception):  # a viewer that cannot take it all loses the rest
+                self._live.flush(timeout_sec=self.VIEWER_FLUSH_S)
+            self._live = None
         if self._stream is not None:
             self._stream.flush()
             self._stream.disconnect()

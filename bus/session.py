@@ -35,6 +35,7 @@ class ProcessContext:
     parent_pid: int | None = None
     recordings: Path | None = None
     params: dict[str, Any] = field(default_factory=dict)
+    viewer: str | None = None  # a rerun gRPC url that a recording process also streams to
 
     @property
     def user(self) -> str:
@@ -55,6 +56,8 @@ class ProcessContext:
             args += ["--recordings", str(self.recordings)]
         if self.params:
             args += ["--params", json.dumps(self.params)]
+        if self.viewer:
+            args += ["--viewer", self.viewer]
         return args
 
 
@@ -68,6 +71,7 @@ def parse_context(argv: list[str] | None = None, name: str | None = None) -> Pro
     parser.add_argument("--recordings", type=Path)
     parser.add_argument("--params", default="{}")
     parser.add_argument("--credentials", type=Path)
+    parser.add_argument("--viewer")
     ns = parser.parse_args(argv)
     check_run_id(ns.run)
     check_actor_name(ns.name)
@@ -77,4 +81,4 @@ def parse_context(argv: list[str] | None = None, name: str | None = None) -> Pro
             parser.error(f"no password: set {PASSWORD_ENV} or pass --credentials FILE")
         password = read_password(ns.credentials, user_of(ns.name))
     return ProcessContext(ns.run, ns.name, Endpoint.parse(ns.connect), password, ns.parent_pid,
-                          ns.recordings, json.loads(ns.params))
+                          ns.recordings, json.loads(ns.params), ns.viewer)

@@ -91,5 +91,11 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    help="router endpoint for multi-host runs (default: a Unix socket)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help='show a progress bar (default: on)')
+    view = p.add_mutually_exclusive_group()  # live viewing: experiments/viewer.py
+    view.add_argument("--view", action="store_true", help="spawn a rerun viewer and stream the run into it")
+    view.add_argument("--connect-viewer", metavar="URL",
+                      help="stream into an open rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    view.add_argument("--serve-web", action="store_true",
+                      help="serve rerun's web viewer on port 9090 and stream the run there (no display needed)")
 
 

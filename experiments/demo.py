@@ -7,6 +7,7 @@ import argparse
 from experiments import registry
 from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int
 from experiments.runner import run_experiment
+from experiments.viewer import live_viewer
 from world.demo import DemoWorldSettings
 
 
@@ -22,9 +23,10 @@ def run(ns: argparse.Namespace) -> int:
             raise UsageError(f"--kill names {kill.name}, not an actor of this run")
     world = registry.world(DemoWorldSettings(clock_settings(ns, list(topo), ns.ticks)))
     actors = [registry.actor(name) for name in topo]
-    result = run_experiment("demo", topo, world, actors, recordings=ns.recordings,
-                            record=ns.record, kills=ns.kill, progress=ns.progress,
-                            listen=ns.listen)
+    with live_viewer(ns) as viewer:
+        result = run_experiment("demo", topo, world, actors, recordings=ns.recordings,
+                                record=ns.record, kills=ns.kill, progress=ns.progress,
+                                listen=ns.listen, viewer=viewer)
     s = result.summary
     print(f"run {result.run}: {s['ticks']} ticks in {s['wall_s']:.2f} s ({s['clock']}), "
           f"{s['answers']} answers, {s['mismatches']} mismatches, {s['late']} late")

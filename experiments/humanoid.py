@@ -23,6 +23,7 @@ from experiments import evolve_cli, registry, robustness
 from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int, usage_errors
 from experiments.evolve import failed_mask
 from experiments.runner import RunResult, run_experiment
+from experiments.viewer import live_viewer
 from world.humanoid_actor import BodyWorldSettings
 from world.reach import TargetPath
 
@@ -96,8 +97,10 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
             raise UsageError(f"--kill names {kill.name}, not a joint of this body")
     actors = [registry.actor(joint_name(a), JointSettings(world.tree, world.reach, *coeffs.of(a), clock=ns.clock))
               for a in tree.agents]
-    return run_experiment(experiment, topo, registry.world(world), actors, recordings=ns.recordings,
-                          record=ns.record, kills=list(ns.kill), progress=ns.progress, listen=ns.listen)
+    with live_viewer(ns) as viewer:
+        return run_experiment(experiment, topo, registry.world(world), actors, recordings=ns.recordings,
+                              record=ns.record, kills=list(ns.kill), progress=ns.progress, listen=ns.listen,
+                              viewer=viewer)
 
 
 def run_reach(ns: argparse.Namespace) -> int:

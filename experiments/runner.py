@@ -147,10 +147,11 @@ def _holds(kills: list[Kill | Spawn]) -> dict[int, tuple[str, ...]]:
 def run_experiment(experiment: str, topology: dict[str, list[str]], world: ActorSpec,
                    actors: list[ActorSpec], *, recordings: Path = Path("recordings"),
                    record: bool = True, kills: list[Kill | Spawn] = (), progress: bool = True,
-                   listen: Endpoint | None = None, run: str | None = None) -> RunResult:
+                   listen: Endpoint | None = None, run: str | None = None, viewer: str | None = None) -> RunResult:
     """Start everything, supervise until the world exits, clean up, return the result.
 
     ``kills`` is the schedule of kills and late starts, fired as the world reaches their tick.
+    ``viewer``: a rerun gRPC url that the recording processes also stream to (live viewing).
     With the lockstep clock a kill is exact: the world holds before the kill's tick until the
     actor is dead (see :mod:`world.clock`), so the run stays deterministic.
     """
@@ -165,7 +166,7 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     world = replace(world, settings=replace(world.settings, clock=clock))
     failure = None
     try:
-        with Launcher(run, topology, recordings, record, listen) as launcher:
+        with Launcher(run, topology, recordings, record, listen, viewer=viewer) as launcher:
             for spec in (world, *actors):
                 launcher.spawn(spec)
             launcher.wait_alive([world.name, *(a.name for a in actors)])

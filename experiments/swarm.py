@@ -22,6 +22,7 @@ from bus.launcher import ActorSpec
 from experiments import registry
 from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int
 from experiments.runner import Spawn, run_experiment
+from experiments.viewer import live_viewer
 from world.arena import ArenaParams
 from world.swarm import DEAD_MODES, SwarmSettings
 from world.swarm_actor import SwarmWorldSettings
@@ -77,9 +78,10 @@ def run(ns: argparse.Namespace) -> int:
         if kill.name not in plan.topology:
             raise UsageError(f"--kill names {kill.name}, not a robot of this run")
     schedule = list(ns.kill) + [Spawn(registry.actor(n, plan.robot), t) for t, n in late]
-    result = run_experiment("swarm", plan.topology, plan.world, plan.robots,
-                            recordings=ns.recordings, record=ns.record, kills=schedule, progress=ns.progress,
-                            listen=ns.listen)
+    with live_viewer(ns) as viewer:
+        result = run_experiment("swarm", plan.topology, plan.world, plan.robots,
+                                recordings=ns.recordings, record=ns.record, kills=schedule, progress=ns.progress,
+                                listen=ns.listen, viewer=viewer)
     print_summary(result)
     return 0
 

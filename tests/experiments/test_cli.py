@@ -25,6 +25,9 @@ def evomas(*args, cwd):
     ["demo", "--clock", "sometimes"],
     ["demo", "--listen", "udp/1.2.3.4:5"],
     ["demo", "--period-ms", "-1"],
+    ["demo", "--connect-viewer", "rerun+http://127.0.0.1:1/proxy"],
+    ["demo", "--connect-viewer", "http://nowhere"],
+    ["demo", "--view", "--serve-web"],
     ["nosuchcommand"],
     ["inspect", "missing.rrd"],
     ["kill", "robot/*"],
@@ -51,6 +54,38 @@ def test_demo_run_then_inspect(tmp_path):
     assert shown.returncode == 0
     assert "ticks: 0 .. 119" in shown.stdout
     assert "/demo/2/total  rows=120" in shown.stdout
+
+
+def free_port() -> int:
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_run_streams_into_a_viewer_that_then_dies_and_keeps_its_file(tmp_path):
+    port = free_port()
+    server = subprocess.Popen([sys.executable, "-m", "rerun_cli", "--serve-grpc", "--port", str(port)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 20
+        while evomas("demo", "--ticks", "5", "--no-record", "--no-progress", "--connect-viewer",
+                     f"rerun+http://127.0.0.1:{port}/proxy", cwd=tmp_path).returncode != 0:
+            assert time.monotonic() < deadline, "the rerun server did not start"
+            time.sleep(0.3)
+        run = subprocess.Popen([sys.executable, "-m", "experiments.cli", "demo", "--ticks", "1500", "--no-progress",
+                                "--connect-viewer", f"rerun+http://127.0.0.1:{port}/proxy"], cwd=tmp_path,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(2)
+    finally:
+        os.killpg(server.pid, signal.SIGKILL)  # the viewer dies during the run
+        server.wait(10)
+    out, err = run.communicate(timeout=60)
+    assert run.returncode == 0, err
+    (rrd,) = (tmp_path / "recordings").glob("*.rrd")
+    verify = subprocess.run([sys.executable, "-m", "rerun_cli", "rrd", "verify", str(rrd)], capture_output=True,
+                            text=True, timeout=60)
+    assert verify.returncode == 0, verify.stderr
 
 
 def test_demo_with_a_scheduled_kill_finishes(tmp_path):
