@@ -5,7 +5,8 @@ subscriptions exist; ``on_message(key, msg)`` (synchronous) for each decoded mes
 arrival order, never two at once; ``on_liveliness(name, alive)`` when a watched token appears or goes;
 ``on_stop`` before the session closes. The liveliness token is declared after
 ``on_start``, so whoever sees it may rely on the actor's subscriptions. SIGTERM and
-SIGINT, a ``control`` message with ``stop``, the death of the parent process, or
+SIGINT, a ``control`` message with ``stop`` or ``end`` (the world's, when the run is over),
+the death of the parent process, the router gone for ``ROUTER_LOST_S``, or
 :meth:`Actor.stop` end the actor cleanly, and the session is always closed (an unclosed
 session hangs the process at exit).
 
@@ -22,6 +23,7 @@ import asyncio
 import logging
 import os
 import signal
+import time
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +43,7 @@ from bus.settings import SettingsError, from_params
 
 HEARTBEAT_S = 0.1
 PARENT_CHECK_S = 0.2
+ROUTER_LOST_S = 10.0  # zenoh's default lease: without a router this long, the run is over
 log = logging.getLogger(__name__)
 DATA, LIVENESS = 0, 1  # the kinds of inbox items: a data sample, a liveliness change
 
@@ -226,6 +229,9 @@ class Actor:
     def _on_control(self, msg: Message) -> None:
         if msg.body["command"] == "stop":
             self.stop()
+        elif msg.body["command"] == "end":
+            log.warning("the run has ended (its world stopped at tick %d), stopping", msg.tick)
+            self.stop()
         else:
             self.on_control(msg.body["command"])
 
@@ -239,11 +245,21 @@ class Actor:
             seq += 1
             await asyncio.sleep(HEARTBEAT_S)
 
-    async def _watch_parent(self) -> None:
-        parent = self.ctx.parent_pid
-        while parent is not None and not self.stopping:
-            if os.getppid() != parent:
-                log.warning("%s: parent %d is gone, stopping", self.name, parent)
+    async def _watch_run(self) -> None:
+        """Stop once the run is over for this process: its parent (the launcher) is gone, or
+        no router has been reachable for ``ROUTER_LOST_S`` (an actor started by hand on
+        another host has no parent to watch; the world's ``end`` is the usual way out)."""
+        parent, lost_since = self.ctx.parent_pid, None
+        while not self.stopping:
+            if parent is not None and os.getppid() != parent:
+                log.warning("parent %d is gone, stopping", parent)
+                self.stop()
+            if list(self.session.info.routers_zid()):
+                lost_since = None
+            elif lost_since is None:
+                lost_since = time.monotonic()
+            elif time.monotonic() - lost_since > ROUTER_LOST_S:
+                log.warning("no router for %.0f s: the run is over, stopping", ROUTER_LOST_S)
                 self.stop()
             await asyncio.sleep(PARENT_CHECK_S)
 
@@ -266,7 +282,7 @@ class Actor:
             # The token comes last: whoever sees it may rely on our subscriptions existing.
             self._declared.append(self.session.liveliness().declare_token(
                 self.keys.alive(self.name)))
-            tasks = [asyncio.create_task(c) for c in (self._heartbeat(), self._watch_parent())]
+            tasks = [asyncio.create_task(c) for c in (self._heartbeat(), self._watch_run())]
             for task in tasks:
                 task.add_done_callback(self._task_done)
             await self._stopped.wait()

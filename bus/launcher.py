@@ -237,7 +237,7 @@ class Launcher:
                 continue
             self._exited.add(name)
             out.append(Event(time.monotonic(), name, "exited"))
-            if self.specs[name].restart:
+            if self.specs[name].restart and proc.returncode != 0:  # 0: it stopped as asked
                 self._exited.discard(name)
                 self.spawn(self.specs[name])
                 out.append(Event(time.monotonic(), name, "restarted"))

@@ -108,7 +108,8 @@ def _resume_when_dead(launcher: Launcher, killed: list[str]) -> None:
 
 def _note_exits(launcher: Launcher, events: list, scheduled: set[str], exits: dict[str, str]) -> None:
     for ev in events:
-        if ev.kind == "exited" and ev.name != "world" and ev.name not in scheduled:
+        if ev.kind == "exited" and ev.name != "world" and ev.name not in scheduled \
+                and launcher.procs[ev.name].returncode != 0:  # 0: it stopped as asked (the world's end)
             last = (launcher.log_tail(ev.name, 1) or "no log").strip()
             exits[ev.name] = f"exit code {launcher.procs[ev.name].returncode}; last log line: {last}"
 

@@ -183,6 +183,9 @@ class ClockedWorld(Actor):
     async def on_stop(self) -> None:
         if self._task is not None:
             self._task.cancel()
+        if self.bus_up():  # the actors' end of the run (one started by hand elsewhere has no other)
+            for name in sorted(self.live | set(self.expected)):
+                self.publish(self.keys.control(name), "control", self.tick, command="end")
         if self.settings.clock.summary_path:
             write_atomic(Path(self.settings.clock.summary_path), json.dumps(self.summary()))
 

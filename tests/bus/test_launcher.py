@@ -8,8 +8,11 @@ import time
 
 import pytest
 
+from bus.actor import ROUTER_LOST_S
+from bus.keys import user_of
 from bus.launcher import ActorSpec, Launcher
 from bus.recorder import summarise
+from bus.session import PASSWORD_ENV
 from tests.conftest import process_gone
 from world.clock import ClockSettings
 from world.demo import DemoWorldSettings
@@ -163,3 +166,42 @@ def test_an_actor_drops_bad_messages_logs_each_reason_once_and_keeps_working(run
         log = launcher.log_tail("demo/0", 50)
     for reason in ("not msgpack", "bad envelope", "wrong run", "not finite"):
         assert log.count(reason) == 1, log
+
+
+def start_by_hand(launcher, run_id, name):
+    """An actor started as on another host: no parent pid, its password in the environment."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "agents.echo", "--run", run_id, "--name", name, "--connect", launcher.endpoint.locator],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, PASSWORD_ENV: launcher.passwords[user_of(name)]})
+
+
+def ended_alone(proc, timeout):
+    """(exit code, stderr lines) of ``proc`` once it has ended by itself within ``timeout`` s."""
+    try:
+        _, err = proc.communicate(timeout=timeout)
+    finally:
+        proc.kill()
+        proc.wait(10)
+    return proc.returncode, err.strip().splitlines()
+
+
+@pytest.mark.parametrize("ending", ["the world ends", "the router dies"])
+def test_an_actor_started_by_hand_ends_with_the_run(run_id, recordings, ending):
+    """A remote actor has no parent to watch: the world's end of the run, or the router gone for
+    a lease, stops it with exit code 0 and one line saying why."""
+    with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
+        ticks = 400 if ending == "the world ends" else 10**6
+        launcher.spawn(ActorSpec("world", "world.demo", DemoWorldSettings(ClockSettings(("demo/0",), max_ticks=ticks))))
+        launcher.spawn(ActorSpec("demo/0", "agents.echo"))
+        by_hand = start_by_hand(launcher, run_id, "demo/1")
+        try:
+            launcher.wait_alive(["world", "demo/0", "demo/1"])
+            if ending == "the world ends":
+                assert launcher.wait_exit("world", 60) == 0
+            else:
+                launcher._router.kill()
+        finally:
+            code, lines = ended_alone(by_hand, ROUTER_LOST_S + 10)
+    assert code == 0 and len(lines) == 1, lines
+    assert ("the run has ended" if ending == "the world ends" else "no router") in lines[0], lines
