@@ -10,7 +10,7 @@ next waiting run of its band at once, so the batches stay full until their queue
 (a nearly empty batch costs per cycle almost what a full one does), and all bands start at
 the first tick, so the small groups, which converge slowest, are not left for the end. As
 the bands thin out, their batches are merged (``merge_cheap``) whenever one batch costs less
-per cycle than two, so the long tail of slow small groups pays numpy's per-call overhead
+per cycle than two, so the long tail of slow small groups pays a cycle's fixed cost
 once per cycle, not once per band.
 Writes ``figure4_runs.csv`` (one row per run), ``figure4.csv`` (per size: runs, converged,
 mean, std, median) and ``figure4.png``, and says whether the chapter's shape holds: the mean
@@ -40,16 +40,18 @@ from world.arena import ArenaParams
 from world.swarm import SwarmSettings
 
 # Group sizes stepped in one batch: a run is padded to the largest group of its band, and
-# every band of a worker costs numpy's per-call overhead at each tick, so a few narrow bands.
+# every band of a worker costs a cycle's fixed cost at each tick, so a few narrow bands.
 BANDS = ((1, 2), (3, 4), (5, 7), (8, 11), (12, 17), (18, 25), (26, 10_000))
 ROBOTS_PER_BATCH = 2400  # a band's batch holds about this many robot slots (amortises the per-call cost)
 PROGRESS_EVERY = 200  # ticks between a worker's progress reports
 MERGE_EVERY = 1000  # ticks between looks at whether the bands' batches are cheaper merged
-# Numpy's per-call overhead of one batch cycle, in robot slots. Measured on a tail like the
+# The fixed cost of one batch cycle, in robot slots. Measured with the numpy kernel on a tail like the
 # full sweep's (one worker's half of the 75 runs still going at cycle 200 000, 1-29 robots,
 # started fresh: in their 7 bands, 316 slots, 5.1 ms a cycle; merged into 2 batches of 523
 # slots, 1.9 ms): 0.7 ms a call with runs in it that talk and mutate, about
-# 1 us a slot (bench/bench_swarm.py's kernel_call_ms, 0.46 ms, is a quiet 2-robot run).
+# 1 us a slot (bench/bench_swarm.py's kernel_call_ms, 0.46 ms, is a quiet 2-robot run). Not
+# re-tuned for the compiled cores (0.08-0.13 ms a call, 0.3-0.4 us a slot): the full sweep
+# takes 231 s with it, and its results do not depend on it.
 CALL_SLOTS = 700
 
 
