@@ -15,11 +15,17 @@ from collections.abc import Callable
 import numpy as np
 from rich.console import Console
 
+from agents import rng
+from agents import robot_rule as rule
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
+from world import arena_core
 from world.arena import make_arena
 from world.swarm import SwarmSettings, first_observation, initial_state, world_tick
 
 SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
+# The cores that the actors' and kernels' Python code calls (the others are compiled into these).
+ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
+                arena_core.links_core, arena_core.deliver_core)
 
 
 def _swarm(runs: int, robots: int) -> None:
@@ -48,8 +54,21 @@ def warm(say: Callable[[str], None] | None = None) -> float:
     return took
 
 
+def cached() -> bool:
+    """True when numba's cache holds compiled code for every entry point, current with its
+    source (numba's own check of the cache index). The run's processes then load it side by
+    side and nothing needs compiling first, which saves a launch the 0.6 s of loading it here."""
+    try:
+        return all(f._cache._cache_file._load_index() for f in ENTRY_POINTS)  # numba 0.68's cache index
+    except Exception:  # another numba: warm up to be safe
+        return False
+
+
 def prepare(progress: bool = True) -> None:
-    """:func:`warm`, with a status line on the terminal while it works if ``progress``."""
+    """:func:`warm` unless :func:`cached`, with a status line on the terminal while it works if
+    ``progress``."""
+    if cached():
+        return
     if not progress:
         warm()
         return
