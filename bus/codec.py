@@ -155,10 +155,13 @@ def _check_array(value: Any, spec: Field) -> np.ndarray:
     if not isinstance(data, bytes) or len(data) != math.prod(dims) * np.dtype(dtype).itemsize:
         raise DecodeError("wrong size")
     arr = np.frombuffer(data, dtype=dtype).reshape(dims)
+    finite, bounded = arr.dtype.kind == "f", arr.size and (spec.lo is not None or spec.hi is not None)
+    if not (finite or bounded):
+        return arr
     small = arr.ravel().tolist() if arr.size <= SMALL else None  # a Python scan beats numpy's reductions here
-    if arr.dtype.kind == "f" and not (all(map(math.isfinite, small)) if small is not None else np.isfinite(arr).all()):
+    if finite and not (all(map(math.isfinite, small)) if small is not None else np.isfinite(arr).all()):
         raise DecodeError("not finite")
-    if arr.size and (spec.lo is not None or spec.hi is not None):
+    if bounded:
         _check_range(*((min(small), max(small)) if small is not None else (arr.min(), arr.max())), spec)
     return arr
 

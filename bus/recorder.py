@@ -61,6 +61,7 @@ class Recorder:
         self.path = part_path(recordings, run, process) if self.enabled else None
         self._stream: rr.RecordingStream | None = None
         self._live: rr.RecordingStream | None = None
+        self._streams: tuple[rr.RecordingStream, ...] = ()  # every stream a log goes to (none: disabled)
         if self.enabled:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             rr = _rr()
@@ -69,35 +70,34 @@ class Recorder:
             if viewer:
                 self._live = rr.RecordingStream(application_id=APPLICATION_ID, recording_id=run)
                 self._live.connect_grpc(viewer)
-
-    def _streams(self) -> list[rr.RecordingStream]:
-        return [s for s in (self._stream, self._live) if s is not None]
+            self._streams = tuple(s for s in (self._stream, self._live) if s is not None)
 
     def log(self, tick: int, entity: str, archetype: Any, static: bool = False) -> None:
         """Log one archetype at ``tick`` (or as static, for styling and the arena)."""
-        for stream in self._streams():
+        for stream in self._streams:
             if not static:
                 stream.set_time(TIMELINE, sequence=int(tick))
             stream.log(entity, archetype, static=static)
 
     def blueprint(self, blueprint: Any) -> None:
         """Send the recording's default views (a ``rerun.blueprint.Blueprint``)."""
-        for stream in self._streams():
+        for stream in self._streams:
             stream.send_blueprint(blueprint)
 
     def send_columns(self, entity: str, ticks: np.ndarray, columns: Any) -> None:
         """Batched send of many ticks at once (``columns`` from ``Archetype.columns``)."""
-        for stream in self._streams():
+        for stream in self._streams:
             index = _rr().TimeColumn(TIMELINE, sequence=np.array(ticks, dtype=np.int64, copy=True))
             stream.send_columns(entity, indexes=[index], columns=columns)
 
     def text(self, tick: int, entity: str, message: str, level: str = "INFO") -> None:
         """A text-log line (events: crossovers, mutations, kills)."""
-        if self._stream is not None:
+        if self._streams:
             self.log(tick, entity, _rr().TextLog(message, level=level))
 
     def close(self) -> None:
         """Flush and write the footer; safe to call twice."""
+        self._streams = ()
         if self._live is not None:
             with contextlib.suppress(Exception):  # a viewer that cannot take it all loses the rest
                 self._live.flush(timeout_sec=self.VIEWER_FLUSH_S)

@@ -60,11 +60,11 @@ def _check_listening(url: str) -> None:
 def live_viewer(ns: argparse.Namespace) -> Iterator[str | None]:
     """The gRPC url the run streams to (None: no live viewing), with the viewer or server it
     needs started first; a server started here is stopped after the run, a viewer is left open."""
-    if getattr(ns, "connect_viewer", None):
+    if ns.connect_viewer:
         _check_listening(ns.connect_viewer)
         yield ns.connect_viewer
         return
-    if not (getattr(ns, "serve_web", False) or getattr(ns, "view", False)):
+    if not (ns.serve_web or ns.view):
         yield None
         return
     if ns.view and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):

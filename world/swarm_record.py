@@ -34,9 +34,9 @@ DEAD_COLOUR = (90, 90, 90)
 def policy_colour(chrom: np.ndarray) -> tuple[int, int, int]:
     """Green or blue for the two optima of table 3 (front -> left, front -> right); yellow,
     orange, red for a chromosome 1, 2, 3 or more words away from the nearer optimum."""
-    away = int((chrom != OPTIMA).sum(axis=1).min())
-    return OPTIMUM_COLOURS[int(np.argmin((chrom != OPTIMA).sum(axis=1)))] if away == 0 else \
-        NEAR_COLOURS[min(away, 3) - 1]
+    words_away = (chrom != OPTIMA).sum(axis=1)
+    nearer = int(np.argmin(words_away))
+    return OPTIMUM_COLOURS[nearer] if words_away[nearer] == 0 else NEAR_COLOURS[min(int(words_away[nearer]), 3) - 1]
 
 
 class SwarmRecording:
