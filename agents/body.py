@@ -16,8 +16,11 @@ export on it); it is checked against the reference's half-sitting figures.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+
+from agents.body_core import BodyCore
 
 # name, parent, origin xyz (m), axis, lower, upper (rad), mass (kg), COM in the joint frame (m)
 _TABLE = [
@@ -80,6 +83,11 @@ class Body:
     @property
     def total_mass(self) -> float:
         return float(self.mass.sum() + WAIST_MASS)
+
+    @cached_property
+    def core(self) -> BodyCore:
+        """The body as :func:`agents.body_core.measure_rows` reads it (built once)."""
+        return _core(self)
 
 
 def hrp2() -> Body:
@@ -178,29 +186,21 @@ def centre_of_mass(body: Body, q: np.ndarray) -> np.ndarray:
     return np.einsum("bij,bj->bi", w[:, :3, :3], com_waist) + w[:, :3, 3]
 
 
-def link_points(body: Body, q: np.ndarray) -> dict[str, np.ndarray]:
-    """Points of the posture ``q (B, 30)`` in the left-sole frame, for measures and drawing:
-    ``coms (B, 31, 3)`` every link's centre of mass (the waist last), ``joints (B, 31, 3)``
-    every joint's origin (the waist's last), ``right_sole (B, 3)`` and ``hand (B, 3)`` (m).
-
-    Every point is found in the waist frame, then all change frame at once: ``R5^T (p - s)``
-    with ``R5`` the left ankle's rotation and ``s`` the sole point (runs at every kernel cycle)."""
-    cols, trans = _chain(body, q)
-    n, b = len(body.names), len(trans[0])
-    foot = body.index("LLEG_JOINT5")
-    sole = _at(cols[foot], trans[foot], SOLE)
-    points = np.stack([_at(cols[k], trans[k], body.com[k]) for k in range(n)]
-                      + [np.broadcast_to(np.asarray(WAIST_COM, float), (b, 3))] + trans + [np.zeros((b, 3))]
-                      + [_at(cols[body.index("RLEG_JOINT5")], trans[body.index("RLEG_JOINT5")], SOLE),
-                         _at(cols[body.index("LARM_JOINT5")], trans[body.index("LARM_JOINT5")], LEFT_HAND)], axis=1)
-    points = (points - sole[:, None]) @ np.stack(cols[foot], axis=2)
-    return {"coms": points[:, :n + 1], "joints": points[:, n + 1:2 * n + 2], "right_sole": points[:, -2],
-            "hand": points[:, -1]}
-
-
 def link_masses(body: Body) -> np.ndarray:
-    """(31,) the masses of :func:`link_points`' ``coms`` (kg)."""
+    """(31,) the masses of the measured links' ``coms`` (kg; the waist last)."""
     return np.append(body.mass, WAIST_MASS)
+
+
+def _core(body: Body) -> BodyCore:
+    """The body as :func:`agents.body_core.measure_rows` reads it, driven by the 22 agents of
+    :data:`AGENTS` (the right leg copies the left, the head stays at zero: :func:`full_posture`)."""
+    def source(name: str) -> int:
+        name = name.replace("RLEG", "LLEG")
+        return AGENTS.index(name) if name in AGENTS else -1
+
+    return BodyCore(body.parent, body.origin, body.axis, body.com, link_masses(body), np.asarray(WAIST_COM, float),
+                    np.array([source(n) for n in body.names]), body.index("LLEG_JOINT5"), body.index("RLEG_JOINT5"),
+                    body.index("LARM_JOINT5"), np.asarray(SOLE, float), np.asarray(LEFT_HAND, float))
 
 
 def left_hand(body: Body, q: np.ndarray) -> np.ndarray:

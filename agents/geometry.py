@@ -1,9 +1,10 @@
 """Geometry that the agents' rules and the world's measures both read: homogeneous transforms,
-mass moments, convex hulls and the signed distance to a polygon's edge. Pure numpy; metres."""
+mass moments, convex hulls and the signed distance to a polygon's edge (compiled); metres."""
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def trans(xyz) -> np.ndarray:
@@ -36,11 +37,15 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     return np.array(half(pts) + half(pts[::-1]))
 
 
-def edge_distance(footprint: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """(B,) signed distance (m) of ``xy (B, 2)`` to the closest edge of the counter-clockwise
-    convex ``footprint (P, 2)``: positive inside, negative outside (the chapter's D1, eq. 6)."""
-    a, b = footprint, np.roll(footprint, -1, axis=0)
-    edge = b - a
-    rel = xy[:, None, :] - a[None]
-    cross = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
-    return (cross / np.linalg.norm(edge, axis=1)).min(axis=1)
+@njit(cache=True)
+def edge_distance_one(footprint, x: float, y: float) -> float:
+    """Signed distance (m) of ``(x, y)`` to the closest edge of the counter-clockwise convex
+    ``footprint (P, 2)``: positive inside, negative outside (the chapter's D1, eq. 6).
+    Compiled: the joint rule's stability term and the world's COM margin call it every tick."""
+    best = np.inf
+    p = len(footprint)
+    for i in range(p):
+        ax, ay = footprint[i, 0], footprint[i, 1]
+        ex, ey = footprint[(i + 1) % p, 0] - ax, footprint[(i + 1) % p, 1] - ay
+        best = min(best, (ex * (y - ay) - ey * (x - ax)) / np.sqrt(ex * ex + ey * ey))
+    return best

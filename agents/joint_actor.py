@@ -14,24 +14,46 @@ dies its joint is braked by the world, so its last known local transform stays t
 actor then computes the dead node's messages itself, with the same rule functions, from the
 messages one hop further. The root (it receives the target and sums the body) and two
 adjacent dead agents are beyond this bridge.
+
+A joint process runs the node steps of :mod:`agents.joint_core` interpreted
+(``NUMBA_DISABLE_JIT``), the same source that the batch kernel runs compiled. At a batch of
+one node that costs about as much as the compiled call (all 22 agents of a tick: 3.2 ms
+interpreted, 2.5 ms compiled, 2.8 ms with the former numpy rule), while loading the
+compiled code costs each process 0.3-0.5 s of CPU before its first tick: 22 of them on two
+cores would add seconds to every launch (docs/decisions.md, "Compiled rule cores").
 """
 
 from __future__ import annotations
 
-import sys
-from dataclasses import dataclass, field
-from pathlib import Path
+import os
 
-import numpy as np
+if __name__ == "__main__":  # a joint process of its own: set before numba is first imported
+    os.environ.setdefault("NUMBA_DISABLE_JIT", "1")
 
-from agents import joint_messages  # noqa: F401  (registers the joint message types)
-from agents.coefficients import load
-from agents.joint_rule import Global, ReachParams, Up, command, local, node_down, node_gradients, node_up, root_global
-from agents.joint_tree import BodySpec, make_tree, neighbours
-from bus.actor import Actor, run_actor
-from bus.codec import Message
-from bus.keys import joint_name
-from bus.session import parse_context
+import sys  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from agents import joint_messages  # noqa: E402, F401  (registers the joint message types)
+from agents.coefficients import load  # noqa: E402
+from agents.joint_rule import (  # noqa: E402
+    Global,
+    ReachParams,
+    Up,
+    command,
+    local,
+    node_down,
+    node_gradients,
+    node_up,
+    root_global,
+)
+from agents.joint_tree import BodySpec, make_tree, neighbours  # noqa: E402
+from bus.actor import Actor, run_actor  # noqa: E402
+from bus.codec import Message  # noqa: E402
+from bus.keys import joint_name  # noqa: E402
+from bus.session import parse_context  # noqa: E402
 
 _EYE = np.eye(4)[None]
 
@@ -144,7 +166,7 @@ class JointActor(Actor):
             return
         self.last_local[node] = b["local"][None]
         if msg.type == "joint_up":
-            st.ups[node] = Up(b["moment"][None], b["chain"][None], b["local"][None])
+            st.ups[node] = Up(b["moment"][None], b["hand"][None], b["local"][None])
         else:
             st.downs[node] = (b["frame"][None], Global(b["target"][None], b["hand"][None], b["com"][None],
                                                         np.array([b["gamma"]]), np.array([b["reached"]])))
@@ -171,7 +193,7 @@ class JointActor(Actor):
         if grand < 0 or grand not in st.downs:
             return None
         frame, glob = st.downs[grand]
-        st.downs[p] = (node_down(frame, self.last_local[p]), glob)
+        st.downs[p] = (node_down(self.tree, p, frame, self.last_local[p]), glob)
         return st.downs[p]
 
     def _try_up(self, k: int, tick: int, st: _Tick) -> bool:
@@ -183,7 +205,7 @@ class JointActor(Actor):
         st.mine[k], st.ups[k] = (t, dt, subtree, to_hand), up
         if self.tree.parent[k] >= 0:
             self.publish(self.keys.up(self.name), "joint_up", tick, node=self.tree.nodes[k], moment=up.moment[0],
-                         chain=up.chain[0], local=t[0])
+                         hand=up.hand[0], local=t[0])
         else:
             st.glob = root_global(self.tree, self.params, up, st.target[None])
         return True
@@ -194,7 +216,7 @@ class JointActor(Actor):
         if given is None or given[1] is None:
             return False
         (parent_frame, glob), (t, dt, subtree, to_hand) = given, st.mine[k]
-        frame = node_down(parent_frame, t)
+        frame = node_down(self.tree, k, parent_frame, t)
         st.downs[k] = (frame, glob)
         if self.tree.children(k):
             self.publish(self.keys.down(self.name), "joint_down", tick, node=self.tree.nodes[k], frame=frame[0],

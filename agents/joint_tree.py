@@ -28,6 +28,7 @@ import numpy as np
 
 from agents import body as hm
 from agents.geometry import convex_hull, moment, trans
+from agents.joint_core import TreeCore
 
 
 @dataclass(frozen=True)
@@ -58,26 +59,6 @@ class JointTree:
 
     # Derived tables, computed once (the rule asks for them for every node at every tick).
     @cached_property
-    def affine(self) -> np.ndarray:
-        """(N, 3, 16): per node the flattened ``Ac, As, A0`` with ``pre . Rot(axis, a) . post =
-        A0 + cos(a) Ac + sin(a) As`` (a rotation about one frame axis is affine in cos and sin)."""
-        out = np.zeros((len(self.nodes), 3, 16))
-        for k, axis in enumerate(self.axis):
-            i, j = ((1, 2), (2, 0), (0, 1))[int(axis)]
-            rc, rs, r0 = np.zeros((3, 4, 4))
-            rc[i, i] = rc[j, j] = 1.0
-            rs[i, j], rs[j, i] = -1.0, 1.0
-            r0[axis, axis] = r0[3, 3] = 1.0
-            out[k] = [(self.pre[k] @ r @ self.post[k]).ravel() for r in (rc, rs, r0)]
-        return out
-
-    @cached_property
-    def affine_derivative(self) -> np.ndarray:
-        """(N, 2, 16): ``d/dq`` of the local transform is ``(cos, sin) @`` this, with the angle
-        ``sign q``: ``sign (cos As - sin Ac)``."""
-        return self.sign[:, None, None] * np.stack([self.affine[:, 1], -self.affine[:, 0]], axis=1)
-
-    @cached_property
     def total_mass(self) -> float:
         return float(self.link[:, 3].sum() + self.root_moment[3])
 
@@ -99,6 +80,20 @@ class JointTree:
     def children(self, k: int) -> list[int]:
         return self._children[k]
 
+    @cached_property
+    def core(self) -> TreeCore:
+        """The tree as the compiled node steps read it (:mod:`agents.joint_core`)."""
+        n = len(self.nodes)
+        path_child = [next((c for c in self._children[k] if self._on_path[c]), -1) for k in range(n)]
+        child_start = np.cumsum([0] + [len(self._children[k]) for k in range(n)])
+        child_index = np.array([c for k in range(n) for c in self._children[k]], np.int64)
+        return TreeCore(self.parent.astype(np.int64), self.host.astype(np.int64), np.array(path_child, np.int64),
+                        child_start.astype(np.int64), child_index, self._on_path.copy(), self.axis.astype(np.int64),
+                        self.sign.astype(float), _translation(self.pre), _translation(self.post),
+                        self.link.astype(float), self.root_moment.astype(float), self.hand_point.astype(float),
+                        self.footprint.astype(float), np.asarray(self.footprint_centre, float), self.total_mass,
+                        int(self.hand_node), self.stability, len(self.agents))
+
     def on_path(self, k: int) -> bool:
         """True if node ``k`` lies between the root and the hand (its angle moves the hand)."""
         return bool(self._on_path[k])
@@ -110,6 +105,13 @@ class JointTree:
     def footprint_centre(self) -> np.ndarray:
         """(2,) m: the footprint's mean vertex (the eq. 6 D2 reference)."""
         return self.footprint.mean(axis=0) if self.stability else np.zeros(2)
+
+
+def _translation(frames: np.ndarray) -> np.ndarray:
+    """(N, 3) m: the offsets of pure translations ``(N, 4, 4)``, which the compiled rule assumes."""
+    if not np.array_equal(frames[:, :3, :3], np.broadcast_to(np.eye(3), (len(frames), 3, 3))):
+        raise ValueError("a joint tree's pre and post transforms must be pure translations")
+    return np.ascontiguousarray(frames[:, :3, 3], float)
 
 
 def _sole_corners(frame: np.ndarray) -> np.ndarray:

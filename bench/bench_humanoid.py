@@ -112,7 +112,7 @@ def agent_cycle(cycles: int) -> dict[str, float]:
         frames = [None] * len(loc)
         for k in range(len(loc)):
             parent = np.eye(4)[None] if tree.parent[k] < 0 else frames[tree.parent[k]]
-            frames[k] = jr.node_down(parent, loc[k][0])
+            frames[k] = jr.node_down(tree, k, parent, loc[k][0])
         t1 = time.perf_counter()
         glob = jr.root_global(tree, p, ups[0], target)
         t2 = time.perf_counter()

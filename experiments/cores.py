@@ -15,9 +15,11 @@ from collections.abc import Callable
 import numpy as np
 from rich.console import Console
 
-from agents import rng
+from agents import body_core, joint_core, rng
+from agents import joint_rule as jr
 from agents import robot_rule as rule
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
+from experiments.humanoid_kernel import Humanoid, rollout
 from world import arena_core
 from world.arena import make_arena
 from world.swarm import SwarmSettings, first_observation, initial_state, world_tick
@@ -25,7 +27,8 @@ from world.swarm import SwarmSettings, first_observation, initial_state, world_t
 SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 # The cores that the actors' and kernels' Python code calls (the others are compiled into these).
 ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
-                arena_core.links_core, arena_core.deliver_core)
+                arena_core.links_core, arena_core.deliver_core, joint_core.body_cycle_rows, joint_core.gamma_one,
+                body_core.measure_rows, body_core.kinetic_rows)
 
 
 def _swarm(runs: int, robots: int) -> None:
@@ -42,12 +45,22 @@ def _swarm(runs: int, robots: int) -> None:
     robot_step(RobotParams(), one, np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0)
 
 
+def _humanoid() -> None:
+    """Two cycles of the humanoid kernel, and the world process's measures of one body. (The
+    joint processes run the node steps interpreted: :mod:`agents.joint_actor`.)"""
+    h = Humanoid()
+    q, ones = h.start(1), np.ones((1, len(h.tree.agents)))
+    out = rollout(h, q, np.array([[0.35, 0.25, 0.9]]), ones, ones, 2)
+    jr.stability_gamma(h.tree, np.zeros((1, 3)) + out.totals.excursion[:, None])
+
+
 def warm(say: Callable[[str], None] | None = None) -> float:
     """Load or compile every core; returns the seconds it took. ``say`` gets one line if it
     compiled (took longer than ``SLOW_S``)."""
     start = time.perf_counter()
     _swarm(1, 4)
     _swarm(2, 3)
+    _humanoid()
     took = time.perf_counter() - start
     if say is not None and took > SLOW_S:
         say(f"compiled the rule cores in {took:.1f} s; later runs load them from numba's cache")

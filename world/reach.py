@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents import body as hm
-from agents.geometry import edge_distance
+from agents.body_core import kinetic_rows, measure_rows
 from agents.joint_tree import JointTree
 
 
@@ -42,17 +42,19 @@ class Measures:
 
 def measure(body: hm.Body, tree: JointTree, q: np.ndarray) -> Measures:
     """The world's view of the agents' angles ``q (B, A)``."""
-    points = hm.link_points(body, hm.full_posture(body, q))
-    masses = hm.link_masses(body)
-    com = (points["coms"] * masses[:, None]).sum(axis=1) / masses.sum()
-    return Measures(points["hand"], com, points["right_sole"], edge_distance(tree.footprint, com[:, :2]),
-                    points["coms"], points["joints"])
+    b, n = len(q), len(body.names) + 1
+    hand, com, right_sole, margin = np.empty((b, 3)), np.empty((b, 3)), np.empty((b, 3)), np.empty(b)
+    coms, joints = np.empty((b, n, 3)), np.empty((b, n, 3))
+    measure_rows(body.core, tree.footprint, np.ascontiguousarray(q, float), hand, com, right_sole, margin, coms,
+                 joints)
+    return Measures(hand, com, right_sole, margin, coms, joints)
 
 
 def kinetic_energy(body: hm.Body, before: Measures, after: Measures, dt: float) -> np.ndarray:
     """(B,) J: one term of eq. 7, ``sum_i 1/2 m_i v_i^2`` with each link's COM speed over the step."""
-    v2 = (((after.coms - before.coms) / dt) ** 2).sum(axis=2)
-    return 0.5 * (v2 * hm.link_masses(body)).sum(axis=1)
+    energy = np.empty(len(before.coms))
+    kinetic_rows(body.core.masses, before.coms, after.coms, dt, energy)
+    return energy
 
 
 @dataclass(frozen=True)

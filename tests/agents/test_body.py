@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from agents import body as H
+from agents.body_core import measure_rows
 
 BODY = H.hrp2()
 
@@ -94,14 +95,20 @@ def test_fk_and_com_agree_with_pinocchio_on_random_postures():
     assert sum(inertia.mass for inertia in model.inertias) == pytest.approx(BODY.total_mass)
 
 
-def test_link_points_agree_with_the_com_hand_and_frames():
-    hm = H
-    body = hm.hrp2()
-    q = np.random.default_rng(1).uniform(-0.5, 0.5, (20, 30))
-    pts, masses = hm.link_points(body, q), hm.link_masses(body)
-    np.testing.assert_allclose((pts["coms"] * masses[:, None]).sum(1) / masses.sum(), hm.centre_of_mass(body, q),
-                               atol=1e-12)
-    np.testing.assert_allclose(pts["hand"], hm.left_hand(body, q), atol=1e-12)
-    frames = hm.sole_frame(body, q)[:, None] @ hm.waist_frames(body, q)
-    np.testing.assert_allclose(pts["joints"][:, :30], frames[..., :3, 3], atol=1e-12)
-    assert pts["coms"].shape == (20, 31, 3) and pts["right_sole"].shape == (20, 3)
+def test_the_compiled_measure_agrees_with_the_com_hand_and_frames():
+    """agents.body_core (the world's measure, compiled) against the numpy model above."""
+    body = H.hrp2()
+    q22 = np.random.default_rng(1).uniform(-0.5, 0.5, (20, len(H.AGENTS)))
+    q = H.full_posture(body, q22)
+    hand, com, right_sole, margin = np.empty((20, 3)), np.empty((20, 3)), np.empty((20, 3)), np.empty(20)
+    coms, joints = np.empty((20, 31, 3)), np.empty((20, 31, 3))
+    square = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    measure_rows(body.core, square, q22, hand, com, right_sole, margin, coms, joints)
+    masses = H.link_masses(body)
+    np.testing.assert_allclose(com, H.centre_of_mass(body, q), atol=1e-12)
+    np.testing.assert_allclose((coms * masses[:, None]).sum(1) / masses.sum(), com, atol=1e-12)
+    np.testing.assert_allclose(hand, H.left_hand(body, q), atol=1e-12)
+    frames = H.sole_frame(body, q)[:, None] @ H.waist_frames(body, q)
+    np.testing.assert_allclose(joints[:, :30], frames[..., :3, 3], atol=1e-12)
+    np.testing.assert_allclose(right_sole, (frames[:, body.index("RLEG_JOINT5")] @ [*H.SOLE, 1.0])[:, :3], atol=1e-12)
+    np.testing.assert_allclose(margin, 1.0 - np.abs(com[:, :2]).max(axis=1), atol=1e-12)
