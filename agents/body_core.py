@@ -12,9 +12,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from agents.geometry import edge_distance_one
+from agents.jit import njit
 
 _MIXED = np.array([[1, 2], [2, 0], [0, 1]])  # the rotation columns a turn about x, y, z mixes
 
@@ -83,7 +83,8 @@ def measure_rows(body, footprint, q, hand, com, right_sole, margin, coms, joints
     """The world's measure of B postures ``q (B, A)``: writes ``hand``, ``com``, ``right_sole
     (B, 3)``, ``margin (B,)`` the COM projection's signed distance to the footprint's closest
     edge, and ``coms (B, J + 1, 3)`` every link's centre of mass (the waist last), ``joints (B,
-    J + 1, 3)`` every joint's origin (the waist's last), all in the left-sole frame (m).
+    J + 1, 3)`` every joint's origin (the waist's last), all in the left-sole frame (m). A
+    ``joints`` with no column skips the joints' origins, which only drawing reads.
 
     The body's arrays are taken out of the tuple once: passing the tuple to a function costs a
     reference count per member and per call (as in :mod:`agents.joint_core`)."""
@@ -99,9 +100,11 @@ def measure_rows(body, footprint, q, hand, com, right_sole, margin, coms, joints
             sole[r] = _at(cols, trans, f, points, 0, r)
         for k in range(n):
             _point_to_sole(cols, trans, k, body.com, k, sole, f, coms, b, k)
-            _to_sole(cols, sole, f, trans[k, 0], trans[k, 1], trans[k, 2], joints, b, k)
+            if joints.shape[1]:
+                _to_sole(cols, sole, f, trans[k, 0], trans[k, 1], trans[k, 2], joints, b, k)
         _to_sole(cols, sole, f, points[2, 0], points[2, 1], points[2, 2], coms, b, n)
-        _to_sole(cols, sole, f, 0.0, 0.0, 0.0, joints, b, n)
+        if joints.shape[1]:
+            _to_sole(cols, sole, f, 0.0, 0.0, 0.0, joints, b, n)
         _point_to_sole(cols, trans, rf, points, 0, sole, f, right, b, 0)
         _point_to_sole(cols, trans, h, points, 1, sole, f, tip, b, 0)
         for r in range(3):

@@ -4,7 +4,8 @@ mass moments, convex hulls and the signed distance to a polygon's edge (compiled
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from agents.jit import njit
 
 
 def trans(xyz) -> np.ndarray:

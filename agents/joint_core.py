@@ -18,9 +18,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from agents.geometry import edge_distance_one
+from agents.jit import njit
 
 _MIXED = np.array([[1, 2], [2, 0], [0, 1]])  # the two coordinates a turn about x, y, z mixes
 
@@ -233,9 +233,10 @@ def body_cycle_rows(tree, speed: float, reached_within: float, max_speed: float,
     child_start, child_index, path_child = tree.child_start, tree.child_index, tree.path_child
     hand_node, hand_point, agents = tree.hand_node, tree.hand_point, tree.agents
     n = len(parent)
-    t, dt, frames = np.zeros((n, 4, 4)), np.zeros((n, 4, 4)), np.empty((n, 4, 4))
+    t, dt = np.zeros((n, 4, 4)), np.zeros((n, 4, 4))
+    frames = np.empty((n + 1, 4, 4))  # slot n: the root's parent frame, the identity
+    frames[n] = np.eye(4)
     subtree, to_hand, moment, up_hand = np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4))
-    eye = np.eye(4).reshape(1, 4, 4)
     for b in range(len(q)):
         for k in range(n - 1, -1, -1):
             _node_up(k, q[b, host[k]], axis, sign, pre, post, link, child_start, child_index, path_child, hand_node,
@@ -246,10 +247,10 @@ def body_cycle_rows(tree, speed: float, reached_within: float, max_speed: float,
             g_target[b, a], g_com[b, a] = 0.0, 0.0
         u = directions(centre, hand, target, com, b)
         for k in range(n):
-            p = parent[k]
-            frame, ps = (eye, 0) if p < 0 else (frames, p)
-            down_one(axis[k], frame, ps, t, k, frames)
-            gt, gc = gradients_one(axis[k], on_path[k], stability, mass, frame, ps, dt, subtree, to_hand, k, u)
+            ps = parent[k] if parent[k] >= 0 else n
+            if child_start[k + 1] > child_start[k]:  # a leaf's frame has no reader
+                down_one(axis[k], frames, ps, t, k, frames)
+            gt, gc = gradients_one(axis[k], on_path[k], stability, mass, frames, ps, dt, subtree, to_hand, k, u)
             g_target[b, host[k]] += gt
             g_com[b, host[k]] += gc
         for a in range(agents):

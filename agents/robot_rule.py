@@ -31,9 +31,9 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import numpy as np
-from numba import njit
 
 from agents import rng
+from agents.jit import njit
 from agents.swarm_ops import (
     CROSSOVER_MODES,
     crossover_one,

@@ -12,9 +12,9 @@ robot rule), and the batch functions loop it over a batch axis in compiled code.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from agents import rng
+from agents.jit import njit
 from agents.tables import N_ACTIONS, N_WORDS, Action, State
 
 _CROSSOVER = int(rng.Purpose.CROSSOVER)

@@ -1,6 +1,6 @@
 """Benchmark of the humanoid GA: one generation (``--population`` x 18 targets x up to
 ``--cycles`` cycles, random initial coefficients) with the batch kernel over ``--workers``
-processes; target 5 s. ``generation_s`` is the median of ``--repeat`` generations (seeds 1..);
+processes; target 1 s (issue 15). ``generation_s`` is the median of ``--repeat`` generations (seeds 1..);
 ``single_worker_s`` the same work in one process, the baseline of ``speedup``.
 
 Usage: ``python bench/bench_evolve.py``; the last line is JSON.
@@ -41,7 +41,7 @@ def main() -> None:
     med = statistics.median(runs)
     print(json.dumps({"generation_s": round(med, 3), "generation_runs_s": [round(r, 3) for r in runs],
                       "single_worker_s": round(single, 3), "speedup": round(single / med, 3),
-                      "ratio_to_5s_target": round(5 / med, 3), "full_run_50_estimate_s": round(50 * med, 1)}))
+                      "ratio_to_1s_target": round(1 / med, 3), "full_run_50_estimate_s": round(50 * med, 1)}))
 
 
 if __name__ == "__main__":

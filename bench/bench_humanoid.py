@@ -9,7 +9,7 @@
   1 / (hop x wave depth), the depth being encoder + up wave + down wave + command;
   ``actor_to_hop_bound`` is the ratio of the two.
 - ``kernel_us_per_robot_cycle``: the batch kernel (rule, integration, the world's measures)
-  over ``--batch`` rollouts, set-up excluded; target 20 us.
+  over ``--batch`` rollouts, set-up excluded; target 5 us (issue 15).
 - ``agent_cycle_ms``: one cycle of the whole body computed agent by agent (batch of one, every
   node in turn, as the chapter's Matlab simulator did: 0.68 ms), with its breakdown into
   kinematics, derivative, distances and command (``share_*``).
@@ -92,18 +92,23 @@ def kernel_us(batch: int, cycles: int) -> float:
     rng = np.random.default_rng(0)
     targets = np.array([0.35, 0.25, 0.9]) + rng.uniform(-0.15, 0.15, (batch, 3))
     alphas = rng.uniform(-1, 1, (2, batch, 22))
+    rollout(h, h.start(batch), targets, alphas[0], alphas[1], 1)  # load the compiled cores first
     start = time.perf_counter()
     out = rollout(h, h.start(batch), targets, alphas[0], alphas[1], cycles, until_reached=False)
     return (time.perf_counter() - start) / (out.totals.steps * batch) * 1e6
 
 
 def agent_cycle(cycles: int) -> dict[str, float]:
-    """The body cycle node by node at batch one, each phase timed (ms per cycle)."""
+    """The body cycle node by node at batch one, each phase timed (ms per cycle), the node steps
+    compiled (a joint process runs them interpreted: ``agents.joint_actor``); the first cycle,
+    which loads them, is not timed."""
     h = Humanoid()
     tree, p = h.tree, h.params
     q, target, ones = h.start(1), np.array([[1.5, 0.25, 0.9]]), np.ones((1, 22))
     spent = dict.fromkeys(("kinematics", "derivative", "distances", "command"), 0.0)
-    for _ in range(cycles):
+    for cycle in range(cycles + 1):
+        if cycle == 1:
+            spent = dict.fromkeys(spent, 0.0)
         t0 = time.perf_counter()
         loc = [jr.local(tree, k, q[:, tree.host[k]]) for k in range(len(tree.nodes))]
         ups, inner = [None] * len(loc), [None] * len(loc)
@@ -149,7 +154,7 @@ def main() -> None:
     median = {k: round(statistics.median(r[k] for r in runs), 4) for k in runs[0]}
     median["wave_depth"] = wave_depth(hrp2_tree())
     median.update({k: round(v, 2) for k, v in wave_stages(args.ticks).items()})
-    median["kernel_ratio_to_20us"] = round(20 / median["kernel_us_per_robot_cycle"], 3)
+    median["kernel_ratio_to_5us"] = round(5 / median["kernel_us_per_robot_cycle"], 3)
     median["agent_cycle_ratio_to_matlab_0.68ms"] = round(0.68 / median["agent_cycle_ms"], 3)
     print(json.dumps(median))
 

@@ -66,7 +66,7 @@ def rollout(h: Humanoid, q0: np.ndarray, targets: Targets, alpha_target: np.ndar
     """
     q = np.array(q0, float)
     held = np.zeros(q.shape, bool) if held is None else held
-    now = measure(h.body, h.tree, q)
+    now = measure(h.body, h.tree, q, joints=False)
     totals = Totals.start(h.tree, now, np.broadcast_to(_target(targets, 0), now.hand.shape))
     path = Trace("q", "hand")
     if trace:
@@ -75,7 +75,7 @@ def rollout(h: Humanoid, q0: np.ndarray, targets: Targets, alpha_target: np.ndar
         target = _target(targets, tick)
         cycle = body_cycle(h.tree, h.params, q, target, alpha_target, alpha_com)
         q = integrate(h.tree, q, cycle.dq, h.dt, held)
-        after = measure(h.body, h.tree, q)
+        after = measure(h.body, h.tree, q, joints=False)
         totals = accumulate(totals, h.tree, now, after, target, kinetic_energy(h.body, now, after, h.dt),
                             h.params.reached)
         now = after

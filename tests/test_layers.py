@@ -11,7 +11,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-BASE = {"agents.rng", "agents.geometry", "agents.body", "agents.body_core", "agents.tables"}
+BASE = {"agents.jit", "agents.rng", "agents.geometry", "agents.body", "agents.body_core", "agents.tables"}
 RANKS = {"bus": 0, "agents": 2, "world": 3, "experiments": 4, "bench": 5}
 
 

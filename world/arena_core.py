@@ -13,9 +13,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from agents import rng
+from agents.jit import njit
 from agents.tables import State
 
 _NO, _LEFT, _RIGHT, _FRONT, _JAMMED = (s.value for s in State)

@@ -40,14 +40,15 @@ class Measures:
     joints: np.ndarray
 
 
-def measure(body: hm.Body, tree: JointTree, q: np.ndarray) -> Measures:
-    """The world's view of the agents' angles ``q (B, A)``."""
+def measure(body: hm.Body, tree: JointTree, q: np.ndarray, joints: bool = True) -> Measures:
+    """The world's view of the agents' angles ``q (B, A)``; without ``joints`` (the batch
+    kernel) the joints' positions, which only drawing reads, are left out (``(B, 0, 3)``)."""
     b, n = len(q), len(body.names) + 1
     hand, com, right_sole, margin = np.empty((b, 3)), np.empty((b, 3)), np.empty((b, 3)), np.empty(b)
-    coms, joints = np.empty((b, n, 3)), np.empty((b, n, 3))
+    coms, points = np.empty((b, n, 3)), np.empty((b, n if joints else 0, 3))
     measure_rows(body.core, tree.footprint, np.ascontiguousarray(q, float), hand, com, right_sole, margin, coms,
-                 joints)
-    return Measures(hand, com, right_sole, margin, coms, joints)
+                 points)
+    return Measures(hand, com, right_sole, margin, coms, points)
 
 
 def kinetic_energy(body: hm.Body, before: Measures, after: Measures, dt: float) -> np.ndarray:

@@ -112,3 +112,7 @@ def test_the_compiled_measure_agrees_with_the_com_hand_and_frames():
     np.testing.assert_allclose(joints[:, :30], frames[..., :3, 3], atol=1e-12)
     np.testing.assert_allclose(right_sole, (frames[:, body.index("RLEG_JOINT5")] @ [*H.SOLE, 1.0])[:, :3], atol=1e-12)
     np.testing.assert_allclose(margin, 1.0 - np.abs(com[:, :2]).max(axis=1), atol=1e-12)
+    alone = [np.empty(x.shape) for x in (hand, com, right_sole, margin, coms)]
+    measure_rows(body.core, square, q22, *alone, np.empty((20, 0, 3)))  # without the joints, for the kernel
+    for got, full in zip(alone, (hand, com, right_sole, margin, coms), strict=True):
+        np.testing.assert_array_equal(got, full)
