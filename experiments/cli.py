@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from bus.keys import check_actor_name, check_run_id
-from experiments import demo, humanoid, landscape, planar, registry, swarm, sweep
+from experiments import demo, humanoid, landscape, planar, registry, shot, swarm, sweep
 from experiments.args import Parser, UsageError, argument_type, endpoint
 from experiments.runner import SIGNALS, RunFailed
 
@@ -23,8 +23,8 @@ from experiments.runner import SIGNALS, RunFailed
 def cmd_replay(ns: argparse.Namespace) -> int:
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         sys.stderr.write(f"evomas: no display for the viewer (neither DISPLAY nor WAYLAND_DISPLAY is set): "
-                         f"`evomas inspect {ns.file}` prints what the recording holds; or copy it to a machine "
-                         f"with a screen and open it there with `rerun {ns.file.name}`\n")
+                         f"`evomas shot {ns.file} OUT.png` renders it to a picture, `evomas inspect {ns.file}` "
+                         f"prints what it holds; or open it on a machine with a screen: `rerun {ns.file.name}`\n")
         return 1
     return subprocess.call([sys.executable, "-m", "rerun_cli", str(ns.file)])
 
@@ -76,6 +76,7 @@ def build_parser() -> Parser:
     p = sub.add_parser("replay", help="open a recording in the rerun viewer")
     p.add_argument("file", type=Path, help="a merged recording, recordings/<run>.rrd")
     p.set_defaults(func=cmd_replay, needs_file=True)
+    shot.add_parser(sub)
     p = sub.add_parser("inspect", help="print what a recording holds (no viewer)")
     p.add_argument("file", type=Path, help="a merged recording, recordings/<run>.rrd")
     p.set_defaults(func=cmd_inspect, needs_file=True)

@@ -9,15 +9,19 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
+ARENA_MARGIN = 0.1  # m shown around the walls
 
-def swarm() -> rrb.Blueprint:
-    """The arena large on the left (walls, obstacles, robots coloured by chromosome with their
-    headings, trails and crossover flashes); on the right the normalised fitness R / R_max of
-    every robot with the fraction of optimal robots in one plot, the explored map (figure 3)
-    and the events."""
+
+def swarm(width: float, height: float) -> rrb.Blueprint:
+    """The arena (``width`` x ``height`` m) large on the left, framed on its walls (walls,
+    obstacles, robots coloured by chromosome with their headings, trails and crossover flashes);
+    on the right the normalised fitness R / R_max of every robot with the fraction of optimal
+    robots in one plot, the explored map (figure 3) and the events."""
+    bounds = rrb.VisualBounds2D(x_range=[-ARENA_MARGIN, width + ARENA_MARGIN],
+                                y_range=[-ARENA_MARGIN, height + ARENA_MARGIN])
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(name="arena", origin="/arena"),
+            rrb.Spatial2DView(name="arena", origin="/arena", visual_bounds=bounds),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="fitness R / R_max, fraction optimal", origin="/",
                                    contents=["/fitness/**", "/fraction_optimal"]),
@@ -28,13 +32,19 @@ def swarm() -> rrb.Blueprint:
         collapse_panels=True)
 
 
-def body() -> rrb.Blueprint:
+# Where the 3D view looks from (m, the left-sole frame: x forward, y left, z up): the humanoid
+# from its front left, whole and standing; the planar arm of figure 9 from above its plane.
+HUMANOID_EYE = rrb.EyeControls3D(position=[2.2, 1.9, 1.5], look_target=[0.1, 0.05, 0.6], eye_up=[0, 0, 1])
+PLANAR_EYE = rrb.EyeControls3D(position=[1.0, 1.0, 6.0], look_target=[1.0, 1.0, 0.0], eye_up=[0, 1, 0])
+
+
+def body(planar: bool = False) -> rrb.Blueprint:
     """The body in 3D (links, failed joints in red, target, hand path, COM and its floor
     projection, footprint) beside the distance to the target, the COM margin, gamma and the
-    energy of each step, and the events."""
+    energy of each step, and the events; the planar arm is seen from above."""
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="body", origin="/body"),
+            rrb.Spatial3DView(name="body", origin="/body", eye_controls=PLANAR_EYE if planar else HUMANOID_EYE),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="distance to target (m)", origin="/series/distance"),
                 rrb.TimeSeriesView(name="COM margin (m) and gamma", origin="/series",

@@ -73,7 +73,7 @@ class BodyWorld(ClockedWorld):
         self.trace = Trace("q", "hand")
         self.trace.add(q=self.q[0], hand=self.now.hand[0])
         parents, hand_from = self._drawing()
-        self.record = BodyRecording(self.recorder, parents, hand_from, self.tree.footprint)
+        self.record = BodyRecording(self.recorder, parents, hand_from, self.tree.footprint, planar=self.planar)
         self.joint_of = np.arange(len(self.tree.agents)) if self.planar else \
             np.array([self.body.index(a) for a in self.tree.agents])  # each agent's joint among the drawn ones
 

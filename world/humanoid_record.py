@@ -23,16 +23,18 @@ JOINT_COLOUR, HELD_COLOUR = (200, 200, 220), (235, 40, 40)  # a dead or failed j
 
 class BodyRecording:
     """``parents (J,)``: the joint each drawn joint hangs from (-1: none); ``hand_from``: the joint
-    the hand hangs from; ``footprint (P, 2)`` (empty: none)."""
+    the hand hangs from; ``footprint (P, 2)`` (empty: none); ``planar``: the 3R arm of figure 9,
+    seen from above."""
 
     def __init__(self, recorder: Recorder, parents: np.ndarray, hand_from: int, footprint: np.ndarray,
-                 every: int = 5) -> None:
+                 every: int = 5, planar: bool = False) -> None:
         self.rec, self.parents, self.hand_from, self.footprint = recorder, parents, hand_from, footprint
+        self.planar = planar
         self.every = every
         self._hand: list[np.ndarray] = []
 
     def static(self) -> None:
-        self.rec.blueprint(blueprints.body())
+        self.rec.blueprint(blueprints.body(self.planar))
         if len(self.footprint):
             ring = np.vstack([self.footprint, self.footprint[:1]])
             floor = np.column_stack([ring, np.zeros(len(ring))])

@@ -29,6 +29,7 @@ OPTIMA = np.array([[0, 1, 2, 2, 3], [0, 1, 2, 1, 3]])
 OPTIMUM_COLOURS = ((40, 200, 80), (40, 140, 250))
 NEAR_COLOURS = ((240, 220, 40), (245, 140, 30), (220, 50, 50))
 DEAD_COLOUR = (90, 90, 90)
+OBSTACLE_COLOUR = (150, 150, 150)  # outlines, light enough to read on the viewer's dark background
 
 
 def policy_colour(chrom: np.ndarray) -> tuple[int, int, int]:
@@ -48,14 +49,14 @@ class SwarmRecording:
         self._trail: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=trail // series_every)
 
     def static(self) -> None:
-        self.rec.blueprint(blueprints.swarm())
         p = self.params
+        self.rec.blueprint(blueprints.swarm(p.width, p.height))
         walls = [[0, 0], [p.width, 0], [p.width, p.height], [0, p.height], [0, 0]]
         self.rec.log(0, "arena/walls", rr.LineStrips2D([walls], colors=[(200, 200, 200)]), static=True)
         if len(self.arena.radii):
             self.rec.log(0, "arena/obstacles", rr.Ellipses2D(centers=self.arena.centers.copy(),
                                                             half_sizes=np.repeat(self.arena.radii[:, None], 2, 1),
-                                                            colors=[(20, 20, 20)]), static=True)
+                                                            colors=[OBSTACLE_COLOUR], line_radii=[0.012]), static=True)
 
     def event(self, tick: int, text: str, level: str = "INFO") -> None:
         self.rec.text(tick, "events", text, level)
