@@ -14,6 +14,7 @@ import argparse
 import contextlib
 import os
 import socket
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -56,8 +57,10 @@ def headless_viewer(log: Path) -> Iterator:
     """A headless rerun viewer on a free port, quit on exit."""
     from rerun.experimental import ViewerClient
 
+    beside = Path(sys.executable).with_name("rerun")  # the venv's viewer, even when its bin is not on PATH
     with _output_to(log):
-        client = ViewerClient.spawn(headless=True, port=_free_port(), hide_welcome_screen=True)
+        client = ViewerClient.spawn(headless=True, port=_free_port(), hide_welcome_screen=True,
+                                    executable_path=str(beside) if beside.exists() else None)
     try:
         yield client
     finally:

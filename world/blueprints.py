@@ -34,8 +34,8 @@ def swarm(width: float, height: float) -> rrb.Blueprint:
 
 # Where the 3D view looks from (m, the left-sole frame: x forward, y left, z up): the humanoid
 # from its front left, whole and standing; the planar arm of figure 9 from above its plane.
-HUMANOID_EYE = rrb.EyeControls3D(position=[2.2, 1.9, 1.5], look_target=[0.1, 0.05, 0.6], eye_up=[0, 0, 1])
-PLANAR_EYE = rrb.EyeControls3D(position=[1.0, 1.0, 6.0], look_target=[1.0, 1.0, 0.0], eye_up=[0, 1, 0])
+HUMANOID_EYE = rrb.EyeControls3D(position=[1.5, 1.25, 1.15], look_target=[0.1, 0.05, 0.55], eye_up=[0, 0, 1])
+PLANAR_EYE = rrb.EyeControls3D(position=[1.2, 0.7, 3.6], look_target=[1.2, 0.7, 0.0], eye_up=[0, 1, 0])
 
 
 def body(planar: bool = False) -> rrb.Blueprint:
