@@ -21,10 +21,16 @@ from experiments.runner import SIGNALS, RunFailed
 
 
 def cmd_replay(ns: argparse.Namespace) -> int:
+    if ns.serve_web:
+        grpc, web = ns.web_port + 1, ns.web_port
+        print(f"serving {ns.file} to a browser: open http://127.0.0.1:{web}?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A"
+              f"{grpc}%2Fproxy (Ctrl-C stops)", flush=True)
+        return subprocess.call([sys.executable, "-m", "rerun_cli", "--serve-web", "--web-viewer-port", str(web),
+                                "--port", str(grpc), str(ns.file)])
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         sys.stderr.write(f"evomas: no display for the viewer (neither DISPLAY nor WAYLAND_DISPLAY is set): "
-                         f"`evomas shot {ns.file} OUT.png` renders it to a picture, `evomas inspect {ns.file}` "
-                         f"prints what it holds; or open it on a machine with a screen: `rerun {ns.file.name}`\n")
+                         f"`evomas replay --serve-web {ns.file}` serves it to a browser, `evomas shot {ns.file} "
+                         f"OUT.png` renders it to a picture, `evomas inspect {ns.file}` prints what it holds\n")
         return 1
     return subprocess.call([sys.executable, "-m", "rerun_cli", str(ns.file)])
 
@@ -75,6 +81,8 @@ def build_parser() -> Parser:
     demo.add_parser(sub)
     p = sub.add_parser("replay", help="open a recording in the rerun viewer")
     p.add_argument("file", type=Path, help="a merged recording, recordings/<run>.rrd")
+    p.add_argument("--serve-web", action="store_true", help="serve it to a browser instead (no display needed)")
+    p.add_argument("--web-port", type=int, default=9090, help="the web viewer's port (its data: the next one)")
     p.set_defaults(func=cmd_replay, needs_file=True)
     shot.add_parser(sub)
     p = sub.add_parser("inspect", help="print what a recording holds (no viewer)")

@@ -40,8 +40,9 @@ PLANAR_EYE = rrb.EyeControls3D(position=[1.2, 0.7, 3.6], look_target=[1.2, 0.7, 
 
 def body(planar: bool = False) -> rrb.Blueprint:
     """The body in 3D (links, failed joints in red, target, hand path, COM and its floor
-    projection, footprint) beside the distance to the target, the COM margin, gamma and the
-    energy of each step, and the events; the planar arm is seen from above."""
+    projection, footprint) beside the distance to the target, the COM margin, gamma, the
+    energy of each step, every joint's command and the events; the planar arm is seen from
+    above."""
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(name="body", origin="/body", eye_controls=PLANAR_EYE if planar else HUMANOID_EYE),
@@ -50,7 +51,8 @@ def body(planar: bool = False) -> rrb.Blueprint:
                 rrb.TimeSeriesView(name="COM margin (m) and gamma", origin="/series",
                                    contents=["/series/com_margin", "/series/gamma"]),
                 rrb.TimeSeriesView(name="energy of the step (eq. 7)", origin="/series/energy"),
+                rrb.TimeSeriesView(name="joint commands (rad/s)", origin="/commands"),
                 rrb.TextLogView(name="events", origin="/events"),
-                row_shares=[2, 2, 1, 2]),
+                row_shares=[2, 2, 1, 2, 2]),
             column_shares=[3, 2]),
         collapse_panels=True)

@@ -73,7 +73,8 @@ class BodyWorld(ClockedWorld):
         self.trace = Trace("q", "hand")
         self.trace.add(q=self.q[0], hand=self.now.hand[0])
         parents, hand_from = self._drawing()
-        self.record = BodyRecording(self.recorder, parents, hand_from, self.tree.footprint, planar=self.planar)
+        self.record = BodyRecording(self.recorder, parents, hand_from, self.tree.footprint, planar=self.planar,
+                                    agents=self.tree.agents)
         self.joint_of = np.arange(len(self.tree.agents)) if self.planar else \
             np.array([self.body.index(a) for a in self.tree.agents])  # each agent's joint among the drawn ones
 
@@ -121,7 +122,7 @@ class BodyWorld(ClockedWorld):
                                  self.settings.reach.reached)
         self.now = after
         self.record.tick(tick, after, target, float(stability_gamma(self.tree, after.com)[0]), float(energy[0]),
-                         self.joint_of[held[0]])
+                         self.joint_of[held[0]], dq[0])
         if self.settings.trace_path:
             self.trace.add(q=self.q[0], hand=after.hand[0])
         if not was_reached and self.totals.reached_at[0] >= 0:

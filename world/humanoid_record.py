@@ -24,17 +24,19 @@ JOINT_COLOUR, HELD_COLOUR = (200, 200, 220), (235, 40, 40)  # a dead or failed j
 class BodyRecording:
     """``parents (J,)``: the joint each drawn joint hangs from (-1: none); ``hand_from``: the joint
     the hand hangs from; ``footprint (P, 2)`` (empty: none); ``planar``: the 3R arm of figure 9,
-    seen from above."""
+    seen from above; ``agents``: the names of the joints whose commands are plotted."""
 
     def __init__(self, recorder: Recorder, parents: np.ndarray, hand_from: int, footprint: np.ndarray,
-                 every: int = 5, planar: bool = False) -> None:
+                 every: int = 5, planar: bool = False, agents: tuple[str, ...] = ()) -> None:
         self.rec, self.parents, self.hand_from, self.footprint = recorder, parents, hand_from, footprint
-        self.planar = planar
+        self.planar, self.agents = planar, agents
         self.every = every
         self._hand: list[np.ndarray] = []
 
     def static(self) -> None:
         self.rec.blueprint(blueprints.body(self.planar))
+        if self.agents:
+            self.rec.log(0, "commands", rr.SeriesLines(names=list(self.agents)), static=True)
         if len(self.footprint):
             ring = np.vstack([self.footprint, self.footprint[:1]])
             floor = np.column_stack([ring, np.zeros(len(ring))])
@@ -50,8 +52,9 @@ class BodyRecording:
         return np.array(segs)
 
     def tick(self, tick: int, m: Measures, target: np.ndarray, gamma: float, energy: float,
-             held: np.ndarray = ()) -> None:
-        """``held``: indices of the drawn joints that are braked this tick (dead or failed), drawn red."""
+             held: np.ndarray = (), commands: np.ndarray | None = None) -> None:
+        """``held``: indices of the drawn joints that are braked this tick (dead or failed), drawn red;
+        ``commands (A,)``: every agent's speed command (rad/s), one line each."""
         if not self.rec.enabled:
             return
         self._hand.append(m.hand[0].copy())
@@ -71,3 +74,5 @@ class BodyRecording:
             log(tick, "series/gamma", rr.Scalars(float(gamma)))
             log(tick, "series/energy", rr.Scalars(float(energy)))
         log(tick, "series/distance", rr.Scalars(float(np.linalg.norm(m.hand[0] - target))))
+        if commands is not None:
+            log(tick, "commands", rr.Scalars(np.asarray(commands, float).copy()))

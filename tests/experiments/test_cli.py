@@ -3,9 +3,11 @@
 import contextlib
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
+import urllib.request
 
 import pytest
 
@@ -126,7 +128,30 @@ def test_swarm_survives_a_kill_and_a_join_and_records_them(tmp_path):
                             capture_output=True, text=True, env={k: v for k, v in os.environ.items()
                                                                  if k not in ("DISPLAY", "WAYLAND_DISPLAY")})
     assert replay.returncode == 1 and len(replay.stderr.strip().splitlines()) == 1, replay.stderr
-    assert "no display" in replay.stderr and "evomas inspect" in replay.stderr
+    assert "no display" in replay.stderr and "--serve-web" in replay.stderr and "evomas shot" in replay.stderr
+    assert_served_to_a_browser(rrd, tmp_path)
+
+
+def assert_served_to_a_browser(rrd, tmp_path) -> None:
+    """``evomas replay --serve-web`` answers HTTP on its port until it is stopped."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "replay", "--serve-web", "--web-port",
+                             str(port), str(rrd)], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True)
+    try:
+        assert f"http://127.0.0.1:{port}" in proc.stdout.readline()
+        end, status = time.monotonic() + 30, None
+        while status is None and time.monotonic() < end and proc.poll() is None:
+            try:
+                status = urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2).status
+            except OSError:
+                time.sleep(0.2)
+        assert status == 200
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
 
 
 def test_sweep_writes_figure4_csv_and_png(tmp_path):
