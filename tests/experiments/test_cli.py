@@ -139,7 +139,7 @@ def assert_served_to_a_browser(rrd, tmp_path) -> None:
         port = s.getsockname()[1]
     proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "replay", "--serve-web", "--web-port",
                              str(port), str(rrd)], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                            text=True)
+                            text=True, start_new_session=True)
     try:
         assert f"http://127.0.0.1:{port}" in proc.stdout.readline()
         end, status = time.monotonic() + 30, None
@@ -149,8 +149,8 @@ def assert_served_to_a_browser(rrd, tmp_path) -> None:
             except OSError:
                 time.sleep(0.2)
         assert status == 200
-    finally:
-        proc.terminate()
+    finally:  # the viewer binary is a child of rerun_cli's: stop the whole group
+        os.killpg(proc.pid, signal.SIGTERM)
         proc.wait(timeout=10)
 
 
