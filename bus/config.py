@@ -38,27 +38,42 @@ ONE_THREAD_RUNTIME = "(rx: (handover: app), tx: (handover: app), acc: (handover:
                      "app: (worker_threads: 1))"
 
 
+KINDS = ("tcp", "tls", "unixsock-stream")
+
+
 @dataclass(frozen=True)
 class Endpoint:
-    """Where the router listens: ``unixsock-stream/<path>`` or ``tcp/HOST:PORT``."""
+    """Where the router listens: ``unixsock-stream/<path>``, ``tcp/HOST:PORT`` (a trusted lab
+    network: in clear) or ``tls/HOST:PORT`` (encrypted; ``ca`` is the run's CA certificate
+    that a client verifies the router against, :mod:`bus.tls`)."""
 
     locator: str
+    ca: str = ""
+
+    @property
+    def tls(self) -> bool:
+        return self.locator.startswith("tls/")
+
+    @property
+    def host(self) -> str:
+        return self.locator.partition("/")[2].rpartition(":")[0]
 
     @classmethod
     def unix(cls, path: str) -> Endpoint:
         return cls(f"unixsock-stream/{path}")
 
     @classmethod
-    def parse(cls, text: str) -> Endpoint:
-        """Accept ``tcp/HOST:PORT`` or ``unixsock-stream/PATH``; raise ValueError otherwise."""
+    def parse(cls, text: str, ca: str = "") -> Endpoint:
+        """Accept ``tcp/HOST:PORT``, ``tls/HOST:PORT`` or ``unixsock-stream/PATH``; raise
+        ValueError otherwise."""
         kind, _, rest = text.partition("/")
-        if kind not in ("tcp", "unixsock-stream") or not rest:
-            raise ValueError(f"bad endpoint {text!r}: expected tcp/HOST:PORT or unixsock-stream/PATH")
-        if kind == "tcp":
+        if kind not in KINDS or not rest:
+            raise ValueError(f"bad endpoint {text!r}: expected tcp/HOST:PORT, tls/HOST:PORT or unixsock-stream/PATH")
+        if kind != "unixsock-stream":
             host, _, port = rest.rpartition(":")
             if not host or not port.isdigit() or not 0 < int(port) < 65536:
-                raise ValueError(f"bad endpoint {text!r}: expected tcp/HOST:PORT")
-        return cls(text)
+                raise ValueError(f"bad endpoint {text!r}: expected {kind}/HOST:PORT")
+        return cls(text, ca)
 
 
 def _common() -> dict:
@@ -82,12 +97,17 @@ def client_config(endpoint: Endpoint, user: str, password: str,
                        "timeout_ms": {"client": connect_timeout_ms}}
     conf["listen"] = {"endpoints": []}
     conf["transport"]["auth"] = {"usrpwd": {"user": user, "password": password}}
+    if endpoint.tls:
+        if not endpoint.ca:
+            raise ValueError(f"{endpoint.locator}: a TLS endpoint needs the run's CA certificate (--ca FILE)")
+        conf["transport"]["link"]["tls"] = {"root_ca_certificate": endpoint.ca}
     return zenoh.Config.from_json5(json.dumps(conf))
 
 
 def router_config(endpoint: Endpoint, credentials_file: str, router_password: str,
-                  access_control: dict) -> zenoh.Config:
-    """The router: listens on ``endpoint``, checks user/password, applies ``access_control``."""
+                  access_control: dict, tls: tuple[str, str] | None = None) -> zenoh.Config:
+    """The router: listens on ``endpoint``, checks user/password, applies ``access_control``;
+    on a TLS endpoint it presents ``tls`` = (private key file, certificate file)."""
     conf = _common()
     conf["mode"] = "router"
     conf["listen"] = {"endpoints": [endpoint.locator]}
@@ -95,4 +115,7 @@ def router_config(endpoint: Endpoint, credentials_file: str, router_password: st
     conf["transport"]["auth"] = {"usrpwd": {"user": "router", "password": router_password,
                                             "dictionary_file": credentials_file}}
     conf["access_control"] = access_control
+    if endpoint.tls:
+        key, certificate = tls
+        conf["transport"]["link"]["tls"] = {"listen_private_key": key, "listen_certificate": certificate}
     return zenoh.Config.from_json5(json.dumps(conf))

@@ -42,6 +42,7 @@ from bus.keys import Keys, user_of
 from bus.router import write_router_file
 from bus.session import PASSWORD_ENV, ProcessContext
 from bus.settings import round_trip, to_params
+from bus.tls import run_certificates
 
 SOCKET_PATH_MAX = 100  # sun_path is 108 bytes on Linux
 STOP_GRACE_S = 5.0
@@ -135,10 +136,14 @@ class Launcher:
         (self.run_dir / "logs").mkdir()
         self.passwords = generate_passwords(list(self.topology))
         creds = write_credentials(self.run_dir / "credentials", self.passwords)
-        self.endpoint = self._endpoint()
+        self.endpoint, tls = self._endpoint(), None
+        if self.endpoint.tls:  # a CA of the run's own; clients verify the router against it
+            files = run_certificates(self.run_dir / "tls", self.endpoint.host)
+            self.endpoint = Endpoint(self.endpoint.locator, str(files.ca))
+            tls = (str(files.key), str(files.certificate))
         spec = write_router_file(self.run_dir / "router.json", self.endpoint, creds,
                                  self.passwords["router"],
-                                 access_control(self.keys, self.topology))
+                                 access_control(self.keys, self.topology), tls)
         self._router = self._popen([sys.executable, "-m", "bus.router", str(spec),
                                     str(os.getpid())], "router", {})
         self._wait_router_ready()

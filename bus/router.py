@@ -21,10 +21,11 @@ from bus.config import Endpoint, router_config
 
 
 def write_router_file(path: Path, endpoint: Endpoint, credentials: Path, password: str,
-                      access_control: dict) -> Path:
-    """Store everything the router process needs in one private JSON file."""
+                      access_control: dict, tls: tuple[str, str] | None = None) -> Path:
+    """Store everything the router process needs in one private JSON file (``tls``: its key
+    and certificate files on a TLS endpoint)."""
     spec = {"endpoint": endpoint.locator, "credentials": str(credentials),
-            "password": password, "access_control": access_control}
+            "password": password, "access_control": access_control, "tls": tls}
     return write_private(path, json.dumps(spec))
 
 
@@ -32,7 +33,7 @@ def serve(spec_path: Path, parent_pid: int | None = None) -> None:
     """Open the router session and block until SIGTERM/SIGINT."""
     spec = json.loads(Path(spec_path).read_text())
     conf = router_config(Endpoint(spec["endpoint"]), spec["credentials"], spec["password"],
-                         spec["access_control"])
+                         spec["access_control"], spec.get("tls"))
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())

@@ -1,7 +1,7 @@
 """How a process of a run identifies itself and opens its Zenoh session.
 
 Every process started by the launcher gets the same command-line shape
-(``--run RUN --name NAME --connect ENDPOINT [--parent-pid PID] [--recordings DIR]
+(``--run RUN --name NAME --connect ENDPOINT [--ca FILE] [--parent-pid PID] [--recordings DIR]
 [--params JSON]``) and its password in the environment (``EVOMAS_PASSWORD``), or reads it
 from a credentials file (``--credentials FILE``) when started by hand on another host.
 """
@@ -50,6 +50,8 @@ class ProcessContext:
     def argv(self) -> list[str]:
         """The command-line arguments that rebuild this context (password excluded)."""
         args = ["--run", self.run, "--name", self.name, "--connect", self.endpoint.locator]
+        if self.endpoint.ca:
+            args += ["--ca", self.endpoint.ca]
         if self.parent_pid is not None:
             args += ["--parent-pid", str(self.parent_pid)]
         if self.recordings is not None:
@@ -71,6 +73,7 @@ def parse_context(argv: list[str] | None = None, name: str | None = None) -> Pro
     parser.add_argument("--recordings", type=Path)
     parser.add_argument("--params", default="{}")
     parser.add_argument("--credentials", type=Path)
+    parser.add_argument("--ca", default="", help="the run's CA certificate (a tls/ endpoint)")
     parser.add_argument("--viewer")
     ns = parser.parse_args(argv)
     check_run_id(ns.run)
@@ -80,5 +83,5 @@ def parse_context(argv: list[str] | None = None, name: str | None = None) -> Pro
         if ns.credentials is None:
             parser.error(f"no password: set {PASSWORD_ENV} or pass --credentials FILE")
         password = read_password(ns.credentials, user_of(ns.name))
-    return ProcessContext(ns.run, ns.name, Endpoint.parse(ns.connect), password, ns.parent_pid,
+    return ProcessContext(ns.run, ns.name, Endpoint.parse(ns.connect, ns.ca), password, ns.parent_pid,
                           ns.recordings, json.loads(ns.params), ns.viewer)

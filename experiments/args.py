@@ -87,8 +87,9 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--recordings", type=Path, default=Path("recordings"), help='folder of the recordings')
     p.add_argument("--kill", type=kill_spec, action="append", default=[],
                    metavar="NAME@TICK", help="SIGKILL an actor once the world reaches TICK")
-    p.add_argument("--listen", type=endpoint, metavar="tcp/HOST:PORT",
-                   help="router endpoint for multi-host runs (default: a Unix socket)")
+    p.add_argument("--listen", type=endpoint, metavar="tls/HOST:PORT",
+                   help="router endpoint for multi-host runs: tls/ (encrypted, a CA of the run's own) or tcp/ "
+                        "(in clear, for a trusted lab network); default: a Unix socket")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help='show a progress bar (default: on)')
     view = p.add_mutually_exclusive_group()  # live viewing: experiments/viewer.py

@@ -14,7 +14,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from bus.keys import check_actor_name, check_run_id
+from bus.acl import SUPERVISORS, write_private
+from bus.keys import check_actor_name, check_run_id, user_of
 from experiments import demo, humanoid, landscape, planar, registry, shot, swarm, sweep
 from experiments.args import Parser, UsageError, argument_type, endpoint
 from experiments.runner import SIGNALS, RunFailed
@@ -42,8 +43,9 @@ def cmd_inspect(ns: argparse.Namespace) -> int:
     return 0
 
 
-def _find_run(recordings: Path, run: str | None) -> Path:
-    runs = sorted(p.parent for p in recordings.glob("*/pids.json"))
+def _find_run(recordings: Path, run: str | None, marker: str = "pids.json") -> Path:
+    """The folder of the one running run (or of ``run``) that holds ``marker``."""
+    runs = sorted(p.parent for p in recordings.glob(f"*/{marker}"))
     if run is not None:
         runs = [r for r in runs if r.name == run]
     if len(runs) != 1:
@@ -65,9 +67,28 @@ def cmd_actor(ns: argparse.Namespace) -> int:
     """Run one actor in the foreground, e.g. on another host, against a running router."""
     name = ns.kind if ns.id is None else f"{ns.kind}/{ns.id}"
     module = registry.ACTORS[ns.kind][0]
+    if ns.connect.tls and ns.ca is None:
+        raise UsageError(f"--connect {ns.connect.locator} needs the run's CA certificate: --ca FILE")
     argv = [sys.executable, "-m", module, "--run", ns.run, "--name", check_actor_name(name),
             "--connect", ns.connect.locator, "--credentials", str(ns.credentials)]
-    return subprocess.call(argv)
+    return subprocess.call(argv + (["--ca", str(ns.ca)] if ns.ca else []))
+
+
+def cmd_credentials(ns: argparse.Namespace) -> int:
+    """Only the named actors' lines of a running run's credentials file: what one host needs."""
+    path = _find_run(ns.recordings, ns.run, "credentials") / "credentials"
+    lines = dict(line.split(":", 1) for line in path.read_text().splitlines() if ":" in line)
+    users = [user_of(check_actor_name(n)) for n in ns.names]
+    unknown = [u for u in users if u not in lines or u in SUPERVISORS]
+    if unknown:
+        raise UsageError(f"no actor user {unknown[0]!r} in this run (the world's and the launcher's are never given)")
+    text = "".join(f"{u}:{lines[u]}\n" for u in users)
+    if ns.out is None:
+        sys.stdout.write(text)
+    else:
+        write_private(ns.out, text)
+        print(f"wrote {ns.out} (mode 0600): {', '.join(ns.names)}")
+    return 0
 
 
 def build_parser() -> Parser:
@@ -98,9 +119,16 @@ def build_parser() -> Parser:
     p.add_argument("kind", choices=sorted(registry.ACTORS), help="the kind of actor")
     p.add_argument("--id", help="its id within the kind, e.g. 7 for robot/7")
     p.add_argument("--run", required=True, type=argument_type(check_run_id), help="the run to join")
-    p.add_argument("--connect", required=True, type=endpoint, help="the run's router, tcp/HOST:PORT")
+    p.add_argument("--connect", required=True, type=endpoint, help="the run's router, tls/HOST:PORT or tcp/HOST:PORT")
     p.add_argument("--credentials", required=True, type=Path, help="the credentials file holding its password")
+    p.add_argument("--ca", type=Path, help="the run's CA certificate, recordings/<run>/tls/ca.pem (tls/ endpoints)")
     p.set_defaults(func=cmd_actor)
+    p = sub.add_parser("credentials", help="the passwords of some actors of a running run, for another host")
+    p.add_argument("names", nargs="+", help="the actors, e.g. robot/2 robot/3")
+    p.add_argument("--run", type=argument_type(check_run_id), help="the run (needed when several are going)")
+    p.add_argument("--out", type=Path, help="write them to this file, mode 0600 (default: standard output)")
+    p.add_argument("--recordings", type=Path, default=Path("recordings"), help="folder of the running runs")
+    p.set_defaults(func=cmd_credentials)
     return parser
 
 

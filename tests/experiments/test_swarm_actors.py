@@ -1,11 +1,13 @@
 """The swarm over real robot processes and a real router: equal to the kernel, fault tolerant."""
 
+import socket
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from agents import messages  # noqa: F401  (the test decodes telemetry)
+from bus.config import Endpoint
 from bus.keys import robot_name
 from experiments.runner import run_experiment
 from experiments.swarm import swarm_run
@@ -40,6 +42,21 @@ def test_lockstep_actor_run_equals_the_kernel(tmp_path):
     np.testing.assert_array_equal(actors["event"], np.array(kernel.trace["event"]))
     assert np.array(kernel.trace["event"]).any(), "the window must contain GA events to compare"
     assert result.recording is not None and result.recording.exists()
+
+
+def test_a_lockstep_run_over_tls_equals_the_kernel(tmp_path):
+    """The same run through a TLS router (a CA of the run's own, :mod:`bus.tls`) as a Unix socket."""
+    seed, ticks = 12, 1500
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    topology, world, robots = swarm_specs(3, seed, ticks, trace=tmp_path / "trace.npz")
+    result = run_experiment("swarm", topology, world, robots, record=False, progress=False,
+                            recordings=tmp_path / "rec", listen=Endpoint.parse(f"tls/127.0.0.1:{port}"))
+    actors, kernel = np.load(tmp_path / "trace.npz"), simulate(SETTINGS, [seed], 3, ticks, trace=True)
+    assert result.summary["ticks"] == ticks
+    np.testing.assert_array_equal(actors["pos"], np.array(kernel.trace["pos"]))
+    np.testing.assert_array_equal(actors["chrom"], np.array(kernel.trace["chrom"]))
 
 
 def test_a_robot_killed_mid_handshake_leaves_its_partner_whole(tmp_path, run_id):
