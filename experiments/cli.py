@@ -71,7 +71,8 @@ def cmd_actor(ns: argparse.Namespace) -> int:
         raise UsageError(f"--connect {ns.connect.locator} needs the run's CA certificate: --ca FILE")
     argv = [sys.executable, "-m", module, "--run", ns.run, "--name", check_actor_name(name),
             "--connect", ns.connect.locator, "--credentials", str(ns.credentials)]
-    return subprocess.call(argv + (["--ca", str(ns.ca)] if ns.ca else []))
+    argv += (["--ca", str(ns.ca)] if ns.ca else []) + (["--params", ns.params] if ns.params else [])
+    return subprocess.call(argv)
 
 
 def cmd_credentials(ns: argparse.Namespace) -> int:
@@ -122,6 +123,8 @@ def build_parser() -> Parser:
     p.add_argument("--connect", required=True, type=endpoint, help="the run's router, tls/HOST:PORT or tcp/HOST:PORT")
     p.add_argument("--credentials", required=True, type=Path, help="the credentials file holding its password")
     p.add_argument("--ca", type=Path, help="the run's CA certificate, recordings/<run>/tls/ca.pem (tls/ endpoints)")
+    p.add_argument("--params", help="its settings as JSON, as the launcher gives the actors it starts "
+                                    "(default: the kind's defaults)")
     p.set_defaults(func=cmd_actor)
     p = sub.add_parser("credentials", help="the passwords of some actors of a running run, for another host")
     p.add_argument("names", nargs="+", help="the actors, e.g. robot/2 robot/3")
