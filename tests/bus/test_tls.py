@@ -78,12 +78,14 @@ def test_the_password_check_and_the_acl_hold_over_tls(tls_bus):
     r3, r4, world = open_as("robot-3"), open_as("robot-4"), open_as("world")
     spy, control, event = [], [], threading.Event()
     r3.declare_subscriber(keys.area("robot/4"), spy.append)
+    r3.declare_subscriber(keys.area("world"), spy.append)
     world.declare_subscriber(keys.act("robot/4"), lambda s: (control.append(s), event.set()))
     time.sleep(0.3)
+    world.put(keys.telemetry("world"), b"w")
     r4.put(keys.act("robot/4"), b"x")
     assert event.wait(5)
     time.sleep(0.2)
-    assert spy == [], "a robot's credentials must not read another robot's area"
+    assert spy == [], "a robot's credentials must read neither another robot's area nor the world's"
 
 
 def test_credentials_gives_only_the_named_actors_and_never_a_supervisor(tls_bus, capsys, tmp_path):

@@ -85,6 +85,19 @@ def wait_for(path: Path, timeout: float = 30.0) -> None:
         time.sleep(0.05)
 
 
+def connected(ns: str, count: int, timeout: float = 60.0) -> None:
+    """Wait until ``count`` TCP connections from namespace ``ns`` reach the router (however
+    slowly a loaded machine starts the actors)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        table = subprocess.run(["ip", "netns", "exec", ns, "ss", "-tnH", "state", "established"], text=True,
+                               capture_output=True).stdout
+        if sum(f"{ADDRESS_A}:{PORT}" in line for line in table.splitlines()) >= count:
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"the actors of {ns} never connected")
+
+
 def run_across(hosts, tmp_path: Path, ticks: int, cut_after_s: float | None = None) -> dict:
     a, b, veth_b = hosts
     run, recordings = f"two-{os.getpid()}", tmp_path / "rec"
@@ -105,6 +118,7 @@ def run_across(hosts, tmp_path: Path, ticks: int, cut_after_s: float | None = No
     cut_at = None
     try:
         if cut_after_s is not None:
+            connected(b, 2)
             time.sleep(cut_after_s)
             cut_at = time.monotonic()
             ip("-n", b, "link", "set", veth_b, "down")
@@ -131,7 +145,7 @@ def test_a_run_across_two_hosts_over_tls_equals_the_kernel_and_hides_its_keys(ho
 
 
 def test_cutting_the_link_kills_the_far_robots_within_the_lease_and_the_run_goes_on(hosts, tmp_path):
-    got = run_across(hosts, tmp_path, ticks=20000, cut_after_s=4.0)
+    got = run_across(hosts, tmp_path, ticks=20000, cut_after_s=2.0)
     end = min(e["time"] for e in got["events"] if e["name"] == "world" and e["kind"] == "dead")
     dead = {e["name"]: e["time"] for e in got["events"] if e["kind"] == "dead" and e["time"] < end}
     assert set(dead) == {"robot/1", "robot/2"}, got["events"]
