@@ -42,6 +42,7 @@ class Purpose(IntEnum):
     SENSE_MISS = 12
     GA_INIT = 13
     GA_SELECT = 14
+    IR_LOSS = 15
     GA_CROSS = 15
     GA_MUTANT = 16
     GA_GENE = 17

@@ -20,7 +20,7 @@ from agents.tables import ACTION_NAMES
 from bus.keys import robot_name
 from bus.launcher import ActorSpec
 from experiments import registry
-from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int
+from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int, probability
 from experiments.runner import Spawn, run_experiment
 from experiments.viewer import live_viewer
 from world.arena import ArenaParams
@@ -36,7 +36,7 @@ def join_spec(text: str) -> tuple[int, int]:
 
 
 def settings_from(ns: argparse.Namespace) -> SwarmSettings:
-    return SwarmSettings(arena=ArenaParams(n_obstacles=ns.obstacles, sense_noise=ns.sense_noise),
+    return SwarmSettings(arena=ArenaParams(n_obstacles=ns.obstacles, sense_noise=ns.sense_noise, ir_loss=ns.ir_loss),
                          arena_seed=ns.arena_seed, dead_mode=ns.dead)
 
 
@@ -125,8 +125,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--join", type=join_spec, action="append", default=[], metavar="COUNT@TICK",
                    help="start COUNT more robots once the world reaches TICK")
     p.add_argument("--spare", type=int, default=0, help="free robot slots for robots started by hand")
-    p.add_argument("--sense-noise", type=float, default=0.0,
+    p.add_argument("--sense-noise", type=probability, default=0.0,
                    help='probability that a state reading is replaced at random')
+    p.add_argument("--ir-loss", type=probability, default=0.0,
+                   help="probability that one IR message is lost on its link (keyed by the seed)")
     p.add_argument("--trace", type=Path, help="write the trajectories (npz) here")
     add_run_options(p)
     p.set_defaults(func=run)

@@ -33,7 +33,7 @@ import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from experiments import cores
-from experiments.args import positive_int
+from experiments.args import positive_int, probability
 from experiments.swarm_kernel import KernelResult, RunQueue
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
@@ -218,7 +218,7 @@ def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str) 
 
 
 def run(ns: argparse.Namespace) -> int:
-    settings = SwarmSettings(arena=ArenaParams(n_obstacles=ns.obstacles), arena_seed=ns.arena_seed)
+    settings = SwarmSettings(arena=ArenaParams(n_obstacles=ns.obstacles, ir_loss=ns.ir_loss), arena_seed=ns.arena_seed)
     start = time.monotonic()
     rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed, ns.progress, ns.workers)
     stats = per_size(rows)
@@ -244,6 +244,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--obstacles", type=int, default=ArenaParams.n_obstacles, choices=range(0, 31), metavar="K",
                    help='circular obstacles in the arena')
     p.add_argument("--arena-seed", type=int, default=0, help="seed of the obstacles' layout")
+    p.add_argument("--ir-loss", type=probability, default=0.0,
+                   help="probability that one IR message is lost on its link (keyed by the seed)")
     p.add_argument("--out", type=Path, default=Path("results/sweep"), help='folder of figure4.png and the CSVs')
     p.add_argument("--workers", type=positive_int, default=2, help="kernel processes")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,

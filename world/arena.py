@@ -71,6 +71,7 @@ class ArenaParams:
     ir_range: float = 0.5                # robot-to-robot IR, centre to centre, line of sight
     sense_noise: float = 0.0             # probability that a state reading is replaced at random
     miss_rate: float = 0.6               # probability that the IR misses every echo in a cycle (see below)
+    ir_loss: float = 0.0                 # probability that one IR message is lost on its link (a lossy radio)
     map_cell: float = 0.05               # explored-area map resolution
 
     @property

@@ -19,8 +19,8 @@ from agents.jit import njit
 from agents.tables import State
 
 _NO, _LEFT, _RIGHT, _FRONT, _JAMMED = (s.value for s in State)
-_MISS, _NOISE, _NOISY_STATE = (int(p) for p in (rng.Purpose.SENSE_MISS, rng.Purpose.SENSE_NOISE,
-                                                rng.Purpose.SENSE_STATE))
+_MISS, _NOISE, _NOISY_STATE, _IR_LOSS = (int(p) for p in (rng.Purpose.SENSE_MISS, rng.Purpose.SENSE_NOISE,
+                                                          rng.Purpose.SENSE_STATE, rng.Purpose.IR_LOSS))
 N_STATES = len(State)
 
 
@@ -236,20 +236,25 @@ def _in_sight(centers, radii2, a, c) -> bool:
 
 
 @njit(cache=True)
-def deliver_core(kind, src, dst, fitness, chrom, b, receiver, sender):
+def deliver_core(kind, src, dst, fitness, chrom, b, receiver, sender, seed, tick, loss: float):
     """Inbox ``(B, N, M)`` of the messages sent over the links, in link order per receiver
-    (:func:`world.swarm.deliver`)."""
+    (:func:`world.swarm.deliver`); with ``loss`` > 0 each message is lost with that probability,
+    the draw keyed by (run ``seed (B,)``, receiver, ``tick (B,)``, sender)."""
     runs, n = kind.shape
+    sent = np.zeros(len(b), np.bool_)
+    for k in range(len(b)):
+        sent[k] = kind[b[k], sender[k]] != 0 and (
+            loss == 0 or rng.draw_uniform(seed[b[k]], receiver[k], tick[b[k]], _IR_LOSS, sender[k]) >= loss)
     count = np.zeros((runs, n), np.int64)
     for k in range(len(b)):
-        count[b[k], receiver[k]] += kind[b[k], sender[k]] != 0
+        count[b[k], receiver[k]] += sent[k]
     m = max(1, count.max()) if count.size else 1
     box = (np.zeros((runs, n, m), np.int64), np.full((runs, n, m), -1), np.full((runs, n, m), -1),
            np.zeros((runs, n, m)), np.zeros((runs, n, m, chrom.shape[-1]), np.int64))
     count[:] = 0
     for k in range(len(b)):
         run, r, s = b[k], receiver[k], sender[k]
-        if kind[run, s] != 0:
+        if sent[k]:
             slot = count[run, r]
             box[0][run, r, slot], box[1][run, r, slot], box[2][run, r, slot] = kind[run, s], src[run, s], dst[run, s]
             box[3][run, r, slot] = fitness[run, s]

@@ -76,15 +76,21 @@ def initial_state(params: ArenaParams, arena: Arena, seeds, n_slots: int, presen
                       np.zeros((b, n_slots), dtype=bool))
 
 
-def deliver(outbox: Messages, links: Links) -> Messages:
+def deliver(outbox: Messages, links: Links, loss: float = 0.0, seeds=0, tick=0) -> Messages:
     """Inbox ``(B, N_receiver, M)``: the messages (kind not ``Kind.NONE``) of the senders linked to each
-    receiver, NONE-padded; M is the largest number any receiver gets (at least 1).
+    receiver, NONE-padded; M is the largest number any receiver gets (at least 1). With ``loss``
+    (``ArenaParams.ir_loss``) each message is lost with that probability, keyed by (the run's
+    seed, receiver, ``tick``, sender): the same seed loses the same messages in the kernel and
+    in the actors' world.
 
     Compact rather than one column per sender: messages are few, and every robot-rule
     operation on the inbox costs in proportion to its size.
     """
+    runs = outbox.kind.shape[0]
+    seed, at = (np.ascontiguousarray(np.broadcast_to(np.asarray(x, t).reshape(-1), (runs,)))
+                for x, t in ((seeds, np.uint64), (tick, np.int64)))
     return Messages(*deliver_core(outbox.kind, outbox.src, outbox.dst, outbox.fitness, outbox.chrom, links.b,
-                                  links.receiver, links.sender))
+                                  links.receiver, links.sender, seed, at, float(loss)))
 
 
 def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick) -> tuple[np.ndarray, np.ndarray]:
@@ -116,7 +122,7 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
     state, jammed = sense_all(params, arena, s, seeds, tick + 1)
     s = replace(s, jammed=jammed)
     links = ir_links(params, arena, pos, s.talking)
-    return s, Observation(state, forward, deliver(outbox, links))
+    return s, Observation(state, forward, deliver(outbox, links, params.ir_loss, seeds, tick + 1))
 
 
 def converged(optimal: np.ndarray, talking: np.ndarray) -> np.ndarray:

@@ -121,7 +121,9 @@ def run_across(hosts, tmp_path: Path, ticks: int, cut_after_s: float | None = No
             connected(b, 2)
             time.sleep(cut_after_s)
             cut_at = time.monotonic()
-            ip("-n", b, "link", "set", veth_b, "down")
+            # B's end loses its address (its packets stop, as when a host's network goes): taking the
+            # veth down instead would take the carrier of A's end with it
+            ip("-n", b, "addr", "flush", "dev", veth_b)
         out, err = first.communicate(timeout=180)
         assert first.returncode == 0, err[-2000:]
     finally:
@@ -146,10 +148,10 @@ def test_a_run_across_two_hosts_over_tls_equals_the_kernel_and_hides_its_keys(ho
 
 def test_cutting_the_link_kills_the_far_robots_within_the_lease_and_the_run_goes_on(hosts, tmp_path):
     got = run_across(hosts, tmp_path, ticks=20000, cut_after_s=2.0)
-    end = min(e["time"] for e in got["events"] if e["name"] == "world" and e["kind"] == "dead")
-    dead = {e["name"]: e["time"] for e in got["events"] if e["kind"] == "dead" and e["time"] < end}
-    assert set(dead) == {"robot/1", "robot/2"}, got["events"]
-    detection = max(dead.values()) - got["cut_at"]
+    far = {e["name"]: e["time"] for e in got["events"]
+           if e["kind"] == "dead" and e["name"] in ("robot/1", "robot/2") and e["time"] > got["cut_at"]}
+    assert set(far) == {"robot/1", "robot/2"}, got["events"]
+    detection = max(far.values()) - got["cut_at"]
     print(f"link cut detected after {detection:.2f} s")
     assert 0 < detection < 3.0
     assert got["summary"]["ticks"] == 20000, "the run goes on with robot/0"

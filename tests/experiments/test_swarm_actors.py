@@ -59,6 +59,20 @@ def test_a_lockstep_run_over_tls_equals_the_kernel(tmp_path):
     np.testing.assert_array_equal(actors["chrom"], np.array(kernel.trace["chrom"]))
 
 
+def test_a_lossy_ir_link_loses_the_same_messages_in_the_actors_world_and_the_kernel(tmp_path):
+    """``ArenaParams.ir_loss``: keyed draws, so a lockstep run with lost messages equals the kernel."""
+    seed, ticks = 340, 2500  # crossovers in the window (seed 340 converges at 2027 without loss)
+    lossy = replace(SETTINGS, arena=replace(SETTINGS.arena, ir_loss=0.4))
+    topology, world, robots = swarm_specs(4, seed, ticks, settings=lossy, trace=tmp_path / "trace.npz")
+    run_experiment("swarm", topology, world, robots, record=False, progress=False, recordings=tmp_path / "rec")
+    actors, kernel = np.load(tmp_path / "trace.npz"), simulate(lossy, [seed], 4, ticks, trace=True)
+    np.testing.assert_array_equal(actors["chrom"], np.array(kernel.trace["chrom"]))
+    np.testing.assert_array_equal(actors["event"], np.array(kernel.trace["event"]))
+    lossless = simulate(SETTINGS, [seed], 4, ticks, trace=True)
+    assert not np.array_equal(np.array(lossless.trace["event"]), np.array(kernel.trace["event"])), \
+        "losing 40 % of the messages must change the handshakes"
+
+
 def test_a_robot_killed_mid_handshake_leaves_its_partner_whole(tmp_path, run_id):
     """Realtime at 50 ms per cycle so that a handshake lasts long enough to be cut."""
     import threading
