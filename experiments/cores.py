@@ -50,8 +50,8 @@ def _humanoid() -> None:
     joint processes run the node steps interpreted: :mod:`agents.joint_actor`.)"""
     h = Humanoid()
     q, ones = h.start(1), np.ones((1, len(h.tree.agents)))
-    out = rollout(h, q, np.array([[0.35, 0.25, 0.9]]), ones, ones, 2)
-    jr.stability_gamma(h.tree, np.zeros((1, 3)) + out.totals.excursion[:, None])
+    rollout(h, q, np.array([[0.35, 0.25, 0.9]]), ones, ones, 2)
+    jr.stability_gamma(h.tree, np.zeros((1, 3)))
 
 
 def warm(say: Callable[[str], None] | None = None) -> float:
