@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -11,6 +12,7 @@ from typing import TypeVar
 
 from bus.config import Endpoint
 from experiments.runner import Kill
+from world.arena import ArenaParams
 from world.clock import CLOCKS, ClockSettings
 
 T = TypeVar("T")
@@ -78,6 +80,31 @@ def probability(text: str) -> float:
     if not 0 <= value < 1:
         raise argparse.ArgumentTypeError(f"expected a probability in [0, 1), got {text}")
     return value
+
+
+def arena_setting(text: str) -> tuple[str, float]:
+    """``FIELD=VALUE`` of :class:`world.arena.ArenaParams` (numbers only), for ``--arena``."""
+    name, sep, value = text.partition("=")
+    names = {f.name for f in dataclasses.fields(ArenaParams)}
+    if not sep or name not in names:
+        raise argparse.ArgumentTypeError(f"bad arena setting {text!r}: expected FIELD=NUMBER, FIELD one of "
+                                         f"{', '.join(sorted(names))}")
+    try:
+        number = float(value) if name != "n_obstacles" else int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"bad arena setting {text!r}: {value!r} is not a number") from None
+    try:
+        ArenaParams(**{name: number})
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"bad arena setting {text!r}: {err}") from None
+    return name, number
+
+
+def add_arena_settings(p: argparse.ArgumentParser) -> None:
+    """``--arena FIELD=VALUE`` (repeatable): any field of the arena's model, applied last."""
+    p.add_argument("--arena", type=arena_setting, action="append", default=[], metavar="FIELD=VALUE",
+                   help="change one arena setting, e.g. inner_wheel=-1 for turns in place (repeatable; "
+                        "docs/decisions.md lists the model's settings)")
 
 
 endpoint = argument_type(Endpoint.parse)

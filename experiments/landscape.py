@@ -2,10 +2,11 @@
 
 Every robot of a run carries the same chromosome for the whole run (no crossover, no
 mutation); eq. 1 gives its fitness R, reported as R / R_max and averaged over the robots
-and the seeded runs. For the optimum (front -> left) and every chromosome one word away
-from it (its 15 neighbours, the other optimum among them), the table gives that mean, its
-standard error over the runs, and the share of cycles the robots spent in each state of
-table 1. It is the measurement behind figure 4: crossover (eq. 2) and the
+and the seeded runs. For the two optima (front -> left or right) and every chromosome one
+word away from either (28 in all), or with ``--all`` for the best of all 1024, the table
+gives that mean, its standard error over the runs, and the share of cycles the robots spent
+in each state of table 1, and the last line says how far the optimum stands above the best
+non-optimal chromosome. It is the measurement behind figure 4: crossover (eq. 2) and the
 fitness-conditioned mutation can only tell apart what this table tells apart.
 
 ``--arena FIELD=VALUE`` (repeatable) changes any field of :class:`world.arena.ArenaParams`,
@@ -15,7 +16,6 @@ so a candidate mechanism can be tried without editing code.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from dataclasses import replace
 from pathlib import Path
 
@@ -25,13 +25,16 @@ from agents.robot_rule import RobotParams
 from agents.swarm_ops import is_optimal
 from agents.tables import ACTION_NAMES, N_ACTIONS, N_WORDS, State
 from experiments import cores
-from experiments.args import positive_int
+from experiments.args import add_arena_settings, positive_int
 from experiments.swarm_kernel import SwarmBatch
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
 from world.swarm import SwarmSettings
 
 OPTIMUM = np.array([0, 1, 2, 2, 3])  # forward, right, left, left, backward (table 3)
+OTHER_OPTIMUM = np.array([0, 1, 2, 1, 3])  # forward, right, left, right, backward
+SCREEN_SEEDS, SCREEN_TICKS = 4, 5000  # ``--all``: the first pass over the 1024 chromosomes
+REFINED = 16  # ``--all``: the best non-optimal chromosomes of the first pass measured in full
 
 
 def neighbours(chrom: np.ndarray) -> np.ndarray:
@@ -43,6 +46,19 @@ def neighbours(chrom: np.ndarray) -> np.ndarray:
                 out.append(chrom.copy())
                 out[-1][word] = action
     return np.array(out)
+
+
+def near_optima() -> np.ndarray:
+    """(28, 5): both optima and every chromosome one word away from either (mirror errors
+    such as "always turn left" and "always turn right" among them)."""
+    both = np.concatenate([neighbours(OPTIMUM), neighbours(OTHER_OPTIMUM)])
+    _, first = np.unique(both, axis=0, return_index=True)
+    return both[np.sort(first)]
+
+
+def every_chromosome() -> np.ndarray:
+    """(1024, 5): all of table 3's chromosomes, one action per state."""
+    return np.stack(np.meshgrid(*[np.arange(N_ACTIONS)] * N_WORDS, indexing="ij"), -1).reshape(-1, N_WORDS)
 
 
 def fixed_runs(settings: SwarmSettings, chroms: np.ndarray, robots: int, seeds: np.ndarray, ticks: int
@@ -67,29 +83,43 @@ def describe(chrom: np.ndarray) -> str:
     return ", ".join(ACTION_NAMES[int(a)].replace("turn ", "") for a in chrom)
 
 
-def landscape_rows(settings: SwarmSettings, robots: int, seeds: np.ndarray, ticks: int) -> list[dict]:
-    """One row per chromosome (the optimum and its neighbours), best mean fitness first."""
-    chroms = neighbours(OPTIMUM)
+def differences(chrom: np.ndarray) -> str:
+    """The states whose words differ from the nearer optimum, "+"-joined ("" for an optimum)."""
+    diffs = [np.flatnonzero(chrom != opt) for opt in (OPTIMUM, OTHER_OPTIMUM)]
+    return "+".join(State(int(w)).name.lower() for w in min(diffs, key=len))
+
+
+def candidates(settings: SwarmSettings, robots: int, seed: int, exhaustive: bool) -> np.ndarray:
+    """The chromosomes to measure: :func:`near_optima`, or with ``exhaustive`` the optima and
+    the ``REFINED`` best others of a short first pass over all 1024."""
+    if not exhaustive:
+        return near_optima()
+    every = every_chromosome()
+    first, _ = fixed_runs(settings, every, robots, np.arange(seed, seed + SCREEN_SEEDS), SCREEN_TICKS)
+    optimal = is_optimal(every)
+    rank = np.argsort(np.argsort(-np.where(optimal, -np.inf, first.mean(axis=1))))
+    return every[optimal | (rank < REFINED)]
+
+
+def landscape_rows(settings: SwarmSettings, chroms: np.ndarray, robots: int, seeds: np.ndarray, ticks: int
+                   ) -> list[dict]:
+    """One row per chromosome of ``chroms (C, 5)``, best mean fitness first."""
     fitness, share = fixed_runs(settings, chroms, robots, seeds, ticks)
-    rows = [{"chromosome": describe(ch), "changed_word": "" if k == 0 else State(int(np.flatnonzero(ch != OPTIMUM)[0]))
-             .name.lower(), "optimal": bool(is_optimal(ch)), "fitness": round(float(f.mean()), 4),
+    rows = [{"chromosome": describe(ch), "differs_in": differences(ch), "optimal": bool(is_optimal(ch)),
+             "fitness": round(float(f.mean()), 4),
              "stderr": round(float(f.std(ddof=1) / np.sqrt(len(f))) if len(f) > 1 else 0.0, 4),
              **{f"share_{st.name.lower()}": round(float(share[k, st.value]), 4) for st in State}}
             for k, (ch, f) in enumerate(zip(chroms, fitness, strict=True))]
     return sorted(rows, key=lambda r: -r["fitness"])
 
 
-def arena_override(text: str) -> tuple[str, float]:
-    """``FIELD=VALUE`` of :class:`ArenaParams` (numbers only)."""
-    name, sep, value = text.partition("=")
-    names = {f.name for f in dataclasses.fields(ArenaParams)}
-    if not sep or name not in names:
-        raise argparse.ArgumentTypeError(f"bad arena setting {text!r}: expected FIELD=NUMBER, FIELD one of "
-                                         f"{', '.join(sorted(names))}")
-    try:
-        return name, float(value) if name != "n_obstacles" else int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"bad arena setting {text!r}: {value!r} is not a number") from None
+def margin(rows: list[dict]) -> str:
+    """How far the better optimum stands above the best non-optimal chromosome (what eq. 2's
+    crossover and the mutation rule have to see)."""
+    best = max(r["fitness"] for r in rows if r["optimal"])
+    rival = max((r for r in rows if not r["optimal"]), key=lambda r: r["fitness"])
+    return (f"the optimum ({best:.4f}) stands {100 * (best - rival['fitness']) / best:.1f} % above the best "
+            f"non-optimal chromosome ({rival['chromosome']}: {rival['fitness']:.4f})")
 
 
 def write_outputs(rows: list[dict], out: Path) -> list[Path]:
@@ -101,7 +131,7 @@ def write_outputs(rows: list[dict], out: Path) -> list[Path]:
             color=["tab:green" if r["optimal"] else "tab:gray" for r in rows])
     ax.set_yticks(y, [f"{r['chromosome']}" for r in rows], fontsize=7)
     ax.set_xlabel("fitness R / R_max with the chromosome fixed (eq. 1)")
-    ax.set_title("The optimum of table 3 and its one-word neighbours (green: the two optima)")
+    ax.set_title("Table 3's optima and their one-word neighbours (green: the two optima)")
     fig.tight_layout()
     fig.savefig(paths[1], dpi=120)
     plt.close(fig)
@@ -112,25 +142,28 @@ def run(ns: argparse.Namespace) -> int:
     arena = replace(ArenaParams(), **dict(ns.arena))
     settings = SwarmSettings(arena=arena, robot=RobotParams(), arena_seed=ns.arena_seed)
     cores.prepare(ns.progress)
-    rows = landscape_rows(settings, ns.robots, np.arange(ns.seed, ns.seed + ns.seeds), ns.ticks)
+    chroms = candidates(settings, ns.robots, ns.seed, ns.all)
+    rows = landscape_rows(settings, chroms, ns.robots, np.arange(ns.seed, ns.seed + ns.seeds), ns.ticks)
     print(f"{'chromosome':42s} {'R/Rmax':>7s} {'+-':>6s}  share of cycles: " +
           " ".join(f"{st.name.lower()[:5]:>6s}" for st in State))
     for r in rows:
         print(f"{r['chromosome']:42s} {r['fitness']:7.4f} {r['stderr']:6.4f}  {'':17s}" +
               " ".join(f"{r[f'share_{st.name.lower()}']:6.3f}" for st in State))
-    print(f"wrote {', '.join(map(str, write_outputs(rows, ns.out)))}")
+    print(f"{margin(rows)}\nwrote {', '.join(map(str, write_outputs(rows, ns.out)))}")
     return 0
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("landscape", help="fitness of table 3's optimum and of its one-word neighbours (kernel)")
+    p = sub.add_parser("landscape", help="fitness of table 3's optima and of their one-word neighbours (kernel)")
     p.add_argument("--robots", type=positive_int, default=4, help="robots per run")
     p.add_argument("--seeds", type=positive_int, default=8, help="seeded runs per chromosome")
     p.add_argument("--seed", type=int, default=0, help="seed of the first run")
     p.add_argument("--ticks", type=positive_int, default=5000, help="cycles per run")
     p.add_argument("--arena-seed", type=int, default=0, help="seed of the obstacles' layout")
-    p.add_argument("--arena", type=arena_override, action="append", default=[], metavar="FIELD=VALUE",
-                   help="change one arena setting, e.g. miss_rate=0 or side_range=0.2 (repeatable)")
+    p.add_argument("--all", action="store_true",
+                   help=f"all 1024 chromosomes: a first pass ({SCREEN_SEEDS} seeds x {SCREEN_TICKS} cycles), then "
+                        f"the optima and the {REFINED} best others measured in full")
+    add_arena_settings(p)
     p.add_argument("--out", type=Path, default=Path("results/landscape"), help="folder of landscape.png and .csv")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help="say so while the cores compile (default: on)")

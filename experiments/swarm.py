@@ -9,7 +9,7 @@ the start (``--join`` and ``--spare``), since the router's policy cannot change 
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +20,15 @@ from agents.tables import ACTION_NAMES
 from bus.keys import robot_name
 from bus.launcher import ActorSpec
 from experiments import registry
-from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int, probability
+from experiments.args import (
+    UsageError,
+    add_arena_settings,
+    add_run_options,
+    clock_settings,
+    positive_float,
+    positive_int,
+    probability,
+)
 from experiments.runner import Spawn, run_experiment
 from experiments.viewer import live_viewer
 from world.arena import ArenaParams
@@ -36,8 +44,9 @@ def join_spec(text: str) -> tuple[int, int]:
 
 
 def settings_from(ns: argparse.Namespace) -> SwarmSettings:
-    return SwarmSettings(arena=ArenaParams(n_obstacles=ns.obstacles, sense_noise=ns.sense_noise, ir_loss=ns.ir_loss),
-                         arena_seed=ns.arena_seed, dead_mode=ns.dead)
+    arena = replace(ArenaParams(n_obstacles=ns.obstacles, sense_noise=ns.sense_noise, ir_loss=ns.ir_loss),
+                    **dict(ns.arena))
+    return SwarmSettings(arena=arena, arena_seed=ns.arena_seed, dead_mode=ns.dead)
 
 
 def _plan(ns: argparse.Namespace) -> tuple[list[str], list[tuple[int, str]]]:
@@ -117,6 +126,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--obstacles", type=int, default=ArenaParams.n_obstacles, choices=range(0, 31), metavar="K",
                    help='circular obstacles in the arena')
     p.add_argument("--arena-seed", type=int, default=0, help="seed of the obstacles' layout")
+    add_arena_settings(p)
     p.add_argument("--ticks", type=positive_int, default=300_000, help="cycle budget")
     p.add_argument("--until-converged", action=argparse.BooleanOptionalAction, default=True,
                    help='stop once every live robot carries an optimum (default: on)')

@@ -26,6 +26,7 @@ import os
 import queue
 import textwrap
 import time
+from dataclasses import replace
 from itertools import combinations
 from pathlib import Path
 
@@ -33,7 +34,7 @@ import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from experiments import cores
-from experiments.args import positive_int, probability
+from experiments.args import add_arena_settings, positive_int, probability
 from experiments.swarm_kernel import KernelResult, RunQueue
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
@@ -218,7 +219,8 @@ def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str) 
 
 
 def run(ns: argparse.Namespace) -> int:
-    settings = SwarmSettings(arena=ArenaParams(n_obstacles=ns.obstacles, ir_loss=ns.ir_loss), arena_seed=ns.arena_seed)
+    arena = replace(ArenaParams(n_obstacles=ns.obstacles, ir_loss=ns.ir_loss), **dict(ns.arena))
+    settings = SwarmSettings(arena=arena, arena_seed=ns.arena_seed)
     start = time.monotonic()
     rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed, ns.progress, ns.workers)
     stats = per_size(rows)
@@ -246,6 +248,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--arena-seed", type=int, default=0, help="seed of the obstacles' layout")
     p.add_argument("--ir-loss", type=probability, default=0.0,
                    help="probability that one IR message is lost on its link (keyed by the seed)")
+    add_arena_settings(p)
     p.add_argument("--out", type=Path, default=Path("results/sweep"), help='folder of figure4.png and the CSVs')
     p.add_argument("--workers", type=positive_int, default=2, help="kernel processes")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,

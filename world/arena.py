@@ -74,6 +74,17 @@ class ArenaParams:
     ir_loss: float = 0.0                 # probability that one IR message is lost on its link (a lossy radio)
     map_cell: float = 0.05               # explored-area map resolution
 
+    def __post_init__(self) -> None:
+        lengths = ("width", "height", "robot_radius", "speed", "wheel_base", "dt", "sense_range", "side_range",
+                   "robot_sense_range", "jam_gap", "ir_range", "map_cell")
+        bad = [f"{name} must be positive" for name in lengths if not getattr(self, name) > 0]
+        bad += [f"{name} must be in [0, 1)" for name in ("sense_noise", "miss_rate", "ir_loss")
+                if not 0 <= getattr(self, name) < 1]
+        if not -1 <= self.inner_wheel < 1:
+            bad.append("inner_wheel must be in [-1, 1) (-1 spins in place, 0 pivots, above 0 an arc)")
+        if bad:
+            raise ValueError(f"bad arena: {'; '.join(bad)}")
+
     @property
     def step(self) -> float:
         """Distance of one forward cycle (R_max of the mutation rule): 4.5 mm by default."""

@@ -108,6 +108,8 @@ def test_demo_with_a_scheduled_kill_finishes(tmp_path):
     ["sweep", "--runs", "0"],
     ["landscape", "--arena", "miss=0"],
     ["landscape", "--arena", "miss_rate=low"],
+    ["sweep", "--arena", "inner_wheel=1.5"],
+    ["swarm", "--arena", "side_range=-0.1"],
 ])
 def test_bad_swarm_arguments_give_one_line_and_exit_2(tmp_path, args):
     test_bad_arguments_give_one_line_and_exit_2(tmp_path, args)
