@@ -237,17 +237,18 @@ def make_tree(spec: BodySpec) -> JointTree:
     return planar_tree(spec.lengths) if spec.planar else hrp2_tree()
 
 
-def _grand(tree: JointTree, nodes: list[int], step) -> set[int]:
+def _within(tree: JointTree, nodes: list[int], step, hops: int) -> set[int]:
     one = {m for k in nodes for m in step(k)}
-    return one | {m for k in one for m in step(k)}
+    return one if hops == 1 else one | {m for k in one for m in step(k)}
 
 
-def neighbours(tree: JointTree, agent: int) -> tuple[set[int], set[int]]:
-    """The agents within two hops of ``agent``'s nodes: (parents and grandparents, whose
-    ``down`` it reads; children and grandchildren, whose ``up`` it reads), itself excluded."""
+def neighbours(tree: JointTree, agent: int, hops: int = 2) -> tuple[set[int], set[int]]:
+    """The agents within ``hops`` (1 or 2) of ``agent``'s nodes: (parents and grandparents,
+    whose ``down`` it reads; children and grandchildren, whose ``up`` it reads), itself
+    excluded. Two hops is what healing needs; one is the wave alone."""
     nodes = tree.hosted(agent)
-    above = _grand(tree, nodes, lambda k: [int(tree.parent[k])] if tree.parent[k] >= 0 else [])
-    below = _grand(tree, nodes, tree.children)
+    above = _within(tree, nodes, lambda k: [int(tree.parent[k])] if tree.parent[k] >= 0 else [], hops)
+    below = _within(tree, nodes, tree.children, hops)
     return ({int(tree.host[k]) for k in above} - {agent}, {int(tree.host[k]) for k in below} - {agent})
 
 

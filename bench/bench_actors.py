@@ -30,17 +30,13 @@ import uuid
 from dataclasses import replace
 from pathlib import Path
 
-import msgpack
-import numpy as np
 import zenoh
 
 from agents import messages  # noqa: F401  (registers robot_act)
 from bus import stages
-from bus.actor import DATA, Actor, run_actor
 from bus.config import Endpoint, client_config
 from bus.keys import Keys, robot_name
 from bus.launcher import ActorSpec, Launcher
-from bus.session import parse_context
 from experiments.swarm import swarm_run
 from world.clock import ClockSettings
 from world.swarm import SwarmSettings
@@ -49,7 +45,7 @@ from world.swarm_actor import SwarmWorldSettings
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 CYCLE_S = 0.015
 ROBOTS = 4
-CHROM = np.zeros(5, np.int64)
+BOUND_ROBOT = str(Path(__file__).with_name("bound_robot.py"))
 
 
 def cpu_s(pid: int) -> float:
@@ -96,35 +92,18 @@ def bare(launcher: Launcher, rounds: int, warm: int = 300) -> tuple[float, float
         pong.wait(30)
 
 
-class BoundRobot(Actor):
-    """The robot's message path with its rule and the strict codec removed (the bound of what
-    the actor layer costs): each sensing message is answered at once with "forward" and no IR
-    message. Only its tick is read (a bare msgpack unpack) and the answer encoded, because the
-    world takes an action only for the tick it is at."""
-
-    async def on_start(self) -> None:
-        self.sense_key, self.act_key = self.keys.sense(self.name), self.keys.act(self.name)
-        self.subscribe(self.sense_key)
-
-    def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
-        if kind != DATA or key != self.sense_key:
-            return super()._handle(kind, key, value, arrived)
-        self.publish(self.act_key, "robot_act", msgpack.unpackb(value)["tick"], action=0, out_kind=0, out_dst=-1,
-                     out_fitness=0.0, out_chrom=CHROM)
-
-
 def sample(launcher: Launcher, names: list[str]) -> dict[str, float]:
     return {name: cpu_s(launcher.pid(name)) for name in names}
 
 
 def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False) -> dict:
     """One lockstep run of 4 robots: CPU per tick per process kind over the timed window;
-    ``bound``: with :class:`BoundRobot` instead of the robots."""
+    ``bound``: with ``bound_robot.BoundRobot`` instead of the robots."""
     names = tuple(robot_name(i) for i in range(ROBOTS))
     plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=warm + ticks + 100), ROBOTS, 1,
                                         SwarmSettings(), until_converged=False))
     if bound:
-        plan = replace(plan, robots=[ActorSpec(n, __file__) for n in names])
+        plan = replace(plan, robots=[ActorSpec(n, BOUND_ROBOT) for n in names])
     if stage_dir:
         os.environ[stages.ENV] = stage_dir
     try:
@@ -196,6 +175,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    if "--name" in sys.argv:
-        sys.exit(run_actor(BoundRobot, parse_context()))
     main()

@@ -8,6 +8,9 @@
   a lockstep world with one echo actor (two hops per tick). ``hop_bound_cycles_per_s`` =
   1 / (hop x wave depth), the depth being encoder + up wave + down wave + command;
   ``actor_to_hop_bound`` is the ratio of the two.
+- ``bound_cycles_per_s`` (``--bound``): the same 22-process run with the joints' rule and strict
+  decoder removed (:mod:`bound_joint`: the same waits and messages, zeros inside), and
+  ``bound_one_hop_cycles_per_s`` the same without the two-hop copies that healing reads.
 - ``kernel_us_per_robot_cycle``: the batch kernel (rule, integration, the world's measures)
   over ``--batch`` rollouts, set-up excluded; target 5 us (issue 15).
 - ``agent_cycle_ms``: one cycle of the whole body computed agent by agent (batch of one, every
@@ -31,16 +34,19 @@ from pathlib import Path
 
 import numpy as np
 from bench_actors import bare
+from bound_joint import ONE_HOP_ENV
 
 from agents import joint_rule as jr
 from agents.coefficients import Coefficients
+from agents.joint_actor import JointSettings
 from agents.joint_rule import ReachParams
 from agents.joint_tree import BodySpec, hrp2_tree, wave_depth
 from bus import stages
-from bus.launcher import Launcher
+from bus.keys import joint_name
+from bus.launcher import ActorSpec, Launcher
 from experiments import registry
 from experiments.cli import build_parser
-from experiments.humanoid import body_world, run_body
+from experiments.humanoid import body_world, run_body, topology
 from experiments.humanoid_kernel import Humanoid, rollout
 from experiments.runner import run_experiment
 from world.clock import ClockSettings
@@ -48,6 +54,7 @@ from world.demo import DemoWorldSettings
 from world.reach import TargetPath, integrate
 
 UNREACHABLE = "1.5,0.25,0.9"
+BOUND_JOINT = str(Path(__file__).with_name("bound_joint.py"))
 
 
 def hop_s(ticks: int) -> float:
@@ -64,6 +71,23 @@ def actor_run(ticks: int) -> tuple[float, float]:
     world = body_world(ns, BodySpec(), ReachParams(), TargetPath("fixed", ns.target))
     result = run_body("bench-humanoid", Coefficients.uniform(hrp2_tree().agents), world, ns)
     return result.summary["ticks"] / result.summary["wall_s"], result.launch_s
+
+
+def bound_run(ticks: int, one_hop: bool) -> float:
+    """Cycles per second of the same lockstep run with :class:`bound_joint.BoundJoint` processes
+    (the waves' messages, no rule, no strict decoder); ``one_hop``: without the healing copies."""
+    ns = build_parser().parse_args(["humanoid", "reach", "--no-record", "--no-progress", "--target", UNREACHABLE])
+    ns.ticks = ticks
+    world = body_world(ns, BodySpec(), ReachParams(), TargetPath("fixed", ns.target))
+    tree = hrp2_tree()
+    joints = [ActorSpec(joint_name(a), BOUND_JOINT, JointSettings(world.tree, world.reach)) for a in tree.agents]
+    os.environ[ONE_HOP_ENV] = "1" if one_hop else "0"
+    try:
+        result = run_experiment("bench-bound", topology(tree), registry.world(world), joints, record=False,
+                                progress=False)
+    finally:
+        os.environ.pop(ONE_HOP_ENV)
+    return result.summary["ticks"] / result.summary["wall_s"]
 
 
 def wave_stages(ticks: int) -> dict[str, float]:
@@ -140,6 +164,9 @@ def main() -> None:
     ap.add_argument("--ticks", type=int, default=300)
     ap.add_argument("--batch", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--bound", action="store_true",
+                    help="also the joints' path with the rule and the decoder removed, with and without the "
+                         "two-hop copies (bound_*)")
     args = ap.parse_args()
     runs = []
     for _ in range(args.repeat):
@@ -150,6 +177,9 @@ def main() -> None:
                      "hop_bound_cycles_per_s": bound,
                      "actor_to_hop_bound": cps / bound, "kernel_us_per_robot_cycle": kernel_us(args.batch, 50),
                      **agent_cycle(200)})
+        if args.bound:
+            runs[-1].update(bound_cycles_per_s=bound_run(args.ticks, False),
+                            bound_one_hop_cycles_per_s=bound_run(args.ticks, True))
         print(json.dumps({k: round(v, 4) for k, v in runs[-1].items()}), file=sys.stderr)
     median = {k: round(statistics.median(r[k] for r in runs), 4) for k in runs[0]}
     median["wave_depth"] = wave_depth(hrp2_tree())

@@ -4,6 +4,9 @@
   (cycles x 15 ms) / wall time of the world's tick loop (the baseline is real time itself).
 - ``late_fraction_16``, ``late_fraction_32``: the realtime clock at 15 ms with 16 (32) robot
   processes; late actions / (cycles x robots).
+- ``bound_*`` (``--bound``): ``realtime_factor_32``, ``late_fraction_16`` and ``_32`` with the
+  robots replaced by ``bound_robot.BoundRobot`` (each sensing message answered at once with
+  "forward", no rule, no strict codec): what the actor layer allows at best on this machine.
 - ``launch_s_4``: seconds from the run's start to the world's first tick with 4 robots
   (processes started, compiled cores loaded from the cache, every actor alive).
 - ``kernel_robot_steps_per_s``: the batch kernel's stepping (``--runs`` runs of ``--kernel-robots``
@@ -26,12 +29,14 @@ import argparse
 import json
 import statistics
 import time
+from dataclasses import replace
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
 import numpy as np
 
 from bus.keys import robot_name
+from bus.launcher import ActorSpec
 from experiments.runner import RunResult, run_experiment
 from experiments.swarm import swarm_run
 from experiments.swarm_kernel import SwarmBatch
@@ -42,25 +47,29 @@ from world.swarm_actor import SwarmWorldSettings
 SETTINGS = SwarmSettings()
 CYCLE_S = 0.015
 WARM_TICKS = 600
+BOUND_ROBOT = str(Path(__file__).with_name("bound_robot.py"))
 
 
-def actor_run(n: int, ticks: int, clock: str, record: bool) -> RunResult:
+def actor_run(n: int, ticks: int, clock: str, record: bool, bound: bool = False) -> RunResult:
+    """``bound``: the robots replaced by ``bound_robot.BoundRobot`` (rule and strict codec removed)."""
     names = tuple(robot_name(i) for i in range(n))
     plan = swarm_run(SwarmWorldSettings(ClockSettings(names, clock, CYCLE_S, max_ticks=ticks), n, 1, SETTINGS,
                                         until_converged=False))
+    if bound:
+        plan = replace(plan, robots=[ActorSpec(r.name, BOUND_ROBOT) for r in plan.robots])
     with TemporaryDirectory() as tmp:
         result = run_experiment("bench", plan.topology, plan.world, plan.robots, recordings=Path(tmp), record=record,
                                 progress=False)
     return result
 
 
-def realtime_factor(n: int, ticks: int, record: bool) -> float:
-    s = actor_run(n, ticks, "lockstep", record).summary
+def realtime_factor(n: int, ticks: int, record: bool, bound: bool = False) -> float:
+    s = actor_run(n, ticks, "lockstep", record, bound).summary
     return s["ticks"] * CYCLE_S / s["wall_s"]
 
 
-def late_fraction(n: int, ticks: int) -> float:
-    s = actor_run(n, ticks, "realtime", False).summary
+def late_fraction(n: int, ticks: int, bound: bool = False) -> float:
+    s = actor_run(n, ticks, "realtime", False, bound).summary
     return s["late"] / (s["ticks"] * n)
 
 
@@ -108,6 +117,8 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=500)
     ap.add_argument("--kernel-robots", type=int, default=10)
     ap.add_argument("--kernel-only", action="store_true", help="skip the actor runs")
+    ap.add_argument("--bound", action="store_true",
+                    help="also the 32- and 16-robot runs with the robots' rule and codec removed (bound_*)")
     ns = ap.parse_args()
 
     def med(fn, *args):
@@ -121,6 +132,10 @@ def main() -> None:
         "late_fraction_32": med(late_fraction, 32, ns.ticks // 4),
         "launch_s_4": med(launch_s, 4),
     }
+    if ns.bound and not ns.kernel_only:
+        out.update({"bound_realtime_factor_32": med(realtime_factor, 32, ns.ticks // 4, False, True),
+                    "bound_late_fraction_16": med(late_fraction, 16, ns.ticks // 2, True),
+                    "bound_late_fraction_32": med(late_fraction, 32, ns.ticks // 4, True)})
     out.update({
         "kernel_robot_steps_per_s": med(kernel_rate, ns.runs, ns.kernel_robots, 300),
         "kernel_robot_steps_per_s_30": med(kernel_rate, ns.runs // 5, 30, 300),

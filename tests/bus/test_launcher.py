@@ -192,7 +192,10 @@ def test_an_actor_started_by_hand_ends_with_the_run(run_id, recordings, ending):
     a lease, stops it with exit code 0 and one line saying why."""
     with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
         ticks = 400 if ending == "the world ends" else 10**6
-        launcher.spawn(ActorSpec("world", "world.demo", DemoWorldSettings(ClockSettings(("demo/0",), max_ticks=ticks))))
+        # the world waits for both: a hand-started actor that joins after the world's end is told
+        # by nobody and ends only when the router goes (ROUTER_LOST_S), a slow start here under load
+        clock = ClockSettings(("demo/0", "demo/1"), max_ticks=ticks)
+        launcher.spawn(ActorSpec("world", "world.demo", DemoWorldSettings(clock)))
         launcher.spawn(ActorSpec("demo/0", "agents.echo"))
         by_hand = start_by_hand(launcher, run_id, "demo/1")
         try:
