@@ -53,6 +53,10 @@ class RobotActor(Actor):
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
+        # The first call loads the compiled rule (13 ms of CPU measured): paid here, before this
+        # robot's token tells the world it is ready, not at the first tick, where 16 robots
+        # doing it at once made the realtime clock's first periods late.
+        robot_step(self.params, self.brain, np.zeros(1, np.int64), np.zeros(1), Messages.empty((1, 1)), 0)
 
     def _partner(self, event: int, out: Messages, was_waiting_on: int) -> int:
         """The robot this tick's crossover was with, else the one it waits on (or -1)."""

@@ -9,6 +9,9 @@ Measured in one run, on this machine:
   (mean over the robots), ``_world`` and ``_router``, and each against its bound
   (``*_to_bare``: a robot receives and answers one message a tick, the world 4, plus 0.1 ms of
   physics in the issue's target); ``realtime_factor_4``;
+- ``--bound``: the same swarm with ``bound_robot.BoundRobot`` robots (rule and strict codec
+  removed: ``bound_*``), and ``bound_echo_world_cpu_ms_per_tick``, a world with no physics
+  (``world.demo``) ticking 4 echo actors: what the world's clock and messages cost alone;
 - with ``EVOMAS_STAGES`` on, a second run of the same swarm: per process kind the p50/p99 of
   each stage of a message's path (:mod:`bus.stages`) and ``deliveries_per_tick``.
 
@@ -39,6 +42,7 @@ from bus.keys import Keys, robot_name
 from bus.launcher import ActorSpec, Launcher
 from experiments.swarm import swarm_run
 from world.clock import ClockSettings
+from world.demo import DemoWorldSettings
 from world.swarm import SwarmSettings
 from world.swarm_actor import SwarmWorldSettings
 
@@ -125,6 +129,23 @@ def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False) -> di
             "realtime_factor_4": (t1 - t0) * CYCLE_S / (w1 - w0)}
 
 
+def echo_world(ticks: int, warm: int) -> dict:
+    """The world's bound: a lockstep world with no physics (``world.demo``) and 4 echo actors,
+    its CPU per tick over the timed window (the clock, the fan-out and the answers alone)."""
+    names = tuple(f"demo/{i}" for i in range(ROBOTS))
+    world = ActorSpec("world", "world.demo", DemoWorldSettings(ClockSettings(names, max_ticks=warm + ticks + 100)))
+    with Launcher(f"bench-{uuid.uuid4().hex[:6]}", {n: [] for n in names}, record=False) as launcher:
+        for spec in (world, *(ActorSpec(n, "agents.echo") for n in names)):
+            launcher.spawn(spec)
+        launcher.wait_alive(["world", *names])
+        launcher.wait_for(lambda: launcher.tick >= warm, 120, 0.001)
+        t0, c0 = launcher.tick, cpu_s(launcher.pid("world"))
+        launcher.wait_for(lambda: launcher.tick >= warm + ticks, 300, 0.001)
+        t1, c1 = launcher.tick, cpu_s(launcher.pid("world"))
+        launcher.wait_exit("world", 120)
+    return {"echo_world_cpu_ms_per_tick": (c1 - c0) / (t1 - t0) * 1e3}
+
+
 def stage_table(folder: Path, ticks: int) -> dict:
     """Per process kind: p50/p99 of every stage (the median over processes of a kind)."""
     out: dict[str, float] = {}
@@ -159,7 +180,7 @@ def main() -> None:
             bares.append(bare(launcher, ns.rounds))
         runs.append(swarm(ns.ticks, ns.warm))
         if ns.bound:
-            bounds.append(swarm(ns.ticks, ns.warm, bound=True))
+            bounds.append({**swarm(ns.ticks, ns.warm, bound=True), **echo_world(ns.ticks, ns.warm)})
     out = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
     out.update({f"bound_{key}": statistics.median(r[key] for r in bounds) for key in (bounds[0] if bounds else {})})
     out["bare_cpu_us_per_msg"] = statistics.median(b[0] for b in bares)
