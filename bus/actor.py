@@ -328,4 +328,6 @@ def _serve_profiled(actor: Actor) -> None:
     try:
         profile.runcall(asyncio.run, actor._serve())
     finally:
-        profile.dump_stats(Path(os.environ[PROFILE_ENV]) / f"{actor.name.replace('/', '_')}.prof")
+        folder = Path(os.environ[PROFILE_ENV])
+        folder.mkdir(parents=True, exist_ok=True)  # the README's command names a folder that need not exist
+        profile.dump_stats(folder / f"{actor.name.replace('/', '_')}.prof")
