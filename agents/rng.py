@@ -42,12 +42,12 @@ class Purpose(IntEnum):
     SENSE_MISS = 12
     GA_INIT = 13
     GA_SELECT = 14
-    IR_LOSS = 15
     GA_CROSS = 15
     GA_MUTANT = 16
     GA_GENE = 17
     GA_VALUE = 18
     FAILURES = 19
+    IR_LOSS = 20  # 15 until session 8, which GA_CROSS had already: an alias, not a counter of its own
 
 
 @njit(cache=True, inline="always")

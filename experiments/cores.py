@@ -5,12 +5,19 @@ numba compiles each core on its first call and caches the machine code next to t
 core with the argument types that the actors and the kernels pass, so that the first run
 compiles them once, in one process, and every actor process it then spawns loads them
 from the cache (about 0.2 s) instead of compiling them again (about 15 s of CPU each).
+
+numba checks a cached core against its own file only: a constant it reads from another module
+(a draw's ``rng.Purpose``, a table of :mod:`agents.tables`) is frozen into the machine code,
+and a change to it would go unseen. :func:`drop_stale_cache` therefore keeps a digest of every
+module that compiled code reads and empties the cores' caches when it changes.
 """
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from rich.console import Console
@@ -29,6 +36,32 @@ SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
                 arena_core.links_core, arena_core.deliver_core, joint_core.body_cycle_rows, joint_core.gamma_one,
                 body_core.measure_rows, body_core.kinetic_rows)
+
+
+ROOT = Path(__file__).resolve().parents[1]
+# Every module with compiled code, or with constants that compiled code reads.
+CORE_SOURCES = tuple(ROOT / f for f in (
+    "agents/jit.py", "agents/rng.py", "agents/tables.py", "agents/geometry.py", "agents/swarm_ops.py",
+    "agents/robot_rule.py", "agents/joint_core.py", "agents/body_core.py", "world/arena_core.py"))
+STAMP = ROOT / "agents" / "__pycache__" / "cores.sha256"
+
+
+def _digest() -> str:
+    return hashlib.sha256(b"".join(path.read_bytes() for path in CORE_SOURCES)).hexdigest()
+
+
+def drop_stale_cache() -> bool:
+    """Empty numba's caches of the core modules if any of :data:`CORE_SOURCES` changed since
+    they were filled (True then); the next call of each core compiles it afresh."""
+    digest = _digest()
+    if STAMP.is_file() and STAMP.read_text() == digest:
+        return False
+    for folder in {path.parent / "__pycache__" for path in CORE_SOURCES}:
+        for cached_file in [*folder.glob("*.nbi"), *folder.glob("*.nbc")]:
+            cached_file.unlink(missing_ok=True)
+    STAMP.parent.mkdir(exist_ok=True)
+    STAMP.write_text(digest)
+    return True
 
 
 def _swarm(runs: int, robots: int) -> None:
@@ -58,6 +91,7 @@ def warm(say: Callable[[str], None] | None = None) -> float:
     """Load or compile every core; returns the seconds it took. ``say`` gets one line if it
     compiled (took longer than ``SLOW_S``)."""
     start = time.perf_counter()
+    drop_stale_cache()
     _swarm(1, 4)
     _swarm(2, 3)
     _humanoid()
@@ -71,6 +105,8 @@ def cached() -> bool:
     """True when numba's cache holds compiled code for every entry point, current with its
     source (numba's own check of the cache index). The run's processes then load it side by
     side and nothing needs compiling first, which saves a launch the 0.6 s of loading it here."""
+    if not STAMP.is_file() or STAMP.read_text() != _digest():
+        return False
     try:
         return all(f._cache._cache_file._load_index() for f in ENTRY_POINTS)  # numba 0.68's cache index
     except Exception:  # another numba: warm up to be safe

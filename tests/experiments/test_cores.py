@@ -7,3 +7,19 @@ def test_after_the_warm_up_every_entry_point_is_in_the_cache():
     cores.warm()  # the session did it already; a second one loads from the cache
     assert cores.cached()
     assert cores.warm() < 5.0  # nothing left to compile (a cold compile takes about 14 s; 0.2-0.6 s cached)
+
+
+def test_a_changed_constant_in_another_module_empties_the_cores_cache(tmp_path, monkeypatch):
+    source, other = tmp_path / "core.py", tmp_path / "tables.py"
+    source.write_text("x = 1\n")
+    other.write_text("PURPOSE = 15\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    monkeypatch.setattr(cores, "CORE_SOURCES", (source, other))
+    monkeypatch.setattr(cores, "STAMP", cache / "cores.sha256")
+    assert cores.drop_stale_cache()  # no stamp yet: nothing is known to be current
+    (cache / "core.f-1.py311.nbi").write_text("index")
+    (cache / "core.f-1.py311.1.nbc").write_text("code")
+    assert not cores.drop_stale_cache() and len(list(cache.glob("*.nb*"))) == 2
+    other.write_text("PURPOSE = 20\n")  # numba would not see this: core.py did not change
+    assert cores.drop_stale_cache() and not list(cache.glob("*.nb*"))
