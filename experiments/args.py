@@ -92,7 +92,8 @@ def arena_setting(text: str) -> tuple[str, float]:
     try:
         number = float(value) if name != "n_obstacles" else int(value)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"bad arena setting {text!r}: {value!r} is not a number") from None
+        kind = "an integer" if name == "n_obstacles" else "a number"
+        raise argparse.ArgumentTypeError(f"bad arena setting {text!r}: {value!r} is not {kind}") from None
     try:
         ArenaParams(**{name: number})
     except ValueError as err:
@@ -103,8 +104,8 @@ def arena_setting(text: str) -> tuple[str, float]:
 def add_arena_settings(p: argparse.ArgumentParser) -> None:
     """``--arena FIELD=VALUE`` (repeatable): any field of the arena's model, applied last."""
     p.add_argument("--arena", type=arena_setting, action="append", default=[], metavar="FIELD=VALUE",
-                   help="change one arena setting, e.g. inner_wheel=-1 for turns in place (repeatable; "
-                        "docs/decisions.md lists the model's settings)")
+                   help="change one arena setting, e.g. inner_wheel=0.2 for turns on an arc (repeatable; "
+                        "the fields and their defaults: world/arena.py ArenaParams)")
 
 
 endpoint = argument_type(Endpoint.parse)

@@ -80,6 +80,8 @@ class ArenaParams:
         bad = [f"{name} must be positive" for name in lengths if not getattr(self, name) > 0]
         bad += [f"{name} must be in [0, 1)" for name in ("sense_noise", "miss_rate", "ir_loss")
                 if not 0 <= getattr(self, name) < 1]
+        if self.n_obstacles < 0:
+            bad.append("n_obstacles must be 0 or more")
         if not -1 <= self.inner_wheel < 1:
             bad.append("inner_wheel must be in [-1, 1) (-1 spins in place, 0 pivots, above 0 an arc)")
         if bad:
