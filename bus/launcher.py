@@ -36,7 +36,7 @@ from bus import (
 )
 from bus.acl import access_control, generate_passwords, write_credentials
 from bus.codec import Decoder, encode
-from bus.config import Endpoint
+from bus.config import RUNTIME_ENV, Endpoint
 from bus.files import write_atomic
 from bus.keys import Keys, user_of
 from bus.router import write_router_file
@@ -163,6 +163,11 @@ class Launcher:
     def _popen(self, argv: list[str], name: str, env_extra: dict[str, str]) -> subprocess.Popen:
         log = open(self.run_dir / "logs" / f"{user_of(name)}.log", "ab")
         env = {**os.environ, **env_extra, "PYTHONUNBUFFERED": "1"}
+        if name == "router":
+            # zenoh's default threads (bus/config.py): this process's own session may have put the
+            # actors' one-thread runtime into its environment, and a router on one thread stalled
+            # when a far link died, long enough for the world's own link to expire with it
+            env.pop(RUNTIME_ENV, None)
         try:
             return subprocess.Popen(argv, stdout=subprocess.PIPE if name == "router" else log,
                                     stderr=log, stdin=subprocess.DEVNULL, env=env,

@@ -9,6 +9,7 @@ import time
 import pytest
 
 from bus.actor import ROUTER_LOST_S
+from bus.config import ONE_THREAD_RUNTIME, RUNTIME_ENV
 from bus.keys import user_of
 from bus.launcher import ActorSpec, Launcher
 from bus.recorder import summarise
@@ -208,3 +209,15 @@ def test_an_actor_started_by_hand_ends_with_the_run(run_id, recordings, ending):
             code, lines = ended_alone(by_hand, ROUTER_LOST_S + 10)
     assert code == 0 and len(lines) == 1, lines
     assert ("the run has ended" if ending == "the world ends" else "no router") in lines[0], lines
+
+
+def test_the_router_runs_zenohs_own_threads_whatever_the_launchers_environment(run_id, recordings, monkeypatch):
+    """A launcher whose process has opened a session carries the actors' one-thread runtime in its
+    environment; the router must not inherit it (on one thread it stalled when a far link died)."""
+    monkeypatch.setenv(RUNTIME_ENV, ONE_THREAD_RUNTIME)
+    with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
+        environ = open(f"/proc/{launcher.pid('router')}/environ", "rb").read().split(b"\0")
+        spawned = launcher.spawn(ActorSpec("demo/0", "agents.echo"))
+        actor_environ = open(f"/proc/{spawned.pid}/environ", "rb").read().split(b"\0")
+    assert not any(item.startswith(RUNTIME_ENV.encode() + b"=") for item in environ)
+    assert f"{RUNTIME_ENV}={ONE_THREAD_RUNTIME}".encode() in actor_environ  # the actors keep theirs

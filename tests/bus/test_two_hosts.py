@@ -35,6 +35,8 @@ while time.monotonic() < end:
         out.write(s.recv(65535))
     except socket.timeout:
         pass
+    except OSError:  # the link was cut
+        break
 """
 
 pytestmark = [pytest.mark.timeout(240),
@@ -83,7 +85,20 @@ def wait_for(path: Path, timeout: float = 30.0) -> None:
         time.sleep(0.05)
 
 
-def run_across(hosts, tmp_path: Path, ticks: int) -> dict:
+def connected(ns: str, count: int, timeout: float = 60.0) -> None:
+    """Wait until ``count`` TCP connections from namespace ``ns`` reach the router (however
+    slowly a loaded machine starts the actors)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        table = subprocess.run(["ip", "netns", "exec", ns, "ss", "-tnH", "state", "established"], text=True,
+                               capture_output=True).stdout
+        if sum(f"{ADDRESS_A}:{PORT}" in line for line in table.splitlines()) >= count:
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"the actors of {ns} never connected")
+
+
+def run_across(hosts, tmp_path: Path, ticks: int, cut_after_s: float | None = None) -> dict:
     a, b, veth_b = hosts
     run, recordings = f"two-{os.getpid()}", tmp_path / "rec"
     first = in_ns(a, sys.executable, "-m", "tests.bus.two_hosts_world", run, str(recordings),
@@ -100,14 +115,22 @@ def run_across(hosts, tmp_path: Path, ticks: int) -> dict:
                     "--connect", f"tls/{ADDRESS_A}:{PORT}", "--credentials", str(cred), "--ca", str(ca),
                     "--params", settings[f"robot/{i}"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
               for i in (1, 2)]
+    cut_at = None
     try:
+        if cut_after_s is not None:
+            connected(b, 2)
+            time.sleep(cut_after_s)
+            cut_at = time.monotonic()
+            # B's end loses its address (its packets stop, as when a host's network goes): taking the
+            # veth down instead would take the carrier of A's end with it
+            ip("-n", b, "addr", "flush", "dev", veth_b)
         out, err = first.communicate(timeout=180)
         assert first.returncode == 0, err[-2000:]
     finally:
         for p in [first, sniffer, *remote]:
             p.kill()
             p.wait(10)
-    return {**json.loads(out.strip().splitlines()[-1]), "wire": tmp_path / "wire.bin"}
+    return {**json.loads(out.strip().splitlines()[-1]), "cut_at": cut_at, "wire": tmp_path / "wire.bin"}
 
 
 def test_a_run_across_two_hosts_over_tls_equals_the_kernel_and_hides_its_keys(hosts, tmp_path):
@@ -121,3 +144,14 @@ def test_a_run_across_two_hosts_over_tls_equals_the_kernel_and_hides_its_keys(ho
     assert len(wire) > 50_000, "the capture must hold the run's traffic"
     for plain in (b"evo/", b"robot", b"sense", got["summary"]["run"].encode() if "run" in got["summary"] else b"two-"):
         assert plain not in wire, f"{plain!r} crossed the link in clear"
+
+
+def test_cutting_the_link_kills_the_far_robots_within_the_lease_and_the_run_goes_on(hosts, tmp_path):
+    got = run_across(hosts, tmp_path, ticks=20000, cut_after_s=2.0)
+    far = {e["name"]: e["time"] for e in got["events"]
+           if e["kind"] == "dead" and e["name"] in ("robot/1", "robot/2") and e["time"] > got["cut_at"]}
+    assert set(far) == {"robot/1", "robot/2"}, got["events"]
+    detection = max(far.values()) - got["cut_at"]
+    print(f"link cut detected after {detection:.2f} s")
+    assert 0 < detection < 3.0
+    assert got["summary"]["ticks"] == 20000, "the run goes on with robot/0"
