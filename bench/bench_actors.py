@@ -35,7 +35,6 @@ from pathlib import Path
 
 import zenoh
 
-from agents import messages  # noqa: F401  (registers robot_act)
 from bus import stages
 from bus.config import Endpoint, client_config
 from bus.keys import Keys, robot_name

@@ -64,11 +64,16 @@ def hop_s(ticks: int) -> float:
     return result.summary["wall_s"] / ticks / 2
 
 
-def actor_run(ticks: int) -> tuple[float, float]:
-    """The 22 joint processes' cycles per second, and seconds from the run's start to its first tick."""
+def reach_run(ticks: int):
+    """The options and the body world of a ``ticks``-cycle reach towards an unreachable target."""
     ns = build_parser().parse_args(["humanoid", "reach", "--no-record", "--no-progress", "--target", UNREACHABLE])
     ns.ticks = ticks
-    world = body_world(ns, BodySpec(), ReachParams(), TargetPath("fixed", ns.target))
+    return ns, body_world(ns, BodySpec(), ReachParams(), TargetPath("fixed", ns.target))
+
+
+def actor_run(ticks: int) -> tuple[float, float]:
+    """The 22 joint processes' cycles per second, and seconds from the run's start to its first tick."""
+    ns, world = reach_run(ticks)
     result = run_body("bench-humanoid", Coefficients.uniform(hrp2_tree().agents), world, ns)
     return result.summary["ticks"] / result.summary["wall_s"], result.launch_s
 
@@ -76,9 +81,7 @@ def actor_run(ticks: int) -> tuple[float, float]:
 def bound_run(ticks: int, one_hop: bool) -> float:
     """Cycles per second of the same lockstep run with :class:`bound_joint.BoundJoint` processes
     (the waves' messages, no rule, no strict decoder); ``one_hop``: without the healing copies."""
-    ns = build_parser().parse_args(["humanoid", "reach", "--no-record", "--no-progress", "--target", UNREACHABLE])
-    ns.ticks = ticks
-    world = body_world(ns, BodySpec(), ReachParams(), TargetPath("fixed", ns.target))
+    _, world = reach_run(ticks)
     tree = hrp2_tree()
     joints = [ActorSpec(joint_name(a), BOUND_JOINT, JointSettings(world.tree, world.reach)) for a in tree.agents]
     os.environ[ONE_HOP_ENV] = "1" if one_hop else "0"

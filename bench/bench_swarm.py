@@ -34,6 +34,7 @@ from pathlib import Path
 from tempfile import TemporaryDirectory
 
 import numpy as np
+from bench_actors import BOUND_ROBOT
 
 from bus.keys import robot_name
 from bus.launcher import ActorSpec
@@ -47,7 +48,6 @@ from world.swarm_actor import SwarmWorldSettings
 SETTINGS = SwarmSettings()
 CYCLE_S = 0.015
 WARM_TICKS = 600
-BOUND_ROBOT = str(Path(__file__).with_name("bound_robot.py"))
 
 
 def actor_run(n: int, ticks: int, clock: str, record: bool, bound: bool = False) -> RunResult:
