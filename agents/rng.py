@@ -48,6 +48,10 @@ class Purpose(IntEnum):
     GA_VALUE = 18
     FAILURES = 19
     IR_LOSS = 20  # 15 until session 8, which GA_CROSS had already: an alias, not a counter of its own
+    CHAOS_KILL = 21
+    CHAOS_STOP = 22
+    CHAOS_VICTIM = 23
+    LINK_LOSS = 24
 
 
 @njit(cache=True, inline="always")

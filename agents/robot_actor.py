@@ -5,6 +5,10 @@ Each sensing message is one call of the rule with a batch of one. Telemetry goes
 the action (same session, same link: it arrives first), on every event, when a handshake
 begins and every ``telemetry_every`` ticks, so the observer knows every chromosome exactly at
 every tick.
+
+A restarted robot (incarnation >= 1) is a new brain in the old body: its chromosome is drawn
+afresh for the tick of its first sensing and eq. 1 starts again (:func:`new_brains`'s
+``born``), as the batch kernel revives a robot; it sends its telemetry at once.
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ class RobotActor(Actor):
         self.robot_id = int(self.name.split("/")[1])
         self.brain = new_brains(self.params, self.settings.seed, np.array([self.robot_id]))
         self.telemetry_every = self.settings.telemetry_every
+        self.unborn = ctx.incarnation > 0  # a restart: born at the first sensing's tick
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
@@ -68,13 +73,16 @@ class RobotActor(Actor):
 
     def on_message(self, key: str, msg: Message) -> None:
         body = msg.body
+        first, self.unborn = self.unborn, False
+        if first:
+            self.brain = new_brains(self.params, self.settings.seed, np.array([self.robot_id]), msg.tick)
         inbox = inbox_of(body)
         was_waiting_on = int(self.brain.partner[0])
         self.brain, action, out, event = robot_step(self.params, self.brain, np.array([body["state"]]),
                                                     np.array([body["forward"]]), inbox, msg.tick)
         b = self.brain
         started = was_waiting_on < 0 <= b.partner[0]  # a handshake began: observers may want to know
-        if event[0] != Event.NONE or started or msg.tick % self.telemetry_every == 0:
+        if event[0] != Event.NONE or started or first or msg.tick % self.telemetry_every == 0:
             self.publish(self.keys.telemetry(self.name), "robot_telemetry", msg.tick, chrom=b.chrom[0],
                          fitness=b.fitness[0], crossovers=b.crossovers[0], mutations=b.mutations[0],
                          event=event[0], partner=self._partner(event[0], out, was_waiting_on))

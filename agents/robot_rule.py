@@ -113,12 +113,13 @@ class Messages:
         return cls(z, z - 1, z - 1, np.zeros(shape), np.zeros((*shape, N_WORDS), dtype=np.int64))
 
 
-def new_brains(params: RobotParams, seed, ids: np.ndarray) -> Brain:
-    """Fresh brains for robots ``ids`` of the run(s) ``seed`` (broadcast to ``ids``)."""
+def new_brains(params: RobotParams, seed, ids: np.ndarray, born=0) -> Brain:
+    """Fresh brains for robots ``ids`` of the run(s) ``seed`` (broadcast to ``ids``), started at
+    tick ``born`` (a restarted robot's: its chromosome is a fresh draw, eq. 1 starts again)."""
     ids = np.asarray(ids, dtype=np.int64)
     seed = np.broadcast_to(np.asarray(seed, dtype=np.uint64), ids.shape).copy()
     z = np.zeros(ids.shape, dtype=np.int64)
-    chrom = initial_chromosomes(seed, ids, params.init)
+    chrom = initial_chromosomes(seed, ids, params.init, born)
     return Brain(ids, seed, chrom, np.zeros(ids.shape), z, z, z, z, z - 1, z, z, z)
 
 

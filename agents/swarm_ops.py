@@ -36,12 +36,15 @@ def is_optimal(chrom: np.ndarray) -> np.ndarray:
             & ((word[3] == right) | (word[3] == left)) & (word[4] == Action.BACKWARD.value))
 
 
-def initial_chromosomes(seed, ids: np.ndarray, mode: str = "random") -> np.ndarray:
-    """(*B, 5) initial chromosomes: random words (section 3.4) or all "go forward"."""
+def initial_chromosomes(seed, ids: np.ndarray, mode: str = "random", born=0) -> np.ndarray:
+    """(*B, 5) initial chromosomes: random words (section 3.4) or all "go forward". ``born``:
+    the tick the brains start at (broadcast to ``ids``; 0 at the run's start, a restart's
+    tick for a restarted robot, whose draw is then a fresh one)."""
     if mode == "forward":
         return np.zeros((*np.shape(ids), N_WORDS), dtype=np.int64)
     lanes = np.arange(N_WORDS)
-    return rng.integers(N_ACTIONS, np.asarray(seed)[..., None], ids[..., None], 0, rng.Purpose.INIT_CHROMOSOME, lanes)
+    return rng.integers(N_ACTIONS, np.asarray(seed)[..., None], ids[..., None], np.asarray(born)[..., None],
+                        rng.Purpose.INIT_CHROMOSOME, lanes)
 
 
 @njit(cache=True)

@@ -6,7 +6,8 @@ topology, starts the router, then the world and the actors, each with ``subproce
 ``fork`` after zenoh is open: it hangs) in a session of its own, so a Ctrl-C reaches only the
 launcher, which then stops everything in order. It watches liveliness tokens (a SIGKILLed
 actor is reported dead within milliseconds) and heartbeats (a frozen or hung loop is reported
-after ``hung_after_s``), can signal any actor by name, restarts actors marked ``restart``,
+after ``hung_after_s``), can signal any actor by name, restarts ended actors as their spec's
+:class:`bus.supervision.RestartPolicy` says (in wall time),
 and on exit (normal, exception or Ctrl-C) stops every process it started, merges the
 recording parts into ``recordings/<run>.rrd``, verifies it and removes the run folder.
 Every child also watches its parent, so even a SIGKILLed launcher leaves no orphan for long.
@@ -42,8 +43,10 @@ from bus.keys import Keys, user_of
 from bus.router import write_router_file
 from bus.session import PASSWORD_ENV, ProcessContext
 from bus.settings import round_trip, to_params
+from bus.supervision import RestartPolicy, within_intensity
 from bus.tls import run_certificates
 
+NEVER = RestartPolicy()
 SOCKET_PATH_MAX = 100  # sun_path is 108 bytes on Linux
 STOP_GRACE_S = 5.0
 
@@ -57,7 +60,7 @@ class ActorSpec:
     name: str
     module: str
     settings: Any = None
-    restart: bool = False
+    restart: RestartPolicy = NEVER
 
     def __post_init__(self) -> None:
         if self.settings is not None:
@@ -71,7 +74,8 @@ class ActorSpec:
 
 @dataclass(frozen=True)
 class Event:
-    """Something the supervisor saw: kind is alive, dead, hung, exited or restarted."""
+    """Something the supervisor saw: kind is alive, dead, hung, exited, restarted or
+    ``gave up`` (an ended actor that its restart intensity keeps dead)."""
 
     time: float
     name: str
@@ -94,6 +98,8 @@ class Launcher:
         self.listen = listen
         self.hung_after_s = hung_after_s
         self.procs: dict[str, subprocess.Popen] = {}
+        self._retired: list[subprocess.Popen] = []  # the ended processes of restarted actors, reaped at close
+        self.starts: dict[str, list[float]] = {}  # per actor, the monotonic times it was started
         self.specs: dict[str, ActorSpec] = {}
         self.alive: dict[str, bool] = {}
         self.events: list[Event] = []
@@ -175,14 +181,20 @@ class Launcher:
         finally:
             log.close()
 
-    def _context(self, name: str, params: dict[str, Any]) -> ProcessContext:
+    def _context(self, name: str, params: dict[str, Any], incarnation: int = 0) -> ProcessContext:
         recordings = self.recordings if self.record else None
         return ProcessContext(self.run, name, self.endpoint, self.passwords[user_of(name)],
-                              os.getpid(), recordings, params, self.viewer if self.record else None)
+                              os.getpid(), recordings, params, self.viewer if self.record else None, incarnation)
 
     def spawn(self, spec: ActorSpec) -> subprocess.Popen:
-        """Start one actor process (its name must be in the topology or be the world)."""
-        ctx = self._context(spec.name, spec.params)
+        """Start one actor process (its name must be in the topology or be the world); a name
+        started before is a restart: its process is told its incarnation (earlier starts)."""
+        starts = self.starts.setdefault(spec.name, [])
+        ctx = self._context(spec.name, spec.params, len(starts))
+        starts.append(time.monotonic())
+        if spec.name in self.procs:
+            self._retired.append(self.procs[spec.name])
+            self._exited.discard(spec.name)
         # A module name, or a script path (the benchmarks' actors live in bench/).
         target = [spec.module] if spec.module.endswith(".py") else ["-m", spec.module]
         argv = [sys.executable, *target, *ctx.argv()]
@@ -246,11 +258,16 @@ class Launcher:
             if proc.poll() is None or name in self._exited:
                 continue
             self._exited.add(name)
-            out.append(Event(time.monotonic(), name, "exited"))
-            if self.specs[name].restart and proc.returncode != 0:  # 0: it stopped as asked
-                self._exited.discard(name)
+            now = time.monotonic()
+            out.append(Event(now, name, "exited"))
+            policy = self.specs[name].restart
+            if not policy.wants(proc.returncode):
+                continue
+            if within_intensity(policy, tuple(self.starts[name][1:]), now):
                 self.spawn(self.specs[name])
-                out.append(Event(time.monotonic(), name, "restarted"))
+                out.append(Event(now, name, "restarted"))
+            else:
+                out.append(Event(now, name, "gave up"))
         return out
 
     def wait_for(self, predicate, timeout: float, step: float = 0.005) -> bool:
@@ -325,7 +342,7 @@ class Launcher:
 
     def close(self, merge: bool = True) -> Path | None:
         """Stop every process (actors first, router last), merge the recording, clean up."""
-        self._stop_all(list(self.procs.values()))
+        self._stop_all([*self._retired, *self.procs.values()])
         for entity in reversed(self._declared):
             entity.undeclare()
         self._declared.clear()

@@ -36,6 +36,7 @@ class ProcessContext:
     recordings: Path | None = None
     params: dict[str, Any] = field(default_factory=dict)
     viewer: str | None = None  # a rerun gRPC url that a recording process also streams to
+    incarnation: int = 0  # how many times this actor was started before (0: its first start)
 
     @property
     def user(self) -> str:
@@ -60,6 +61,8 @@ class ProcessContext:
             args += ["--params", json.dumps(self.params)]
         if self.viewer:
             args += ["--viewer", self.viewer]
+        if self.incarnation:
+            args += ["--incarnation", str(self.incarnation)]
         return args
 
 
@@ -75,6 +78,7 @@ def parse_context(argv: list[str] | None = None, name: str | None = None) -> Pro
     parser.add_argument("--credentials", type=Path)
     parser.add_argument("--ca", default="", help="the run's CA certificate (a tls/ endpoint)")
     parser.add_argument("--viewer")
+    parser.add_argument("--incarnation", type=int, default=0, help="earlier starts of this actor (a restart: >= 1)")
     ns = parser.parse_args(argv)
     check_run_id(ns.run)
     check_actor_name(ns.name)
@@ -84,4 +88,4 @@ def parse_context(argv: list[str] | None = None, name: str | None = None) -> Pro
             parser.error(f"no password: set {PASSWORD_ENV} or pass --credentials FILE")
         password = read_password(ns.credentials, user_of(ns.name))
     return ProcessContext(ns.run, ns.name, Endpoint.parse(ns.connect, ns.ca), password, ns.parent_pid,
-                          ns.recordings, json.loads(ns.params), ns.viewer)
+                          ns.recordings, json.loads(ns.params), ns.viewer, ns.incarnation)

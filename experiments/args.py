@@ -11,6 +11,8 @@ from pathlib import Path
 from typing import TypeVar
 
 from bus.config import Endpoint
+from bus.supervision import RESTART_MODES
+from experiments.faults import Chaos
 from experiments.runner import Kill
 from world.arena import ArenaParams
 from world.clock import CLOCKS, ClockSettings
@@ -110,6 +112,19 @@ def add_arena_settings(p: argparse.ArgumentParser) -> None:
 
 endpoint = argument_type(Endpoint.parse)
 kill_spec = argument_type(Kill.parse)
+chaos_spec = argument_type(Chaos.parse)
+
+
+def intensity(text: str) -> str:
+    """``R/T``: at most R restarts in T seconds (checked here, parsed by RestartPolicy)."""
+    count, sep, window = text.partition("/")
+    try:
+        ok = sep and int(count) >= 0 and float(window) > 0
+    except ValueError:
+        ok = False
+    if not ok:
+        raise argparse.ArgumentTypeError(f"bad restart intensity {text!r}: expected R/T, e.g. 5/10")
+    return text
 
 
 def clock_settings(ns: argparse.Namespace, actors: list[str], max_ticks: int) -> ClockSettings:
@@ -126,6 +141,16 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--recordings", type=Path, default=Path("recordings"), help='folder of the recordings')
     p.add_argument("--kill", type=kill_spec, action="append", default=[],
                    metavar="NAME@TICK", help="SIGKILL an actor once the world reaches TICK")
+    p.add_argument("--restart", choices=RESTART_MODES, default="never",
+                   help="restart ended actors: never, on-crash (a signal or an error) or always (default never)")
+    p.add_argument("--restart-intensity", type=intensity, metavar="R/T",
+                   help="at most R restarts of one actor in T seconds of run time, then it stays dead "
+                        "(OTP's intensity; default 1000/60)")
+    p.add_argument("--restart-delay", type=positive_int, default=1, metavar="CYCLES",
+                   help="lockstep: cycles a killed actor stays down before its restart (default 1)")
+    p.add_argument("--chaos", type=chaos_spec, metavar="kill=RATE,stop=RATE,every=N,until=TICK,stop_ms=MS",
+                   help="faults drawn from the seed: kills and stops per actor-cycle, or one kill every N "
+                        "cycles, until TICK (experiments/faults.py)")
     p.add_argument("--listen", type=endpoint, metavar="tls/HOST:PORT",
                    help="router endpoint for multi-host runs: tls/ (encrypted, a CA of the run's own) or tcp/ "
                         "(in clear, for a trusted lab network); default: a Unix socket")

@@ -34,11 +34,13 @@ def new_run_id(experiment: str) -> str:
 
 @dataclass(frozen=True)
 class Kill:
-    """A scheduled signal: ``robot/3@5000`` kills robot 3 once the world reaches tick 5000."""
+    """A scheduled signal: ``robot/3@5000`` kills robot 3 once the world reaches tick 5000;
+    a ``stop`` (SIGSTOP) is followed by SIGCONT ``for_s`` seconds later."""
 
     name: str
     tick: int
     signal: str = "kill"
+    for_s: float = 0.0
 
     @classmethod
     def parse(cls, text: str) -> Kill:
@@ -88,17 +90,45 @@ class Spawn:
     tick: int
 
 
-def _fire(launcher: Launcher, item: Kill | Spawn) -> None:
+@dataclass(frozen=True)
+class Restart:
+    """A scheduled restart (lockstep): actor ``name``, dead, is started again before ``tick``."""
+
+    name: str
+    tick: int
+
+
+Item = Kill | Spawn | Restart
+
+
+def _held_for(item: Item) -> bool:
+    """Items the lockstep world holds for: kills (not stops: they delay, they change nothing) and restarts."""
+    return isinstance(item, Restart) or (isinstance(item, Kill) and item.signal != "stop")
+
+
+def _fire(launcher: Launcher, item: Item, conts: list[tuple[float, str]]) -> None:
     if isinstance(item, Kill):
         launcher.kill(item.name, SIGNALS[item.signal])
+        if item.signal == "stop":
+            conts.append((time.monotonic() + item.for_s, item.name))
+    elif isinstance(item, Restart):
+        launcher.spawn(launcher.specs[item.name])
     else:
         launcher.spawn(item.spec)
 
 
-def _due(todo: list[Kill | Spawn], launcher: Launcher, exact: bool) -> list[Kill | Spawn]:
-    """Items whose tick has come; exact kills only while the world holds at their tick."""
+def _due(todo: list[Item], launcher: Launcher, exact: bool) -> list[Item]:
+    """Items whose tick has come; exact ones only while the world holds at their tick."""
     return [k for k in todo if launcher.tick >= k.tick
-            and not (exact and isinstance(k, Kill) and not (launcher.held and launcher.tick == k.tick))]
+            and not (exact and _held_for(k) and not (launcher.held and launcher.tick == k.tick))]
+
+
+def _continue(launcher: Launcher, conts: list[tuple[float, str]]) -> None:
+    """SIGCONT the stopped actors whose stop is over."""
+    now = time.monotonic()
+    for when, name in [c for c in conts if c[0] <= now]:
+        conts.remove((when, name))
+        launcher.kill(name, signal.SIGCONT)
 
 
 def _resume_when_dead(launcher: Launcher, killed: list[str]) -> None:
@@ -114,47 +144,51 @@ def _note_exits(launcher: Launcher, events: list, scheduled: set[str], exits: di
             exits[ev.name] = f"exit code {launcher.procs[ev.name].returncode}; last log line: {last}"
 
 
-def _supervise(launcher: Launcher, schedule: list[Kill | Spawn], show: bool, label: str, exact: bool,
+def _supervise(launcher: Launcher, schedule: list[Item], show: bool, label: str, exact: bool,
                exits: dict[str, str]) -> int:
     todo = sorted(schedule, key=lambda k: k.tick)
     scheduled = {k.name for k in schedule if isinstance(k, Kill)}
     resumed: set[int] = set()
+    conts: list[tuple[float, str]] = []
     with _bar(show) as bar:
         task = bar.add_task(label, total=None)
         while launcher.procs["world"].poll() is None:
             _note_exits(launcher, launcher.poll(), scheduled, exits)
+            _continue(launcher, conts)
             due = _due(todo, launcher, exact)
             for item in due:
                 todo.remove(item)
-                _fire(launcher, item)
+                _fire(launcher, item, conts)
             if exact and launcher.held and launcher.tick not in resumed:
                 resumed.add(launcher.tick)
-                _resume_when_dead(launcher, [k.name for k in due if isinstance(k, Kill)])
+                _resume_when_dead(launcher, [k.name for k in due if isinstance(k, Kill) and _held_for(k)])
             bar.update(task, completed=launcher.tick, total=launcher.max_ticks or None)
             time.sleep(0.002 if exact else 0.02)
         bar.update(task, completed=launcher.tick)
     return launcher.wait_exit("world")
 
 
-def _holds(kills: list[Kill | Spawn]) -> dict[int, tuple[str, ...]]:
-    """The world's hold table: tick -> names of the actors killed before it."""
+def _holds(items: list[Item], kind: type) -> dict[int, tuple[str, ...]]:
+    """A world's hold table: tick -> names of the actors killed (``Kill``) or restarted
+    (``Restart``) before it."""
     hold: dict[int, tuple[str, ...]] = {}
-    for k in kills:
-        if isinstance(k, Kill):
+    for k in items:
+        if isinstance(k, kind) and _held_for(k):
             hold[k.tick] = (*hold.get(k.tick, ()), k.name)
     return hold
 
 
 def run_experiment(experiment: str, topology: dict[str, list[str]], world: ActorSpec,
                    actors: list[ActorSpec], *, recordings: Path = Path("recordings"),
-                   record: bool = True, kills: list[Kill | Spawn] = (), progress: bool = True,
+                   record: bool = True, kills: list[Item] = (), progress: bool = True,
                    listen: Endpoint | None = None, run: str | None = None, viewer: str | None = None) -> RunResult:
     """Start everything, supervise until the world exits, clean up, return the result.
 
-    ``kills`` is the schedule of kills and late starts, fired as the world reaches their tick.
+    ``kills`` is the schedule of kills, stops, restarts and late starts, fired as the world
+    reaches their tick.
     ``viewer``: a rerun gRPC url that the recording processes also stream to (live viewing).
-    With the lockstep clock a kill is exact: the world holds before the kill's tick until the
-    actor is dead (see :mod:`world.clock`), so the run stays deterministic.
+    With the lockstep clock kills and restarts are exact: the world holds before their tick
+    until the actor is dead, or back (see :mod:`world.clock`), so the run stays deterministic.
     """
     started = time.monotonic()
     run = run or new_run_id(experiment)
@@ -163,7 +197,8 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     os.close(fd)
     clock = world.settings.clock
     exact = clock.mode == "lockstep"
-    clock = replace(clock, summary_path=summary_path, hold=_holds(list(kills)) if exact else {})
+    clock = replace(clock, summary_path=summary_path, hold=_holds(list(kills), Kill) if exact else {},
+                    rejoin=_holds(list(kills), Restart) if exact else {})
     world = replace(world, settings=replace(world.settings, clock=clock))
     failure = None
     try:

@@ -28,7 +28,9 @@ from experiments.args import (
     positive_float,
     positive_int,
     probability,
+    usage_errors,
 )
+from experiments.faults import FaultPlan, fault_events, fault_lines, from_options, supervised
 from experiments.runner import Spawn, run_experiment
 from experiments.viewer import live_viewer
 from world.arena import ArenaParams
@@ -86,12 +88,16 @@ def run(ns: argparse.Namespace) -> int:
     for kill in ns.kill:
         if kill.name not in plan.topology:
             raise UsageError(f"--kill names {kill.name}, not a robot of this run")
-    schedule = list(ns.kill) + [Spawn(registry.actor(n, plan.robot), t) for t, n in late]
+    with usage_errors():
+        policy, faults = from_options(ns, names, ns.ticks, ns.seed, clock)
+    robots = supervised(plan.robots, policy, clock)
+    schedule = faults.schedule() + [Spawn(replace(registry.actor(n, plan.robot), restart=robots[0].restart), t)
+                                    for t, n in late]
     with live_viewer(ns) as viewer:
-        result = run_experiment("swarm", plan.topology, plan.world, plan.robots,
+        result = run_experiment("swarm", plan.topology, plan.world, robots,
                                 recordings=ns.recordings, record=ns.record, kills=schedule, progress=ns.progress,
                                 listen=ns.listen, viewer=viewer)
-    print_summary(result)
+    print_summary(result, faults)
     return 0
 
 
@@ -101,7 +107,7 @@ def policy_text(chrom: list[int]) -> str:
     return f"{words}  ({', '.join(ACTION_NAMES[a] if a >= 0 else '?' for a in chrom)})"
 
 
-def print_summary(result) -> None:
+def print_summary(result, faults: FaultPlan = FaultPlan()) -> None:
     s = result.summary
     conv = s["converged_at"]
     print(f"run {result.run}: {s['ticks']} cycles ({s['clock']}) in {s['wall_s']:.1f} s, "
@@ -111,11 +117,8 @@ def print_summary(result) -> None:
     for name, chrom in sorted(s["policies"].items(), key=lambda kv: int(kv[0].split("/")[1])):
         mark = "optimal" if s["optimal"].get(name) else ("dead" if name not in s["optimal"] else "")
         print(f"  {name:9s} {policy_text(chrom)} {mark}")
-    for tick, name in s["dead"]:
-        print(f"  {name} died at cycle {tick}")
-    for tick, name in s["joined"]:
-        print(f"  {name} joined at cycle {tick}")
-    print("\n".join(result.footer()))
+    print("\n".join(fault_events(s["dead"], s.get("restarted", []), s["joined"])))
+    print("\n".join(fault_lines(faults, s, result.events) + result.footer()))
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -25,7 +25,9 @@ from world.swarm import (
     converged,
     first_observation,
     initial_state,
+    joiner_seed,
     kill,
+    revive,
     world_tick,
 )
 
@@ -48,6 +50,9 @@ class KernelResult:
     def empty(cls, runs: int, slots: int) -> KernelResult:
         """Nothing converged yet, no counts, every chromosome -1."""
         return cls(np.full(runs, -1), np.zeros(runs, np.int64), np.zeros(runs, np.int64), np.full((runs, slots, 5), -1))
+
+
+_COUNTS = ("crossovers", "mutations")
 
 
 def _keep(obj, keep: np.ndarray):
@@ -171,6 +176,26 @@ class SwarmBatch:
         if len(where):
             self.world = kill(self.world, int(where[0]), robot, self.settings.dead_mode)
 
+    def revive(self, run: int, robot: int, born: int) -> None:
+        """Dead robot ``robot`` of original run ``run`` restarts at its tick ``born``: its body
+        lives again (:func:`world.swarm.revive`) and its brain is a fresh one born then."""
+        where = np.flatnonzero(self.active == run)
+        if not len(where):
+            return
+        r = int(where[0])
+        st = self.settings
+        self.world = revive(st.arena, self.arena, self.world, r, robot, joiner_seed(int(self.seeds[r]), born - 1))
+        fresh = new_brains(st.robot, self.seeds[r], np.array([robot]), born)
+
+        def put(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            a = a.copy()
+            a[r, robot] = b[0]
+            return a
+        # the counts are the slot's record over its lives (the world adds them up the same way)
+        self.brain = Brain(**{f.name: put(getattr(self.brain, f.name), getattr(fresh, f.name))
+                              for f in fields(Brain) if f.name not in _COUNTS},
+                           **{n: getattr(self.brain, n) for n in _COUNTS})
+
     def drop(self, keep: np.ndarray) -> None:
         """Keep only the runs ``keep``; cut the slots no remaining run uses."""
         self.brain, self.world = _keep(self.brain, keep), _keep(self.world, keep)
@@ -197,15 +222,17 @@ def _record(out: KernelResult, batch: SwarmBatch, which: np.ndarray, ticks: np.n
 class RunQueue:
     """Runs waiting in order, at most ``width`` of them stepping together in one batch, each on
     its own clock until it converges or has spent ``max_ticks`` cycles. ``kills``: (run, robot,
-    tick) deaths before that tick of the run. ``advance`` steps the batch once; several queues
+    tick) deaths before that tick of the run; ``restarts``: (run, robot, tick) dead robots that
+    live again, with fresh brains, before that tick. ``advance`` steps the batch once; several queues
     can advance side by side (the figure 4 sweep keeps one per band of group sizes, so that a
     small group never pays for the padding of a large one), writing into one shared ``out``
     where run k of this queue is ``index[k]`` (default: its position), and a queue can take
     over another's runs (:meth:`absorb`) when stepping them apart costs more than together."""
 
     def __init__(self, settings: SwarmSettings, seeds, n_robots, max_ticks: int, width: int | None = None,
-                 kills: list[tuple[int, int, int]] = (), out: KernelResult | None = None, index=None):
-        self.settings, self.max_ticks, self.kills = settings, max_ticks, list(kills)
+                 kills: list[tuple[int, int, int]] = (), out: KernelResult | None = None, index=None,
+                 restarts: list[tuple[int, int, int]] = ()):
+        self.settings, self.max_ticks, self.kills, self.restarts = settings, max_ticks, list(kills), list(restarts)
         self.seeds = np.asarray(seeds, dtype=np.uint64)
         self.counts = np.broadcast_to(np.asarray(n_robots), self.seeds.shape)
         r = len(self.seeds)
@@ -238,6 +265,7 @@ class RunQueue:
             raise ValueError("only queues with nothing waiting, one result and one budget can be merged")
         self.batch.merge(other.batch)
         self.kills += other.kills
+        self.restarts += other.restarts
         other.batch.drop(np.zeros(len(other.batch.active), dtype=bool))
 
     def advance(self, tick: int, keep_all: bool = False,
@@ -250,6 +278,9 @@ class RunQueue:
         for run, robot, when in self.kills:
             if np.any((batch.active == run) & (local == when)):
                 batch.kill(run, robot)
+        for run, robot, when in self.restarts:
+            if np.any((batch.active == run) & (local == when)):
+                batch.revive(run, robot, when)
         event = batch.step(tick)
         if seen is not None:
             seen(batch, event)
@@ -277,7 +308,8 @@ class RunQueue:
 
 def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bool = False,
              on_tick: Callable[[int, int], None] | None = None,
-             kills: list[tuple[int, int, int]] = (), width: int | None = None) -> KernelResult:
+             kills: list[tuple[int, int, int]] = (), width: int | None = None,
+             restarts: list[tuple[int, int, int]] = ()) -> KernelResult:
     """Run ``len(seeds)`` independent runs, each until every live robot is optimal or for
     ``max_ticks`` of its own cycles.
 
@@ -285,10 +317,11 @@ def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bo
     step together (default all); the others wait in order and join as runs finish, each with
     its own clock, so a run's result does not depend on the width or on its neighbours.
     ``on_tick(tick, runs_left)`` reports progress; ``kills``: (run, robot, tick) deaths,
-    before that tick of the run, as in an exact actor run. With ``trace`` the runs are kept
+    before that tick of the run, as in an exact actor run; ``restarts``: (run, robot, tick)
+    dead robots restarted before that tick (fresh brains, as a restarted process). With ``trace`` the runs are kept
     to the budget and run 0's trajectory is kept.
     """
-    runs = RunQueue(settings, seeds, n_robots, max_ticks, None if trace else width, kills)
+    runs = RunQueue(settings, seeds, n_robots, max_ticks, None if trace else width, kills, restarts=restarts)
     path = SwarmTrace()
 
     def keep(b: SwarmBatch, event: np.ndarray) -> None:

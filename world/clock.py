@@ -15,8 +15,12 @@ late actions and deaths.
 Exact fault injection: ``ClockSettings.hold`` maps ticks to actor names. Before such a tick the
 world reports itself held and waits; the launcher kills those actors and sends ``resume``;
 the world then waits until their liveliness tokens are gone and runs the tick without them.
-A lockstep run with kills is therefore as deterministic as one without (and equals the batch
-kernel given the same kill schedule).
+Exact restarts: ``ClockSettings.rejoin`` maps ticks to actor names the same way. Before such a
+tick the world holds, the launcher starts those actors again, and the world waits until their
+tokens are back, tells the subclass (:meth:`ClockedWorld.actor_rejoined`) and runs the tick
+with them. A lockstep run with kills and restarts is therefore as deterministic as one without
+(and equals the batch kernel given the same schedule). ``held_s`` in the summary is the wall
+time the world spent held.
 """
 
 from __future__ import annotations
@@ -51,8 +55,8 @@ class ClockSettings:
     """The clock of a world process. ``actors``: the names it waits for before the first
     tick; ``mode``: lockstep or realtime; ``period_s``: the realtime period (s);
     ``deadline_s``: how long a lockstep tick waits for an answer (s); ``max_ticks``: the
-    budget; ``hold``: tick -> actors killed before it (exact kills, see above);
-    ``summary_path``: where the run's summary is written at the end ('' for nowhere)."""
+    budget; ``hold``: tick -> actors killed before it (exact kills, see above); ``rejoin``:
+    tick -> actors restarted before it; ``summary_path``: where the run's summary is written at the end ('' for nowhere)."""
 
     actors: tuple[str, ...]
     mode: str = "lockstep"
@@ -60,6 +64,7 @@ class ClockSettings:
     deadline_s: float = 2.0
     max_ticks: int = 1000
     hold: dict[int, tuple[str, ...]] = field(default_factory=dict)
+    rejoin: dict[int, tuple[str, ...]] = field(default_factory=dict)
     summary_path: str = ""
 
     def __post_init__(self) -> None:
@@ -92,7 +97,8 @@ class ClockedWorld(Actor):
         self._task: asyncio.Task | None = None
         self.started_at = 0.0
         self.wall_s = 0.0
-        self.hold = c.hold
+        self.hold, self.rejoin = c.hold, c.rejoin
+        self.held_s = 0.0
         self._resumed = asyncio.Event()
         self.bus_lost_at: int | None = None
         self._dying: set[str] = set()
@@ -113,11 +119,14 @@ class ClockedWorld(Actor):
     def actor_died(self, name: str) -> None:
         """A driven actor's liveliness token disappeared."""
 
+    def actor_rejoined(self, name: str) -> None:
+        """A driven actor restarted for this tick (``ClockSettings.rejoin``) is alive again."""
+
     def summary(self) -> dict[str, Any]:
         """What the run reports at the end (written to ``ClockSettings.summary_path``)."""
         return {"ticks": self.tick, "late": self.late, "answers": self.answers,
                 "clock": self.clock, "wall_s": self.wall_s, "first_tick_at": self.started_at,
-                "dropped": dict(self.decode.dropped), "bus_lost_at": self.bus_lost_at}
+                "dropped": dict(self.decode.dropped), "bus_lost_at": self.bus_lost_at, "held_s": self.held_s}
 
     # ---- actor hooks ----------------------------------------------------------------------
     async def on_start(self) -> None:
@@ -234,26 +243,35 @@ class ClockedWorld(Actor):
             self._resumed.set()
 
     async def _held(self) -> None:
-        """Wait for the launcher's resume, then for the killed actors' tokens to go."""
+        """Wait for the launcher's resume, then for the killed actors' tokens to go and the
+        restarted ones' to come back."""
+        began = time.monotonic()
         self._resumed.clear()
         self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks, held=True)
         await asyncio.wait_for(self._resumed.wait(), START_TIMEOUT_S)
+        killed, back = set(self.hold.get(self.tick, ())), set(self.rejoin.get(self.tick, ()))
         end = time.monotonic() + START_TIMEOUT_S
-        while set(self.hold[self.tick]) & self.live and time.monotonic() < end:
+        while (killed & self.live or back - self.live) and time.monotonic() < end:
             await asyncio.sleep(0.001)
+        if back - self.live:
+            raise TimeoutError(f"restarted actors never came back at tick {self.tick}: {sorted(back - self.live)}")
+        for name in sorted(back):
+            self.unresponsive.discard(name)
+            self.actor_rejoined(name)
+        self.held_s += time.monotonic() - began
 
     async def _run(self) -> None:
         await self._wait_for_expected()
         self.started_at = time.monotonic()
         while self.tick < self.max_ticks:
-            if self.tick in self.hold:
+            if self.tick in self.hold or self.tick in self.rejoin:
                 await self._held()
             if self.clock == "realtime":
                 await self._realtime_tick(self.started_at + (self.tick + 1) * self.period_s)
             else:
                 await self._lockstep_tick()
             self.tick += 1
-            if self.tick % PROGRESS_EVERY == 0 or self.tick + 1 in self.hold:
+            if self.tick % PROGRESS_EVERY == 0 or self.tick + 1 in self.hold or self.tick + 1 in self.rejoin:
                 self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks, held=False)
             if self.finished(self.tick):
                 break

@@ -154,6 +154,22 @@ def kill(s: SwarmState, run: int, robot: int, dead_mode: str) -> SwarmState:
     return replace(s, talking=talking, solid=solid)
 
 
+def joiner_seed(seed: int, tick: int) -> int:
+    """The placement seed of a robot that joins (or rejoins without a body) after ``tick``."""
+    return seed + 7919 * (tick + 1)
+
+
+def revive(params: ArenaParams, arena: Arena, s: SwarmState, run: int, robot: int, seed: int) -> SwarmState:
+    """Copy of ``s`` where dead robot ``robot`` of run ``run`` lives again (a restarted
+    process): its body where it stood, or, if the body was removed, placed at a free spot
+    with placement seed ``seed`` (:func:`joiner_seed`)."""
+    if not s.solid[run, robot]:
+        return add_robot(params, arena, s, run, robot, seed)
+    talking = s.talking.copy()
+    talking[run, robot] = True
+    return replace(s, talking=talking)
+
+
 def add_robot(params: ArenaParams, arena: Arena, s: SwarmState, run: int, robot: int, seed: int) -> SwarmState:
     """Copy of ``s`` with robot ``robot`` of run ``run`` placed at a free spot and alive."""
     taken = s.pos[run][s.solid[run]]

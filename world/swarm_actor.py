@@ -6,7 +6,9 @@ its sensing (state, encoders, delivered IR messages), collects the actions, and 
 robots' telemetry (never shown to other robots) for the stop rule "every live robot carries
 one of the two optimal chromosomes" and for the recording. A robot whose liveliness token
 disappears becomes what ``dead_mode`` says; a robot whose token appears in a free slot is
-placed at a free spot and joins.
+placed at a free spot and joins; a dead robot whose token comes back (a restarted process)
+lives again where its body stands (:func:`world.swarm.revive`): exactly at the tick of its
+restart under a lockstep schedule (``ClockSettings.rejoin``), else after the tick it came in.
 """
 
 from __future__ import annotations
@@ -34,7 +36,9 @@ from world.swarm import (
     converged,
     first_observation,
     initial_state,
+    joiner_seed,
     kill,
+    revive,
     world_tick,
 )
 from world.swarm_record import SwarmRecording
@@ -74,6 +78,7 @@ class SwarmWorld(ClockedWorld):
         self.chrom = np.full((self.n_slots, N_WORDS), -1, dtype=np.int64)
         self.fitness = np.zeros(self.n_slots)
         self.counts = np.zeros((self.n_slots, 2), dtype=np.int64)  # crossovers, mutations
+        self.past = np.zeros((self.n_slots, 2), dtype=np.int64)  # those of the slot's earlier lives
         self.event = np.zeros(self.n_slots, dtype=np.int64)
         self.partner = np.full(self.n_slots, -1)
         self.explored = mark_explored(self.arena_params, np.zeros(map_shape(self.arena_params), bool),
@@ -81,6 +86,7 @@ class SwarmWorld(ClockedWorld):
         self.converged_at: int | None = None
         self.dead: list[tuple[int, str]] = []
         self.joined: list[tuple[int, str]] = []
+        self.restarted: list[tuple[int, str]] = []
         self._joining: list[str] = []
         self.trace = SwarmTrace()
         self.record = SwarmRecording(self.recorder, self.arena_params, self.arena, p.swarm.robot.r_max)
@@ -111,9 +117,23 @@ class SwarmWorld(ClockedWorld):
 
     def on_liveliness(self, name: str, alive: bool) -> None:
         if alive and self.slot(name) < self.n_slots and not self.state.talking[0, self.slot(name)] \
-                and name not in self.expected and name not in self._joining:
+                and name not in self._joining:
             self._joining.append(name)
         super().on_liveliness(name, alive)
+
+    def actor_rejoined(self, name: str) -> None:
+        if name in self._joining:
+            self._joining.remove(name)
+        self._revive(self.tick, name)
+
+    def _revive(self, tick: int, name: str) -> None:
+        """Robot ``name``'s restarted process takes its slot back before ``tick``."""
+        i = self.slot(name)
+        self.state = revive(self.arena_params, self.arena, self.state, 0, i, joiner_seed(self.seed, tick - 1))
+        self.past[i] += self.counts[i]
+        self.counts[i] = 0
+        self.restarted.append((tick, name))
+        self.record.event(tick, f"{name} restarted: a fresh brain in its body")
 
     def actor_died(self, name: str) -> None:
         i = self.slot(name)
@@ -148,7 +168,10 @@ class SwarmWorld(ClockedWorld):
     def _join(self, tick: int) -> None:
         for name in self._joining:
             i = self.slot(name)
-            self.state = add_robot(self.arena_params, self.arena, self.state, 0, i, self.seed + 7919 * (tick + 1))
+            if any(n == name for _, n in self.dead):  # a restart without a schedule (realtime, by hand)
+                self._revive(tick + 1, name)
+                continue
+            self.state = add_robot(self.arena_params, self.arena, self.state, 0, i, joiner_seed(self.seed, tick))
             self.joined.append((tick, name))
             self.record.event(tick, f"{name} joined")
         self._joining = []
@@ -180,11 +203,12 @@ class SwarmWorld(ClockedWorld):
     def summary(self) -> dict[str, Any]:
         live = self.state.talking[0]
         policies = {robot_name(i): self.chrom[i].tolist() for i in np.flatnonzero(self.state.solid[0] | live)}
-        return {**super().summary(), "converged_at": self.converged_at, "crossovers": int(self.counts[:, 0].sum()),
-                "mutations": int(self.counts[:, 1].sum()), "policies": policies,
+        counts = self.counts + self.past
+        return {**super().summary(), "converged_at": self.converged_at, "crossovers": int(counts[:, 0].sum()),
+                "mutations": int(counts[:, 1].sum()), "policies": policies,
                 "optimal": {robot_name(i): bool(is_optimal(self.chrom[i])) for i in np.flatnonzero(live)},
-                "changes": {robot_name(i): self.counts[i].tolist() for i in np.flatnonzero(self.state.solid[0] | live)},
-                "dead": self.dead, "joined": self.joined,
+                "changes": {robot_name(i): counts[i].tolist() for i in np.flatnonzero(self.state.solid[0] | live)},
+                "dead": self.dead, "joined": self.joined, "restarted": self.restarted,
                 "explored_fraction": float(self.explored.mean())}
 
 

@@ -14,6 +14,7 @@ from bus.keys import user_of
 from bus.launcher import ActorSpec, Launcher
 from bus.recorder import summarise
 from bus.session import PASSWORD_ENV
+from bus.supervision import RestartPolicy
 from tests.conftest import process_gone
 from world.clock import ClockSettings
 from world.demo import DemoWorldSettings
@@ -57,15 +58,23 @@ def test_frozen_actor_is_reported_within_1_5s(run_id, recordings):
         assert launcher.alive["demo/1"]
 
 
-def test_dead_actor_is_restarted_when_asked(run_id, recordings):
+def test_dead_actor_is_restarted_until_its_intensity_is_spent(run_id, recordings):
+    """on-crash, at most 1 restart in 60 s: the first kill is restarted as incarnation 1, the
+    second is not (OTP's restart intensity), and the first process is reaped at close."""
     with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
-        launcher.spawn(ActorSpec("demo/0", "agents.echo", restart=True))
+        launcher.spawn(ActorSpec("demo/0", "agents.echo", restart=RestartPolicy("on-crash", 1, 60)))
         launcher.wait_alive(["demo/0"])
         old = launcher.pid("demo/0")
         launcher.kill("demo/0")
         assert first_event(launcher, "demo/0", {"restarted"}, 10) is not None
-        assert launcher.pid("demo/0") != old
+        new = launcher.pid("demo/0")
+        assert new != old and "--incarnation\x001" in open(f"/proc/{new}/cmdline").read()
         assert launcher.wait_for(lambda: launcher.alive["demo/0"], 20)
+        launcher.kill("demo/0")
+        assert first_event(launcher, "demo/0", {"gave up"}, 10) is not None
+        assert launcher.wait_for(lambda: launcher.procs["demo/0"].poll() is not None, 5)
+        assert sum(e.kind == "restarted" for e in launcher.events) == 1
+    assert process_gone(old) and process_gone(new)
 
 
 def run_demo(launcher, ticks):

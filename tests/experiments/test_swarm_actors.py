@@ -153,3 +153,32 @@ def test_a_converging_actor_run_sums_up_as_the_kernel(tmp_path):
     assert s["policies"] == {robot_name(i): kernel.chrom[0, i].tolist() for i in range(4)}
     assert s["optimal"] == {robot_name(i): True for i in range(4)}
     assert s["dead"] == [] and s["dropped"] == {}
+
+
+def test_chaos_with_restarts_keeps_the_actor_run_equal_to_the_kernel(tmp_path):
+    """Kills drawn by the chaos schedule, each robot restarted 3 cycles later with a fresh
+    brain (on-crash, at most 2 restarts a minute): the lockstep run equals the kernel given
+    the same plan, and the summary accounts for every kill and restart."""
+    from bus.supervision import RestartPolicy
+    from experiments.faults import Chaos, plan
+
+    seed, ticks, n = 21, 1500, 3
+    names = [robot_name(i) for i in range(n)]
+    faults = plan(names, ticks, RestartPolicy("on-crash", 2, 60), 0.015, True, chaos=Chaos(kill=1.2e-3),
+                  seed=seed, restart_delay=3)
+    assert len(faults.kills) >= 4 and faults.restarts and faults.stayed_dead, faults  # the limit must bite
+    topology, world, robots = swarm_specs(n, seed, ticks, trace=tmp_path / "trace.npz")
+    result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False,
+                            kills=faults.schedule())
+    index = {name: i for i, name in enumerate(names)}
+    kernel = simulate(SETTINGS, [seed], n, ticks, trace=True, kills=faults.kernel_kills(index),
+                      restarts=faults.kernel_restarts(index))
+    s, actors = result.summary, np.load(tmp_path / "trace.npz")
+    assert s["dead"] == [[k.tick, k.name] for k in faults.kills]
+    assert s["restarted"] == [[r.tick, r.name] for r in faults.restarts] and s["held_s"] > 0
+    assert (s["crossovers"], s["mutations"]) == (kernel.crossovers[0], kernel.mutations[0])  # over all lives
+    for key in ("pos", "heading", "chrom", "event"):
+        np.testing.assert_array_equal(actors[key], np.array(kernel.trace[key]), err_msg=key)
+    r = faults.restarts[0]
+    before = np.array(kernel.trace["chrom"])[r.tick - 1, index[r.name]]
+    assert not np.array_equal(np.array(kernel.trace["chrom"])[r.tick, index[r.name]], before), "a fresh chromosome"
