@@ -118,7 +118,9 @@ class _Planner:
     earlier: dict[str, list[float]] = field(default_factory=dict)  # name -> its restarts' run times (s)
 
     def down(self, t: int) -> set[str]:
-        return {n for n, b in self.back.items() if b > t}
+        """The actors down at ``t``, or back only at ``t`` (a fresh actor has not yet heard
+        its neighbours, so it cannot bridge one that fails then)."""
+        return {n for n, b in self.back.items() if b >= t}
 
     def kill(self, name: str, t: int, signal: str = "kill") -> None:
         self.kills.append(Kill(name, t, signal))

@@ -11,6 +11,7 @@ whole budget and reports the mean tracking error.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,7 @@ from bus.keys import joint_name
 from experiments import evolve_cli, registry, robustness
 from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int, usage_errors
 from experiments.evolve import failed_mask
+from experiments.faults import fault_events, fault_lines, from_options, supervised
 from experiments.runner import RunResult, run_experiment
 from experiments.viewer import live_viewer
 from world.humanoid_actor import BodyWorldSettings
@@ -88,19 +90,37 @@ def body_world(ns: argparse.Namespace, spec: BodySpec, reach: ReachParams, path:
     return BodyWorldSettings(clock_settings(ns, names, ns.ticks), spec, reach, ns.dt_ms / 1e3, path, **extra)
 
 
+def bridgeable(tree: JointTree) -> Callable[[str, set[str]], bool]:
+    """Whether joint ``name`` may fail while the joints ``down`` are: its neighbours can bridge
+    it only if it is not the root's agent and none of them (one hop) is down."""
+    root = joint_name(tree.agents[int(tree.host[0])])
+
+    def may_fail(name: str, down: set[str]) -> bool:
+        a = tree.agents.index(name.split("/", 1)[1])
+        near = {joint_name(tree.agents[n]) for n in set().union(*neighbours(tree, a, hops=1))}
+        return name != root and not near & down
+    return may_fail
+
+
 def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns: argparse.Namespace) -> RunResult:
-    """Start the ``world`` and one process per agent of its body; return the run's result."""
+    """Start the ``world`` and one process per agent of its body, with the run's faults and
+    restarts; return the run's result (its ``faults``: the plan they followed)."""
     tree = make_tree(world.tree)
     topo = topology(tree)
     for kill in ns.kill:
         if kill.name not in topo:
             raise UsageError(f"--kill names {kill.name}, not a joint of this body")
-    actors = [registry.actor(joint_name(a), JointSettings(world.tree, world.reach, *coeffs.of(a), clock=ns.clock))
-              for a in tree.agents]
+    with usage_errors():
+        policy, faults = from_options(ns, list(topo), world.clock.max_ticks, ns.seed, world.clock, bridgeable(tree))
+    actors = supervised([registry.actor(joint_name(a), JointSettings(world.tree, world.reach, *coeffs.of(a),
+                                                                     clock=ns.clock)) for a in tree.agents],
+                        policy, world.clock)
     with live_viewer(ns) as viewer:
-        return run_experiment(experiment, topo, registry.world(world), actors, recordings=ns.recordings,
-                              record=ns.record, kills=list(ns.kill), progress=ns.progress, listen=ns.listen,
-                              viewer=viewer)
+        result = run_experiment(experiment, topo, registry.world(world), actors, recordings=ns.recordings,
+                                record=ns.record, kills=faults.schedule(), progress=ns.progress, listen=ns.listen,
+                                viewer=viewer)
+    result.faults = faults
+    return result
 
 
 def run_reach(ns: argparse.Namespace) -> int:
@@ -125,11 +145,10 @@ def print_summary(result: RunResult, path: TargetPath) -> None:
     print(f"  final distance {100 * s['distance']:.2f} cm, hand path {s['path_length']:.3f} m{body}")
     if path.kind != "fixed":
         print(f"  {path.kind} path: mean tracking error {100 * s['tracking_error']:.2f} cm")
-    for tick, name in s["dead"]:
-        print(f"  {name} died at cycle {tick}; its joint was braked")
+    print("\n".join(fault_events(s["dead"], s.get("restarted", []), [])))
     if s["late"]:
         print(f"  late or missing commands: {s['late']}")
-    print("\n".join(result.footer()))
+    print("\n".join(fault_lines(result.faults, s, result.events) + result.footer()))
 
 
 def add_body_options(p: argparse.ArgumentParser, ticks: int) -> None:
@@ -139,6 +158,7 @@ def add_body_options(p: argparse.ArgumentParser, ticks: int) -> None:
     p.add_argument("--dt-ms", type=positive_float, default=5.0, help="world time step (ms)")
     p.add_argument("--period-ms", type=positive_float, default=5.0, help="realtime clock period (ms)")
     p.add_argument("--trace", type=Path, help="write the joint trajectories (npz) here")
+    p.add_argument("--seed", type=int, default=1, help="seed of the chaos schedule (--chaos)")
     add_run_options(p)
 
 

@@ -51,16 +51,35 @@ class Rollout:
     hand: np.ndarray | None = None
 
 
+def dead_between(agents: int, deaths: list[tuple[int, int, int]]) -> Callable[[int], np.ndarray]:
+    """``dead(tick) (1, A)``: agent ``a`` dead over the ticks [died, back) of each (a, died,
+    back) of ``deaths`` (back: the tick its restarted process answers again)."""
+    def dead(tick: int) -> np.ndarray:
+        out = np.zeros((1, agents), bool)
+        for a, died, back in deaths:
+            out[0, a] |= died <= tick < back
+        return out
+    return dead
+
+
+def _with_dead(down: np.ndarray, seen: np.ndarray, q: np.ndarray, held: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The angles as heard (the dead agents' from their last live tick) and the braked joints."""
+    return np.where(down, seen, q), held | down
+
+
 def _target(targets: Targets, tick: int) -> np.ndarray:
     return targets(tick) if callable(targets) else targets
 
 
 def rollout(h: Humanoid, q0: np.ndarray, targets: Targets, alpha_target: np.ndarray, alpha_com: np.ndarray,
             steps: int, held: np.ndarray | None = None, trace: bool = False, until_reached: bool = True,
-            on_cycle: Callable[[int, np.ndarray, Measures], None] | None = None) -> Rollout:
+            on_cycle: Callable[[int, np.ndarray, Measures], None] | None = None,
+            dead: Callable[[int], np.ndarray] | None = None) -> Rollout:
     """Run up to ``steps`` cycles from ``q0 (B, A)``; ``targets (B, 3)`` or a function of the tick.
 
-    ``held (B, A)`` marks failed actuators. With ``until_reached`` the batch stops once every
+    ``held (B, A)`` marks failed actuators; ``dead(tick) (B, A)`` the agents whose process is
+    dead at that tick (:func:`dead_between`): their joints are braked, and the others see them
+    as their neighbours' bridge does, at the angle of the last tick they were alive. With ``until_reached`` the batch stops once every
     rollout has reached its target (the rule holds still from then on anyway). The measures
     and the stop rule are the world process's (:func:`world.reach.accumulate`).
     """
@@ -71,10 +90,12 @@ def rollout(h: Humanoid, q0: np.ndarray, targets: Targets, alpha_target: np.ndar
     path = Trace("q", "hand")
     if trace:
         path.add(q=q, hand=now.hand)
+    seen = q  # each agent's angle as its neighbours last heard it
     for tick in range(steps):
         target = _target(targets, tick)
-        cycle = body_cycle(h.tree, h.params, q, target, alpha_target, alpha_com)
-        q = integrate(h.tree, q, cycle.dq, h.dt, held)
+        seen, braked = (q, held) if dead is None else _with_dead(dead(tick), seen, q, held)
+        cycle = body_cycle(h.tree, h.params, seen, target, alpha_target, alpha_com)
+        q = integrate(h.tree, q, cycle.dq, h.dt, braked)
         after = measure(h.body, h.tree, q, joints=False)
         totals = accumulate(totals, h.tree, now, after, target, kinetic_energy(h.body, now, after, h.dt),
                             h.params.reached)

@@ -61,6 +61,7 @@ class RunResult:
     wall_s: float = 0.0
     exits: dict[str, str] = field(default_factory=dict)
     launch_s: float = 0.0  # from the call to the world's first tick (CLOCK_MONOTONIC is shared by processes)
+    faults: Any = None  # the experiment's experiments.faults.FaultPlan, when it set one
 
     def exit_lines(self) -> list[str]:
         """One line per actor that ended during the run without a scheduled kill, with the

@@ -70,6 +70,7 @@ class BodyWorld(ClockedWorld):
         self.now = self._measure(self.q)
         self.totals = Totals.start(self.tree, self.now, p.target.at(0)[None])
         self.dead: list[tuple[int, str]] = []
+        self.restarted: list[tuple[int, str]] = []
         self.trace = Trace("q", "hand")
         self.trace.add(q=self.q[0], hand=self.now.hand[0])
         parents, hand_from = self._drawing()
@@ -94,6 +95,10 @@ class BodyWorld(ClockedWorld):
     def actor_died(self, name: str) -> None:
         self.dead.append((self.tick, name))
         self.record.event(self.tick, f"{name} died: its joint is braked", "WARN")
+
+    def actor_rejoined(self, name: str) -> None:
+        self.restarted.append((self.tick, name))
+        self.record.event(self.tick, f"{name} restarted: it reads its encoder and commands its joint again")
 
     def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
         root = self.names[int(self.tree.host[0])]
@@ -146,6 +151,7 @@ class BodyWorld(ClockedWorld):
                 "path_length": float(t.path[0]), "energy": float(t.energy[0]), "com_margin": float(t.margin[0]),
                 "sole_drift": float(t.drift[0]), "tracking_error": float(t.tracking_error[0]),
                 "com_excursion": float(t.excursion[0]), "hand": self.now.hand[0].tolist(), "dead": self.dead,
+                "restarted": self.restarted,
                 "q": self.q[0].tolist()}
 
 

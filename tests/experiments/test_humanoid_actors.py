@@ -11,7 +11,7 @@ from agents.joint_tree import BodySpec, hrp2_tree
 from bus.recorder import summarise
 from experiments.cli import build_parser
 from experiments.humanoid import body_world, run_body, target_path
-from experiments.humanoid_kernel import Humanoid, rollout
+from experiments.humanoid_kernel import Humanoid, dead_between, rollout
 from world.humanoid_actor import BodyWorldSettings
 
 pytestmark = pytest.mark.timeout(300)
@@ -78,6 +78,40 @@ def test_a_joint_killed_mid_reach_is_braked_and_bridged(tmp_path):
     assert np.ptp(q[60:, 10]) == 0.0 and np.ptp(q[:61, 10]) > 0.01  # braked from the kill on, moving before
     assert s["reached_at"] is not None and s["distance"] < 0.01 and s["com_margin"] > 0
     assert np.ptp(q[60:], axis=0).max() > 0.05, "the other joints kept reaching"
+    h, forever = Humanoid(), 10**9
+    kernel = rollout(h, h.start(1), np.array([ns.target]), np.ones((1, 22)), np.ones((1, 22)), 1500, trace=True,
+                     dead=dead_between(22, [(hrp2_tree().agents.index("LARM_JOINT2"), 60, forever)]))
+    assert q.shape == kernel.q[:, 0].shape and np.abs(q - kernel.q[:, 0]).max() < 1e-9  # the bridge is exact
     summary = summarise(result.recording)
     assert {"/body/links", "/body/com", "/series/distance", "/events"} <= set(summary.entities)
     assert ("3D", "body") in summary.views and ("TextLog", "events") in summary.views  # the blueprint came along
+
+
+def test_joints_killed_and_restarted_equal_the_kernel_braking_them_while_dead(tmp_path):
+    """--chaos every=40 with --restart on-crash and --restart-delay 5: each killed joint is
+    braked for 5 cycles, its neighbours bridge it from its last message, then its restarted
+    process reads its encoder and commands again; the trajectory is the kernel's given the
+    same deaths."""
+    from experiments.humanoid import topology
+    from experiments.humanoid_kernel import dead_between
+
+    ticks = 200
+    ns = reach_args(tmp_path / "rec", "--no-record", "--restart", "on-crash", "--restart-delay", "5",
+                    "--chaos", "every=40", "--seed", "3")
+    coeffs = Coefficients.uniform(hrp2_tree().agents)
+    result = run_body("humanoid", coeffs, world_settings(ns, ticks, tmp_path / "t.npz", until_reached=False), ns)
+    faults, s = result.faults, result.summary
+    index = {name: i for i, name in enumerate(topology(hrp2_tree()))}
+    assert len(faults.kills) == 4 and len(faults.restarts) == 4
+    assert s["dead"] == [[k.tick, k.name] for k in faults.kills]
+    assert s["restarted"] == [[r.tick, r.name] for r in faults.restarts]
+    h = Humanoid()
+    dead = dead_between(22, [(index[k.name], k.tick, r.tick) for k, r in zip(faults.kills, faults.restarts)])
+    kernel = rollout(h, h.start(1), np.array([ns.target]), np.ones((1, 22)), np.ones((1, 22)), ticks, dead=dead,
+                     trace=True, until_reached=False)
+    q = np.load(tmp_path / "t.npz")["q"]
+    assert np.abs(q - kernel.q[:, 0]).max() < 1e-9
+    k, r = faults.kills[0], faults.restarts[0]
+    a = index[k.name]
+    assert np.ptp(q[k.tick:r.tick + 1, a]) == 0.0 and np.ptp(q[r.tick:, a]) > 0, "braked while dead, then moving"
+    assert s["late"] == 0 and s["dropped"] == {}
