@@ -29,6 +29,12 @@ from experiments.runner import Kill, Restart
 from world.clock import ClockSettings
 
 CHAOS_FIELDS = ("kill", "stop", "every", "until", "stop_ms")
+MayFail = Callable[[str, set[str]], bool]
+
+
+def anyone(name: str, down: set[str]) -> bool:
+    """Every actor may fail whoever else is down (the swarm's robots)."""
+    return True
 
 
 @dataclass(frozen=True)
@@ -110,7 +116,7 @@ class _Planner:
     restart_delay: int
     period_s: float
     lockstep: bool
-    may_fail: Callable[[str, set[str]], bool]
+    may_fail: MayFail
     kills: list[Kill] = field(default_factory=list)
     restarts: list[Restart] = field(default_factory=list)
     stayed: list[tuple[int, str]] = field(default_factory=list)
@@ -161,7 +167,7 @@ class _Planner:
 
 def plan(names: list[str], ticks: int, policy: RestartPolicy, period_s: float, lockstep: bool, *,
          kills: list[Kill] = (), chaos: Chaos | None = None, seed: int = 0, restart_delay: int = 1,
-         may_fail: Callable[[str, set[str]], bool] = lambda name, down: True) -> FaultPlan:
+         may_fail: MayFail = anyone) -> FaultPlan:
     """The faults of a run of ``ticks`` cycles over the actors ``names``: the given ``kills``
     and those ``chaos`` draws, each actor down for ``restart_delay`` cycles after a kill when
     ``policy`` restarts it (within its intensity, counted in run time), for good otherwise.
@@ -182,7 +188,7 @@ def plan(names: list[str], ticks: int, policy: RestartPolicy, period_s: float, l
 
 
 def from_options(ns, names: list[str], ticks: int, seed: int, clock: ClockSettings,
-                 may_fail: Callable[[str, set[str]], bool] = lambda name, down: True) -> tuple[RestartPolicy, FaultPlan]:
+                 may_fail: MayFail = anyone) -> tuple[RestartPolicy, FaultPlan]:
     """The restart policy and fault plan that a run's options (``--kill``, ``--restart``,
     ``--restart-intensity``, ``--restart-delay``, ``--chaos``) give; ValueError on bad ones."""
     policy = RestartPolicy.parse(ns.restart, ns.restart_intensity)

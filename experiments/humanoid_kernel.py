@@ -62,7 +62,8 @@ def dead_between(agents: int, deaths: list[tuple[int, int, int]]) -> Callable[[i
     return dead
 
 
-def _with_dead(down: np.ndarray, seen: np.ndarray, q: np.ndarray, held: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _with_dead(down: np.ndarray, seen: np.ndarray, q: np.ndarray,
+               held: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The angles as heard (the dead agents' from their last live tick) and the braked joints."""
     return np.where(down, seen, q), held | down
 
@@ -79,9 +80,10 @@ def rollout(h: Humanoid, q0: np.ndarray, targets: Targets, alpha_target: np.ndar
 
     ``held (B, A)`` marks failed actuators; ``dead(tick) (B, A)`` the agents whose process is
     dead at that tick (:func:`dead_between`): their joints are braked, and the others see them
-    as their neighbours' bridge does, at the angle of the last tick they were alive. With ``until_reached`` the batch stops once every
-    rollout has reached its target (the rule holds still from then on anyway). The measures
-    and the stop rule are the world process's (:func:`world.reach.accumulate`).
+    as their neighbours' bridge does, at the angle of the last tick they were alive. With
+    ``until_reached`` the batch stops once every rollout has reached its target (the rule
+    holds still from then on anyway). The measures and the stop rule are the world
+    process's (:func:`world.reach.accumulate`).
     """
     q = np.array(q0, float)
     held = np.zeros(q.shape, bool) if held is None else held

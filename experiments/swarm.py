@@ -107,7 +107,7 @@ def policy_text(chrom: list[int]) -> str:
     return f"{words}  ({', '.join(ACTION_NAMES[a] if a >= 0 else '?' for a in chrom)})"
 
 
-def print_summary(result, faults: FaultPlan = FaultPlan()) -> None:
+def print_summary(result, faults: FaultPlan | None = None) -> None:
     s = result.summary
     conv = s["converged_at"]
     print(f"run {result.run}: {s['ticks']} cycles ({s['clock']}) in {s['wall_s']:.1f} s, "
@@ -118,7 +118,7 @@ def print_summary(result, faults: FaultPlan = FaultPlan()) -> None:
         mark = "optimal" if s["optimal"].get(name) else ("dead" if name not in s["optimal"] else "")
         print(f"  {name:9s} {policy_text(chrom)} {mark}")
     print("\n".join(fault_events(s["dead"], s.get("restarted", []), s["joined"])))
-    print("\n".join(fault_lines(faults, s, result.events) + result.footer()))
+    print("\n".join(fault_lines(faults or FaultPlan(), s, result.events) + result.footer()))
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

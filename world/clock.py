@@ -56,7 +56,8 @@ class ClockSettings:
     tick; ``mode``: lockstep or realtime; ``period_s``: the realtime period (s);
     ``deadline_s``: how long a lockstep tick waits for an answer (s); ``max_ticks``: the
     budget; ``hold``: tick -> actors killed before it (exact kills, see above); ``rejoin``:
-    tick -> actors restarted before it; ``summary_path``: where the run's summary is written at the end ('' for nowhere)."""
+    tick -> actors restarted before it; ``summary_path``: where the run's summary is written
+    at the end ('' for nowhere)."""
 
     actors: tuple[str, ...]
     mode: str = "lockstep"

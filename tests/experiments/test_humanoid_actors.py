@@ -106,7 +106,8 @@ def test_joints_killed_and_restarted_equal_the_kernel_braking_them_while_dead(tm
     assert s["dead"] == [[k.tick, k.name] for k in faults.kills]
     assert s["restarted"] == [[r.tick, r.name] for r in faults.restarts]
     h = Humanoid()
-    dead = dead_between(22, [(index[k.name], k.tick, r.tick) for k, r in zip(faults.kills, faults.restarts)])
+    lives = zip(faults.kills, faults.restarts, strict=True)
+    dead = dead_between(22, [(index[k.name], k.tick, r.tick) for k, r in lives])
     kernel = rollout(h, h.start(1), np.array([ns.target]), np.ones((1, 22)), np.ones((1, 22)), ticks, dead=dead,
                      trace=True, until_reached=False)
     q = np.load(tmp_path / "t.npz")["q"]
