@@ -8,6 +8,16 @@ children, then the speed command on ``act``. Messages of a tick may come before 
 they wait in a per-tick buffer. With the realtime clock it computes once per encoder tick
 with the newest neighbour messages it has instead (see :meth:`JointActor._on_realtime`).
 
+Lossy links (``link_loss``, a lab setting): each ``up`` or ``down`` message that arrives is
+lost with that probability, keyed by (seed, receiving agent, tick, purpose, sender's node),
+so the same seed loses the same messages. The receiver cannot tell a lost message from a
+late one: under lockstep it waits ``LOSS_WAIT_S``, then uses the last value it got from that
+node; if that value is more than ``max_age`` ticks old it still plays the waves with it
+(its neighbours must not stall) but commands 0 for the tick. A link's first message is never
+lost: there is nothing before it to fall back on. Under realtime the newest message is used
+anyway, so a lost one is simply not there. The count of the tick's losses on one-hop links
+travels with the command.
+
 Healing: it also reads its grandparent's ``down`` and its grandchildren's ``up`` (the ACL
 allows two hops) and watches its neighbours' liveliness tokens. When a neighbour's agent
 dies its joint is braked by the world, so its last known local transform stays true; the
@@ -33,10 +43,14 @@ if __name__ == "__main__":  # a joint process of its own: set before numba is fi
 import sys  # noqa: E402
 from dataclasses import dataclass, field  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from agents import joint_messages  # noqa: E402, F401  (registers the joint message types)
+from agents import (
+    joint_messages,  # noqa: E402, F401  (registers the joint message types)
+    rng,  # noqa: E402
+)
 from agents.coefficients import load  # noqa: E402
 from agents.joint_rule import (  # noqa: E402
     Global,
@@ -49,13 +63,15 @@ from agents.joint_rule import (  # noqa: E402
     node_up,
     root_global,
 )
-from agents.joint_tree import BodySpec, make_tree, neighbours  # noqa: E402
+from agents.joint_tree import BodySpec, JointTree, make_tree, neighbours  # noqa: E402
 from bus.actor import Actor, run_actor  # noqa: E402
 from bus.codec import Message  # noqa: E402
 from bus.keys import joint_name  # noqa: E402
 from bus.session import parse_context  # noqa: E402
 
 _EYE = np.eye(4)[None]
+LOSS_WAIT_S = 0.002  # how long a lockstep receiver waits for a message before it counts it lost
+_LINK_LOSS = int(rng.Purpose.LINK_LOSS)
 
 
 @dataclass
@@ -69,13 +85,17 @@ class _Tick:
     downs: dict[int, tuple[np.ndarray, Global]] = field(default_factory=dict)
     mine: dict[int, tuple[np.ndarray, ...]] = field(default_factory=dict)  # T, dT, H, iT_n
     grads: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    lost: int = 0  # messages of this tick lost on their links
+    stale: bool = False  # a value older than max_age was used in their place
 
 
 @dataclass(frozen=True)
 class JointSettings:
     """A joint process: the body, the rule's settings, the agent's two coefficients (or, when
     ``params_file`` is given, its pair from that coefficients file of ``evomas humanoid
-    evolve``) and the world's clock (lockstep or realtime), which decides how it waits."""
+    evolve``), the world's clock (lockstep or realtime), which decides how it waits, and the
+    lossy links: ``link_loss`` per message, keyed by ``seed``, last values at most
+    ``max_age`` ticks old (see the module's docstring)."""
 
     tree: BodySpec = field(default_factory=BodySpec)
     reach: ReachParams = field(default_factory=ReachParams)
@@ -83,6 +103,18 @@ class JointSettings:
     alpha_com: float = 1.0
     params_file: str = ""
     clock: str = "lockstep"
+    link_loss: float = 0.0
+    seed: int = 0
+    max_age: int = 10
+
+
+def one_hop_links(tree: JointTree, agent: int) -> set[tuple[str, int]]:
+    """The wave messages ``agent`` needs every tick, as (type, node): its nodes' parents' downs
+    and their children's ups, from nodes it does not host itself."""
+    nodes = tree.hosted(agent)
+    downs = {("joint_down", int(tree.parent[k])) for k in nodes if tree.parent[k] >= 0}
+    ups = {("joint_up", c) for k in nodes for c in tree.children(k)}
+    return {(t, k) for t, k in downs | ups if k not in nodes}
 
 
 class JointActor(Actor):
@@ -102,12 +134,14 @@ class JointActor(Actor):
             alpha = load(Path(p.params_file), self.tree.agents).of(self.tree.agents[self.agent])
         self.alpha = np.array([alpha[0]]), np.array([alpha[1]])
         self.above, self.below = neighbours(self.tree, self.agent)
+        self.near = one_hop_links(self.tree, self.agent)
         self.dead: set[int] = set()
         self.last_local: dict[int, np.ndarray] = {}
         self.ticks: dict[int, _Tick] = {}
         self.done = -1
         self.realtime = p.clock == "realtime"
         self.latest = _Tick()  # realtime: the newest up and down of every neighbour node
+        self.known: dict[tuple[str, int], tuple[int, Any]] = {}  # (type, node) -> (tick, value) last received
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
@@ -164,12 +198,40 @@ class JointActor(Actor):
         b = msg.body
         if msg.type not in ("joint_up", "joint_down") or (node := self._node_of(key, b)) is None:
             return
+        if self._lost(msg.type, node, msg.tick):
+            # counted on the one-hop links only: those messages the receiver always waits for,
+            # whereas a two-hop copy may come after its tick is done (it serves only to heal)
+            st.lost += (msg.type, node) in self.near
+            if not self.realtime:
+                self._loop.call_later(LOSS_WAIT_S, self._fall_back, msg.tick, msg.type, node)
+            return
         self.last_local[node] = b["local"][None]
         if msg.type == "joint_up":
-            st.ups[node] = Up(b["moment"][None], b["hand"][None], b["local"][None])
+            value = Up(b["moment"][None], b["hand"][None], b["local"][None])
         else:
-            st.downs[node] = (b["frame"][None], Global(b["target"][None], b["hand"][None], b["com"][None],
-                                                        np.array([b["gamma"]]), np.array([b["reached"]])))
+            value = (b["frame"][None], Global(b["target"][None], b["hand"][None], b["com"][None],
+                                              np.array([b["gamma"]]), np.array([b["reached"]])))
+        self.known[msg.type, node] = (msg.tick, value)
+        (st.ups if msg.type == "joint_up" else st.downs)[node] = value
+
+    def _lost(self, type_: str, node: int, tick: int) -> bool:
+        """Whether this receiver loses node ``node``'s ``type_`` message of ``tick`` (keyed draw;
+        never a link's first message)."""
+        p = self.settings.link_loss
+        if not p or (type_, node) not in self.known:
+            return False
+        lane = 2 * node + (type_ == "joint_down")
+        return rng.draw_uniform(np.uint64(self.settings.seed), self.agent, tick, _LINK_LOSS, lane) < p
+
+    def _fall_back(self, tick: int, type_: str, node: int) -> None:
+        """A lost message's wait is over: the last value from that node stands in for it."""
+        if tick <= self.done:
+            return
+        st = self.ticks.setdefault(tick, _Tick())
+        then, value = self.known[type_, node]
+        st.stale |= tick - then > self.settings.max_age
+        (st.ups if type_ == "joint_up" else st.downs)[node] = value
+        self._advance(tick)
 
     # ---- the waves ---------------------------------------------------------------------
     def _dead_node(self, k: int) -> bool:
@@ -246,8 +308,9 @@ class JointActor(Actor):
             g_target = g_target + st.grads[k][0]
             g_com = g_com + st.grads[k][1]
         glob = st.downs[self.nodes[0]][1]
-        dq = command(self.params, *self.alpha, glob, g_target, g_com)
-        self.publish(self.keys.act(self.name), "joint_act", tick, dq=float(dq[0]))
+        dq = 0.0 if st.stale else float(command(self.params, *self.alpha, glob, g_target, g_com)[0])
+        counts = {"lost": st.lost, "stale": st.stale} if self.settings.link_loss else {}
+        self.publish(self.keys.act(self.name), "joint_act", tick, dq=dq, **counts)
         self.done = tick
         self.ticks = {t: s for t, s in self.ticks.items() if t > tick}
 

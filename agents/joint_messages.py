@@ -20,7 +20,10 @@ VECTOR = Field("array", "float64", (4,))
 
 SENSE = register(Schema("joint_sense", {"q": Field("float"), "target": Field("array", "float64", (3,),
                                                                               required=False)}))
-ACT = register(Schema("joint_act", {"dq": Field("float")}))
+# with lossy links (``JointSettings.link_loss``): the tick's lost messages, and whether the
+# command was held at 0 because a value it used was older than ``max_age`` ticks
+ACT = register(Schema("joint_act", {"dq": Field("float"), "lost": Field("int", required=False, lo=0, hi=1 << 16),
+                                    "stale": Field("bool", required=False)}))
 UP = register(Schema("joint_up", {"node": NODE, "moment": Field("array", "float64", (4,)), "hand": VECTOR,
                                   "local": MATRIX}))
 DOWN = register(Schema("joint_down", {"node": NODE, "frame": MATRIX, "local": MATRIX, "target": POINT,

@@ -21,7 +21,15 @@ from agents.joint_rule import ReachParams
 from agents.joint_tree import BodySpec, JointTree, hrp2_tree, make_tree, neighbours
 from bus.keys import joint_name
 from experiments import evolve_cli, registry, robustness
-from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int, usage_errors
+from experiments.args import (
+    UsageError,
+    add_run_options,
+    clock_settings,
+    positive_float,
+    positive_int,
+    probability,
+    usage_errors,
+)
 from experiments.evolve import failed_mask
 from experiments.faults import fault_events, fault_lines, from_options, supervised
 from experiments.runner import RunResult, run_experiment
@@ -112,8 +120,9 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
             raise UsageError(f"--kill names {kill.name}, not a joint of this body")
     with usage_errors():
         policy, faults = from_options(ns, list(topo), world.clock.max_ticks, ns.seed, world.clock, bridgeable(tree))
-    actors = supervised([registry.actor(joint_name(a), JointSettings(world.tree, world.reach, *coeffs.of(a),
-                                                                     clock=ns.clock)) for a in tree.agents],
+    joints = [JointSettings(world.tree, world.reach, *coeffs.of(a), clock=ns.clock, link_loss=ns.link_loss,
+                            seed=ns.seed) for a in tree.agents]
+    actors = supervised([registry.actor(joint_name(a), s) for a, s in zip(tree.agents, joints, strict=True)],
                         policy, world.clock)
     with live_viewer(ns) as viewer:
         result = run_experiment(experiment, topo, registry.world(world), actors, recordings=ns.recordings,
@@ -145,9 +154,13 @@ def print_summary(result: RunResult, path: TargetPath) -> None:
     print(f"  final distance {100 * s['distance']:.2f} cm, hand path {s['path_length']:.3f} m{body}")
     if path.kind != "fixed":
         print(f"  {path.kind} path: mean tracking error {100 * s['tracking_error']:.2f} cm")
-    print("\n".join(fault_events(s["dead"], s.get("restarted", []), [])))
+    for line in fault_events(s["dead"], s.get("restarted", []), []):
+        print(line)
     if s["late"]:
         print(f"  late or missing commands: {s['late']}")
+    if s.get("link_lost"):
+        print(f"  wave messages lost on their links: {s['link_lost']}, commands held at 0 for stale values: "
+              f"{s['stale_commands']}")
     print("\n".join(fault_lines(result.faults, s, result.events) + result.footer()))
 
 
@@ -158,7 +171,10 @@ def add_body_options(p: argparse.ArgumentParser, ticks: int) -> None:
     p.add_argument("--dt-ms", type=positive_float, default=5.0, help="world time step (ms)")
     p.add_argument("--period-ms", type=positive_float, default=5.0, help="realtime clock period (ms)")
     p.add_argument("--trace", type=Path, help="write the joint trajectories (npz) here")
-    p.add_argument("--seed", type=int, default=1, help="seed of the chaos schedule (--chaos)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the chaos schedule and of the link losses")
+    p.add_argument("--link-loss", type=probability, default=0.0, metavar="P",
+                   help="each wave message lost on its link with probability P, at the receiver (keyed by the "
+                        "seed); a lost one is replaced by the last value heard (agents/joint_actor.py)")
     add_run_options(p)
 
 

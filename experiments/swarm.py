@@ -117,7 +117,8 @@ def print_summary(result, faults: FaultPlan | None = None) -> None:
     for name, chrom in sorted(s["policies"].items(), key=lambda kv: int(kv[0].split("/")[1])):
         mark = "optimal" if s["optimal"].get(name) else ("dead" if name not in s["optimal"] else "")
         print(f"  {name:9s} {policy_text(chrom)} {mark}")
-    print("\n".join(fault_events(s["dead"], s.get("restarted", []), s["joined"])))
+    for line in fault_events(s["dead"], s.get("restarted", []), s["joined"]):
+        print(line)
     print("\n".join(fault_lines(faults or FaultPlan(), s, result.events) + result.footer()))
 
 

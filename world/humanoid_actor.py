@@ -71,6 +71,7 @@ class BodyWorld(ClockedWorld):
         self.totals = Totals.start(self.tree, self.now, p.target.at(0)[None])
         self.dead: list[tuple[int, str]] = []
         self.restarted: list[tuple[int, str]] = []
+        self.link_lost = self.stale_commands = 0  # as the joints report them (lossy links)
         self.trace = Trace("q", "hand")
         self.trace.add(q=self.q[0], hand=self.now.hand[0])
         parents, hand_from = self._drawing()
@@ -114,6 +115,9 @@ class BodyWorld(ClockedWorld):
         # A command older than command_ttl ticks (realtime clock) is void: the joint brakes
         # rather than repeat a stale speed.
         fresh = {n: m for n, m in actions.items() if m.tick >= tick - self.settings.command_ttl}
+        for msg in fresh.values():
+            self.link_lost += msg.body.get("lost", 0)
+            self.stale_commands += bool(msg.body.get("stale", False))
         dq = np.zeros(self.q.shape)
         for name, msg in fresh.items():
             dq[0, self.names.index(name)] = msg.body["dq"]
@@ -151,7 +155,7 @@ class BodyWorld(ClockedWorld):
                 "path_length": float(t.path[0]), "energy": float(t.energy[0]), "com_margin": float(t.margin[0]),
                 "sole_drift": float(t.drift[0]), "tracking_error": float(t.tracking_error[0]),
                 "com_excursion": float(t.excursion[0]), "hand": self.now.hand[0].tolist(), "dead": self.dead,
-                "restarted": self.restarted,
+                "restarted": self.restarted, "link_lost": self.link_lost, "stale_commands": self.stale_commands,
                 "q": self.q[0].tolist()}
 
 

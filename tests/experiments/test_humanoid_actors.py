@@ -116,3 +116,26 @@ def test_joints_killed_and_restarted_equal_the_kernel_braking_them_while_dead(tm
     a = index[k.name]
     assert np.ptp(q[k.tick:r.tick + 1, a]) == 0.0 and np.ptp(q[r.tick:, a]) > 0, "braked while dead, then moving"
     assert s["late"] == 0 and s["dropped"] == {}
+
+
+def test_lossy_wave_links_lose_the_same_messages_twice_and_are_counted(tmp_path):
+    """--link-loss 0.1 under lockstep: the receivers fall back on the last values they heard,
+    so the run is deterministic: twice the same trajectory and the same count of losses."""
+    ticks, runs = 100, []
+    for k in range(2):
+        ns = reach_args(tmp_path / "rec", "--no-record", "--link-loss", "0.1", "--seed", "5")
+        result = run_body("humanoid", Coefficients.uniform(hrp2_tree().agents),
+                          world_settings(ns, ticks, tmp_path / f"t{k}.npz", until_reached=False), ns)
+        runs.append((result.summary, np.load(tmp_path / f"t{k}.npz")["q"]))
+    (first, q0), (second, q1) = runs
+    from agents.joint_actor import one_hop_links
+
+    tree = hrp2_tree()
+    needed = sum(len(one_hop_links(tree, a)) for a in range(len(tree.agents)))  # one-hop deliveries a tick
+    assert 0.07 * needed * ticks < first["link_lost"] < 0.13 * needed * ticks
+    assert first["link_lost"] == second["link_lost"] and np.array_equal(q0, q1)
+    h = Humanoid()
+    kernel = rollout(h, h.start(1), np.array([ns.target]), np.ones((1, 22)), np.ones((1, 22)), ticks, trace=True,
+                     until_reached=False)
+    assert np.abs(q0 - kernel.q[:, 0]).max() > 1e-6, "stale values must show in the motion"
+    assert first["late"] == 0 and first["dropped"] == {}
