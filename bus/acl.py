@@ -45,10 +45,16 @@ def _actor_rules(keys: Keys, name: str, neighbours: Sequence[str]) -> list[dict]
     return rules
 
 
-def access_control(keys: Keys, topology: Topology) -> dict:
-    """The ``access_control`` section for the router, default deny, one subject per actor."""
+def access_control(keys: Keys, topology: Topology, mesh: bool = False) -> dict:
+    """The ``access_control`` section for the router, default deny, one subject per actor;
+    with ``mesh`` the other routers of the run (user ``router``) may do anything in it, since
+    each client's traffic is checked at its own router."""
     names = list(dict.fromkeys([*SUPERVISORS, *topology]))
     rules, subjects, policies = [], [], []
+    if mesh:
+        rules.append(_rule("router-all", [keys.everything()], _ALL_MESSAGES, ["ingress", "egress"]))
+        subjects.append({"id": "router", "usernames": ["router"]})
+        policies.append({"id": "router", "rules": ["router-all"], "subjects": ["router"]})
     for name in names:
         user = user_of(name)
         own = _actor_rules(keys, name, topology.get(name, ()))
@@ -73,9 +79,10 @@ def write_private(path: Path, text: str) -> Path:
     return path
 
 
-def write_credentials(path: Path, passwords: Mapping[str, str]) -> Path:
-    """The router's dictionary file: one ``user:password`` line per user, mode 0600."""
-    lines = [f"{u}:{p}" for u, p in passwords.items() if u != "router"]
+def write_credentials(path: Path, passwords: Mapping[str, str], mesh: bool = False) -> Path:
+    """The router's dictionary file: one ``user:password`` line per user, mode 0600 (the
+    routers' own only for a mesh, where one router logs in to another)."""
+    lines = [f"{u}:{p}" for u, p in passwords.items() if mesh or u != "router"]
     return write_private(path, "\n".join(lines) + "\n")
 
 

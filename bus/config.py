@@ -49,6 +49,12 @@ class Endpoint:
 
     locator: str
     ca: str = ""
+    backups: tuple[str, ...] = ()  # more routers of the run, tried in order when this one is gone
+
+    @property
+    def locators(self) -> list[str]:
+        """Every router a client may connect to, the first one first."""
+        return [self.locator, *self.backups]
 
     @property
     def tls(self) -> bool:
@@ -93,7 +99,7 @@ def client_config(endpoint: Endpoint, user: str, password: str,
     """A client session that connects to the run's router with its own credentials."""
     conf = _common()
     conf["mode"] = "client"
-    conf["connect"] = {"endpoints": [endpoint.locator],
+    conf["connect"] = {"endpoints": endpoint.locators,
                        "timeout_ms": {"client": connect_timeout_ms}}
     conf["listen"] = {"endpoints": []}
     conf["transport"]["auth"] = {"usrpwd": {"user": user, "password": password}}
@@ -105,13 +111,15 @@ def client_config(endpoint: Endpoint, user: str, password: str,
 
 
 def router_config(endpoint: Endpoint, credentials_file: str, router_password: str,
-                  access_control: dict, tls: tuple[str, str] | None = None) -> zenoh.Config:
+                  access_control: dict, tls: tuple[str, str] | None = None,
+                  mesh: tuple[str, ...] = ()) -> zenoh.Config:
     """The router: listens on ``endpoint``, checks user/password, applies ``access_control``;
-    on a TLS endpoint it presents ``tls`` = (private key file, certificate file)."""
+    on a TLS endpoint it presents ``tls`` = (private key file, certificate file); it connects
+    to the routers ``mesh`` (logging in as ``router``), so that clients of either reach each other."""
     conf = _common()
     conf["mode"] = "router"
     conf["listen"] = {"endpoints": [endpoint.locator]}
-    conf["connect"] = {"endpoints": []}
+    conf["connect"] = {"endpoints": list(mesh)}
     conf["transport"]["auth"] = {"usrpwd": {"user": "router", "password": router_password,
                                             "dictionary_file": credentials_file}}
     conf["access_control"] = access_control

@@ -87,7 +87,7 @@ class Launcher:
 
     def __init__(self, run: str, topology: dict[str, list[str]], recordings: Path = Path("recordings"),
                  record: bool = True, listen: Endpoint | None = None, hung_after_s: float = 1.0,
-                 viewer: str | None = None):
+                 viewer: str | None = None, routers: int = 1):
         self.keys = Keys(run)
         self.run = run
         self.topology = topology
@@ -97,6 +97,11 @@ class Launcher:
         self.viewer = viewer  # recording processes also stream to this rerun gRPC url
         self.listen = listen
         self.hung_after_s = hung_after_s
+        if routers < 1 or (routers > 1 and listen is not None):
+            raise ValueError(f"{routers} routers: a run has one or more, and more than one only on this "
+                             "machine's Unix sockets (no --listen)")
+        self.n_routers = routers
+        self.routers: list[subprocess.Popen] = []
         self.procs: dict[str, subprocess.Popen] = {}
         self._retired: list[subprocess.Popen] = []  # the ended processes of restarted actors, reaped at close
         self.starts: dict[str, list[float]] = {}  # per actor, the monotonic times it was started
@@ -107,7 +112,6 @@ class Launcher:
         self._hung: set[str] = set()
         self._exited: set[str] = set()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
-        self._router: subprocess.Popen | None = None
         self._session: zenoh.Session | None = None
         self._declared: list[Any] = []
         self._sock_dir: str | None = None
@@ -130,29 +134,33 @@ class Launcher:
     def _endpoint(self) -> Endpoint:
         if self.listen is not None:
             return self.listen
-        sock = self.run_dir / "router.sock"
-        if len(str(sock)) > SOCKET_PATH_MAX:  # too long for a Unix socket: use a short temp dir
+        names = ["router.sock"] + [f"router{i}.sock" for i in range(1, self.n_routers)]
+        folder = self.run_dir
+        if len(str(folder / names[-1])) > SOCKET_PATH_MAX:  # too long for a Unix socket: use a short temp dir
             self._sock_dir = tempfile.mkdtemp(prefix="evomas-")
-            sock = Path(self._sock_dir) / "router.sock"
-        return Endpoint.unix(str(sock))
+            folder = Path(self._sock_dir)
+        first, *more = (Endpoint.unix(str(folder / n)).locator for n in names)
+        return Endpoint(first, "", tuple(more))
 
     def start(self) -> None:
-        """Run folder, credentials, ACL, router, and the launcher's own session."""
+        """Run folder, credentials, ACL, routers, and the launcher's own session."""
         self.run_dir.mkdir(parents=True, exist_ok=False)
         (self.run_dir / "logs").mkdir()
         self.passwords = generate_passwords(list(self.topology))
-        creds = write_credentials(self.run_dir / "credentials", self.passwords)
+        mesh = self.n_routers > 1
+        creds = write_credentials(self.run_dir / "credentials", self.passwords, mesh)
         self.endpoint, tls = self._endpoint(), None
         if self.endpoint.tls:  # a CA of the run's own; clients verify the router against it
             files = run_certificates(self.run_dir / "tls", self.endpoint.host)
             self.endpoint = Endpoint(self.endpoint.locator, str(files.ca))
             tls = (str(files.key), str(files.certificate))
-        spec = write_router_file(self.run_dir / "router.json", self.endpoint, creds,
-                                 self.passwords["router"],
-                                 access_control(self.keys, self.topology), tls)
-        self._router = self._popen([sys.executable, "-m", "bus.router", str(spec),
-                                    str(os.getpid())], "router", {})
-        self._wait_router_ready()
+        acl = access_control(self.keys, self.topology, mesh)
+        for i, locator in enumerate(self.endpoint.locators):  # router i > 0 joins router 0's mesh
+            spec = write_router_file(self.run_dir / f"router{i}.json", Endpoint(locator, self.endpoint.ca), creds,
+                                     self.passwords["router"], acl, tls, tuple(self.endpoint.locators[:1] if i else ()))
+            self.routers.append(self._popen([sys.executable, "-m", "bus.router", str(spec), str(os.getpid())],
+                                            "router" if not i else f"router{i}", {}))
+            self._wait_router_ready(self.routers[-1])
         self._session = self._context("launcher", {}).open_session()
         self._declared.append(self._session.liveliness().declare_subscriber(
             self.keys.all_alive(), self._on_token, history=True))
@@ -161,21 +169,26 @@ class Launcher:
         self._declared.append(self._session.declare_subscriber(
             self.keys.progress(), self._on_progress))
 
-    def _wait_router_ready(self, timeout: float = 10.0) -> None:
-        line = _readline(self._router, timeout)
+    def _wait_router_ready(self, router: subprocess.Popen, timeout: float = 10.0) -> None:
+        line = _readline(router, timeout)
         if line.strip() != "router ready":
             raise RuntimeError(f"router did not start: {self.log_tail('router')}")
+
+    @property
+    def _router(self) -> subprocess.Popen | None:
+        """The first router, the one every client tries first."""
+        return self.routers[0] if self.routers else None
 
     def _popen(self, argv: list[str], name: str, env_extra: dict[str, str]) -> subprocess.Popen:
         log = open(self.run_dir / "logs" / f"{user_of(name)}.log", "ab")
         env = {**os.environ, **env_extra, "PYTHONUNBUFFERED": "1"}
-        if name == "router":
+        if name.startswith("router"):
             # zenoh's default threads (bus/config.py): this process's own session may have put the
             # actors' one-thread runtime into its environment, and a router on one thread stalled
             # when a far link died, long enough for the world's own link to expire with it
             env.pop(RUNTIME_ENV, None)
         try:
-            return subprocess.Popen(argv, stdout=subprocess.PIPE if name == "router" else log,
+            return subprocess.Popen(argv, stdout=subprocess.PIPE if name.startswith("router") else log,
                                     stderr=log, stdin=subprocess.DEVNULL, env=env,
                                     start_new_session=True, text=True)
         finally:
@@ -314,8 +327,19 @@ class Launcher:
         self._session.put(self.keys.control("world"), encode(self.run, self.tick, "control", command="resume"))
 
     def router_code(self) -> int | None:
-        """The router's exit code if it has ended, else None."""
-        return None if self._router is None else self._router.poll()
+        """The exit code of the last router to end once every router has ended, else None
+        (with several routers, the run goes on while one is left)."""
+        codes = [r.poll() for r in self.routers]
+        return None if not codes or None in codes else codes[-1]
+
+    def routers_lost(self) -> list[int]:
+        """The indices of the routers that have ended."""
+        return [i for i, r in enumerate(self.routers) if r.poll() is not None]
+
+    def kill_router(self, index: int = 0, sig: int = signal.SIGKILL) -> None:
+        """Signal router ``index`` (0: the one every client tries first), to test failover."""
+        if self.routers[index].poll() is None:
+            self.routers[index].send_signal(sig)
 
     def pid(self, name: str) -> int:
         """The process id of actor ``name``, or of the router for ``"router"``."""
@@ -349,10 +373,11 @@ class Launcher:
         if self._session is not None:
             self._session.close()
             self._session = None
-        if self._router is not None:
-            self._stop_all([self._router])
-            self._router.stdout.close()
-            self._router = None
+        if self.routers:
+            self._stop_all(self.routers)
+            for router in self.routers:
+                router.stdout.close()
+            self.routers = []
         if merge and self.record and self.run_dir.exists():
             self.merged = self._merge()
         self._cleanup()

@@ -21,11 +21,11 @@ from bus.config import Endpoint, router_config
 
 
 def write_router_file(path: Path, endpoint: Endpoint, credentials: Path, password: str,
-                      access_control: dict, tls: tuple[str, str] | None = None) -> Path:
+                      access_control: dict, tls: tuple[str, str] | None = None, mesh: tuple[str, ...] = ()) -> Path:
     """Store everything the router process needs in one private JSON file (``tls``: its key
-    and certificate files on a TLS endpoint)."""
+    and certificate files on a TLS endpoint; ``mesh``: the routers it connects to)."""
     spec = {"endpoint": endpoint.locator, "credentials": str(credentials),
-            "password": password, "access_control": access_control, "tls": tls}
+            "password": password, "access_control": access_control, "tls": tls, "mesh": list(mesh)}
     return write_private(path, json.dumps(spec))
 
 
@@ -33,7 +33,7 @@ def serve(spec_path: Path, parent_pid: int | None = None) -> None:
     """Open the router session and block until SIGTERM/SIGINT."""
     spec = json.loads(Path(spec_path).read_text())
     conf = router_config(Endpoint(spec["endpoint"]), spec["credentials"], spec["password"],
-                         spec["access_control"], spec.get("tls"))
+                         spec["access_control"], spec.get("tls"), tuple(spec.get("mesh", ())))
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())

@@ -51,6 +51,8 @@ class ProcessContext:
     def argv(self) -> list[str]:
         """The command-line arguments that rebuild this context (password excluded)."""
         args = ["--run", self.run, "--name", self.name, "--connect", self.endpoint.locator]
+        for backup in self.endpoint.backups:
+            args += ["--backup", backup]
         if self.endpoint.ca:
             args += ["--ca", self.endpoint.ca]
         if self.parent_pid is not None:
@@ -77,6 +79,7 @@ def parse_context(argv: list[str] | None = None, name: str | None = None) -> Pro
     parser.add_argument("--params", default="{}")
     parser.add_argument("--credentials", type=Path)
     parser.add_argument("--ca", default="", help="the run's CA certificate (a tls/ endpoint)")
+    parser.add_argument("--backup", action="append", default=[], help="another router of the run (failover)")
     parser.add_argument("--viewer")
     parser.add_argument("--incarnation", type=int, default=0, help="earlier starts of this actor (a restart: >= 1)")
     ns = parser.parse_args(argv)
@@ -87,5 +90,7 @@ def parse_context(argv: list[str] | None = None, name: str | None = None) -> Pro
         if ns.credentials is None:
             parser.error(f"no password: set {PASSWORD_ENV} or pass --credentials FILE")
         password = read_password(ns.credentials, user_of(ns.name))
-    return ProcessContext(ns.run, ns.name, Endpoint.parse(ns.connect, ns.ca), password, ns.parent_pid,
+    endpoint = Endpoint(Endpoint.parse(ns.connect, ns.ca).locator, ns.ca, tuple(Endpoint.parse(b).locator
+                                                                                for b in ns.backup))
+    return ProcessContext(ns.run, ns.name, endpoint, password, ns.parent_pid,
                           ns.recordings, json.loads(ns.params), ns.viewer, ns.incarnation)

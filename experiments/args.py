@@ -15,7 +15,7 @@ from bus.supervision import RESTART_MODES
 from experiments.faults import Chaos
 from experiments.runner import Kill
 from world.arena import ArenaParams
-from world.clock import CLOCKS, ClockSettings
+from world.clock import BUS_GRACE_S, CLOCKS, FAILOVER_GRACE_S, ClockSettings
 
 T = TypeVar("T")
 
@@ -129,7 +129,8 @@ def intensity(text: str) -> str:
 
 def clock_settings(ns: argparse.Namespace, actors: list[str], max_ticks: int) -> ClockSettings:
     """The world's clock as the run options (``--clock``, ``--period-ms``) say."""
-    return ClockSettings(tuple(actors), ns.clock, ns.period_ms / 1e3, max_ticks=max_ticks)
+    grace = FAILOVER_GRACE_S if ns.routers > 1 else BUS_GRACE_S
+    return ClockSettings(tuple(actors), ns.clock, ns.period_ms / 1e3, grace_s=grace, max_ticks=max_ticks)
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
@@ -141,6 +142,10 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--recordings", type=Path, default=Path("recordings"), help='folder of the recordings')
     p.add_argument("--kill", type=kill_spec, action="append", default=[],
                    metavar="NAME@TICK", help="SIGKILL an actor once the world reaches TICK")
+    p.add_argument("--routers", type=positive_int, default=1, metavar="N",
+                   help="N routers in a mesh, every client knowing them all: kill the first (--kill router@TICK) "
+                        "and the run fails over (this machine's Unix sockets only; a death then takes "
+                        f"{FAILOVER_GRACE_S:g} s to be judged)")
     p.add_argument("--restart", choices=RESTART_MODES, default="never",
                    help="restart ended actors: never, on-crash (a signal or an error) or always (default never)")
     p.add_argument("--restart-intensity", type=intensity, metavar="R/T",

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 
 from experiments import registry
-from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int
+from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int, usage_errors
+from experiments.faults import from_options, supervised
 from experiments.runner import run_experiment
 from experiments.viewer import live_viewer
 from world.demo import DemoWorldSettings
@@ -19,14 +20,17 @@ def topology(n_actors: int) -> dict[str, list[str]]:
 def run(ns: argparse.Namespace) -> int:
     topo = topology(ns.actors)
     for kill in ns.kill:
-        if kill.name not in topo:
+        if kill.name not in topo and kill.name != "router":
             raise UsageError(f"--kill names {kill.name}, not an actor of this run")
-    world = registry.world(DemoWorldSettings(clock_settings(ns, list(topo), ns.ticks)))
-    actors = [registry.actor(name) for name in topo]
+    clock = clock_settings(ns, list(topo), ns.ticks)
+    with usage_errors():
+        policy, faults = from_options(ns, list(topo), ns.ticks, 0, clock)
+    world = registry.world(DemoWorldSettings(clock))
+    actors = supervised([registry.actor(name) for name in topo], policy, clock)
     with live_viewer(ns) as viewer:
         result = run_experiment("demo", topo, world, actors, recordings=ns.recordings,
-                                record=ns.record, kills=ns.kill, progress=ns.progress,
-                                listen=ns.listen, viewer=viewer)
+                                record=ns.record, kills=faults.schedule(), progress=ns.progress,
+                                listen=ns.listen, viewer=viewer, routers=ns.routers)
     s = result.summary
     print(f"run {result.run}: {s['ticks']} ticks in {s['wall_s']:.2f} s ({s['clock']}), "
           f"{s['answers']} answers, {s['mismatches']} mismatches, {s['late']} late")

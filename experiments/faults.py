@@ -25,7 +25,7 @@ import numpy as np
 from agents import rng
 from bus.launcher import NEVER, ActorSpec
 from bus.supervision import RestartPolicy, within_intensity
-from experiments.runner import Kill, Restart
+from experiments.runner import ROUTER, Kill, Restart
 from world.clock import ClockSettings
 
 CHAOS_FIELDS = ("kill", "stop", "every", "until", "stop_ms")
@@ -83,7 +83,7 @@ class FaultPlan:
 
     def kernel_kills(self, index: dict[str, int]) -> list[tuple[int, int, int]]:
         """The kills as the batch kernels take them: (run 0, ``index[name]``, tick)."""
-        return [(0, index[k.name], k.tick) for k in self.kills if k.signal == "kill"]
+        return [(0, index[k.name], k.tick) for k in self.kills if k.signal == "kill" and k.name != ROUTER]
 
     def kernel_restarts(self, index: dict[str, int]) -> list[tuple[int, int, int]]:
         return [(0, index[r.name], r.tick) for r in self.restarts]
@@ -130,6 +130,8 @@ class _Planner:
 
     def kill(self, name: str, t: int, signal: str = "kill") -> None:
         self.kills.append(Kill(name, t, signal))
+        if name == ROUTER:  # infrastructure: the mesh fails over, nothing restarts
+            return
         if not self.policy.wants(-9 if signal == "kill" else 0):
             self.back[name] = float("inf")
             return
@@ -203,8 +205,9 @@ def from_options(ns, names: list[str], ticks: int, seed: int, clock: ClockSettin
 
 def fault_lines(faults: FaultPlan, summary: dict, events: list) -> list[str]:
     """The run's fault table (per kind: how many, restarted, left dead), for its printed summary."""
-    kills = [k for k in faults.kills if k.signal != "stop"]
-    stops = len(faults.kills) - len(kills)
+    kills = [k for k in faults.kills if k.signal != "stop" and k.name != ROUTER]
+    routers = sum(k.name == ROUTER for k in faults.kills)
+    stops = len(faults.kills) - len(kills) - routers
     restarted = len(summary.get("restarted", ())) if faults.restarts else sum(e.kind == "restarted" for e in events)
     if not faults.kills and not restarted:
         return []
@@ -213,6 +216,8 @@ def fault_lines(faults: FaultPlan, summary: dict, events: list) -> list[str]:
              f"  kill   {len(kills):5d}  {restarted:9d}  {gave_up if restarted else len(kills):9d}"]
     if stops:
         lines.append(f"  stop   {stops:5d}          -          -")
+    if routers:
+        lines.append(f"  router {routers:5d}          -          -")
     held = summary.get("held_s", 0.0)
     if held:
         lines.append(f"  the world held {held:.1f} s for kills and restarts"

@@ -116,7 +116,7 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
     tree = make_tree(world.tree)
     topo = topology(tree)
     for kill in ns.kill:
-        if kill.name not in topo:
+        if kill.name not in topo and kill.name != "router":
             raise UsageError(f"--kill names {kill.name}, not a joint of this body")
     with usage_errors():
         policy, faults = from_options(ns, list(topo), world.clock.max_ticks, ns.seed, world.clock, bridgeable(tree))
@@ -127,7 +127,7 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
     with live_viewer(ns) as viewer:
         result = run_experiment(experiment, topo, registry.world(world), actors, recordings=ns.recordings,
                                 record=ns.record, kills=faults.schedule(), progress=ns.progress, listen=ns.listen,
-                                viewer=viewer)
+                                viewer=viewer, routers=ns.routers)
     result.faults = faults
     return result
 

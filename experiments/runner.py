@@ -25,6 +25,7 @@ from bus.launcher import ActorSpec, Launcher
 from experiments import cores
 
 SIGNALS = {"kill": signal.SIGKILL, "term": signal.SIGTERM, "stop": signal.SIGSTOP}
+ROUTER = "router"
 
 
 def new_run_id(experiment: str) -> str:
@@ -44,10 +45,11 @@ class Kill:
 
     @classmethod
     def parse(cls, text: str) -> Kill:
+        """``NAME@TICK``; NAME ``router`` is the router every client tries first (failover)."""
         name, sep, tick = text.partition("@")
         if not sep or not tick.isdigit():
             raise ValueError(f"bad kill {text!r}: expected NAME@TICK, e.g. robot/3@5000")
-        return cls(check_actor_name(name), int(tick))
+        return cls(name if name == ROUTER else check_actor_name(name), int(tick))
 
 
 @dataclass
@@ -62,6 +64,7 @@ class RunResult:
     exits: dict[str, str] = field(default_factory=dict)
     launch_s: float = 0.0  # from the call to the world's first tick (CLOCK_MONOTONIC is shared by processes)
     faults: Any = None  # the experiment's experiments.faults.FaultPlan, when it set one
+    routers_lost: dict[int, int] = field(default_factory=dict)  # router index -> the cycle it ended at
 
     def exit_lines(self) -> list[str]:
         """One line per actor that ended during the run without a scheduled kill, with the
@@ -72,6 +75,9 @@ class RunResult:
         """The end of every run's printed summary: dropped messages, actors that ended during
         the run, and the recording with the command that replays it."""
         lines = [f"  dropped messages: {self.summary['dropped']}"] if self.summary["dropped"] else []
+        lines += [f"  router {i} ended at cycle {tick}; the run went on through the others (longest tick "
+                  f"{self.summary.get('longest_tick_s', 0):.3f} s, at cycle {self.summary.get('longest_tick')})"
+                  for i, tick in sorted(self.routers_lost.items())]
         lines += self.exit_lines()
         if self.recording:
             lines += [f"recording: {self.recording}", f"  replay: evomas replay {self.recording}"]
@@ -104,11 +110,13 @@ Item = Kill | Spawn | Restart
 
 def _held_for(item: Item) -> bool:
     """Items the lockstep world holds for: kills (not stops: they delay, they change nothing) and restarts."""
-    return isinstance(item, Restart) or (isinstance(item, Kill) and item.signal != "stop")
+    return isinstance(item, Restart) or (isinstance(item, Kill) and item.signal != "stop" and item.name != ROUTER)
 
 
 def _fire(launcher: Launcher, item: Item, conts: list[tuple[float, str]]) -> None:
-    if isinstance(item, Kill):
+    if isinstance(item, Kill) and item.name == ROUTER:
+        launcher.kill_router(0, SIGNALS[item.signal])
+    elif isinstance(item, Kill):
         launcher.kill(item.name, SIGNALS[item.signal])
         if item.signal == "stop":
             conts.append((time.monotonic() + item.for_s, item.name))
@@ -145,8 +153,13 @@ def _note_exits(launcher: Launcher, events: list, scheduled: set[str], exits: di
             exits[ev.name] = f"exit code {launcher.procs[ev.name].returncode}; last log line: {last}"
 
 
+def _note_routers(launcher: Launcher, lost: dict[int, int]) -> None:
+    for i in launcher.routers_lost():
+        lost.setdefault(i, launcher.tick)
+
+
 def _supervise(launcher: Launcher, schedule: list[Item], show: bool, label: str, exact: bool,
-               exits: dict[str, str]) -> int:
+               exits: dict[str, str], lost: dict[int, int]) -> int:
     todo = sorted(schedule, key=lambda k: k.tick)
     scheduled = {k.name for k in schedule if isinstance(k, Kill)}
     resumed: set[int] = set()
@@ -155,6 +168,7 @@ def _supervise(launcher: Launcher, schedule: list[Item], show: bool, label: str,
         task = bar.add_task(label, total=None)
         while launcher.procs["world"].poll() is None:
             _note_exits(launcher, launcher.poll(), scheduled, exits)
+            _note_routers(launcher, lost)
             _continue(launcher, conts)
             due = _due(todo, launcher, exact)
             for item in due:
@@ -182,12 +196,14 @@ def _holds(items: list[Item], kind: type) -> dict[int, tuple[str, ...]]:
 def run_experiment(experiment: str, topology: dict[str, list[str]], world: ActorSpec,
                    actors: list[ActorSpec], *, recordings: Path = Path("recordings"),
                    record: bool = True, kills: list[Item] = (), progress: bool = True,
-                   listen: Endpoint | None = None, run: str | None = None, viewer: str | None = None) -> RunResult:
+                   listen: Endpoint | None = None, run: str | None = None, viewer: str | None = None,
+                   routers: int = 1) -> RunResult:
     """Start everything, supervise until the world exits, clean up, return the result.
 
     ``kills`` is the schedule of kills, stops, restarts and late starts, fired as the world
     reaches their tick.
     ``viewer``: a rerun gRPC url that the recording processes also stream to (live viewing).
+    ``routers``: more than one makes a mesh that the clients fail over in (kill ``router``).
     With the lockstep clock kills and restarts are exact: the world holds before their tick
     until the actor is dead, or back (see :mod:`world.clock`), so the run stays deterministic.
     """
@@ -203,12 +219,13 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     world = replace(world, settings=replace(world.settings, clock=clock))
     failure = None
     try:
-        with Launcher(run, topology, recordings, record, listen, viewer=viewer) as launcher:
+        lost: dict[int, int] = {}
+        with Launcher(run, topology, recordings, record, listen, viewer=viewer, routers=routers) as launcher:
             for spec in (world, *actors):
                 launcher.spawn(spec)
             launcher.wait_alive([world.name, *(a.name for a in actors)])
             exits: dict[str, str] = {}
-            code = _supervise(launcher, list(kills), progress, experiment, exact, exits)
+            code = _supervise(launcher, list(kills), progress, experiment, exact, exits, lost)
             failure = _infrastructure_fault(launcher, code)
         text = Path(summary_path).read_text()
         if failure:
@@ -218,7 +235,7 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     finally:
         os.unlink(summary_path)
     return RunResult(run, summary, launcher.merged, launcher.events, time.monotonic() - started, exits,
-                     summary["first_tick_at"] - started)
+                     summary["first_tick_at"] - started, routers_lost=lost)
 
 
 class RunFailed(RuntimeError):

@@ -86,7 +86,7 @@ def run(ns: argparse.Namespace) -> int:
     plan = swarm_run(SwarmWorldSettings(clock, slots, ns.seed, settings_from(ns), ns.until_converged,
                                         str(ns.trace or "")))
     for kill in ns.kill:
-        if kill.name not in plan.topology:
+        if kill.name not in plan.topology and kill.name != "router":
             raise UsageError(f"--kill names {kill.name}, not a robot of this run")
     with usage_errors():
         policy, faults = from_options(ns, names, ns.ticks, ns.seed, clock)
@@ -96,7 +96,7 @@ def run(ns: argparse.Namespace) -> int:
     with live_viewer(ns) as viewer:
         result = run_experiment("swarm", plan.topology, plan.world, robots,
                                 recordings=ns.recordings, record=ns.record, kills=schedule, progress=ns.progress,
-                                listen=ns.listen, viewer=viewer)
+                                listen=ns.listen, viewer=viewer, routers=ns.routers)
     print_summary(result, faults)
     return 0
 

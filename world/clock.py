@@ -39,6 +39,7 @@ from bus.files import write_atomic
 
 START_TIMEOUT_S = 30.0
 BUS_GRACE_S = 0.1  # how long a vanished token waits before it counts as a death (see on_liveliness)
+FAILOVER_GRACE_S = 1.0  # the same with a second router: a client failing over drops its tokens for a moment
 PROGRESS_EVERY = 20  # ticks between progress reports to the launcher (holds report themselves)
 
 
@@ -54,7 +55,9 @@ class BusLost(RuntimeError):
 class ClockSettings:
     """The clock of a world process. ``actors``: the names it waits for before the first
     tick; ``mode``: lockstep or realtime; ``period_s``: the realtime period (s);
-    ``deadline_s``: how long a lockstep tick waits for an answer (s); ``max_ticks``: the
+    ``deadline_s``: how long a lockstep tick waits for an answer (s); ``grace_s``: how long a
+    vanished liveliness token may take to come back before its actor counts as dead (s: a
+    router's loss or failover drops tokens for a moment); ``max_ticks``: the
     budget; ``hold``: tick -> actors killed before it (exact kills, see above); ``rejoin``:
     tick -> actors restarted before it; ``summary_path``: where the run's summary is written
     at the end ('' for nowhere)."""
@@ -63,6 +66,7 @@ class ClockSettings:
     mode: str = "lockstep"
     period_s: float = 0.015
     deadline_s: float = 2.0
+    grace_s: float = BUS_GRACE_S
     max_ticks: int = 1000
     hold: dict[int, tuple[str, ...]] = field(default_factory=dict)
     rejoin: dict[int, tuple[str, ...]] = field(default_factory=dict)
@@ -100,6 +104,7 @@ class ClockedWorld(Actor):
         self.wall_s = 0.0
         self.hold, self.rejoin = c.hold, c.rejoin
         self.held_s = 0.0
+        self.longest_tick_s, self.longest_tick = 0.0, -1  # the slowest tick, holds excluded
         self._resumed = asyncio.Event()
         self.bus_lost_at: int | None = None
         self._dying: set[str] = set()
@@ -127,7 +132,8 @@ class ClockedWorld(Actor):
         """What the run reports at the end (written to ``ClockSettings.summary_path``)."""
         return {"ticks": self.tick, "late": self.late, "answers": self.answers,
                 "clock": self.clock, "wall_s": self.wall_s, "first_tick_at": self.started_at,
-                "dropped": dict(self.decode.dropped), "bus_lost_at": self.bus_lost_at, "held_s": self.held_s}
+                "dropped": dict(self.decode.dropped), "bus_lost_at": self.bus_lost_at, "held_s": self.held_s,
+                "longest_tick_s": self.longest_tick_s, "longest_tick": self.longest_tick}
 
     # ---- actor hooks ----------------------------------------------------------------------
     async def on_start(self) -> None:
@@ -149,10 +155,11 @@ class ClockedWorld(Actor):
         # forgets the router only after some of those callbacks have run (seen here: 2 of 3
         # robots declared dead before the session had no router left).
         self._dying.add(name)
-        self._loop.call_later(BUS_GRACE_S, self._judge, name)
+        self._loop.call_later(self.settings.clock.grace_s, self._judge, name)
 
     def _judge(self, name: str) -> None:
-        """A token went ``BUS_GRACE_S`` ago: the bus is gone, or the actor is dead."""
+        """A token went ``grace_s`` ago (or an exact kill's token went): the bus is gone, or the
+        actor is dead."""
         if name not in self._dying:
             return
         self._dying.discard(name)
@@ -253,6 +260,8 @@ class ClockedWorld(Actor):
         killed, back = set(self.hold.get(self.tick, ())), set(self.rejoin.get(self.tick, ()))
         end = time.monotonic() + START_TIMEOUT_S
         while (killed & self.live or back - self.live) and time.monotonic() < end:
+            for name in sorted(killed & self._dying):  # killed on purpose: no grace to wait
+                self._judge(name)
             await asyncio.sleep(0.001)
         if back - self.live:
             raise TimeoutError(f"restarted actors never came back at tick {self.tick}: {sorted(back - self.live)}")
@@ -267,10 +276,13 @@ class ClockedWorld(Actor):
         while self.tick < self.max_ticks:
             if self.tick in self.hold or self.tick in self.rejoin:
                 await self._held()
+            began = time.monotonic()
             if self.clock == "realtime":
                 await self._realtime_tick(self.started_at + (self.tick + 1) * self.period_s)
             else:
                 await self._lockstep_tick()
+            if time.monotonic() - began > self.longest_tick_s:
+                self.longest_tick_s, self.longest_tick = time.monotonic() - began, self.tick
             self.tick += 1
             if self.tick % PROGRESS_EVERY == 0 or self.tick + 1 in self.hold or self.tick + 1 in self.rejoin:
                 self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks, held=False)

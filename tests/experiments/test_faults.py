@@ -15,7 +15,7 @@ import pytest
 from bus.keys import robot_name
 from experiments.runner import RunFailed, run_experiment
 from experiments.swarm import swarm_run
-from world.clock import ClockSettings
+from world.clock import FAILOVER_GRACE_S, ClockSettings
 from world.swarm_actor import SwarmWorldSettings
 
 pytestmark = pytest.mark.timeout(180)
@@ -77,3 +77,22 @@ def test_a_lost_world_ends_the_cli_with_one_line_and_exit_code_1(tmp_path):
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "the world process ended (signal 9)" in lines[0], out.stderr
     assert "Traceback" not in out.stderr and [p.suffix for p in rec.iterdir()] == [".rrd"]
+
+
+def test_a_run_fails_over_to_the_second_router_and_nobody_is_declared_dead(tmp_path):
+    """Two routers in a mesh, every client knowing both: SIGKILL the first mid-run and the
+    clients fail over; tokens dropped for a moment are not deaths (grace_s), and the run
+    completes every tick. Messages in flight at the kill are lost, so a tick may wait up to
+    the world's deadline (measured: about 2 s) before it goes on."""
+    from experiments.runner import Kill
+    from tests.experiments.test_swarm_actors import swarm_specs
+
+    ticks = 1500
+    topology, world, robots = swarm_specs(3, 5, ticks, grace_s=FAILOVER_GRACE_S)
+    result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False,
+                            routers=2, kills=[Kill("router", 500)])
+    s = result.summary
+    assert s["ticks"] == ticks and s["dead"] == [] and s["bus_lost_at"] is None
+    assert list(result.routers_lost) == [0] and result.routers_lost[0] >= 500
+    assert any("router 0 ended" in line for line in result.footer())
+    assert s["longest_tick_s"] < 2 * world.settings.clock.deadline_s + 1
