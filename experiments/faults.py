@@ -204,14 +204,16 @@ def from_options(ns, names: list[str], ticks: int, seed: int, clock: ClockSettin
 
 
 def fault_lines(faults: FaultPlan, summary: dict, events: list) -> list[str]:
-    """The run's fault table (per kind: how many, restarted, left dead), for its printed summary."""
-    kills = [k for k in faults.kills if k.signal != "stop" and k.name != ROUTER]
-    routers = sum(k.name == ROUTER for k in faults.kills)
-    stops = len(faults.kills) - len(kills) - routers
+    """The run's fault table (per kind: how many, restarted, left dead), for its printed summary;
+    only the faults of the cycles the run lasted count (a run that ends early fires no more)."""
+    fired = [k for k in faults.kills if k.tick < summary["ticks"]]
+    kills = [k for k in fired if k.signal != "stop" and k.name != ROUTER]
+    routers = sum(k.name == ROUTER for k in fired)
+    stops = len(fired) - len(kills) - routers
     restarted = len(summary.get("restarted", ())) if faults.restarts else sum(e.kind == "restarted" for e in events)
-    if not faults.kills and not restarted:
+    if not fired and not restarted:
         return []
-    gave_up = len(faults.stayed_dead) + sum(e.kind == "gave up" for e in events)
+    gave_up = sum(t < summary["ticks"] for t, _ in faults.stayed_dead) + sum(e.kind == "gave up" for e in events)
     lines = ["  fault  count  restarted  left dead",
              f"  kill   {len(kills):5d}  {restarted:9d}  {gave_up if restarted else len(kills):9d}"]
     if stops:

@@ -99,14 +99,17 @@ def body_world(ns: argparse.Namespace, spec: BodySpec, reach: ReachParams, path:
 
 
 def bridgeable(tree: JointTree) -> Callable[[str, set[str]], bool]:
-    """Whether joint ``name`` may fail while the joints ``down`` are: its neighbours can bridge
-    it only if it is not the root's agent and none of them (one hop) is down."""
-    root = joint_name(tree.agents[int(tree.host[0])])
+    """Whether joint ``name`` may fail while the joints ``down`` are: its neighbours bridge one
+    dead node between two live ones, so not the root's agent (it sums the body), not an agent
+    whose own nodes are adjacent (LLEG_JOINT0 hosts both hips), and not while a neighbour
+    (one hop) is down."""
+    alone = {a for a in range(len(tree.agents)) if int(tree.host[0]) != a
+             and not any(int(tree.parent[k]) in tree.hosted(a) for k in tree.hosted(a))}
 
     def may_fail(name: str, down: set[str]) -> bool:
         a = tree.agents.index(name.split("/", 1)[1])
         near = {joint_name(tree.agents[n]) for n in set().union(*neighbours(tree, a, hops=1))}
-        return name != root and not near & down
+        return a in alone and not near & down
     return may_fail
 
 
