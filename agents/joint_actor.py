@@ -15,8 +15,8 @@ late one: under lockstep it waits ``LOSS_WAIT_S``, then uses the last value it g
 node; if that value is more than ``max_age`` ticks old it still plays the waves with it
 (its neighbours must not stall) but commands 0 for the tick. A link's first message is never
 lost: there is nothing before it to fall back on. Under realtime the newest message is used
-anyway, so a lost one is simply not there. The count of the tick's losses on one-hop links
-travels with the command.
+anyway, so a lost one is simply not there. The count of the tick's losses of messages it
+needed (one hop, or two while bridging) travels with the command.
 
 Healing: it also reads its grandparent's ``down`` and its grandchildren's ``up`` (the ACL
 allows two hops) and watches its neighbours' liveliness tokens. When a neighbour's agent
@@ -199,9 +199,9 @@ class JointActor(Actor):
         if msg.type not in ("joint_up", "joint_down") or (node := self._node_of(key, b)) is None:
             return
         if self._lost(msg.type, node, msg.tick):
-            # counted on the one-hop links only: those messages the receiver always waits for,
-            # whereas a two-hop copy may come after its tick is done (it serves only to heal)
-            st.lost += (msg.type, node) in self.near
+            # counted only where the receiver waits for the message: a two-hop copy that heals
+            # no one may come after its tick is done, so counting it would depend on timing
+            st.lost += self._needed(msg.type, node)
             if not self.realtime:
                 self._loop.call_later(LOSS_WAIT_S, self._fall_back, msg.tick, msg.type, node)
             return
@@ -223,13 +223,23 @@ class JointActor(Actor):
         lane = 2 * node + (type_ == "joint_down")
         return rng.draw_uniform(np.uint64(self.settings.seed), self.agent, tick, _LINK_LOSS, lane) < p
 
+    def _needed(self, type_: str, node: int) -> bool:
+        """Whether this joint needs node ``node``'s ``type_`` message now: a one-hop one, or a
+        two-hop one while the node between is dead (bridging)."""
+        if (type_, node) in self.near:
+            return True
+        if type_ == "joint_up":
+            return self._dead_node(int(self.tree.parent[node]))
+        mine = {int(self.tree.parent[k]) for k in self.nodes}
+        return any(self._dead_node(c) for c in self.tree.children(node) if c in mine)
+
     def _fall_back(self, tick: int, type_: str, node: int) -> None:
         """A lost message's wait is over: the last value from that node stands in for it."""
         if tick <= self.done:
             return
         st = self.ticks.setdefault(tick, _Tick())
         then, value = self.known[type_, node]
-        st.stale |= tick - then > self.settings.max_age
+        st.stale |= self._needed(type_, node) and tick - then > self.settings.max_age
         (st.ups if type_ == "joint_up" else st.downs)[node] = value
         self._advance(tick)
 
