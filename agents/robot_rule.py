@@ -112,6 +112,15 @@ class Messages:
         z = np.zeros(shape, dtype=np.int64)
         return cls(z, z - 1, z - 1, np.zeros(shape), np.zeros((*shape, N_WORDS), dtype=np.int64))
 
+    def padded(self, m: int) -> Messages:
+        """The same messages NONE-padded to ``m`` along the message axis (the last of ``kind``)."""
+        axis, extra = self.kind.ndim - 1, m - self.kind.shape[-1]
+        if extra <= 0:
+            return self
+        more = Messages.empty((*self.kind.shape[:-1], extra))
+        return Messages(*(np.concatenate([getattr(self, f.name), getattr(more, f.name)], axis=axis)
+                          for f in fields(Messages)))
+
 
 def new_brains(params: RobotParams, seed, ids: np.ndarray, born=0) -> Brain:
     """Fresh brains for robots ``ids`` of the run(s) ``seed`` (broadcast to ``ids``), started at

@@ -18,6 +18,7 @@ from world.arena import ArenaParams
 from world.clock import BUS_GRACE_S, CLOCKS, FAILOVER_GRACE_S, ClockSettings
 
 T = TypeVar("T")
+INTEGER_FIELDS = ("n_obstacles", "ir_delay")  # the ArenaParams fields that count
 
 
 class UsageError(Exception):
@@ -92,9 +93,9 @@ def arena_setting(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"bad arena setting {text!r}: expected FIELD=NUMBER, FIELD one of "
                                          f"{', '.join(sorted(names))}")
     try:
-        number = float(value) if name != "n_obstacles" else int(value)
+        number = float(value) if name not in INTEGER_FIELDS else int(value)
     except ValueError:
-        kind = "an integer" if name == "n_obstacles" else "a number"
+        kind = "an integer" if name in INTEGER_FIELDS else "a number"
         raise argparse.ArgumentTypeError(f"bad arena setting {text!r}: {value!r} is not {kind}") from None
     try:
         ArenaParams(**{name: number})

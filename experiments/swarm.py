@@ -46,7 +46,8 @@ def join_spec(text: str) -> tuple[int, int]:
 
 
 def settings_from(ns: argparse.Namespace) -> SwarmSettings:
-    arena = replace(ArenaParams(n_obstacles=ns.obstacles, sense_noise=ns.sense_noise, ir_loss=ns.ir_loss),
+    arena = replace(ArenaParams(n_obstacles=ns.obstacles, sense_noise=ns.sense_noise, ir_loss=ns.ir_loss,
+                                 ir_delay=ns.ir_delay),
                     **dict(ns.arena))
     return SwarmSettings(arena=arena, arena_seed=ns.arena_seed, dead_mode=ns.dead)
 
@@ -143,6 +144,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help='probability that a state reading is replaced at random')
     p.add_argument("--ir-loss", type=probability, default=0.0,
                    help="probability that one IR message is lost on its link (keyed by the seed)")
+    p.add_argument("--ir-delay", type=int, default=0, choices=range(0, 101), metavar="CYCLES",
+                   help="every IR message arrives CYCLES cycles later than the next one (a slow relay)")
     p.add_argument("--trace", type=Path, help="write the trajectories (npz) here")
     add_run_options(p)
     p.set_defaults(func=run)

@@ -9,7 +9,7 @@ costs what its slowest runs cost.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, is_dataclass
 
 import numpy as np
 
@@ -56,32 +56,32 @@ _COUNTS = ("crossovers", "mutations")
 
 
 def _keep(obj, keep: np.ndarray):
-    """The dataclass ``obj`` with every array field restricted to the runs ``keep``."""
-    return type(obj)(**{f.name: getattr(obj, f.name)[keep] for f in fields(obj)})
+    """The dataclass ``obj`` with every array field (nested dataclasses too) restricted to the runs ``keep``."""
+    return type(obj)(**{f.name: _keep(v, keep) if is_dataclass(v := getattr(obj, f.name)) else v[keep]
+                        for f in fields(obj)})
 
 
 def _join(a, b):
-    """Two dataclasses of the same type, their runs one after the other."""
-    return type(a)(**{f.name: np.concatenate([getattr(a, f.name), getattr(b, f.name)]) for f in fields(a)})
+    """Two dataclasses of the same type, their runs one after the other (nested message sets
+    NONE-padded to the same width first)."""
+    def both(x, y):
+        if isinstance(x, Messages):
+            return _join(*_same_size(x, y))
+        return _join(x, y) if is_dataclass(x) else np.concatenate([x, y])
+    return type(a)(**{f.name: both(getattr(a, f.name), getattr(b, f.name)) for f in fields(a)})
 
 
 def _same_size(a: Messages, b: Messages) -> tuple[Messages, Messages]:
-    """Two inboxes ``(runs, N, M)`` NONE-padded to the larger M."""
-    m = max(a.kind.shape[2], b.kind.shape[2])
-
-    def pad(box: Messages) -> Messages:
-        extra = m - box.kind.shape[2]
-        if not extra:
-            return box
-        more = Messages.empty(box.kind.shape[:2] + (extra,))
-        return Messages(**{f.name: np.concatenate([getattr(box, f.name), getattr(more, f.name)], axis=2)
-                           for f in fields(Messages)})
-    return pad(a), pad(b)
+    """Two message sets NONE-padded to the larger width."""
+    m = max(a.kind.shape[-1], b.kind.shape[-1])
+    return a.padded(m), b.padded(m)
 
 
 def _slots(obj, m: int, axes: tuple[int, ...]):
-    """The dataclass ``obj`` with its slot axes cut to the first ``m`` robots."""
+    """The dataclass ``obj`` (nested ones too) with its slot axes cut to the first ``m`` robots."""
     def cut(a):
+        if is_dataclass(a):
+            return _slots(a, m, axes)
         index = [slice(None)] * a.ndim
         for axis in axes:
             if axis < a.ndim and a.shape[axis] > m:
@@ -156,15 +156,15 @@ class SwarmBatch:
 
         def pad(a: np.ndarray, value) -> np.ndarray:
             return np.pad(a, [(0, m - n) if i == 1 else (0, 0) for i in range(a.ndim)], constant_values=value)
+        def pad_box(box: Messages) -> Messages:
+            return Messages(pad(box.kind, Kind.NONE.value), pad(box.src, -1), pad(box.dst, -1), pad(box.fitness, 0.0),
+                            pad(box.chrom, 0))
         self.world = SwarmState(pad(w.pos, 0.0), pad(w.heading, 0.0), pad(w.solid, False), pad(w.talking, False),
-                                pad(w.last_action, -1), pad(w.jammed, False))
+                                pad(w.last_action, -1), pad(w.jammed, False), pad_box(w.flight))
         more = new_brains(self.settings.robot, self.seeds[:, None], np.broadcast_to(np.arange(n, m), extra))
         self.brain = Brain(**{f.name: np.concatenate([getattr(self.brain, f.name), getattr(more, f.name)], axis=1)
                               for f in fields(Brain)})
-        box = self.obs.inbox
-        inbox = Messages(pad(box.kind, Kind.NONE.value), pad(box.src, -1), pad(box.dst, -1), pad(box.fitness, 0.0),
-                         pad(box.chrom, 0))
-        self.obs = Observation(pad(self.obs.state, 0), pad(self.obs.forward, 0.0), inbox)
+        self.obs = Observation(pad(self.obs.state, 0), pad(self.obs.forward, 0.0), pad_box(self.obs.inbox))
 
     def converged(self) -> np.ndarray:
         """(runs,) the stop rule (:func:`world.swarm.converged`) holds."""

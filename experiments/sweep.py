@@ -219,7 +219,7 @@ def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str) 
 
 
 def run(ns: argparse.Namespace) -> int:
-    arena = replace(ArenaParams(n_obstacles=ns.obstacles, ir_loss=ns.ir_loss), **dict(ns.arena))
+    arena = replace(ArenaParams(n_obstacles=ns.obstacles, ir_loss=ns.ir_loss, ir_delay=ns.ir_delay), **dict(ns.arena))
     settings = SwarmSettings(arena=arena, arena_seed=ns.arena_seed)
     start = time.monotonic()
     rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed, ns.progress, ns.workers)
@@ -248,6 +248,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--arena-seed", type=int, default=0, help="seed of the obstacles' layout")
     p.add_argument("--ir-loss", type=probability, default=0.0,
                    help="probability that one IR message is lost on its link (keyed by the seed)")
+    p.add_argument("--ir-delay", type=int, default=0, choices=range(0, 101), metavar="CYCLES",
+                   help="every IR message arrives CYCLES cycles later than the next one (a slow relay)")
     add_arena_settings(p)
     p.add_argument("--out", type=Path, default=Path("results/sweep"), help='folder of figure4.png and the CSVs')
     p.add_argument("--workers", type=positive_int, default=2, help="kernel processes")

@@ -72,6 +72,7 @@ class ArenaParams:
     sense_noise: float = 0.0             # probability that a state reading is replaced at random
     miss_rate: float = 0.6               # probability that the IR misses every echo in a cycle (see below)
     ir_loss: float = 0.0                 # probability that one IR message is lost on its link (a lossy radio)
+    ir_delay: int = 0                    # cycles an IR message takes beyond the next one (a slow relay)
     map_cell: float = 0.05               # explored-area map resolution
 
     def __post_init__(self) -> None:
@@ -80,8 +81,8 @@ class ArenaParams:
         bad = [f"{name} must be positive" for name in lengths if not getattr(self, name) > 0]
         bad += [f"{name} must be in [0, 1)" for name in ("sense_noise", "miss_rate", "ir_loss")
                 if not 0 <= getattr(self, name) < 1]
-        if self.n_obstacles < 0:
-            bad.append("n_obstacles must be 0 or more")
+        if self.n_obstacles < 0 or self.ir_delay < 0:
+            bad.append("n_obstacles and ir_delay must be 0 or more")
         if not -1 <= self.inner_wheel < 1:
             bad.append("inner_wheel must be in [-1, 1) (-1 spins in place, 0 pivots, above 0 an arc)")
         if bad:

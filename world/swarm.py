@@ -10,7 +10,7 @@ action, silent), a ``broken`` robot (solid and still executing its last action, 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -44,7 +44,8 @@ class SwarmState:
 
     ``solid``: the body is in the arena; ``talking``: its brain is alive (sends, receives, acts);
     ``last_action``: what a broken robot keeps doing; ``jammed``: the contact mask of the last
-    sensing, which stops rotation in the next move.
+    sensing, which stops rotation in the next move; ``flight``: the IR messages still on their
+    way, ``(B, N_receiver, D, M)`` for the next D ticks (``ArenaParams.ir_delay``; D = 0: none).
     """
 
     pos: np.ndarray
@@ -53,6 +54,7 @@ class SwarmState:
     talking: np.ndarray
     last_action: np.ndarray
     jammed: np.ndarray
+    flight: Messages
 
 
 @dataclass(frozen=True)
@@ -73,7 +75,7 @@ def initial_state(params: ArenaParams, arena: Arena, seeds, n_slots: int, presen
         ids = np.flatnonzero(present[run])
         pos[run, ids], heading[run, ids] = place_robots(params, arena, int(seed), ids)
     return SwarmState(pos, heading, present.copy(), present.copy(), np.full((b, n_slots), STOPPED),
-                      np.zeros((b, n_slots), dtype=bool))
+                      np.zeros((b, n_slots), dtype=bool), Messages.empty((b, n_slots, params.ir_delay, 1)))
 
 
 def deliver(outbox: Messages, links: Links, loss: float = 0.0, seeds=0, tick=0) -> Messages:
@@ -122,7 +124,23 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
     state, jammed = sense_all(params, arena, s, seeds, tick + 1)
     s = replace(s, jammed=jammed)
     links = ir_links(params, arena, pos, s.talking)
-    return s, Observation(state, forward, deliver(outbox, links, params.ir_loss, seeds, tick + 1))
+    inbox = deliver(outbox, links, params.ir_loss, seeds, tick + 1)
+    if params.ir_delay:
+        inbox, flight = delayed(s.flight, inbox)
+        s = replace(s, flight=flight)
+    return s, Observation(state, forward, inbox)
+
+
+def delayed(flight: Messages, sent: Messages) -> tuple[Messages, Messages]:
+    """IR messages that take D ticks longer (``ArenaParams.ir_delay``): ``sent (B, N, M)``
+    joins the back of the queue ``flight (B, N, D, M')``; its front is what arrives now.
+    Returns (arriving ``(B, N, M*)``, the queue moved on by one tick)."""
+    m = max(flight.kind.shape[-1], sent.kind.shape[-1])
+    flight, sent = flight.padded(m), sent.padded(m)
+    queue = Messages(*(np.concatenate([getattr(flight, f.name), getattr(sent, f.name)[:, :, None]], axis=2)
+                       for f in fields(Messages)))
+    return (Messages(*(getattr(queue, f.name)[:, :, 0] for f in fields(Messages))),
+            Messages(*(getattr(queue, f.name)[:, :, 1:] for f in fields(Messages))))
 
 
 def converged(optimal: np.ndarray, talking: np.ndarray) -> np.ndarray:

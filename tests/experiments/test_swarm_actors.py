@@ -59,10 +59,12 @@ def test_a_lockstep_run_over_tls_equals_the_kernel(tmp_path):
     np.testing.assert_array_equal(actors["chrom"], np.array(kernel.trace["chrom"]))
 
 
-def test_a_lossy_ir_link_loses_the_same_messages_in_the_actors_world_and_the_kernel(tmp_path):
-    """``ArenaParams.ir_loss``: keyed draws, so a lockstep run with lost messages equals the kernel."""
+@pytest.mark.parametrize("link", [{"ir_loss": 0.4}, {"ir_delay": 1}], ids=["lossy", "delayed"])
+def test_a_lossy_or_slow_ir_link_is_the_same_in_the_actors_world_and_the_kernel(tmp_path, link):
+    """``ArenaParams.ir_loss`` (keyed draws) and ``ir_delay`` (messages a cycle late, in the
+    world's state): a lockstep run with either equals the kernel, and both change the run."""
     seed, ticks = 340, 2500  # crossovers in the window (seed 340 converges at 2027 without loss)
-    lossy = replace(SETTINGS, arena=replace(SETTINGS.arena, ir_loss=0.4))
+    lossy = replace(SETTINGS, arena=replace(SETTINGS.arena, **link))
     topology, world, robots = swarm_specs(4, seed, ticks, settings=lossy, trace=tmp_path / "trace.npz")
     run_experiment("swarm", topology, world, robots, record=False, progress=False, recordings=tmp_path / "rec")
     actors, kernel = np.load(tmp_path / "trace.npz"), simulate(lossy, [seed], 4, ticks, trace=True)
@@ -70,7 +72,8 @@ def test_a_lossy_ir_link_loses_the_same_messages_in_the_actors_world_and_the_ker
     np.testing.assert_array_equal(actors["event"], np.array(kernel.trace["event"]))
     lossless = simulate(SETTINGS, [seed], 4, ticks, trace=True)
     assert not np.array_equal(np.array(lossless.trace["event"]), np.array(kernel.trace["event"])), \
-        "losing 40 % of the messages must change the handshakes"
+        "losing 40 % of the messages, or a cycle's delay, must change the handshakes"
+    assert np.array(kernel.trace["event"]).any(), "handshakes must still happen to compare"
 
 
 def test_a_robot_killed_mid_handshake_leaves_its_partner_whole(tmp_path, run_id):

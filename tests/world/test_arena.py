@@ -6,7 +6,7 @@ import pytest
 from agents.robot_rule import Messages
 from agents.tables import Action, State
 from world import arena as A
-from world.swarm import deliver, first_observation, initial_state, world_tick
+from world.swarm import delayed, deliver, first_observation, initial_state, world_tick
 
 P = A.ArenaParams(miss_rate=0.0)  # geometry first; the missed echoes have their own test
 EMPTY = A.Arena(np.zeros((0, 2)), np.zeros(0))
@@ -121,6 +121,20 @@ def test_inbox_holds_only_the_messages_sent_over_links():
     assert inbox.kind.shape == (1, 4, 2)  # the most any robot gets: robot 0, from 2 and 3
     assert sorted(inbox.src[0, 0][inbox.kind[0, 0] != 0]) == [2, 3]
     assert [list(inbox.src[0, r][inbox.kind[0, r] != 0]) for r in (1, 2, 3)] == [[0], [0], [0]]
+
+
+def test_a_delayed_message_arrives_d_ticks_later_and_in_order():
+    """``ir_delay`` = 2: what is sent at tick t arrives with the sensing of t + 3, not t + 1."""
+    flight, got = Messages.empty((1, 2, 2, 1)), []
+    for t in range(6):
+        sent = Messages.empty((1, 2, 1 + (t == 3)))  # a wider inbox at t = 3: padding must follow
+        sent.kind[0, 0, 0], sent.src[0, 0, 0] = 1, t
+        if t == 3:
+            sent.kind[0, 0, 1], sent.src[0, 0, 1] = 1, 10 + t
+        now, flight = delayed(flight, sent)
+        got.append(sorted(now.src[0, 0][now.kind[0, 0] != 0].tolist()))
+        assert flight.kind.shape[2] == 2 and not now.kind[0, 1].any()  # robot 1 gets nothing
+    assert got == [[], [], [0], [1], [2], [3, 13]]
 
 
 def test_arena_and_placement_are_seeded_and_free():
