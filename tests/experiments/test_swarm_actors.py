@@ -185,3 +185,22 @@ def test_chaos_with_restarts_keeps_the_actor_run_equal_to_the_kernel(tmp_path):
     r = faults.restarts[0]
     before = np.array(kernel.trace["chrom"])[r.tick - 1, index[r.name]]
     assert not np.array_equal(np.array(kernel.trace["chrom"])[r.tick, index[r.name]], before), "a fresh chromosome"
+
+
+def test_under_the_realtime_clock_the_launcher_restarts_a_killed_robot_and_it_rejoins(tmp_path):
+    """Realtime: no schedule of restarts; the launcher restarts the ended process itself
+    (on-crash) and the world revives its slot when its token comes back."""
+    from dataclasses import replace as swap
+
+    from bus.supervision import RestartPolicy
+    from experiments.runner import Kill
+
+    topology, world, robots = swarm_specs(3, 7, 800, mode="realtime")
+    robots = [swap(r, restart=RestartPolicy("on-crash")) for r in robots]
+    result = run_experiment("swarm", topology, world, robots, record=False, progress=False,
+                            recordings=tmp_path / "rec", kills=[Kill("robot/1", 100)])
+    s = result.summary
+    assert [name for _, name in s["dead"]] == ["robot/1"] and [name for _, name in s["restarted"]] == ["robot/1"]
+    assert s["restarted"][0][0] > s["dead"][0][0] and "robot/1" in s["optimal"]  # alive again at the end
+    kinds = [e.kind for e in result.events if e.name == "robot/1" and e.kind in ("exited", "restarted")]
+    assert kinds[:2] == ["exited", "restarted"] and "restarted" not in kinds[2:]  # then its end with the run
