@@ -95,7 +95,8 @@ class JointSettings:
     ``params_file`` is given, its pair from that coefficients file of ``evomas humanoid
     evolve``), the world's clock (lockstep or realtime), which decides how it waits, and the
     lossy links: ``link_loss`` per message, keyed by ``seed``, last values at most
-    ``max_age`` ticks old (see the module's docstring)."""
+    ``max_age`` ticks old (see the module's docstring); a neighbour whose token went counts as
+    dead once it has stayed away ``death_grace_s`` (the world's ``ClockSettings.grace_s``)."""
 
     tree: BodySpec = field(default_factory=BodySpec)
     reach: ReachParams = field(default_factory=ReachParams)
@@ -106,6 +107,7 @@ class JointSettings:
     link_loss: float = 0.0
     seed: int = 0
     max_age: int = 10
+    death_grace_s: float = 0.1
 
 
 def one_hop_links(tree: JointTree, agent: int) -> set[tuple[str, int]]:
@@ -136,6 +138,7 @@ class JointActor(Actor):
         self.above, self.below = neighbours(self.tree, self.agent)
         self.near = one_hop_links(self.tree, self.agent)
         self.dead: set[int] = set()
+        self._vanished: set[int] = set()  # agents whose token went, not yet judged dead
         self.last_local: dict[int, np.ndarray] = {}
         self.ticks: dict[int, _Tick] = {}
         self.done = -1
@@ -156,7 +159,22 @@ class JointActor(Actor):
     # ---- input -------------------------------------------------------------------------
     def on_liveliness(self, name: str, alive: bool) -> None:
         agent = self.tree.agents.index(name.split("/", 1)[1])
-        (self.dead.discard if alive else self.dead.add)(agent)
+        if alive:
+            self._vanished.discard(agent)
+            self.dead.discard(agent)
+            return self._advance_all()
+        # judged ``death_grace_s`` later, as the world judges it: a router failing over drops
+        # every token for a moment, and bridging a live neighbour would use a stale transform
+        self._vanished.add(agent)
+        self._loop.call_later(self.settings.death_grace_s, self._judge, agent)
+
+    def _judge(self, agent: int) -> None:
+        if agent in self._vanished:
+            self._vanished.discard(agent)
+            self.dead.add(agent)
+            self._advance_all()
+
+    def _advance_all(self) -> None:
         for tick in sorted(self.ticks):
             self._advance(tick)
 

@@ -124,7 +124,7 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
     with usage_errors():
         policy, faults = from_options(ns, list(topo), world.clock.max_ticks, ns.seed, world.clock, bridgeable(tree))
     joints = [JointSettings(world.tree, world.reach, *coeffs.of(a), clock=ns.clock, link_loss=ns.link_loss,
-                            seed=ns.seed) for a in tree.agents]
+                            seed=ns.seed, death_grace_s=world.clock.grace_s) for a in tree.agents]
     actors = supervised([registry.actor(joint_name(a), s) for a, s in zip(tree.agents, joints, strict=True)],
                         policy, world.clock)
     with live_viewer(ns) as viewer:

@@ -29,7 +29,7 @@ SNIFF = """
 import socket, sys, time
 s = socket.socket(socket.AF_PACKET, socket.SOCK_RAW, socket.ntohs(3))
 s.bind((sys.argv[1], 0)); s.settimeout(0.2)
-out, end = open(sys.argv[2], "wb"), time.monotonic() + float(sys.argv[3])
+out, end = open(sys.argv[2], "wb", buffering=0), time.monotonic() + float(sys.argv[3])  # killed when the run ends
 while time.monotonic() < end:
     try:
         out.write(s.recv(65535))
@@ -109,7 +109,8 @@ def run_across(hosts, tmp_path: Path, ticks: int, cut_after_s: float | None = No
     cred, ca = tmp_path / "b.cred", recordings / run / "tls" / "ca.pem"
     assert cli.main(["credentials", "robot/1", "robot/2", "--run", run, "--recordings", str(recordings),
                      "--out", str(cred)]) == 0
-    sniffer = in_ns(b, sys.executable, "-c", SNIFF, veth_b, str(tmp_path / "wire.bin"), "6")
+    # the whole run, however long a busy machine makes it (it once took 6 s just to start the far robots)
+    sniffer = in_ns(b, sys.executable, "-c", SNIFF, veth_b, str(tmp_path / "wire.bin"), "200")
     settings = {spec.name: json.dumps(spec.params) for spec in swarm_specs(3, SEED, ticks)[2]}
     remote = [in_ns(b, sys.executable, "-m", "experiments.cli", "actor", "robot", "--id", str(i), "--run", run,
                     "--connect", f"tls/{ADDRESS_A}:{PORT}", "--credentials", str(cred), "--ca", str(ca),
