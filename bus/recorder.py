@@ -179,6 +179,19 @@ def summarise(path: Path) -> Summary:
     return summary
 
 
+def read_texts(path: Path, entity: str = "/events") -> list[str]:
+    """The text-log lines of ``entity`` in an ``.rrd``, in the order they were logged."""
+    from rerun.chunk import RrdReader
+
+    out: list[str] = []
+    for chunk in RrdReader(str(path)).store().stream():
+        if chunk.entity_path == entity:
+            batch = chunk.to_record_batch()
+            for name in (c for c in batch.schema.names if c.endswith(":text")):
+                out += [v for row in batch.column(name).to_pylist() for v in (row or [])]
+    return out
+
+
 def _views(reader: Any) -> list[tuple[str, str]]:
     """(kind, name) of every view in the recording's blueprint, in the order they were sent."""
     out = []

@@ -41,6 +41,7 @@ START_TIMEOUT_S = 30.0
 BUS_GRACE_S = 0.1  # how long a vanished token waits before it counts as a death (see on_liveliness)
 FAILOVER_GRACE_S = 1.0  # the same with a second router: a client failing over drops its tokens for a moment
 PROGRESS_EVERY = 20  # ticks between progress reports to the launcher (holds report themselves)
+SLOW_TICK_S = 0.25  # a lockstep tick that waits longer for its last answer is an event of the recording
 
 
 CLOCKS = ("lockstep", "realtime")
@@ -105,6 +106,8 @@ class ClockedWorld(Actor):
         self.hold, self.rejoin = c.hold, c.rejoin
         self.held_s = 0.0
         self.longest_tick_s, self.longest_tick = 0.0, -1  # the slowest tick, holds excluded
+        self.slow_ticks = 0  # lockstep ticks that waited more than SLOW_TICK_S (a stopped or lost actor)
+        self._last_in = ""  # the actor whose answer completed the tick
         self._resumed = asyncio.Event()
         self.bus_lost_at: int | None = None
         self._dying: set[str] = set()
@@ -133,7 +136,8 @@ class ClockedWorld(Actor):
         return {"ticks": self.tick, "late": self.late, "answers": self.answers,
                 "clock": self.clock, "wall_s": self.wall_s, "first_tick_at": self.started_at,
                 "dropped": dict(self.decode.dropped), "bus_lost_at": self.bus_lost_at, "held_s": self.held_s,
-                "longest_tick_s": self.longest_tick_s, "longest_tick": self.longest_tick}
+                "longest_tick_s": self.longest_tick_s, "longest_tick": self.longest_tick,
+                "slow_ticks": self.slow_ticks}
 
     # ---- actor hooks ----------------------------------------------------------------------
     async def on_start(self) -> None:
@@ -210,6 +214,7 @@ class ClockedWorld(Actor):
     def _answered(self, name: str) -> None:
         self._pending.discard(name)
         if not self._pending:
+            self._last_in = name
             self._all_in.set()
 
     async def _wait_for_expected(self) -> None:
@@ -232,12 +237,23 @@ class ClockedWorld(Actor):
         self._pending = set(self.live - self.unresponsive)
         self._publish_sense()
         if self._pending:
+            began = time.monotonic()
             try:
                 await asyncio.wait_for(self._all_in.wait(), self.deadline_s)
             except TimeoutError:
                 self.late += len(self._pending)
                 self.unresponsive |= self._pending
+                self._note_slow(time.monotonic() - began, f"gave up on {', '.join(sorted(self._pending))}")
+            else:
+                self._note_slow(time.monotonic() - began, f"the last answer was {self._last_in}'s")
         self.step(self.tick, self.actions)
+
+    def _note_slow(self, waited_s: float, why: str) -> None:
+        """A tick that waited long (a stopped actor, messages lost in a failover) goes into the
+        recording's events, so that what a fault did can be seen where it happened."""
+        if waited_s > SLOW_TICK_S:
+            self.slow_ticks += 1
+            self.recorder.text(self.tick, "events", f"tick {self.tick} waited {waited_s:.2f} s: {why}", "WARN")
 
     async def _realtime_tick(self, due: float) -> None:
         names = self._publish_sense()

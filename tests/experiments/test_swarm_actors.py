@@ -204,3 +204,20 @@ def test_under_the_realtime_clock_the_launcher_restarts_a_killed_robot_and_it_re
     assert s["restarted"][0][0] > s["dead"][0][0] and "robot/1" in s["optimal"]  # alive again at the end
     kinds = [e.kind for e in result.events if e.name == "robot/1" and e.kind in ("exited", "restarted")]
     assert kinds[:2] == ["exited", "restarted"] and "restarted" not in kinds[2:]  # then its end with the run
+
+
+def test_a_stopped_robot_delays_its_tick_changes_nothing_and_the_recording_says_so(tmp_path):
+    """A SIGSTOP of 0.4 s at cycle 300 (a chaos stop): the lockstep tick waits for it, the run
+    still equals the kernel, and the recording's events name the tick and the robot."""
+    from bus.recorder import read_texts
+    from experiments.runner import Kill
+
+    seed, ticks = 9, 800
+    topology, world, robots = swarm_specs(3, seed, ticks, trace=tmp_path / "trace.npz")
+    result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False,
+                            kills=[Kill("robot/1", 300, "stop", 0.4)])
+    kernel = simulate(SETTINGS, [seed], 3, ticks, trace=True)
+    np.testing.assert_array_equal(np.load(tmp_path / "trace.npz")["pos"], np.array(kernel.trace["pos"]))
+    slow = [t for t in read_texts(result.recording) if "waited" in t]
+    assert result.summary["slow_ticks"] == len(slow) >= 1 and result.summary["dead"] == []
+    assert any("robot/1" in t for t in slow), slow
