@@ -8,15 +8,13 @@ children, then the speed command on ``act``. Messages of a tick may come before 
 they wait in a per-tick buffer. With the realtime clock it computes once per encoder tick
 with the newest neighbour messages it has instead (see :meth:`JointActor._on_realtime`).
 
-Lossy links (``link_loss``, a lab setting): each ``up`` or ``down`` message that arrives is
-lost with that probability, keyed by (seed, receiving agent, tick, purpose, sender's node),
-so the same seed loses the same messages. The receiver cannot tell a lost message from a
-late one: under lockstep it waits ``LOSS_WAIT_S``, then uses the last value it got from that
-node; if that value is more than ``max_age`` ticks old it still plays the waves with it
-(its neighbours must not stall) but commands 0 for the tick. A link's first message is never
-lost: there is nothing before it to fall back on. Under realtime the newest message is used
-anyway, so a lost one is simply not there. The count of the tick's losses of messages it
-needed (one hop, or two while bridging) travels with the command.
+Lossy and slow links (``link_loss``, ``link_delay``, lab settings; :mod:`agents.joint_links`):
+under lockstep a lost message is waited for ``LOSS_WAIT_S``, then the last value heard before
+it stands in; if that value is more than ``max_age`` ticks old it still plays the waves (the
+neighbours must not stall) but the joint commands 0 for the tick. A delayed message of tick t
+serves tick t + D. Under realtime the newest message is used anyway, so a lost one is simply
+not there (a delay is refused). The count of the tick's losses of messages it needed (one
+hop, or two while bridging) travels with the command.
 
 Healing: it also reads its grandparent's ``down`` and its grandchildren's ``up`` (the ACL
 allows two hops) and watches its neighbours' liveliness tokens. When a neighbour's agent
@@ -47,11 +45,9 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from agents import (
-    joint_messages,  # noqa: E402, F401  (registers the joint message types)
-    rng,  # noqa: E402
-)
+from agents import joint_messages  # noqa: E402, F401  (registers the joint message types)
 from agents.coefficients import load  # noqa: E402
+from agents.joint_links import Link, LinkFaults  # noqa: E402
 from agents.joint_rule import (  # noqa: E402
     Global,
     ReachParams,
@@ -71,7 +67,6 @@ from bus.session import parse_context  # noqa: E402
 
 _EYE = np.eye(4)[None]
 LOSS_WAIT_S = 0.002  # how long a lockstep receiver waits for a message before it counts it lost
-_LINK_LOSS = int(rng.Purpose.LINK_LOSS)
 
 
 @dataclass
@@ -94,9 +89,10 @@ class JointSettings:
     """A joint process: the body, the rule's settings, the agent's two coefficients (or, when
     ``params_file`` is given, its pair from that coefficients file of ``evomas humanoid
     evolve``), the world's clock (lockstep or realtime), which decides how it waits, and the
-    lossy links: ``link_loss`` per message, keyed by ``seed``, last values at most
-    ``max_age`` ticks old (see the module's docstring); a neighbour whose token went counts as
-    dead once it has stayed away ``death_grace_s`` (the world's ``ClockSettings.grace_s``)."""
+    lossy and slow links: ``link_loss`` per message and ``link_delay`` ticks, keyed by
+    ``seed``, last values at most ``max_age`` ticks old (see the module's docstring); a
+    neighbour whose token went counts as dead once it has stayed away ``death_grace_s`` (the
+    world's ``ClockSettings.grace_s``)."""
 
     tree: BodySpec = field(default_factory=BodySpec)
     reach: ReachParams = field(default_factory=ReachParams)
@@ -105,6 +101,7 @@ class JointSettings:
     params_file: str = ""
     clock: str = "lockstep"
     link_loss: float = 0.0
+    link_delay: int = 0
     seed: int = 0
     max_age: int = 10
     death_grace_s: float = 0.1
@@ -144,7 +141,7 @@ class JointActor(Actor):
         self.done = -1
         self.realtime = p.clock == "realtime"
         self.latest = _Tick()  # realtime: the newest up and down of every neighbour node
-        self.known: dict[tuple[str, int], tuple[int, Any]] = {}  # (type, node) -> (tick, value) last received
+        self.links = LinkFaults(self.agent, p.link_loss, p.link_delay, p.seed)
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
@@ -190,13 +187,12 @@ class JointActor(Actor):
     def on_message(self, key: str, msg: Message) -> None:
         if self.realtime:
             return self._on_realtime(key, msg)
+        if msg.type != "joint_sense":
+            return self._on_wave(key, msg)  # a delayed message may serve a tick still to come
         if msg.tick <= self.done:
             return
         st = self.ticks.setdefault(msg.tick, _Tick())
-        if msg.type == "joint_sense":
-            st.q, st.target = msg.body["q"], msg.body.get("target")
-        else:
-            self._store(st, key, msg)
+        st.q, st.target = msg.body["q"], msg.body.get("target")
         self._advance(msg.tick)
 
     def _on_realtime(self, key: str, msg: Message) -> None:
@@ -204,7 +200,9 @@ class JointActor(Actor):
         neighbour whatever its tick (information then ages one tick per hop); waiting for a
         wave of 30 hops every 5 ms would never complete."""
         if msg.type != "joint_sense":
-            self._store(self.latest, key, msg)
+            heard = self._heard(key, msg)
+            if heard is not None and heard[1] is not None:
+                self._file(self.latest, *heard)
             return
         if msg.tick <= self.done:
             return
@@ -212,34 +210,47 @@ class JointActor(Actor):
                                       downs=dict(self.latest.downs))}
         self._advance(msg.tick)
 
-    def _store(self, st: _Tick, key: str, msg: Message) -> None:
+    def _heard(self, key: str, msg: Message) -> tuple[Link, Any] | None:
+        """(link, value) of a wave message, the value None if it was lost on its link; None for
+        a message that is not a wave message of a node its sender hosts."""
         b = msg.body
         if msg.type not in ("joint_up", "joint_down") or (node := self._node_of(key, b)) is None:
-            return
-        if self._lost(msg.type, node, msg.tick):
-            # counted only where the receiver waits for the message: a two-hop copy that heals
-            # no one may come after its tick is done, so counting it would depend on timing
-            st.lost += self._needed(msg.type, node)
-            if not self.realtime:
-                self._loop.call_later(LOSS_WAIT_S, self._fall_back, msg.tick, msg.type, node)
-            return
+            return None
+        link = (msg.type, node)
+        if self.links.lost(link, msg.tick):
+            return link, None
         self.last_local[node] = b["local"][None]
         if msg.type == "joint_up":
             value = Up(b["moment"][None], b["hand"][None], b["local"][None])
         else:
             value = (b["frame"][None], Global(b["target"][None], b["hand"][None], b["com"][None],
                                               np.array([b["gamma"]]), np.array([b["reached"]])))
-        self.known[msg.type, node] = (msg.tick, value)
-        (st.ups if msg.type == "joint_up" else st.downs)[node] = value
+        self.links.hear(link, msg.tick, value)
+        return link, value
 
-    def _lost(self, type_: str, node: int, tick: int) -> bool:
-        """Whether this receiver loses node ``node``'s ``type_`` message of ``tick`` (keyed draw;
-        never a link's first message)."""
-        p = self.settings.link_loss
-        if not p or (type_, node) not in self.known:
-            return False
-        lane = 2 * node + (type_ == "joint_down")
-        return rng.draw_uniform(np.uint64(self.settings.seed), self.agent, tick, _LINK_LOSS, lane) < p
+    def _on_wave(self, key: str, msg: Message) -> None:
+        """Lockstep: file the message under the ticks it serves, or wait for a lost one."""
+        if (heard := self._heard(key, msg)) is None:
+            return
+        link, value = heard
+        for tick in self._open(self.links.serves(msg.tick)):
+            st = self.ticks.setdefault(tick, _Tick())
+            if value is None:
+                # counted only where the receiver waits for the message: a two-hop copy that
+                # heals no one may come after its tick is done, so counting it would depend on timing
+                st.lost += self._needed(*link)
+            else:
+                self._file(st, link, value)
+                self._advance(tick)
+        if value is None:
+            self._loop.call_later(LOSS_WAIT_S, self._fall_back, msg.tick, link)
+
+    def _open(self, ticks: list[int]) -> list[int]:
+        return [t for t in ticks if t > self.done]
+
+    @staticmethod
+    def _file(st: _Tick, link: Link, value: Any) -> None:
+        (st.ups if link[0] == "joint_up" else st.downs)[link[1]] = value
 
     def _needed(self, type_: str, node: int) -> bool:
         """Whether this joint needs node ``node``'s ``type_`` message now: a one-hop one, or a
@@ -251,15 +262,14 @@ class JointActor(Actor):
         mine = {int(self.tree.parent[k]) for k in self.nodes}
         return any(self._dead_node(c) for c in self.tree.children(node) if c in mine)
 
-    def _fall_back(self, tick: int, type_: str, node: int) -> None:
-        """A lost message's wait is over: the last value from that node stands in for it."""
-        if tick <= self.done:
-            return
-        st = self.ticks.setdefault(tick, _Tick())
-        then, value = self.known[type_, node]
-        st.stale |= self._needed(type_, node) and tick - then > self.settings.max_age
-        (st.ups if type_ == "joint_up" else st.downs)[node] = value
-        self._advance(tick)
+    def _fall_back(self, sent: int, link: Link) -> None:
+        """A lost message's wait is over: the last value heard before it stands in for it."""
+        then, value = self.links.before(link, sent)
+        for tick in self._open(self.links.serves(sent)):
+            st = self.ticks.setdefault(tick, _Tick())
+            st.stale |= self._needed(*link) and sent - then > self.settings.max_age
+            self._file(st, link, value)
+            self._advance(tick)
 
     # ---- the waves ---------------------------------------------------------------------
     def _dead_node(self, k: int) -> bool:

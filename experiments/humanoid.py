@@ -123,8 +123,11 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
             raise UsageError(f"--kill names {kill.name}, not a joint of this body")
     with usage_errors():
         policy, faults = from_options(ns, list(topo), world.clock.max_ticks, ns.seed, world.clock, bridgeable(tree))
+    if ns.link_delay and ns.clock != "lockstep":
+        raise UsageError("--link-delay needs the lockstep clock (under realtime the newest message is used anyway)")
     joints = [JointSettings(world.tree, world.reach, *coeffs.of(a), clock=ns.clock, link_loss=ns.link_loss,
-                            seed=ns.seed, death_grace_s=world.clock.grace_s) for a in tree.agents]
+                            link_delay=ns.link_delay, seed=ns.seed, death_grace_s=world.clock.grace_s)
+              for a in tree.agents]
     actors = supervised([registry.actor(joint_name(a), s) for a, s in zip(tree.agents, joints, strict=True)],
                         policy, world.clock)
     with live_viewer(ns) as viewer:
@@ -177,7 +180,9 @@ def add_body_options(p: argparse.ArgumentParser, ticks: int) -> None:
     p.add_argument("--seed", type=int, default=1, help="seed of the chaos schedule and of the link losses")
     p.add_argument("--link-loss", type=probability, default=0.0, metavar="P",
                    help="each wave message lost on its link with probability P, at the receiver (keyed by the "
-                        "seed); a lost one is replaced by the last value heard (agents/joint_actor.py)")
+                        "seed); a lost one is replaced by the last value heard (agents/joint_links.py)")
+    p.add_argument("--link-delay", type=int, default=0, choices=range(0, 101), metavar="TICKS",
+                   help="each wave message serves the receiver TICKS cycles after it was sent (lockstep)")
     add_run_options(p)
 
 

@@ -118,12 +118,13 @@ def test_joints_killed_and_restarted_equal_the_kernel_braking_them_while_dead(tm
     assert s["late"] == 0 and s["dropped"] == {}
 
 
-def test_lossy_wave_links_lose_the_same_messages_twice_and_are_counted(tmp_path):
-    """--link-loss 0.1 under lockstep: the receivers fall back on the last values they heard,
-    so the run is deterministic: twice the same trajectory and the same count of losses."""
+def test_lossy_slow_wave_links_lose_the_same_messages_twice_and_are_counted(tmp_path):
+    """--link-loss 0.1 --link-delay 1 under lockstep: each message serves the tick after it
+    was sent, and the receivers fall back on the last values heard before a lost one, so the
+    run is deterministic: twice the same trajectory and the same count of losses."""
     ticks, runs = 100, []
     for k in range(2):
-        ns = reach_args(tmp_path / "rec", "--no-record", "--link-loss", "0.1", "--seed", "5")
+        ns = reach_args(tmp_path / "rec", "--no-record", "--link-loss", "0.1", "--link-delay", "1", "--seed", "5")
         result = run_body("humanoid", Coefficients.uniform(hrp2_tree().agents),
                           world_settings(ns, ticks, tmp_path / f"t{k}.npz", until_reached=False), ns)
         runs.append((result.summary, np.load(tmp_path / f"t{k}.npz")["q"]))
