@@ -109,7 +109,7 @@ def run_across(hosts, tmp_path: Path, ticks: int, cut_after_s: float | None = No
     cred, ca = tmp_path / "b.cred", recordings / run / "tls" / "ca.pem"
     assert cli.main(["credentials", "robot/1", "robot/2", "--run", run, "--recordings", str(recordings),
                      "--out", str(cred)]) == 0
-    # the whole run, however long a busy machine makes it (it once took 6 s just to start the far robots)
+    # the whole run, however long a busy machine makes it (a 6 s capture once held under 5 kB of it)
     sniffer = in_ns(b, sys.executable, "-c", SNIFF, veth_b, str(tmp_path / "wire.bin"), "200")
     settings = {spec.name: json.dumps(spec.params) for spec in swarm_specs(3, SEED, ticks)[2]}
     remote = [in_ns(b, sys.executable, "-m", "experiments.cli", "actor", "robot", "--id", str(i), "--run", run,

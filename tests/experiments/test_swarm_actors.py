@@ -195,8 +195,8 @@ def test_under_the_realtime_clock_the_launcher_restarts_a_killed_robot_and_it_re
     from bus.supervision import RestartPolicy
     from experiments.runner import Kill
 
-    # 1500 cycles of 15 ms: the restarted process has about 20 s to come back, which a busy
-    # machine needs (a Python start with zenoh and numpy took 6 s beside a full CI run)
+    # 1500 cycles of 15 ms: the restarted process has about 20 s to come back, room for a
+    # Python start with zenoh and numpy on a busy machine
     topology, world, robots = swarm_specs(3, 7, 1500, mode="realtime")
     robots = [swap(r, restart=RestartPolicy("on-crash")) for r in robots]
     result = run_experiment("swarm", topology, world, robots, record=False, progress=False,
