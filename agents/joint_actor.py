@@ -141,7 +141,7 @@ class JointActor(Actor):
         self.done = -1
         self.realtime = p.clock == "realtime"
         self.latest = _Tick()  # realtime: the newest up and down of every neighbour node
-        self.links = LinkFaults(self.agent, p.link_loss, p.link_delay, p.seed)
+        self.links = LinkFaults(self.agent, p.link_loss, p.link_delay, p.seed, keep=p.max_age + 2)
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
@@ -264,10 +264,11 @@ class JointActor(Actor):
 
     def _fall_back(self, sent: int, link: Link) -> None:
         """A lost message's wait is over: the last value heard before it stands in for it."""
-        then, value = self.links.before(link, sent)
+        found = self.links.before(link, sent)
+        then, value = found if found is not None else self.links.oldest(link)
         for tick in self._open(self.links.serves(sent)):
             st = self.ticks.setdefault(tick, _Tick())
-            st.stale |= self._needed(*link) and sent - then > self.settings.max_age
+            st.stale |= self._needed(*link) and (found is None or sent - then > self.settings.max_age)
             self._file(st, link, value)
             self._advance(tick)
 

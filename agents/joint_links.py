@@ -12,7 +12,9 @@ the run's seed, so the same seed loses and delays the same messages:
 - ``delay``: a message of tick t serves the receiver's tick t + D (the message of tick 0 also
   serves ticks 0 to D - 1, which have nothing older), as a link D ticks slow would.
 
-:class:`LinkFaults` keeps, per (type, node), the values heard by tick, a few ticks deep.
+:class:`LinkFaults` keeps, per (type, node), the values heard by tick, ``keep`` ticks deep:
+with a delay a receiver may hear a link's later messages before the wait for a lost one is
+over (it does not need them yet), and the value it then falls back on must still be there.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ class LinkFaults:
     loss: float = 0.0
     delay: int = 0
     seed: int = 0
+    keep: int = 16  # ticks of values kept per link (beyond the delay)
     heard: dict[Link, dict[int, Any]] = field(default_factory=dict)
 
     def serves(self, tick: int) -> list[int]:
@@ -53,11 +56,17 @@ class LinkFaults:
         """A message that came through; the oldest of a link's values are forgotten."""
         values = self.heard.setdefault(link, {})
         values[tick] = value
-        for old in [t for t in values if t < tick - self.delay - 2]:
+        for old in [t for t in values if t < tick - self.delay - self.keep]:
             del values[old]
 
-    def before(self, link: Link, tick: int) -> tuple[int, Any]:
-        """(its tick, the value): the last value of ``link`` heard before ``tick``."""
+    def before(self, link: Link, tick: int) -> tuple[int, Any] | None:
+        """(its tick, the value): the last value of ``link`` heard before ``tick``; None after
+        more losses in a row than the values kept (the caller then treats it as too old)."""
         values = self.heard[link]
-        then = max(t for t in values if t < tick)
-        return then, values[then]
+        earlier = [t for t in values if t < tick]
+        return (max(earlier), values[max(earlier)]) if earlier else None
+
+    def oldest(self, link: Link) -> tuple[int, Any]:
+        """(its tick, the value): the oldest value of ``link`` still kept."""
+        then = min(self.heard[link])
+        return then, self.heard[link][then]
