@@ -130,6 +130,8 @@ def intensity(text: str) -> str:
 
 def clock_settings(ns: argparse.Namespace, actors: list[str], max_ticks: int) -> ClockSettings:
     """The world's clock as the run options (``--clock``, ``--period-ms``) say."""
+    if ns.routers > 1 and ns.listen is not None:
+        raise UsageError("--routers above 1 runs a mesh on this machine's Unix sockets: drop --listen")
     grace = FAILOVER_GRACE_S if ns.routers > 1 else BUS_GRACE_S
     return ClockSettings(tuple(actors), ns.clock, ns.period_ms / 1e3, grace_s=grace, max_ticks=max_ticks)
 

@@ -110,6 +110,16 @@ def test_demo_with_a_scheduled_kill_finishes(tmp_path):
     ["landscape", "--arena", "miss_rate=low"],
     ["sweep", "--arena", "inner_wheel=1.5"],
     ["swarm", "--arena", "side_range=-0.1"],
+    ["swarm", "--arena", "ir_delay=0.5"],
+    ["swarm", "--restart", "sometimes"],
+    ["swarm", "--restart-intensity", "5"],
+    ["swarm", "--chaos", "kill=2"],
+    ["swarm", "--chaos", "explode=0.1"],
+    ["swarm", "--chaos", "kill=1e-3,every=50"],
+    ["swarm", "--chaos", "stop=1e-3,stop_ms=5000"],  # a lockstep stop longer than the deadline
+    ["swarm", "--routers", "2", "--listen", "tcp/127.0.0.1:7447"],
+    ["humanoid", "reach", "--link-loss", "1.5"],
+    ["humanoid", "reach", "--link-delay", "1", "--clock", "realtime"],
 ])
 def test_bad_swarm_arguments_give_one_line_and_exit_2(tmp_path, args):
     test_bad_arguments_give_one_line_and_exit_2(tmp_path, args)
