@@ -223,7 +223,7 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
         with Launcher(run, topology, recordings, record, listen, viewer=viewer, routers=routers) as launcher:
             for spec in (world, *actors):
                 launcher.spawn(spec)
-            launcher.wait_alive([world.name, *(a.name for a in actors)])
+            _wait_started(launcher, run, [world.name, *(a.name for a in actors)])
             exits: dict[str, str] = {}
             code = _supervise(launcher, list(kills), progress, experiment, exact, exits, lost)
             failure = _infrastructure_fault(launcher, code)
@@ -236,6 +236,22 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
         os.unlink(summary_path)
     return RunResult(run, summary, launcher.merged, launcher.events, time.monotonic() - started, exits,
                      summary["first_tick_at"] - started, routers_lost=lost)
+
+
+START_S, START_PER_PROCESS_S = 20.0, 1.0  # 22 joints on two busy cores took more than 20 s
+
+
+def _wait_started(launcher: Launcher, run: str, names: list[str]) -> None:
+    """Every process of the run alive, or RunFailed in one line naming a missing one (one that
+    has ended, if any: its log says why)."""
+    try:
+        launcher.wait_alive(names, START_S + START_PER_PROCESS_S * len(names))
+    except TimeoutError as err:
+        missing = [n for n in names if not launcher.alive.get(n)] or names
+        missing = next((n for n in missing if launcher.procs[n].poll() is not None), missing[0])
+        last = launcher.log_tail(missing, 1).strip()
+        raise RunFailed(f"run {run}: {str(err).splitlines()[0]}" + (f"; {missing}'s last log line: {last}" if last
+                                                                  else "")) from None
 
 
 class RunFailed(RuntimeError):

@@ -96,3 +96,19 @@ def test_a_run_fails_over_to_the_second_router_and_nobody_is_declared_dead(tmp_p
     assert list(result.routers_lost) == [0] and result.routers_lost[0] >= 500
     assert any("router 0 ended" in line for line in result.footer())
     assert s["longest_tick_s"] < 2 * world.settings.clock.deadline_s + 1
+
+
+def test_an_actor_that_never_comes_alive_fails_the_run_in_one_line(tmp_path, monkeypatch):
+    """A process that dies at start (here: no such module) is named with its last log line,
+    after the start timeout (shortened here), not as a traceback."""
+    import experiments.runner as runner
+    from bus.launcher import ActorSpec
+
+    monkeypatch.setattr(runner, "START_S", 4.0)
+    plan = three_robots()
+    robots = [plan.robots[0], ActorSpec("robot/1", "nosuchmodule"), plan.robots[2]]
+    with pytest.raises(RunFailed) as err:
+        run_experiment("swarm", plan.topology, plan.world, robots, recordings=tmp_path, progress=False, record=False)
+    text = str(err.value)
+    assert "\n" not in text and "robot/1's last log line" in text and "nosuchmodule" in text
+    assert [p for p in tmp_path.iterdir() if p.is_dir()] == []  # no run folder left
