@@ -53,7 +53,10 @@ class LinkFaults:
         return rng.draw_uniform(np.uint64(self.seed), self.agent, tick, _LINK_LOSS, lane) < self.loss
 
     def hear(self, link: Link, tick: int, value: Any) -> None:
-        """A message that came through; the oldest of a link's values are forgotten."""
+        """A message that came through; the oldest of a link's values are forgotten. Without
+        losses nothing is kept: only a fall-back reads the values (the hot path stays bare)."""
+        if not self.loss:
+            return
         values = self.heard.setdefault(link, {})
         values[tick] = value
         for old in [t for t in values if t < tick - self.delay - self.keep]:

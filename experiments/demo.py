@@ -7,7 +7,7 @@ import argparse
 from experiments import registry
 from experiments.args import UsageError, add_run_options, clock_settings, positive_float, positive_int, usage_errors
 from experiments.faults import from_options, supervised
-from experiments.runner import run_experiment
+from experiments.runner import ROUTER, run_experiment
 from experiments.viewer import live_viewer
 from world.demo import DemoWorldSettings
 
@@ -20,7 +20,7 @@ def topology(n_actors: int) -> dict[str, list[str]]:
 def run(ns: argparse.Namespace) -> int:
     topo = topology(ns.actors)
     for kill in ns.kill:
-        if kill.name not in topo and kill.name != "router":
+        if kill.name not in topo and kill.name != ROUTER:
             raise UsageError(f"--kill names {kill.name}, not an actor of this run")
     clock = clock_settings(ns, list(topo), ns.ticks)
     with usage_errors():

@@ -214,8 +214,9 @@ def fault_lines(faults: FaultPlan, summary: dict, events: list) -> list[str]:
     if not fired and not restarted:
         return []
     gave_up = sum(t < summary["ticks"] for t, _ in faults.stayed_dead) + sum(e.kind == "gave up" for e in events)
+    left_dead = gave_up if restarted else len(kills)  # no restart at all: the policy is never (or R = 0)
     lines = ["  fault  count  restarted  left dead",
-             f"  kill   {len(kills):5d}  {restarted:9d}  {gave_up if restarted else len(kills):9d}"]
+             f"  kill   {len(kills):5d}  {restarted:9d}  {left_dead:9d}"]
     if stops:
         lines.append(f"  stop   {stops:5d}          -          -")
     if routers:

@@ -32,7 +32,7 @@ from experiments.args import (
 )
 from experiments.evolve import failed_mask
 from experiments.faults import fault_events, fault_lines, from_options, supervised
-from experiments.runner import RunResult, run_experiment
+from experiments.runner import ROUTER, RunResult, run_experiment
 from experiments.viewer import live_viewer
 from world.humanoid_actor import BodyWorldSettings
 from world.reach import TargetPath
@@ -119,7 +119,7 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
     tree = make_tree(world.tree)
     topo = topology(tree)
     for kill in ns.kill:
-        if kill.name not in topo and kill.name != "router":
+        if kill.name not in topo and kill.name != ROUTER:
             raise UsageError(f"--kill names {kill.name}, not a joint of this body")
     with usage_errors():
         policy, faults = from_options(ns, list(topo), world.clock.max_ticks, ns.seed, world.clock, bridgeable(tree))

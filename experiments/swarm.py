@@ -31,7 +31,7 @@ from experiments.args import (
     usage_errors,
 )
 from experiments.faults import FaultPlan, fault_events, fault_lines, from_options, supervised
-from experiments.runner import Spawn, run_experiment
+from experiments.runner import ROUTER, Spawn, run_experiment
 from experiments.viewer import live_viewer
 from world.arena import ArenaParams
 from world.swarm import DEAD_MODES, SwarmSettings
@@ -87,7 +87,7 @@ def run(ns: argparse.Namespace) -> int:
     plan = swarm_run(SwarmWorldSettings(clock, slots, ns.seed, settings_from(ns), ns.until_converged,
                                         str(ns.trace or "")))
     for kill in ns.kill:
-        if kill.name not in plan.topology and kill.name != "router":
+        if kill.name not in plan.topology and kill.name != ROUTER:
             raise UsageError(f"--kill names {kill.name}, not a robot of this run")
     with usage_errors():
         policy, faults = from_options(ns, names, ns.ticks, ns.seed, clock)

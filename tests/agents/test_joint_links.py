@@ -26,7 +26,7 @@ def test_losses_are_keyed_never_the_first_message_and_about_their_rate():
 def test_the_fallback_is_the_last_value_before_the_lost_one_even_after_later_ones_came():
     """With a delay a receiver may hear ticks 7 and 8 before its wait for a lost tick 6 is
     over; three losses in a row (4, 5, 6) must still find tick 3, never a later value."""
-    links = LinkFaults(agent=1, delay=1, keep=4)
+    links = LinkFaults(agent=1, loss=0.1, delay=1, keep=4)
     for t in (0, 1, 2, 3, 7, 8):
         links.hear(LINK, t, f"v{t}")
     assert links.before(LINK, 6) == (3, "v3") and links.before(LINK, 8) == (7, "v7")
