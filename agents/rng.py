@@ -94,6 +94,18 @@ def _bits_flat(seed, agent, tick, purpose, lane):
     return out
 
 
+def lanes(x, dtype, shape: tuple[int, ...]) -> np.ndarray:
+    """A fresh C-contiguous array of ``shape`` holding ``x`` broadcast to it: the key arrays
+    (seed, id, tick) that the compiled cores take, always of one array type. At a batch of
+    one, ``np.array(np.broadcast_to(...))`` cost 4-5 us an array here, these paths 0.5-2.5."""
+    a = np.asarray(x, dtype)
+    if a.shape == shape:
+        return a.copy()
+    if a.size == 1:
+        return np.full(shape, a.ravel()[0], dtype)
+    return np.array(np.broadcast_to(a, shape))
+
+
 def bits(seed, agent, tick, purpose, lane=0) -> np.ndarray:
     """64 random bits per broadcast element of (seed, agent, tick, purpose, lane)."""
     args = [np.asarray(seed, dtype=np.uint64),  # int(): numpy is slow on IntEnums

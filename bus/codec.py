@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 import math
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
@@ -74,6 +74,12 @@ class Schema:
     type: str
     fields: Mapping[str, Field] = field(default_factory=dict)
     same_length: tuple[str, ...] = ()
+    # name -> (its specialised check, required): built once, not part of the schema's identity
+    checks: dict[str, tuple[Callable[[Any], Any], bool]] = field(init=False, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        checks = {name: (_checker(spec), spec.required) for name, spec in self.fields.items()}
+        object.__setattr__(self, "checks", checks)
 
 
 @dataclass(frozen=True)
@@ -119,99 +125,133 @@ def encode(run: str, tick: int, type_: str, **body: Any) -> bytes:
     return msgpack.packb(msg, use_bin_type=True)
 
 
-def _check_int(value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise DecodeError("wrong type", "expected int")
-    if not _INT64[0] <= value <= _INT64[1]:
-        raise DecodeError("out of range")
-    return value
+def _checker(spec: Field) -> Callable[[Any], Any]:
+    """The check of one field, specialised once at registration: an interpreter that looked
+    the field's kind, bounds and dtype up again for every value cost a robot's world 44 us a
+    message here (the same checks, specialised: see docs/decisions.md)."""
+    if spec.kind == "int":
+        return _int_checker(spec)
+    if spec.kind == "float":
+        return _check_float
+    if spec.kind == "bool":
+        return _check_bool
+    if spec.kind == "str":
+        return _str_checker(spec.max_len)
+    return _array_checker(spec)
+
+
+def _int_checker(spec: Field) -> Callable[[Any], int]:
+    lo = _INT64[0] if spec.lo is None else max(spec.lo, _INT64[0])
+    hi = _INT64[1] if spec.hi is None else min(spec.hi, _INT64[1])
+
+    def check(value: Any) -> int:
+        if type(value) is not int:  # msgpack gives plain ints; a bool is not one
+            raise DecodeError("wrong type", "expected int")
+        if not lo <= value <= hi:
+            raise DecodeError("out of range")
+        return value
+    return check
+
+
+_check_tick = _int_checker(Field("int"))
 
 
 def _check_float(value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    if type(value) is not float and type(value) is not int:
         raise DecodeError("wrong type", "expected number")
     if not math.isfinite(value):
         raise DecodeError("not finite")
     return float(value)
 
 
-def _check_shape(shape: Any, spec: Field) -> tuple[int, ...]:
-    if not isinstance(shape, list) or len(shape) != len(spec.shape):
-        raise DecodeError("wrong shape")
-    dims = tuple(_check_int(d) for d in shape)
-    for got, want in zip(dims, spec.shape, strict=True):
-        if got < 0 or (want >= 0 and got != want) or (want < 0 and got > spec.max_len):
-            raise DecodeError("wrong shape")
-    return dims
+def _check_bool(value: Any) -> bool:
+    if type(value) is not bool:
+        raise DecodeError("wrong type", "expected bool")
+    return value
 
 
-def _check_array(value: Any, spec: Field) -> np.ndarray:
-    if not isinstance(value, list) or len(value) != 3:
-        raise DecodeError("wrong type", "expected [dtype, shape, bytes]")
-    dtype, shape, data = value
-    if dtype != spec.dtype or dtype not in ARRAY_DTYPES:
-        raise DecodeError("wrong dtype")
-    dims = _check_shape(shape, spec)
-    if not isinstance(data, bytes) or len(data) != math.prod(dims) * np.dtype(dtype).itemsize:
-        raise DecodeError("wrong size")
-    arr = np.frombuffer(data, dtype=dtype).reshape(dims)
-    finite, bounded = arr.dtype.kind == "f", arr.size and (spec.lo is not None or spec.hi is not None)
-    if not (finite or bounded):
+def _str_checker(max_len: int) -> Callable[[Any], str]:
+    def check(value: Any) -> str:
+        if type(value) is not str or len(value) > max_len:
+            raise DecodeError("wrong type", "expected short str")
+        return value
+    return check
+
+
+def _array_checker(spec: Field) -> Callable[[Any], np.ndarray]:
+    if spec.dtype not in ARRAY_DTYPES:
+        raise ValueError(f"array dtype {spec.dtype!r}: expected one of {', '.join(sorted(ARRAY_DTYPES))}")
+    dtype, shape_of = np.dtype(spec.dtype), _shape_checker(spec)
+    finite, bounded = dtype.kind == "f", spec.lo is not None or spec.hi is not None
+    lo = -math.inf if spec.lo is None else spec.lo
+    hi = math.inf if spec.hi is None else spec.hi
+
+    def check(value: Any) -> np.ndarray:
+        if type(value) is not list or len(value) != 3:
+            raise DecodeError("wrong type", "expected [dtype, shape, bytes]")
+        name, shape, data = value
+        if name != spec.dtype:
+            raise DecodeError("wrong dtype")
+        dims, size = shape_of(shape)
+        if type(data) is not bytes or len(data) != size * dtype.itemsize:
+            raise DecodeError("wrong size")
+        arr = np.frombuffer(data, dtype).reshape(dims)
+        if not size or not (finite or bounded):
+            return arr
+        small = arr.ravel().tolist() if size <= SMALL else None  # a Python scan beats numpy's reductions here
+        if finite and not (all(map(math.isfinite, small)) if small is not None else np.isfinite(arr).all()):
+            raise DecodeError("not finite")
+        if bounded:
+            low, high = (min(small), max(small)) if small is not None else (arr.min(), arr.max())
+            if low < lo or high > hi:
+                raise DecodeError("out of range")
         return arr
-    small = arr.ravel().tolist() if arr.size <= SMALL else None  # a Python scan beats numpy's reductions here
-    if finite and not (all(map(math.isfinite, small)) if small is not None else np.isfinite(arr).all()):
-        raise DecodeError("not finite")
-    if bounded:
-        _check_range(*((min(small), max(small)) if small is not None else (arr.min(), arr.max())), spec)
-    return arr
+    return check
+
+
+def _shape_checker(spec: Field) -> Callable[[Any], tuple[tuple[int, ...], int]]:
+    """(dims, element count) of an array's shape, checked against ``spec.shape``."""
+    want, max_len = spec.shape, spec.max_len
+
+    def check(shape: Any) -> tuple[tuple[int, ...], int]:
+        if type(shape) is not list or len(shape) != len(want):
+            raise DecodeError("wrong shape")
+        for got in shape:  # every dimension's type first, then its length (the reasons' order)
+            if type(got) is not int:
+                raise DecodeError("wrong type", "expected int")
+            if not _INT64[0] <= got <= _INT64[1]:
+                raise DecodeError("out of range")
+        size = 1
+        for got, w in zip(shape, want, strict=True):
+            if got < 0 or (w >= 0 and got != w) or (w < 0 and got > max_len):
+                raise DecodeError("wrong shape")
+            size *= got
+        return tuple(shape), size
+    return check
 
 
 SMALL = 64  # arrays up to this many elements are checked in Python (measured here: faster up to about 64)
 
 
-def _check_bounds(value: int, spec: Field) -> None:
-    if spec.lo is not None or spec.hi is not None:
-        _check_range(value, value, spec)
-
-
-def _check_range(low, high, spec: Field) -> None:
-    if (spec.lo is not None and low < spec.lo) or (spec.hi is not None and high > spec.hi):
-        raise DecodeError("out of range")
-
-
-def _check_value(value: Any, spec: Field) -> Any:
-    if spec.kind == "int":
-        checked = _check_int(value)
-        _check_bounds(checked, spec)
-        return checked
-    if spec.kind == "float":
-        return _check_float(value)
-    if spec.kind == "bool":
-        if not isinstance(value, bool):
-            raise DecodeError("wrong type", "expected bool")
-        return value
-    if spec.kind == "str":
-        if not isinstance(value, str) or len(value) > spec.max_len:
-            raise DecodeError("wrong type", "expected short str")
-        return value
-    return _check_array(value, spec)
-
-
 def _check_body(body: Any, schema: Schema) -> dict[str, Any]:
-    if not isinstance(body, dict) or not all(isinstance(k, str) for k in body):
-        raise DecodeError("bad envelope", "body is not a map")
-    unknown = set(body) - set(schema.fields)
-    if unknown:
-        raise DecodeError("unknown field", sorted(unknown)[0])
+    if type(body) is not dict or not body.keys() <= schema.checks.keys():
+        _refuse_keys(body, schema)
     out: dict[str, Any] = {}
-    for name, spec in schema.fields.items():
+    for name, (check, required) in schema.checks.items():
         if name in body:
-            out[name] = _check_value(body[name], spec)
-        elif spec.required:
+            out[name] = check(body[name])
+        elif required:
             raise DecodeError("missing field", name)
-    if len({len(out[name]) for name in schema.same_length if name in out}) > 1:
+    if schema.same_length and len({len(out[name]) for name in schema.same_length if name in out}) > 1:
         raise DecodeError("wrong shape", "columns of unequal length")
     return out
+
+
+def _refuse_keys(body: Any, schema: Schema) -> None:
+    """The reason a body that is not a map of the schema's fields is refused."""
+    if not isinstance(body, dict) or not all(isinstance(k, str) for k in body):
+        raise DecodeError("bad envelope", "body is not a map")
+    raise DecodeError("unknown field", sorted(set(body) - set(schema.fields))[0])
 
 
 def _unpack(payload: bytes, max_bytes: int) -> dict[str, Any]:
@@ -221,7 +261,7 @@ def _unpack(payload: bytes, max_bytes: int) -> dict[str, Any]:
         msg = msgpack.unpackb(payload, raw=False, strict_map_key=False)
     except Exception as exc:  # msgpack raises many types on garbage; all mean the same here
         raise DecodeError("not msgpack", type(exc).__name__) from None
-    if not isinstance(msg, dict) or set(msg) != _ENVELOPE:
+    if type(msg) is not dict or msg.keys() != _ENVELOPE:
         raise DecodeError("bad envelope")
     return msg
 
@@ -233,7 +273,7 @@ def decode(payload: bytes, run: str, max_bytes: int = MAX_BYTES) -> Message:
         raise DecodeError("wrong version")
     if msg["run"] != run:
         raise DecodeError("wrong run")
-    tick = _check_int(msg["tick"])
+    tick = _check_tick(msg["tick"])
     schema = SCHEMAS.get(msg["type"]) if isinstance(msg["type"], str) else None
     if schema is None:
         raise DecodeError("unknown type")

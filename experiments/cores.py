@@ -28,14 +28,14 @@ from agents import robot_rule as rule
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
 from experiments.humanoid_kernel import Humanoid, rollout
 from world import arena_core
-from world.arena import make_arena
+from world.arena import make_arena, map_shape, mark_explored
 from world.swarm import SwarmSettings, first_observation, initial_state, world_tick
 
 SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 # The cores that the actors' and kernels' Python code calls (the others are compiled into these).
 ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
-                arena_core.links_core, arena_core.deliver_core, joint_core.body_cycle_rows, joint_core.gamma_one,
-                body_core.measure_rows, body_core.kinetic_rows)
+                arena_core.links_core, arena_core.deliver_core, arena_core.explored_core, joint_core.body_cycle_rows,
+                joint_core.gamma_one, body_core.measure_rows, body_core.kinetic_rows)
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,6 +74,7 @@ def _swarm(runs: int, robots: int) -> None:
     brain = new_brains(RobotParams(), seeds[:, None], np.broadcast_to(np.arange(robots), (runs, robots)))
     _, action, outbox, _ = robot_step(RobotParams(), brain, obs.state, obs.forward, obs.inbox, 0)
     world_tick(st.arena, arena, world, action, outbox, seeds, 0)
+    mark_explored(st.arena, np.zeros(map_shape(st.arena), bool), world.pos[0], world.solid[0])
     one = new_brains(RobotParams(), 0, np.array([0]))
     robot_step(RobotParams(), one, np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0)
 

@@ -44,7 +44,7 @@ import numpy as np
 
 from agents import rng
 from agents.tables import Action
-from world.arena_core import Geometry, links_core, move_core, sense_core
+from world.arena_core import Geometry, explored_core, links_core, move_core, sense_core
 
 
 @dataclass(frozen=True)
@@ -254,8 +254,7 @@ def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarra
     ``present (B, N)``: the slots to sense (default all); the others read "no obstacle".
     """
     reach = max(params.sense_range, params.side_range)
-    keys = (np.array(np.broadcast_to(np.asarray(x, t), solid.shape)) for x, t in  # fresh arrays: one array type
-            ((seed, np.uint64), (ids, np.int64), (tick, np.int64)))
+    keys = (rng.lanes(x, t, solid.shape) for x, t in ((seed, np.uint64), (ids, np.int64), (tick, np.int64)))
     present = np.ones(solid.shape, bool) if present is None else present
     return sense_core(geometry(params), ray_caps(params), _COS_BEARINGS, _SIN_BEARINGS, arena.centers, arena.radii,
                       (arena.radii + params.robot_radius + reach) ** 2, pos, heading, solid, present, *keys)
@@ -287,10 +286,4 @@ def map_shape(params: ArenaParams) -> tuple[int, int]:
 
 def mark_explored(params: ArenaParams, explored: np.ndarray, pos: np.ndarray, present: np.ndarray) -> np.ndarray:
     """A copy of the ``(rows, cols)`` boolean map with the cells under present robots set."""
-    rows, cols = explored.shape
-    p = pos[present]
-    col = np.clip((p[:, 0] / params.map_cell).astype(int), 0, cols - 1)
-    row = np.clip((p[:, 1] / params.map_cell).astype(int), 0, rows - 1)
-    out = explored.copy()
-    out[row, col] = True
-    return out
+    return explored_core(explored, pos, present, float(params.map_cell))

@@ -261,3 +261,17 @@ def deliver_core(kind, src, dst, fitness, chrom, b, receiver, sender, seed, tick
             box[4][run, r, slot] = chrom[run, s]
             count[run, r] += 1
     return box
+
+
+@njit(cache=True)
+def explored_core(explored, pos, present, cell: float):
+    """A copy of the ``(rows, cols)`` map with the cell under each present robot of
+    ``pos (N, 2)`` set (:func:`world.arena.mark_explored`; cells clipped to the map)."""
+    out = explored.copy()
+    rows, cols = out.shape
+    for i in range(len(pos)):
+        if present[i]:
+            col = min(max(int(pos[i, 0] / cell), 0), cols - 1)
+            row = min(max(int(pos[i, 1] / cell), 0), rows - 1)
+            out[row, col] = True
+    return out

@@ -99,7 +99,7 @@ class ClockedWorld(Actor):
         self.answers = 0
         self.actions: dict[str, Message] = {}
         self._pending: set[str] = set()
-        self._all_in = asyncio.Event()
+        self._all_in: asyncio.Future | None = None  # the lockstep tick's wait: True when all answered
         self._task: asyncio.Task | None = None
         self.started_at = 0.0
         self.wall_s = 0.0
@@ -213,9 +213,9 @@ class ClockedWorld(Actor):
     # ---- the clock ------------------------------------------------------------------------
     def _answered(self, name: str) -> None:
         self._pending.discard(name)
-        if not self._pending:
+        if not self._pending and self._all_in is not None and not self._all_in.done():
             self._last_in = name
-            self._all_in.set()
+            self._all_in.set_result(True)
 
     async def _wait_for_expected(self) -> None:
         end = time.monotonic() + START_TIMEOUT_S
@@ -233,20 +233,30 @@ class ClockedWorld(Actor):
 
     async def _lockstep_tick(self) -> None:
         self.actions = {}
-        self._all_in.clear()
         self._pending = set(self.live - self.unresponsive)
+        self._all_in = self._loop.create_future()
         self._publish_sense()
         if self._pending:
             began = time.monotonic()
-            try:
-                await asyncio.wait_for(self._all_in.wait(), self.deadline_s)
-            except TimeoutError:
+            if await self._answers_or_deadline():
+                self._note_slow(time.monotonic() - began, f"the last answer was {self._last_in}'s")
+            else:
                 self.late += len(self._pending)
                 self.unresponsive |= self._pending
                 self._note_slow(time.monotonic() - began, f"gave up on {', '.join(sorted(self._pending))}")
-            else:
-                self._note_slow(time.monotonic() - began, f"the last answer was {self._last_in}'s")
+        self._all_in = None
         self.step(self.tick, self.actions)
+
+    async def _answers_or_deadline(self) -> bool:
+        """True once every pending actor has answered, False after ``deadline_s``. A future and
+        a timer: ``asyncio.wait_for`` on an event made a task a tick (50 us of the world's CPU
+        per tick in situ, under py-spy)."""
+        all_in = self._all_in
+        timer = self._loop.call_later(self.deadline_s, lambda: all_in.done() or all_in.set_result(False))
+        try:
+            return await all_in
+        finally:
+            timer.cancel()
 
     def _note_slow(self, waited_s: float, why: str) -> None:
         """A tick that waited long (a stopped actor, messages lost in a failover) goes into the

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
+from agents import rng
 from agents.robot_rule import Messages, RobotParams
 from agents.tables import STOPPED
 from world.arena import Arena, ArenaParams, Links, ir_links, move, place_robots, sense
@@ -89,8 +90,7 @@ def deliver(outbox: Messages, links: Links, loss: float = 0.0, seeds=0, tick=0) 
     operation on the inbox costs in proportion to its size.
     """
     runs = outbox.kind.shape[0]
-    seed, at = (np.ascontiguousarray(np.broadcast_to(np.asarray(x, t).reshape(-1), (runs,)))
-                for x, t in ((seeds, np.uint64), (tick, np.int64)))
+    seed, at = (rng.lanes(np.asarray(x, t).reshape(-1), t, (runs,)) for x, t in ((seeds, np.uint64), (tick, np.int64)))
     return Messages(*deliver_core(outbox.kind, outbox.src, outbox.dst, outbox.fitness, outbox.chrom, links.b,
                                   links.receiver, links.sender, seed, at, float(loss)))
 

@@ -43,6 +43,10 @@ from world.swarm import (
 )
 from world.swarm_record import SwarmRecording
 
+NONE = Kind.NONE.value
+EMPTY_INBOX = {"in_kind": np.zeros(0, np.int64), "in_src": np.zeros(0, np.int64), "in_dst": np.zeros(0, np.int64),
+               "in_fitness": np.zeros(0), "in_chrom": np.zeros((0, N_WORDS), np.int64)}
+
 
 @dataclass(frozen=True)
 class SwarmWorldSettings:
@@ -76,6 +80,7 @@ class SwarmWorld(ClockedWorld):
         self.state = initial_state(self.arena_params, self.arena, [self.seed], self.n_slots, present)
         self.obs = first_observation(self.arena_params, self.arena, self.state, [self.seed])
         self.chrom = np.full((self.n_slots, N_WORDS), -1, dtype=np.int64)
+        self.optimal = np.zeros(self.n_slots, dtype=bool)
         self.fitness = np.zeros(self.n_slots)
         self.counts = np.zeros((self.n_slots, 2), dtype=np.int64)  # crossovers, mutations
         self.past = np.zeros((self.n_slots, 2), dtype=np.int64)  # those of the slot's earlier lives
@@ -110,6 +115,7 @@ class SwarmWorld(ClockedWorld):
         if i >= self.n_slots or not self.state.talking[0, i]:
             return
         self.chrom[i] = msg.body["chrom"]
+        self.optimal[i] = is_optimal(self.chrom[i])  # here, not every tick: chromosomes change seldom
         self.fitness[i] = msg.body["fitness"]
         self.counts[i] = msg.body["crossovers"], msg.body["mutations"]
         if msg.tick == self.tick:
@@ -145,15 +151,20 @@ class SwarmWorld(ClockedWorld):
     def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
         out = {}
         inbox, obs = self.obs.inbox, self.obs
+        state, forward, heard = obs.state[0].tolist(), obs.forward[0].tolist(), (inbox.kind[0] != NONE).any(-1)
         for name in names:
             i = self.slot(name)
-            got = np.flatnonzero(inbox.kind[0, i] != Kind.NONE.value)
-            out[name] = ("robot_sense", {
-                "state": int(obs.state[0, i]), "forward": float(obs.forward[0, i]),
-                "in_kind": inbox.kind[0, i, got], "in_src": inbox.src[0, i, got], "in_dst": inbox.dst[0, i, got],
-                "in_fitness": inbox.fitness[0, i, got], "in_chrom": inbox.chrom[0, i, got]})
+            columns = self._inbox_of(inbox, i) if heard[i] else EMPTY_INBOX  # most robots hear nothing
+            out[name] = ("robot_sense", {"state": state[i], "forward": forward[i], **columns})
         self.event[:] = 0
         return out
+
+    @staticmethod
+    def _inbox_of(inbox: Messages, i: int) -> dict[str, np.ndarray]:
+        """Robot ``i``'s delivered IR messages as the sensing message's columns."""
+        got = np.flatnonzero(inbox.kind[0, i] != NONE)
+        return {"in_kind": inbox.kind[0, i, got], "in_src": inbox.src[0, i, got], "in_dst": inbox.dst[0, i, got],
+                "in_fitness": inbox.fitness[0, i, got], "in_chrom": inbox.chrom[0, i, got]}
 
     def _actions(self, actions: dict[str, Message]) -> tuple[np.ndarray, Messages]:
         action = np.full((1, self.n_slots), STOPPED)
@@ -183,7 +194,7 @@ class SwarmWorld(ClockedWorld):
         self._join(tick)
         live = self.state.talking[0]
         self.explored = mark_explored(self.arena_params, self.explored, self.state.pos[0], self.state.solid[0])
-        optimal = is_optimal(self.chrom) & live
+        optimal = self.optimal & live
         if self.converged_at is None and converged(optimal[None], live[None])[0]:
             self.converged_at = tick + 1
             self.record.event(tick, f"converged: every live robot carries an optimum after {tick + 1} cycles")

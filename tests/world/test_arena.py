@@ -176,3 +176,20 @@ def test_a_pivot_turn_advances_at_half_speed_and_turns_at_half_the_spin_rate():
                                     np.zeros((1, 1), bool))
     assert fwd[0, 0] == pytest.approx(P.step / 2) and new_pos[0, 0, 0] == pytest.approx(2.0 + P.step / 2)
     assert new_head[0, 0] == pytest.approx(P.turn_step / 2) == pytest.approx(pivot.turn_step)
+
+
+def test_the_explored_map_marks_the_cell_under_each_present_robot_clipped_to_the_map():
+    params = A.ArenaParams()
+    rows, cols = A.map_shape(params)
+    pos = np.array([[0.0, 0.0], [params.width, params.height], [-0.3, 1.0], [1.234, 2.345], [2.0, 9.0]])
+    present = np.array([True, True, True, True, False])
+    before = np.zeros((rows, cols), bool)
+    before[0, cols - 1] = True
+    marked = A.mark_explored(params, before, pos, present)
+    expected = before.copy()
+    for (x, y), here in zip(pos, present, strict=True):
+        if here:
+            cell = params.map_cell
+            expected[np.clip(int(y / cell), 0, rows - 1), np.clip(int(x / cell), 0, cols - 1)] = True
+    np.testing.assert_array_equal(marked, expected)
+    assert marked.sum() == 5 and not before[0, 0]  # four robots, one cell already set; the input is kept
