@@ -178,7 +178,7 @@ def _supervise(launcher: Launcher, schedule: list[Item], show: bool, label: str,
                 resumed.add(launcher.tick)
                 _resume_when_dead(launcher, [k.name for k in due if isinstance(k, Kill) and _held_for(k)])
             bar.update(task, completed=launcher.tick, total=launcher.max_ticks or None)
-            time.sleep(0.002 if exact else 0.02)
+            time.sleep(0.002 if exact and (todo or conts) else 0.02)  # fast only while an exact fault is to come
         bar.update(task, completed=launcher.tick)
     return launcher.wait_exit("world")
 
