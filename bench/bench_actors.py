@@ -6,7 +6,9 @@ Measured in one run, on this machine:
   plain zenoh-python process spends per message it receives and answers through the run's
   router (no codec, no asyncio), and ``bare_rtt_us``, the round trip seen by its partner;
 - a lockstep swarm of 4 robots (``--ticks`` timed after ``--warm``): ``cpu_ms_per_tick_robot``
-  (mean over the robots), ``_world`` and ``_router``, and each against its bound
+  (mean over the robots), ``_world`` and ``_router``, the world's and robot 0's split by thread
+  (``cpu_ms_per_tick_world_main``: its event loop, ``_zenoh``: zenoh's runtime, ``_callbacks``:
+  zenoh-python's callback threads; the same for ``robot``), and each against its bound
   (``*_to_bare``: a robot receives and answers one message a tick, the world 4, plus 0.1 ms of
   physics in the issue's target); ``realtime_factor_4``;
 - ``--bound``: the same swarm with ``bound_robot.BoundRobot`` robots (rule and strict codec
@@ -53,8 +55,7 @@ BOUND_ROBOT = str(Path(__file__).with_name("bound_robot.py"))
 
 def cpu_s(pid: int) -> float:
     """utime + stime of process ``pid`` (all its threads), seconds."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+    return cpu_s_of(Path(f"/proc/{pid}/stat"))
 
 
 def bare_pong(endpoint: str, password: str, run: str, rounds: int) -> None:
@@ -99,6 +100,31 @@ def sample(launcher: Launcher, names: list[str]) -> dict[str, float]:
     return {name: cpu_s(launcher.pid(name)) for name in names}
 
 
+def thread_kind(pid: int, tid: str) -> str:
+    """``main`` (the event loop), ``callbacks`` (zenoh-python's Python threads that run the
+    subscriber callbacks) or ``zenoh`` (its runtime's threads)."""
+    if tid == str(pid):
+        return "main"
+    return "callbacks" if Path(f"/proc/{pid}/task/{tid}/comm").read_text().startswith("python") else "zenoh"
+
+
+def threads_s(pid: int) -> dict[str, float]:
+    """utime + stime of process ``pid`` per :func:`thread_kind`, seconds."""
+    out: dict[str, float] = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            kind, spent = thread_kind(pid, task.name), cpu_s_of(task / "stat")
+        except OSError:  # a thread that ended meanwhile
+            continue
+        out[kind] = out.get(kind, 0.0) + spent
+    return out
+
+
+def cpu_s_of(stat: Path) -> float:
+    fields = stat.read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
 def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False) -> dict:
     """One lockstep run of 4 robots: CPU per tick per process kind over the timed window;
     ``bound``: with ``bound_robot.BoundRobot`` instead of the robots."""
@@ -116,16 +142,21 @@ def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False) -> di
             launcher.wait_alive(["world", *names])
             procs = ["world", "router", *names]
             launcher.wait_for(lambda: launcher.tick >= warm, 120, 0.001)
+            split = ("world", names[0])
             t0, c0, w0 = launcher.tick, sample(launcher, procs), time.perf_counter()
+            s0 = {n: threads_s(launcher.pid(n)) for n in split}
             launcher.wait_for(lambda: launcher.tick >= warm + ticks, 300, 0.001)
             t1, c1, w1 = launcher.tick, sample(launcher, procs), time.perf_counter()
+            s1 = {n: threads_s(launcher.pid(n)) for n in split}
             launcher.wait_exit("world", 120)
     finally:
         os.environ.pop(stages.ENV, None)
     per_tick = {n: (c1[n] - c0[n]) / (t1 - t0) * 1e3 for n in procs}
+    threads = {f"cpu_ms_per_tick_{n.split('/')[0]}_{kind}": (s1[n][kind] - s0[n].get(kind, 0.0)) / (t1 - t0) * 1e3
+               for n in split for kind in ("main", "zenoh", "callbacks") if kind in s1[n]}
     return {"cpu_ms_per_tick_robot": statistics.mean(per_tick[n] for n in names),
             "cpu_ms_per_tick_world": per_tick["world"], "cpu_ms_per_tick_router": per_tick["router"],
-            "realtime_factor_4": (t1 - t0) * CYCLE_S / (w1 - w0)}
+            "realtime_factor_4": (t1 - t0) * CYCLE_S / (w1 - w0), **threads}
 
 
 def echo_world(ticks: int, warm: int) -> dict:
