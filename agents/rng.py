@@ -111,7 +111,7 @@ def bits(seed, agent, tick, purpose, lane=0) -> np.ndarray:
     args = [np.asarray(seed, dtype=np.uint64),  # int(): numpy is slow on IntEnums
             *(np.asarray(x).astype(np.int64) for x in (agent, tick, int(purpose), lane))]
     shape = np.broadcast_shapes(*(a.shape for a in args))
-    return _bits_flat(*(np.ascontiguousarray(np.broadcast_to(a, shape)).ravel() for a in args)).reshape(shape)
+    return _bits_flat(*(lanes(a, a.dtype, shape).ravel() for a in args)).reshape(shape)
 
 
 def uniform(seed, agent, tick, purpose, lane=0) -> np.ndarray:

@@ -126,7 +126,7 @@ def new_brains(params: RobotParams, seed, ids: np.ndarray, born=0) -> Brain:
     """Fresh brains for robots ``ids`` of the run(s) ``seed`` (broadcast to ``ids``), started at
     tick ``born`` (a restarted robot's: its chromosome is a fresh draw, eq. 1 starts again)."""
     ids = np.asarray(ids, dtype=np.int64)
-    seed = np.broadcast_to(np.asarray(seed, dtype=np.uint64), ids.shape).copy()
+    seed = rng.lanes(seed, np.uint64, ids.shape)
     z = np.zeros(ids.shape, dtype=np.int64)
     chrom = initial_chromosomes(seed, ids, params.init, born)
     return Brain(ids, seed, chrom, np.zeros(ids.shape), z, z, z, z, z - 1, z, z, z)
@@ -153,8 +153,7 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
            *(getattr(brain, n).reshape(rows).copy() for n in _BRAIN[3:])]
     box = [inbox.kind.reshape(rows, m), inbox.src.reshape(rows, m), inbox.dst.reshape(rows, m),
            inbox.fitness.reshape(rows, m), inbox.chrom.reshape(rows, m, N_WORDS)]
-    ticks = np.full(rows, tick, np.int64) if np.ndim(tick) == 0 else \
-        np.array(np.broadcast_to(tick, shape), np.int64).reshape(rows)  # a fresh array: one array type
+    ticks = rng.lanes(tick, np.int64, shape).reshape(rows)
     active = np.ones(rows, bool) if active is None else active.reshape(rows)
     action, out, event = _step_rows(*new, np.asarray(state, np.int64).reshape(rows),
                                     np.asarray(forward, float).reshape(rows), *box, ticks, active, *params.core())
