@@ -5,11 +5,15 @@
 - ``rtt_us``: median round trip between two evomas actors (asyncio shell, strict codec).
 - ``msgs_per_s``: one-way messages per second from one actor to another, counted at the
   receiver between its first and last message (``delivered`` says how many arrived).
+- ``bound_rtt_us`` (``--bound``): the same two actors' round trip with the codec removed (each
+  side puts the bytes it got, or a ready-made payload): what the asyncio shell alone costs on top
+  of bare zenoh (zenoh's callback thread, the hand-off to the event loop, the put), and
+  ``bound_rtt_ratio``, that over ``raw_rtt_us``; with ``--gap-ms``, ``bound_rtt_p99_us`` too.
 - ``*_p99_us``, ``rtt_max_us``: the tails. ``--gap-ms 15`` idles between round trips as a
   realtime clock does: measured here, the tails then grow to tens of ms for bare zenoh too
   (an OS socket pair stays under 1 ms), which is what the realtime clock's late actions are.
 
-Usage: ``python bench/bench_bus.py [--rounds 2000] [--flood 100000] [--gap-ms 0] [--listen tcp/H:P]``;
+Usage: ``python bench/bench_bus.py [--rounds 2000] [--flood 100000] [--gap-ms 0] [--bound] [--listen tcp/H:P]``;
 the last line is JSON.
 """
 
@@ -28,7 +32,7 @@ from pathlib import Path
 
 import zenoh
 
-from bus.actor import Actor, run_actor
+from bus.actor import DATA, Actor, run_actor
 from bus.codec import Message, encode
 from bus.config import Endpoint, client_config
 from bus.keys import Keys
@@ -36,15 +40,17 @@ from bus.launcher import ActorSpec, Launcher
 from bus.session import parse_context
 
 PING, PONG = "bench/ping", "bench/pong"
-TOPOLOGY = {PING: [PONG], PONG: [PING]}
+BOUND_PING, BOUND_PONG = "bench/bping", "bench/bpong"
+TOPOLOGY = {PING: [PONG], PONG: [PING], BOUND_PING: [BOUND_PONG], BOUND_PONG: [BOUND_PING]}
 
 
 @dataclass(frozen=True)
 class BenchSettings:
-    """The ping-pong pair: ``role`` ping or pong; the ping's rounds, flood size, idle gap (s)
-    between round trips and result file."""
+    """The ping-pong pair: ``role`` (a key of ``ROLES``), the ``peer``'s name; the ping's rounds,
+    flood size, idle gap (s) between round trips and result file."""
 
     role: str
+    peer: str
     rounds: int = 0
     flood: int = 0
     gap_s: float = 0.0
@@ -57,19 +63,19 @@ class PongActor(Actor):
     Settings = BenchSettings
 
     async def on_start(self) -> None:
-        self.subscribe(self.keys.act(PING))
+        self.subscribe(self.keys.act(self.settings.peer))
         self.flood_count, self.first = 0, 0.0
 
     def on_message(self, key: str, msg: Message) -> None:
         if msg.type == "demo_tick":
-            self.publish(self.keys.act(PONG), "demo_tick", msg.tick, value=msg.body["value"])
+            self.publish(self.keys.act(self.name), "demo_tick", msg.tick, value=msg.body["value"])
         elif msg.body["name"] == "flood":
             self.first = self.first or time.perf_counter()
             self.flood_count += 1
             self.last = time.perf_counter()
         else:  # end of flood
             rate = (self.flood_count - 1) / max(self.last - self.first, 1e-9)
-            self.publish(self.keys.act(PONG), "demo_act", self.flood_count, value=rate, name="end")
+            self.publish(self.keys.act(self.name), "demo_act", self.flood_count, value=rate, name="end")
 
 
 class PingActor(Actor):
@@ -78,8 +84,8 @@ class PingActor(Actor):
     Settings = BenchSettings
 
     async def on_start(self) -> None:
-        self.subscribe(self.keys.act(PONG))
-        self.watch_liveliness(self.keys.alive(PONG))
+        self.subscribe(self.keys.act(self.settings.peer))
+        self.watch_liveliness(self.keys.alive(self.settings.peer))
         self.reply = asyncio.Event()
         self.pong_alive = asyncio.Event()
         self.result: dict = {}
@@ -97,7 +103,7 @@ class PingActor(Actor):
     async def round_trip(self, i: int) -> float:
         self.reply.clear()
         start = time.perf_counter()
-        self.publish(self.keys.act(PING), "demo_tick", i, value=float(i))
+        self.publish(self.keys.act(self.name), "demo_tick", i, value=float(i))
         await self.reply.wait()
         return time.perf_counter() - start
 
@@ -111,7 +117,7 @@ class PingActor(Actor):
             if p.gap_s:
                 await asyncio.sleep(p.gap_s)
         rtts = rtts[200:]
-        key = self.keys.act(PING)
+        key = self.keys.act(self.name)
         for i in range(p.flood):
             self.publish(key, "demo_act", i, value=0.0, name="flood")
             if i % 2000 == 0:
@@ -124,6 +130,38 @@ class PingActor(Actor):
                            sent=p.flood)
         Path(p.out).write_text(json.dumps(self.result))
         self.stop()
+
+
+class BoundPong(PongActor):
+    """The pong with the codec removed: every ping's bytes are put back as they came."""
+
+    def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
+        if kind != DATA or key != self.keys.act(self.settings.peer):
+            return super()._handle(kind, key, value, arrived)
+        self._put(self.keys.act(self.name), value)
+
+
+class BoundPing(PingActor):
+    """The ping with the codec removed: a ready-made payload out, any answer's bytes a reply."""
+
+    async def on_start(self) -> None:
+        self.payload = encode(self.ctx.run, 1, "demo_tick", value=1.0)
+        await super().on_start()
+
+    def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
+        if kind != DATA or key != self.keys.act(self.settings.peer):
+            return super()._handle(kind, key, value, arrived)
+        self.reply.set()
+
+    async def round_trip(self, i: int) -> float:
+        self.reply.clear()
+        start = time.perf_counter()
+        self._put(self.keys.act(self.name), self.payload)
+        await self.reply.wait()
+        return time.perf_counter() - start
+
+
+ROLES = {"ping": PingActor, "pong": PongActor, "bound_ping": BoundPing, "bound_pong": BoundPong}
 
 
 def raw_pong(endpoint: str, user: str, password: str, run: str, rounds: int) -> None:
@@ -166,26 +204,40 @@ def measure_raw(launcher: Launcher, rounds: int, gap_s: float = 0.0) -> tuple[fl
         pong.wait(30)
 
 
+def ping_pong(launcher: Launcher, names: tuple[str, str], rounds: int, flood: int, gap_s: float,
+              role: str = "") -> dict:
+    """Round trips (then a flood) between the actors ``names`` (ping, pong) of kind ``role``
+    ("" or "bound_"); returns the ping's figures."""
+    ping, pong = names
+    out = Path(f"/tmp/evomas-bench-{uuid.uuid4().hex[:6]}.json")
+    launcher.spawn(ActorSpec(pong, __file__, BenchSettings(role + "pong", ping)))
+    launcher.spawn(ActorSpec(ping, __file__, BenchSettings(role + "ping", pong, rounds, flood, gap_s, str(out))))
+    launcher.wait_exit(ping, 300)
+    result = json.loads(out.read_text())
+    out.unlink()
+    return result
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--rounds", type=int, default=2000)
     ap.add_argument("--flood", type=int, default=100_000)
     ap.add_argument("--gap-ms", type=float, default=0.0, help="idle time between round trips")
+    ap.add_argument("--bound", action="store_true", help="also the actors' round trip with the codec removed")
     ap.add_argument("--raw-pong", nargs=5)
     ap.add_argument("--listen", help="router endpoint (default: a Unix socket), e.g. tcp/127.0.0.1:7447")
     ns, rest = ap.parse_known_args()
     if ns.raw_pong:
         endpoint, user, password, run, rounds = ns.raw_pong
         return raw_pong(endpoint, user, password, run, int(rounds))
-    out = Path(f"/tmp/evomas-bench-{uuid.uuid4().hex[:6]}.json")
     listen = Endpoint.parse(ns.listen) if ns.listen else None
     with Launcher(f"bench-{uuid.uuid4().hex[:6]}", TOPOLOGY, record=False, listen=listen) as launcher:
         raw, raw_p99 = measure_raw(launcher, ns.rounds, ns.gap_ms / 1e3)
-        launcher.spawn(ActorSpec(PONG, __file__, BenchSettings("pong")))
-        launcher.spawn(ActorSpec(PING, __file__, BenchSettings("ping", ns.rounds, ns.flood, ns.gap_ms / 1e3, str(out))))
-        launcher.wait_exit(PING, 300)
-    result = json.loads(out.read_text())
-    out.unlink()
+        result = ping_pong(launcher, (PING, PONG), ns.rounds, ns.flood, ns.gap_ms / 1e3)
+        if ns.bound:
+            bound = ping_pong(launcher, (BOUND_PING, BOUND_PONG), ns.rounds, 0, ns.gap_ms / 1e3, "bound_")
+            result.update(bound_rtt_us=bound["rtt_us"], bound_rtt_ratio=bound["rtt_us"] / raw,
+                          **({"bound_rtt_p99_us": bound["rtt_p99_us"]} if ns.gap_ms else {}))
     result.update(raw_rtt_us=raw, raw_rtt_p99_us=raw_p99, rtt_ratio=result["rtt_us"] / raw)
     print(json.dumps({k: round(v, 2) if isinstance(v, float) else v for k, v in result.items()}))
 
@@ -193,5 +245,5 @@ def main() -> None:
 if __name__ == "__main__":
     if "--name" in sys.argv:
         ctx = parse_context()
-        sys.exit(run_actor(PingActor if ctx.params["role"] == "ping" else PongActor, ctx))
+        sys.exit(run_actor(ROLES[ctx.params["role"]], ctx))
     main()

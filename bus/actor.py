@@ -13,8 +13,9 @@ session hangs the process at exit).
 Zenoh callbacks run on zenoh's threads; they only append ``(kind, key, bytes)`` to a deque
 and schedule one drain per burst with ``call_soon_threadsafe``. The drain empties the deque,
 decodes strictly (bad messages are dropped and counted, see :mod:`bus.codec`) and dispatches.
-A heartbeat is published from the event loop, so a hung loop stops it even though zenoh's
-own threads keep the session (and its liveliness token) alive.
+The event loop is uvloop's (``EVOMAS_LOOP=asyncio`` for the standard library's). A heartbeat
+is published from the event loop, so a hung loop stops it even though zenoh's own threads keep
+the session (and its liveliness token) alive.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import uvloop
 import zenoh
 
 from bus import (
@@ -313,11 +315,26 @@ def run_actor(make: type[Actor], ctx: ProcessContext) -> int:
     except SettingsError as err:
         log.error("bad settings: %s", err)
         return 2
-    _serve_profiled(actor) if os.environ.get(PROFILE_ENV) else asyncio.run(actor._serve())
+    run = _serve_profiled if os.environ.get(PROFILE_ENV) else _serve
+    run(actor)
     return 1 if actor.error is not None else 0
 
 
 PROFILE_ENV = "EVOMAS_PROFILE"  # a folder: each actor writes <folder>/<name>.prof (cProfile) when it stops
+# Set to "asyncio", the actors run on the standard library's event loop instead of uvloop's (the
+# default since it cut the world's CPU per lockstep tick in same-minute pairs: docs/decisions.md).
+LOOP_ENV = "EVOMAS_LOOP"
+
+
+def _runner() -> Any:
+    """The event loop's runner: uvloop's, unless ``EVOMAS_LOOP=asyncio``."""
+    if os.environ.get(LOOP_ENV) == "asyncio":
+        return asyncio.run
+    return uvloop.run
+
+
+def _serve(actor: Actor) -> None:
+    _runner()(actor._serve())
 
 
 def _serve_profiled(actor: Actor) -> None:
@@ -326,7 +343,7 @@ def _serve_profiled(actor: Actor) -> None:
 
     profile = cProfile.Profile()
     try:
-        profile.runcall(asyncio.run, actor._serve())
+        profile.runcall(_runner(), actor._serve())
     finally:
         folder = Path(os.environ[PROFILE_ENV])
         folder.mkdir(parents=True, exist_ok=True)  # the README's command names a folder that need not exist
