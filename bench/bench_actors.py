@@ -53,6 +53,15 @@ ROBOTS = 4
 BOUND_ROBOT = str(Path(__file__).with_name("bound_robot.py"))
 
 
+def answered(summary: dict, actors: int) -> dict:
+    """``summary`` of a lockstep run, refused unless every one of ``actors`` answered every tick:
+    a run whose actors crashed ticks on without them and would flatter its cycles per second."""
+    if summary["answers"] < summary["ticks"] * actors:
+        raise RuntimeError(f"{summary['answers']} answers for {summary['ticks']} ticks x {actors} actors: "
+                           "some actors did not answer (crashed?), the figure would be meaningless")
+    return summary
+
+
 def cpu_s(pid: int) -> float:
     """utime + stime of process ``pid`` (all its threads), seconds."""
     return cpu_s_of(Path(f"/proc/{pid}/stat"))

@@ -33,7 +33,7 @@ import uuid
 from pathlib import Path
 
 import numpy as np
-from bench_actors import bare
+from bench_actors import answered, bare
 from bound_joint import ONE_HOP_ENV
 
 from agents import joint_rule as jr
@@ -75,7 +75,8 @@ def actor_run(ticks: int) -> tuple[float, float]:
     """The 22 joint processes' cycles per second, and seconds from the run's start to its first tick."""
     ns, world = reach_run(ticks)
     result = run_body("bench-humanoid", Coefficients.uniform(hrp2_tree().agents), world, ns)
-    return result.summary["ticks"] / result.summary["wall_s"], result.launch_s
+    s = answered(result.summary, len(hrp2_tree().agents))
+    return s["ticks"] / s["wall_s"], result.launch_s
 
 
 def bound_run(ticks: int, one_hop: bool) -> float:
@@ -90,7 +91,8 @@ def bound_run(ticks: int, one_hop: bool) -> float:
                                 progress=False)
     finally:
         os.environ.pop(ONE_HOP_ENV)
-    return result.summary["ticks"] / result.summary["wall_s"]
+    s = answered(result.summary, len(joints))
+    return s["ticks"] / s["wall_s"]
 
 
 def wave_stages(ticks: int) -> dict[str, float]:

@@ -34,7 +34,7 @@ from pathlib import Path
 from tempfile import TemporaryDirectory
 
 import numpy as np
-from bench_actors import BOUND_ROBOT
+from bench_actors import BOUND_ROBOT, answered
 
 from bus.keys import robot_name
 from bus.launcher import ActorSpec
@@ -64,7 +64,7 @@ def actor_run(n: int, ticks: int, clock: str, record: bool, bound: bool = False)
 
 
 def realtime_factor(n: int, ticks: int, record: bool, bound: bool = False) -> float:
-    s = actor_run(n, ticks, "lockstep", record, bound).summary
+    s = answered(actor_run(n, ticks, "lockstep", record, bound).summary, n)
     return s["ticks"] * CYCLE_S / s["wall_s"]
 
 

@@ -44,12 +44,14 @@ class BoundJoint(JointActor):
         raw = msgpack.unpackb(value)
         self._dispatch(key, Message(raw["type"], raw["run"], raw["tick"], raw["body"]))
 
-    def _store(self, st: _Tick, key: str, msg: Message) -> None:
-        node = self.tree.nodes.index(msg.body["node"])
-        if msg.type == "joint_up":
-            st.ups[node] = True
-        else:
-            st.downs[node] = True
+    def _on_wave(self, key: str, msg: Message) -> None:
+        """A neighbour's up or down is filed for its tick as a mere presence (the joint's own
+        ``_on_wave`` reads the arrays, which a bare unpack leaves as the codec's raw bytes)."""
+        if msg.tick <= self.done:
+            return
+        st = self.ticks.setdefault(msg.tick, _Tick())
+        self._file(st, (msg.type, self.tree.nodes.index(msg.body["node"])), True)
+        self._advance(msg.tick)
 
     def _try_up(self, k: int, tick: int, st: _Tick) -> bool:
         if any(c not in st.ups for c in self.tree.children(k)) or (self.tree.parent[k] < 0 and st.target is None):
