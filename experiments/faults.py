@@ -223,8 +223,9 @@ def fault_lines(faults: FaultPlan, summary: dict, events: list) -> list[str]:
         lines.append(f"  router {routers:5d}          -          -")
     held = summary.get("held_s", 0.0)
     if held:
-        lines.append(f"  the world held {held:.1f} s for kills and restarts"
-                     + (f" ({held / len(kills):.2f} s per kill)" if kills else ""))
+        joins = summary.get("joined", ())  # a held join waits for its process to start: no per-kill figure then
+        lines.append(f"  the world held {held:.1f} s for kills, restarts{' and joins' if joins else ''}"
+                     + (f" ({held / len(kills):.2f} s per kill)" if kills and not joins else ""))
     return lines
 
 

@@ -91,10 +91,15 @@ def _bar(enabled: bool) -> Progress:
 
 @dataclass(frozen=True)
 class Spawn:
-    """A scheduled start: actor ``spec`` joins once the world reaches ``tick``."""
+    """A scheduled start: actor ``spec`` joins once the world reaches ``tick`` (lockstep: the
+    world holds before ``tick`` until it is up, so it takes part from ``tick`` exactly)."""
 
     spec: ActorSpec
     tick: int
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
 
 
 @dataclass(frozen=True)
@@ -109,8 +114,11 @@ Item = Kill | Spawn | Restart
 
 
 def _held_for(item: Item) -> bool:
-    """Items the lockstep world holds for: kills (not stops: they delay, they change nothing) and restarts."""
-    return isinstance(item, Restart) or (isinstance(item, Kill) and item.signal != "stop" and item.name != ROUTER)
+    """Items the lockstep world holds for: kills (not stops: they delay, they change nothing),
+    restarts and late starts (a process takes seconds to start on a busy machine: unheld, where
+    a joiner came in would depend on it)."""
+    return isinstance(item, Restart | Spawn) or (isinstance(item, Kill) and item.signal != "stop"
+                                                  and item.name != ROUTER)
 
 
 def _fire(launcher: Launcher, item: Item, conts: list[tuple[float, str]]) -> None:
@@ -183,9 +191,9 @@ def _supervise(launcher: Launcher, schedule: list[Item], show: bool, label: str,
     return launcher.wait_exit("world")
 
 
-def _holds(items: list[Item], kind: type) -> dict[int, tuple[str, ...]]:
-    """A world's hold table: tick -> names of the actors killed (``Kill``) or restarted
-    (``Restart``) before it."""
+def _holds(items: list[Item], kind: type | tuple[type, ...]) -> dict[int, tuple[str, ...]]:
+    """A world's hold table: tick -> names of the actors killed (``Kill``) or started again or
+    for the first time (``Restart``, ``Spawn``) before it."""
     hold: dict[int, tuple[str, ...]] = {}
     for k in items:
         if isinstance(k, kind) and _held_for(k):
@@ -215,7 +223,7 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     clock = world.settings.clock
     exact = clock.mode == "lockstep"
     clock = replace(clock, summary_path=summary_path, hold=_holds(list(kills), Kill) if exact else {},
-                    rejoin=_holds(list(kills), Restart) if exact else {})
+                    rejoin=_holds(list(kills), (Restart, Spawn)) if exact else {})
     world = replace(world, settings=replace(world.settings, clock=clock))
     failure = None
     try:

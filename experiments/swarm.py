@@ -138,7 +138,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--period-ms", type=positive_float, default=15.0, help="realtime clock period")
     p.add_argument("--dead", choices=DEAD_MODES, default="obstacle", help="what a dead robot becomes")
     p.add_argument("--join", type=join_spec, action="append", default=[], metavar="COUNT@TICK",
-                   help="start COUNT more robots once the world reaches TICK")
+                   help="start COUNT more robots once the world reaches TICK (lockstep: the world holds "
+                        "until they are up, so they take part from TICK exactly)")
     p.add_argument("--spare", type=int, default=0, help="free robot slots for robots started by hand")
     p.add_argument("--sense-noise", type=probability, default=0.0,
                    help='probability that a state reading is replaced at random')

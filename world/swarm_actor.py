@@ -7,8 +7,9 @@ robots' telemetry (never shown to other robots) for the stop rule "every live ro
 one of the two optimal chromosomes" and for the recording. A robot whose liveliness token
 disappears becomes what ``dead_mode`` says; a robot whose token appears in a free slot is
 placed at a free spot and joins; a dead robot whose token comes back (a restarted process)
-lives again where its body stands (:func:`world.swarm.revive`): exactly at the tick of its
-restart under a lockstep schedule (``ClockSettings.rejoin``), else after the tick it came in.
+lives again where its body stands (:func:`world.swarm.revive`). Under a lockstep schedule
+(``ClockSettings.rejoin``) both happen exactly at their tick (the world holds until the process
+is up); otherwise after the tick its token came in.
 """
 
 from __future__ import annotations
@@ -128,9 +129,12 @@ class SwarmWorld(ClockedWorld):
         super().on_liveliness(name, alive)
 
     def actor_rejoined(self, name: str) -> None:
+        """A held restart, or a held join (a slot never alive before), before ``self.tick``."""
         if name in self._joining:
             self._joining.remove(name)
-        self._revive(self.tick, name)
+        if any(n == name for _, n in self.dead):
+            return self._revive(self.tick, name)
+        self._add(self.tick - 1, name, self.tick)
 
     def _revive(self, tick: int, name: str) -> None:
         """Robot ``name``'s restarted process takes its slot back before ``tick``."""
@@ -178,14 +182,19 @@ class SwarmWorld(ClockedWorld):
 
     def _join(self, tick: int) -> None:
         for name in self._joining:
-            i = self.slot(name)
             if any(n == name for _, n in self.dead):  # a restart without a schedule (realtime, by hand)
                 self._revive(tick + 1, name)
                 continue
-            self.state = add_robot(self.arena_params, self.arena, self.state, 0, i, joiner_seed(self.seed, tick))
-            self.joined.append((tick, name))
-            self.record.event(tick, f"{name} joined")
+            self._add(tick, name, tick)
         self._joining = []
+
+    def _add(self, tick: int, name: str, at: int) -> None:
+        """Robot ``name`` is placed at a free spot after ``tick`` (its first sensing is the next
+        tick's); ``at``: the tick its join is reported at."""
+        self.state = add_robot(self.arena_params, self.arena, self.state, 0, self.slot(name),
+                               joiner_seed(self.seed, tick))
+        self.joined.append((at, name))
+        self.record.event(at, f"{name} joined")
 
     def step(self, tick: int, actions: dict[str, Message]) -> None:
         action, outbox = self._actions(actions)

@@ -129,7 +129,8 @@ def test_swarm_survives_a_kill_and_a_join_and_records_them(tmp_path):
     done = evomas("swarm", "--robots", "3", "--ticks", "2500", "--no-until-converged", "--kill", "robot/1@800",
                   "--join", "1@1200", "--no-progress", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    assert "robot/1 died at cycle" in done.stdout and "robot/3 joined at cycle" in done.stdout
+    # both exact under lockstep: the world holds for the kill and for the joiner's start-up
+    assert "robot/1 died at cycle 800" in done.stdout and "robot/3 joined at cycle 1200" in done.stdout, done.stdout
     assert "2500 cycles" in done.stdout
     (rrd,) = (tmp_path / "recordings").iterdir()
     shown = evomas("inspect", str(rrd), cwd=tmp_path).stdout
