@@ -315,8 +315,7 @@ def run_actor(make: type[Actor], ctx: ProcessContext) -> int:
     except SettingsError as err:
         log.error("bad settings: %s", err)
         return 2
-    run = _serve_profiled if os.environ.get(PROFILE_ENV) else _serve
-    run(actor)
+    (_serve_profiled if os.environ.get(PROFILE_ENV) else _serve)(actor)
     return 1 if actor.error is not None else 0
 
 

@@ -132,9 +132,13 @@ class SwarmWorld(ClockedWorld):
         """A held restart, or a held join (a slot never alive before), before ``self.tick``."""
         if name in self._joining:
             self._joining.remove(name)
-        if any(n == name for _, n in self.dead):
+        if self._has_died(name):
             return self._revive(self.tick, name)
         self._add(self.tick - 1, name, self.tick)
+
+    def _has_died(self, name: str) -> bool:
+        """A token of ``name`` coming back is a restart, not a join."""
+        return any(n == name for _, n in self.dead)
 
     def _revive(self, tick: int, name: str) -> None:
         """Robot ``name``'s restarted process takes its slot back before ``tick``."""
@@ -182,7 +186,7 @@ class SwarmWorld(ClockedWorld):
 
     def _join(self, tick: int) -> None:
         for name in self._joining:
-            if any(n == name for _, n in self.dead):  # a restart without a schedule (realtime, by hand)
+            if self._has_died(name):  # a restart without a schedule (realtime, by hand)
                 self._revive(tick + 1, name)
                 continue
             self._add(tick, name, tick)
