@@ -25,11 +25,16 @@ from bus.actor import Actor, run_actor
 from bus.codec import Message
 from bus.session import parse_context
 
+# Most sensing messages deliver nothing: they share one empty inbox (robot_step never modifies
+# its inputs), which spares each tick five array allocations.
+NO_MESSAGES = Messages.empty((1, 1))
+_NONE = Event.NONE.value  # numpy compares an IntEnum member slowly
+
 
 def inbox_of(body: dict) -> Messages:
     """The ``(1, M)`` inbox of a checked sensing message (NONE-padded to M >= 1)."""
     if not len(body["in_kind"]):
-        return Messages.empty((1, 1))
+        return NO_MESSAGES
     return Messages(*(body[k][None].copy() for k in INBOX_COLUMNS))
 
 
@@ -61,7 +66,7 @@ class RobotActor(Actor):
         # The first call loads the compiled rule (13 ms of CPU measured): paid here, before this
         # robot's token tells the world it is ready, not at the first tick, where 16 robots
         # doing it at once made the realtime clock's first periods late.
-        robot_step(self.params, self.brain, np.zeros(1, np.int64), np.zeros(1), Messages.empty((1, 1)), 0)
+        robot_step(self.params, self.brain, np.zeros(1, np.int64), np.zeros(1), NO_MESSAGES, 0)
 
     def _partner(self, event: int, out: Messages, was_waiting_on: int) -> int:
         """The robot this tick's crossover was with, else the one it waits on (or -1)."""
@@ -78,14 +83,14 @@ class RobotActor(Actor):
             self.brain = new_brains(self.params, self.settings.seed, np.array([self.robot_id]), msg.tick)
         inbox = inbox_of(body)
         was_waiting_on = int(self.brain.partner[0])
-        self.brain, action, out, event = robot_step(self.params, self.brain, np.array([body["state"]]),
-                                                    np.array([body["forward"]]), inbox, msg.tick)
-        b = self.brain
-        started = was_waiting_on < 0 <= b.partner[0]  # a handshake began: observers may want to know
-        if event[0] != Event.NONE or started or first or msg.tick % self.telemetry_every == 0:
+        self.brain, action, out, events = robot_step(self.params, self.brain, np.array([body["state"]]),
+                                                     np.array([body["forward"]]), inbox, msg.tick)
+        b, event = self.brain, int(events[0])
+        started = was_waiting_on < 0 <= int(b.partner[0])  # a handshake began: observers may want to know
+        if event != _NONE or started or first or msg.tick % self.telemetry_every == 0:
             self.publish(self.keys.telemetry(self.name), "robot_telemetry", msg.tick, chrom=b.chrom[0],
                          fitness=b.fitness[0], crossovers=b.crossovers[0], mutations=b.mutations[0],
-                         event=event[0], partner=self._partner(event[0], out, was_waiting_on))
+                         event=event, partner=self._partner(event, out, was_waiting_on))
         self.publish(self.keys.act(self.name), "robot_act", msg.tick, action=action[0], out_kind=out.kind[0],
                      out_dst=out.dst[0], out_fitness=out.fitness[0], out_chrom=out.chrom[0])
 

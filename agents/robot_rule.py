@@ -148,20 +148,35 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     the robots whose brains run (default all); the others keep their brains, send nothing
     and act ``STOPPED`` (the kernel's dead and empty slots).
     """
-    shape, rows, m = brain.ids.shape, brain.ids.size, inbox.kind.shape[-1]
-    new = [brain.ids.reshape(rows).copy(), brain.seed.reshape(rows).copy(), brain.chrom.reshape(rows, N_WORDS).copy(),
-           *(getattr(brain, n).reshape(rows).copy() for n in _BRAIN[3:])]
-    box = [inbox.kind.reshape(rows, m), inbox.src.reshape(rows, m), inbox.dst.reshape(rows, m),
-           inbox.fitness.reshape(rows, m), inbox.chrom.reshape(rows, m, N_WORDS)]
-    ticks = rng.lanes(tick, np.int64, shape).reshape(rows)
-    active = np.ones(rows, bool) if active is None else active.reshape(rows)
-    action, out, event = _step_rows(*new, np.asarray(state, np.int64).reshape(rows),
-                                    np.asarray(forward, float).reshape(rows), *box, ticks, active, *params.core())
+    shape = brain.ids.shape
     if len(shape) == 1:
-        return Brain(*new), action, Messages(*out), event
-    back = (a.reshape(shape + a.shape[1:]) for a in new)
-    return Brain(*back), action.reshape(shape), Messages(*(a.reshape(shape + a.shape[1:]) for a in out)), \
-        event.reshape(shape)
+        return _step_flat(params, brain, state, forward, inbox, tick, active)
+    rows = brain.ids.size
+    flat = _step_flat(params, _reshaped(brain, (rows,)), np.reshape(state, rows), np.reshape(forward, rows),
+                      _reshaped(inbox, (rows, inbox.kind.shape[-1])), rng.lanes(tick, np.int64, shape).reshape(rows),
+                      None if active is None else active.reshape(rows))
+    new, action, out, event = flat
+    return _reshaped(new, shape), action.reshape(shape), _reshaped(out, shape), event.reshape(shape)
+
+
+def _reshaped(batch: Brain | Messages, shape: tuple[int, ...]) -> Brain | Messages:
+    """``batch`` with its batch axes reshaped to ``shape`` (each field keeps its trailing axes:
+    ``chrom``'s word axis)."""
+    lead = batch.ids.ndim if isinstance(batch, Brain) else batch.kind.ndim
+    return type(batch)(*(a.reshape(shape + a.shape[lead:]) for a in (getattr(batch, f.name) for f in fields(batch))))
+
+
+def _step_flat(params: RobotParams, brain: Brain, state, forward, inbox: Messages, tick,
+               active: np.ndarray | None) -> tuple[Brain, np.ndarray, Messages, np.ndarray]:
+    """:func:`robot_step` of a batch of one axis ``(n,)``: no reshaping. The robot actor's
+    path (a batch of one each tick), so it touches as few objects as it can: in a process
+    that shares a core with 30 others, each one is a cache miss."""
+    n = brain.ids.shape[0]
+    new = [getattr(brain, name).copy() for name in _BRAIN]
+    action, out, event = _step_rows(*new, np.asarray(state, np.int64), np.asarray(forward, float), inbox.kind,
+                                    inbox.src, inbox.dst, inbox.fitness, inbox.chrom, rng.lanes(tick, np.int64, (n,)),
+                                    np.ones(n, bool) if active is None else active, *params.core())
+    return Brain(*new), action, Messages(*out), event
 
 
 @njit(cache=True)
