@@ -9,6 +9,15 @@ a number is required, oversized payload. It raises :class:`DecodeError` with a s
 reason, and :class:`Decoder` turns that into a per-reason count and one log line per
 reason, so an actor never crashes on input. That a sender writes only inside its own area
 is enforced by the router's access-control list, not here.
+
+Two paths, one set of rules. The checked path (:func:`decode_checked`: msgpack, then the
+field checks of :mod:`bus.checks`) is the reference and names every refusal. The fast path
+(msgspec: the envelope and each schema's body decoded and type-checked in C, then the same
+array and finiteness checks) takes the messages it accepts, and it accepts only what the
+reference accepts (a test holds the two to the same verdict on random input); whatever it
+refuses goes to the reference, which refuses it with its reason (or, where msgspec is
+stricter than needed, such as ``v`` sent as ``1.0``, accepts it). Why: a lockstep tick's
+decoding was 40 % of the world's event loop at 32 robots (docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -18,52 +27,28 @@ import math
 from collections import Counter
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from enum import IntEnum
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import msgpack
+import msgspec
 import numpy as np
+
+from bus.checks import (
+    ARRAY_DTYPES,
+    INT64,
+    DecodeError,
+    Field,
+    array_dtype,
+    checker,
+    int_checker,
+    values_checker,
+)
 
 VERSION = 1
 MAX_BYTES = 1 << 20
-ARRAY_DTYPES = frozenset({"float64", "float32", "int64", "int32", "int8", "uint8", "uint64", "bool"})
-_INT64 = (-(1 << 63), (1 << 63) - 1)
 _ENVELOPE = frozenset({"v", "run", "tick", "type", "body"})
 log = logging.getLogger(__name__)
-
-
-class DecodeError(ValueError):
-    """A refused message; ``reason`` is a short, stable label used for counting."""
-
-    def __init__(self, reason: str, detail: str = "") -> None:
-        super().__init__(f"{reason}: {detail}" if detail else reason)
-        self.reason = reason
-
-
-@dataclass(frozen=True)
-class Field:
-    """One body field: ``kind`` is int, float, str, bool or array.
-
-    For arrays, ``dtype`` names the numpy dtype and ``shape`` gives each dimension, ``-1``
-    meaning any length up to ``max_len``. ``max_len`` also caps strings. ``lo`` and ``hi``
-    bound an int, or every element of an integer array, inclusively (a table's codes).
-    """
-
-    kind: str
-    dtype: str = "float64"
-    shape: tuple[int, ...] = ()
-    max_len: int = 4096
-    required: bool = True
-    lo: int | None = None
-    hi: int | None = None
-
-    @classmethod
-    def code(cls, table: type[IntEnum], shape: tuple[int, ...] | None = None, max_len: int = 4096) -> Field:
-        """An int (or int64 array of ``shape``) holding one of ``table``'s values."""
-        lo, hi = int(min(table)), int(max(table))  # plain ints: numpy compares IntEnum members slowly
-        if shape is None:
-            return cls("int", lo=lo, hi=hi)
-        return cls("array", "int64", shape, max_len, lo=lo, hi=hi)
+__all__ = ["DecodeError", "Decoder", "Field", "Message", "Schema", "decode", "encode", "register"]
 
 
 @dataclass(frozen=True)
@@ -76,15 +61,17 @@ class Schema:
     same_length: tuple[str, ...] = ()
     # name -> (its specialised check, required): built once, not part of the schema's identity
     checks: dict[str, tuple[Callable[[Any], Any], bool]] = field(init=False, compare=False, repr=False)
+    fast: FastBody = field(init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        checks = {name: (_checker(spec), spec.required) for name, spec in self.fields.items()}
+        checks = {name: (checker(spec), spec.required) for name, spec in self.fields.items()}
         object.__setattr__(self, "checks", checks)
+        object.__setattr__(self, "fast", FastBody(self))
 
 
-@dataclass(frozen=True)
-class Message:
-    """A decoded message: its type, run id, tick and checked body."""
+class Message(msgspec.Struct, frozen=True):
+    """A decoded message: its type, run id, tick and checked body. A frozen msgspec struct, not
+    a frozen dataclass: one is built for every message, in 70 ns against 560."""
 
     type: str
     run: str
@@ -104,6 +91,86 @@ def register(schema: Schema) -> Schema:
     return schema
 
 
+class FastBody:
+    """A schema's body on the fast path: msgspec checks every field's type, an int's bounds
+    and a string's length in C; then the floats' finiteness, the arrays (by the reference's
+    own checks) and the equal columns. Raises on anything it does not accept."""
+
+    def __init__(self, schema: Schema) -> None:
+        specs = schema.fields.items()
+        struct = msgspec.defstruct(f"{schema.type}_body", [(name, *_wire_type(spec)) for name, spec in specs],
+                                   kw_only=True, forbid_unknown_fields=True)
+        self.decoder = msgspec.msgpack.Decoder(struct)
+        self.floats = tuple(name for name, spec in specs if spec.kind == "float")
+        self.arrays = tuple((name, _array_of(spec)) for name, spec in specs if spec.kind == "array")
+        self.optional = any(not spec.required for _, spec in specs)
+        self.same_length = schema.same_length
+
+    def __call__(self, raw: msgspec.Raw) -> dict[str, Any]:
+        body = msgspec.structs.asdict(self.decoder.decode(raw))
+        if self.optional:
+            body = {name: value for name, value in body.items() if value is not msgspec.UNSET}
+        for name in self.floats:
+            if name in body and not math.isfinite(body[name]):
+                raise DecodeError("not finite")
+        for name, parts in self.arrays:
+            if name in body:
+                body[name] = parts(body[name])
+        _check_columns(body, self.same_length)
+        return body
+
+
+def _wire_type(spec: Field) -> tuple:
+    """(msgspec type, and the default UNSET for an optional field) of one field."""
+    if spec.kind == "int":
+        lo, hi = spec.int_bounds()
+        kind: Any = Annotated[int, msgspec.Meta(ge=lo, le=hi)]
+    elif spec.kind == "str":
+        kind = Annotated[str, msgspec.Meta(max_length=spec.max_len)]
+    else:
+        kind = {"float": float, "bool": bool, "array": _wire_array(spec)}[spec.kind]
+    return (kind,) if spec.required else (kind | msgspec.UnsetType, msgspec.UNSET)
+
+
+def _wire_array(spec: Field) -> Any:
+    """An array field on the wire, ``[dtype, shape, bytes]``, with its dtype and every dimension
+    checked by msgspec (``-1``: any length up to ``max_len``)."""
+    dims = tuple(Annotated[int, msgspec.Meta(ge=0, le=spec.max_len) if w < 0 else msgspec.Meta(ge=w, le=w)]
+                 for w in spec.shape)
+    return tuple[Literal[spec.dtype], tuple[dims] if dims else tuple[()], bytes]
+
+
+def _array_of(spec: Field) -> Callable[[tuple], np.ndarray]:
+    """The rest of an array field's check on the fast path: its size, then its elements."""
+    dtype, values, flat = array_dtype(spec), values_checker(spec), len(spec.shape) == 1
+
+    def check(wire: tuple) -> np.ndarray:
+        _, dims, data = wire
+        size = dims[0] if flat else math.prod(dims)
+        if len(data) != size * dtype.itemsize:
+            raise DecodeError("wrong size")
+        return values(np.frombuffer(data, dtype) if flat else np.frombuffer(data, dtype).reshape(dims))
+    return check
+
+
+class _Envelope(msgspec.Struct, forbid_unknown_fields=True):
+    v: int
+    run: str
+    tick: Annotated[int, msgspec.Meta(ge=INT64[0], le=INT64[1])]
+    type: str
+    body: msgspec.Raw
+
+
+_ENVELOPE_DECODER = msgspec.msgpack.Decoder(_Envelope)
+
+
+def _check_columns(body: dict[str, Any], same_length: tuple[str, ...]) -> None:
+    """The columns of one table (the fields ``same_length`` names) have equal lengths."""
+    if same_length and len({len(body[name]) for name in same_length if name in body}) > 1:
+        raise DecodeError("wrong shape", "columns of unequal length")
+
+
+_ENCODER = msgspec.msgpack.Encoder()
 _DTYPE_NAMES = {np.dtype(name): name for name in ARRAY_DTYPES}  # dtype.name is slow (~8 us)
 
 
@@ -122,115 +189,10 @@ def encode(run: str, tick: int, type_: str, **body: Any) -> bytes:
         raise ValueError(f"unknown message type {type_!r}")
     msg = {"v": VERSION, "run": run, "tick": int(tick), "type": type_,
            "body": {k: _encode_value(v) for k, v in body.items()}}
-    return msgpack.packb(msg, use_bin_type=True)
+    return _ENCODER.encode(msg)  # msgspec's: the same bytes as msgpack.packb's here, a quarter of its time
 
 
-def _checker(spec: Field) -> Callable[[Any], Any]:
-    """The check of one field, specialised once at registration: an interpreter that looked
-    the field's kind, bounds and dtype up again for every value cost a robot's world 44 us a
-    message here (the same checks, specialised: see docs/decisions.md)."""
-    if spec.kind == "int":
-        return _int_checker(spec)
-    if spec.kind == "float":
-        return _check_float
-    if spec.kind == "bool":
-        return _check_bool
-    if spec.kind == "str":
-        return _str_checker(spec.max_len)
-    return _array_checker(spec)
-
-
-def _int_checker(spec: Field) -> Callable[[Any], int]:
-    lo = _INT64[0] if spec.lo is None else max(spec.lo, _INT64[0])
-    hi = _INT64[1] if spec.hi is None else min(spec.hi, _INT64[1])
-
-    def check(value: Any) -> int:
-        if type(value) is not int:  # msgpack gives plain ints; a bool is not one
-            raise DecodeError("wrong type", "expected int")
-        if not lo <= value <= hi:
-            raise DecodeError("out of range")
-        return value
-    return check
-
-
-_check_tick = _int_checker(Field("int"))
-
-
-def _check_float(value: Any) -> float:
-    if type(value) is not float and type(value) is not int:
-        raise DecodeError("wrong type", "expected number")
-    if not math.isfinite(value):
-        raise DecodeError("not finite")
-    return float(value)
-
-
-def _check_bool(value: Any) -> bool:
-    if type(value) is not bool:
-        raise DecodeError("wrong type", "expected bool")
-    return value
-
-
-def _str_checker(max_len: int) -> Callable[[Any], str]:
-    def check(value: Any) -> str:
-        if type(value) is not str or len(value) > max_len:
-            raise DecodeError("wrong type", "expected short str")
-        return value
-    return check
-
-
-def _array_checker(spec: Field) -> Callable[[Any], np.ndarray]:
-    if spec.dtype not in ARRAY_DTYPES:
-        raise ValueError(f"array dtype {spec.dtype!r}: expected one of {', '.join(sorted(ARRAY_DTYPES))}")
-    dtype, shape_of = np.dtype(spec.dtype), _shape_checker(spec)
-    finite, bounded = dtype.kind == "f", spec.lo is not None or spec.hi is not None
-    lo = -math.inf if spec.lo is None else spec.lo
-    hi = math.inf if spec.hi is None else spec.hi
-
-    def check(value: Any) -> np.ndarray:
-        if type(value) is not list or len(value) != 3:
-            raise DecodeError("wrong type", "expected [dtype, shape, bytes]")
-        name, shape, data = value
-        if name != spec.dtype:
-            raise DecodeError("wrong dtype")
-        dims, size = shape_of(shape)
-        if type(data) is not bytes or len(data) != size * dtype.itemsize:
-            raise DecodeError("wrong size")
-        arr = np.frombuffer(data, dtype).reshape(dims)
-        if not size or not (finite or bounded):
-            return arr
-        small = arr.ravel().tolist() if size <= SMALL else None  # a Python scan beats numpy's reductions here
-        if finite and not (all(map(math.isfinite, small)) if small is not None else np.isfinite(arr).all()):
-            raise DecodeError("not finite")
-        if bounded:
-            low, high = (min(small), max(small)) if small is not None else (arr.min(), arr.max())
-            if low < lo or high > hi:
-                raise DecodeError("out of range")
-        return arr
-    return check
-
-
-def _shape_checker(spec: Field) -> Callable[[Any], tuple[tuple[int, ...], int]]:
-    """(dims, element count) of an array's shape, checked against ``spec.shape``."""
-    want, max_len = spec.shape, spec.max_len
-
-    def check(shape: Any) -> tuple[tuple[int, ...], int]:
-        if type(shape) is not list or len(shape) != len(want):
-            raise DecodeError("wrong shape")
-        for got in shape:  # every dimension's type first, then its length (the reasons' order)
-            if type(got) is not int:
-                raise DecodeError("wrong type", "expected int")
-            if not _INT64[0] <= got <= _INT64[1]:
-                raise DecodeError("out of range")
-        size = 1
-        for got, w in zip(shape, want, strict=True):
-            if got < 0 or (w >= 0 and got != w) or (w < 0 and got > max_len):
-                raise DecodeError("wrong shape")
-            size *= got
-        return tuple(shape), size
-    return check
-
-
-SMALL = 64  # arrays up to this many elements are checked in Python (measured here: faster up to about 64)
+_check_tick = int_checker(Field("int"))
 
 
 def _check_body(body: Any, schema: Schema) -> dict[str, Any]:
@@ -242,8 +204,7 @@ def _check_body(body: Any, schema: Schema) -> dict[str, Any]:
             out[name] = check(body[name])
         elif required:
             raise DecodeError("missing field", name)
-    if schema.same_length and len({len(out[name]) for name in schema.same_length if name in out}) > 1:
-        raise DecodeError("wrong shape", "columns of unequal length")
+    _check_columns(out, schema.same_length)
     return out
 
 
@@ -254,9 +215,7 @@ def _refuse_keys(body: Any, schema: Schema) -> None:
     raise DecodeError("unknown field", sorted(set(body) - set(schema.fields))[0])
 
 
-def _unpack(payload: bytes, max_bytes: int) -> dict[str, Any]:
-    if len(payload) > max_bytes:
-        raise DecodeError("oversized")
+def _unpack(payload: bytes) -> dict[str, Any]:
     try:
         msg = msgpack.unpackb(payload, raw=False, strict_map_key=False)
     except Exception as exc:  # msgpack raises many types on garbage; all mean the same here
@@ -268,7 +227,21 @@ def _unpack(payload: bytes, max_bytes: int) -> dict[str, Any]:
 
 def decode(payload: bytes, run: str, max_bytes: int = MAX_BYTES) -> Message:
     """Decode and check ``payload`` for run ``run``; raises :class:`DecodeError`."""
-    msg = _unpack(payload, max_bytes)
+    if len(payload) > max_bytes:
+        raise DecodeError("oversized")
+    try:
+        env = _ENVELOPE_DECODER.decode(payload)
+        schema = SCHEMAS.get(env.type) if env.v == VERSION and env.run == run else None
+        if schema is not None:
+            return Message(schema.type, run, env.tick, schema.fast(env.body))
+    except Exception:  # noqa: BLE001  (whatever the fast path refuses, the reference decides and names)
+        pass
+    return decode_checked(payload, run)
+
+
+def decode_checked(payload: bytes, run: str) -> Message:
+    """:func:`decode` by the reference path alone: msgpack, then every field's check."""
+    msg = _unpack(payload)
     if msg["v"] != VERSION:
         raise DecodeError("wrong version")
     if msg["run"] != run:

@@ -1,10 +1,15 @@
+import copy
+
 import msgpack
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bus import messages  # noqa: F401
+# the actors' own message types too: the fast path and the reference are compared on every schema on the wire
+from agents import joint_messages, messages  # noqa: F401
+from bus import codec
+from bus import messages as bus_messages  # noqa: F401
 from bus.codec import MAX_BYTES, SCHEMAS, DecodeError, Decoder, Field, Schema, decode, encode, register
 
 ARRAY = register(Schema("test_array", {"pose": Field("array", "float64", (3,)),
@@ -55,10 +60,12 @@ def test_codes_at_their_bounds_and_empty_columns_pass():
 @pytest.mark.parametrize("type_", sorted(SCHEMAS))
 def test_every_registered_type_round_trips(type_):
     body = sample_body(SCHEMAS[type_])
-    msg = decode(encode("r1", 42, type_, **body), "r1")
+    payload = encode("r1", 42, type_, **body)
+    msg = decode(payload, "r1")
     assert (msg.type, msg.run, msg.tick) == (type_, "r1", 42)
     for name, value in body.items():
         np.testing.assert_array_equal(msg.body[name], value)
+    assert payload == msgpack.packb(msgpack.unpackb(payload), use_bin_type=True)  # msgpack's own bytes
 
 
 def raw(**over):
@@ -149,3 +156,67 @@ def test_structured_garbage_never_raises(msg):
     dec = Decoder("r1")
     out = dec(msgpack.packb(msg, use_bin_type=True))
     assert (out is None) == (sum(dec.dropped.values()) == 1)
+
+
+@pytest.mark.parametrize("type_", sorted(SCHEMAS))
+def test_valid_messages_take_the_fast_path(type_, monkeypatch):
+    def refuse(*_):
+        raise AssertionError("the reference path was taken")
+    monkeypatch.setattr(codec, "decode_checked", refuse)
+    body = sample_body(SCHEMAS[type_])
+    msg = decode(encode("r1", 42, type_, **body), "r1")
+    for name, value in body.items():
+        np.testing.assert_array_equal(msg.body[name], value)
+
+
+def wire_body(type_: str) -> dict:
+    """A valid body of ``type_`` as it is on the wire (arrays as [dtype, shape, bytes])."""
+    return msgpack.unpackb(encode("r1", 0, type_, **sample_body(SCHEMAS[type_])))["body"]
+
+
+EDGES = [None, True, False, 0, -1, 4, 5, 1.0, 1.5, float("nan"), float("inf"), "", "x" * 9, "x" * 5000, b"",
+         2**63 - 1, 2**63, 2**64 - 1, -(2**63), [], {}, ["int64", [2], b"\0" * 16], ["float64", [1], b"\0" * 8],
+         ["float64", [1], np.array([np.nan]).tobytes()], ["int64", [2, 5], b"\0" * 80], ["int64", [1], 7]]
+edge_values = (st.sampled_from(EDGES)
+               | st.tuples(st.sampled_from(["float64", "int64", "int8", "x", 1]),
+                           st.lists(st.integers(-1, 9) | st.sampled_from([2**63, 1.0]), max_size=3),
+                           st.binary(max_size=40) | st.just("s")).map(list)
+               | json_like)
+
+
+def verdict(decoder, payload: bytes):
+    try:
+        msg = decoder(payload, "r1")
+    except DecodeError as err:
+        return err.reason
+    return msg.type, msg.tick, {k: (v.dtype.str, v.shape, v.tobytes()) if isinstance(v, np.ndarray)
+                                else (type(v), repr(v)) for k, v in msg.body.items()}
+
+
+@pytest.mark.parametrize("type_", sorted(SCHEMAS))
+def test_the_fast_path_and_the_reference_agree_on_every_edge_value_of_every_field(type_):
+    for name in [*SCHEMAS[type_].fields, "extra"]:
+        for value in [*EDGES, "missing"]:
+            msg = {"v": 1, "run": "r1", "tick": 5, "type": type_, "body": wire_body(type_)}
+            if value == "missing":
+                msg["body"].pop(name, None)
+            else:
+                msg["body"][name] = copy.deepcopy(value)
+            payload = msgpack.packb(msg, use_bin_type=True)
+            assert verdict(decode, payload) == verdict(codec.decode_checked, payload), (name, value)
+
+
+@settings(max_examples=1500, deadline=None)
+@given(st.sampled_from(sorted(SCHEMAS)), st.data())
+def test_the_fast_path_and_the_reference_give_the_same_verdict(type_, data):
+    msg = {"v": 1, "run": "r1", "tick": 5, "type": type_, "body": wire_body(type_)}
+    for _ in range(data.draw(st.integers(0, 3))):
+        where = data.draw(st.sampled_from(["body", "envelope"]))
+        target = msg["body"] if where == "body" and isinstance(msg.get("body"), dict) else msg
+        name = data.draw(st.sampled_from(sorted(target) + ["extra"]))
+        if data.draw(st.booleans()) and name in target:
+            del target[name]
+        else:
+            target[name] = copy.deepcopy(data.draw(edge_values))  # the constants must stay unchanged
+    payload = msgpack.packb(msg, use_bin_type=True)
+    assert verdict(decode, payload) == verdict(codec.decode_checked, payload)
