@@ -133,6 +133,7 @@ def new_brains(params: RobotParams, seed, ids: np.ndarray, born=0) -> Brain:
 
 
 _BRAIN = tuple(f.name for f in fields(Brain))
+_MESSAGES = tuple(f.name for f in fields(Messages))
 
 
 def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np.ndarray, inbox: Messages,
@@ -149,34 +150,24 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     and act ``STOPPED`` (the kernel's dead and empty slots).
     """
     shape = brain.ids.shape
-    if len(shape) == 1:
-        return _step_flat(params, brain, state, forward, inbox, tick, active)
-    rows = brain.ids.size
-    flat = _step_flat(params, _reshaped(brain, (rows,)), np.reshape(state, rows), np.reshape(forward, rows),
-                      _reshaped(inbox, (rows, inbox.kind.shape[-1])), rng.lanes(tick, np.int64, shape).reshape(rows),
-                      None if active is None else active.reshape(rows))
-    new, action, out, event = flat
-    return _reshaped(new, shape), action.reshape(shape), _reshaped(out, shape), event.reshape(shape)
+    rows, lead = brain.ids.size, len(shape)
+    # A batch of one axis (the robot actor's, each tick) is not reshaped: in a process sharing a
+    # core with 30 others, every object its path touches is a cache miss.
+    new = [a.copy() if lead == 1 else a.reshape((rows,) + a.shape[lead:]).copy() for a in _fields(brain, _BRAIN)]
+    box = [a if lead == 1 else a.reshape((rows,) + a.shape[lead:]) for a in _fields(inbox, _MESSAGES)]
+    active = np.ones(rows, bool) if active is None else active.reshape(rows)
+    action, out, event = _step_rows(*new, np.asarray(state, np.int64).reshape(rows),
+                                    np.asarray(forward, float).reshape(rows), *box,
+                                    rng.lanes(tick, np.int64, shape).reshape(rows), active, *params.core())
+    if lead == 1:
+        return Brain(*new), action, Messages(*out), event
+    back = (a.reshape(shape + a.shape[1:]) for a in new)
+    return Brain(*back), action.reshape(shape), Messages(*(a.reshape(shape + a.shape[1:]) for a in out)), \
+        event.reshape(shape)
 
 
-def _reshaped(batch: Brain | Messages, shape: tuple[int, ...]) -> Brain | Messages:
-    """``batch`` with its batch axes reshaped to ``shape`` (each field keeps its trailing axes:
-    ``chrom``'s word axis)."""
-    lead = batch.ids.ndim if isinstance(batch, Brain) else batch.kind.ndim
-    return type(batch)(*(a.reshape(shape + a.shape[lead:]) for a in (getattr(batch, f.name) for f in fields(batch))))
-
-
-def _step_flat(params: RobotParams, brain: Brain, state, forward, inbox: Messages, tick,
-               active: np.ndarray | None) -> tuple[Brain, np.ndarray, Messages, np.ndarray]:
-    """:func:`robot_step` of a batch of one axis ``(n,)``: no reshaping. The robot actor's
-    path (a batch of one each tick), so it touches as few objects as it can: in a process
-    that shares a core with 30 others, each one is a cache miss."""
-    n = brain.ids.shape[0]
-    new = [getattr(brain, name).copy() for name in _BRAIN]
-    action, out, event = _step_rows(*new, np.asarray(state, np.int64), np.asarray(forward, float), inbox.kind,
-                                    inbox.src, inbox.dst, inbox.fitness, inbox.chrom, rng.lanes(tick, np.int64, (n,)),
-                                    np.ones(n, bool) if active is None else active, *params.core())
-    return Brain(*new), action, Messages(*out), event
+def _fields(batch: Brain | Messages, names: tuple[str, ...]) -> list[np.ndarray]:
+    return [getattr(batch, name) for name in names]
 
 
 @njit(cache=True)

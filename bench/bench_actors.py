@@ -5,12 +5,12 @@ Measured in one run, on this machine:
 - ``bare_cpu_us_per_msg``: the CPU (utime + stime from ``/proc``, start-up excluded) that a
   plain zenoh-python process spends per message it receives and answers through the run's
   router (no codec, no asyncio), and ``bare_rtt_us``, the round trip seen by its partner;
-- a lockstep swarm of 4 robots (``--ticks`` timed after ``--warm``): ``cpu_ms_per_tick_robot``
+- a lockstep swarm of 4 robots (``--robots``; ``--ticks`` timed after ``--warm``): ``cpu_ms_per_tick_robot``
   (mean over the robots), ``_world`` and ``_router``, the world's and robot 0's split by thread
   (``cpu_ms_per_tick_world_main``: its event loop, ``_zenoh``: zenoh's runtime, ``_callbacks``:
   zenoh-python's callback threads; the same for ``robot``), and each against its bound
   (``*_to_bare``: a robot receives and answers one message a tick, the world 4, plus 0.1 ms of
-  physics in the issue's target); ``realtime_factor_4``;
+  physics in the issue's target); ``realtime_factor_4`` (``_N`` with ``--robots N``);
 - ``--bound``: the same swarm with ``bound_robot.BoundRobot`` robots (rule and strict codec
   removed: ``bound_*``), and ``bound_echo_world_cpu_ms_per_tick``, a world with no physics
   (``world.demo``) ticking 4 echo actors: what the world's clock and messages cost alone;
@@ -134,11 +134,11 @@ def cpu_s_of(stat: Path) -> float:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
-def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False) -> dict:
-    """One lockstep run of 4 robots: CPU per tick per process kind over the timed window;
+def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False, robots: int = ROBOTS) -> dict:
+    """One lockstep run of ``robots`` robots: CPU per tick per process kind over the timed window;
     ``bound``: with ``bound_robot.BoundRobot`` instead of the robots."""
-    names = tuple(robot_name(i) for i in range(ROBOTS))
-    plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=warm + ticks + 100), ROBOTS, 1,
+    names = tuple(robot_name(i) for i in range(robots))
+    plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=warm + ticks + 100), robots, 1,
                                         SwarmSettings(), until_converged=False))
     if bound:
         plan = replace(plan, robots=[ActorSpec(n, BOUND_ROBOT) for n in names])
@@ -165,13 +165,13 @@ def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False) -> di
                for n in split for kind in ("main", "zenoh", "callbacks") if kind in s1[n]}
     return {"cpu_ms_per_tick_robot": statistics.mean(per_tick[n] for n in names),
             "cpu_ms_per_tick_world": per_tick["world"], "cpu_ms_per_tick_router": per_tick["router"],
-            "realtime_factor_4": (t1 - t0) * CYCLE_S / (w1 - w0), **threads}
+            f"realtime_factor_{robots}": (t1 - t0) * CYCLE_S / (w1 - w0), **threads}
 
 
-def echo_world(ticks: int, warm: int) -> dict:
-    """The world's bound: a lockstep world with no physics (``world.demo``) and 4 echo actors,
-    its CPU per tick over the timed window (the clock, the fan-out and the answers alone)."""
-    names = tuple(f"demo/{i}" for i in range(ROBOTS))
+def echo_world(ticks: int, warm: int, robots: int = ROBOTS) -> dict:
+    """The world's bound: a lockstep world with no physics (``world.demo``) and ``robots`` echo
+    actors, its CPU per tick over the timed window (the clock, the fan-out and the answers alone)."""
+    names = tuple(f"demo/{i}" for i in range(robots))
     world = ActorSpec("world", "world.demo", DemoWorldSettings(ClockSettings(names, max_ticks=warm + ticks + 100)))
     with Launcher(f"bench-{uuid.uuid4().hex[:6]}", {n: [] for n in names}, record=False) as launcher:
         for spec in (world, *(ActorSpec(n, "agents.echo") for n in names)):
@@ -208,6 +208,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-stages", action="store_true", help="skip the run with the per-stage split")
     ap.add_argument("--bound", action="store_true", help="also the robots' path with the rule and codec removed")
+    ap.add_argument("--robots", type=int, default=ROBOTS, help="robots of the swarm runs (the targets are at 4)")
     ap.add_argument("--bare-pong", nargs=4)
     ns = ap.parse_args()
     if ns.bare_pong:
@@ -217,19 +218,20 @@ def main() -> None:
     for _ in range(ns.repeat):
         with Launcher(f"bench-{uuid.uuid4().hex[:6]}", {"demo/0": [], "demo/1": []}, record=False) as launcher:
             bares.append(bare(launcher, ns.rounds))
-        runs.append(swarm(ns.ticks, ns.warm))
+        runs.append(swarm(ns.ticks, ns.warm, robots=ns.robots))
         if ns.bound:
-            bounds.append({**swarm(ns.ticks, ns.warm, bound=True), **echo_world(ns.ticks, ns.warm)})
+            bounds.append({**swarm(ns.ticks, ns.warm, bound=True, robots=ns.robots),
+                           **echo_world(ns.ticks, ns.warm, ns.robots)})
     out = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
     out.update({f"bound_{key}": statistics.median(r[key] for r in bounds) for key in (bounds[0] if bounds else {})})
     out["bare_cpu_us_per_msg"] = statistics.median(b[0] for b in bares)
     out["bare_rtt_us"] = statistics.median(b[1] for b in bares)
     bare_ms = out["bare_cpu_us_per_msg"] / 1e3
     out["robot_to_bare"] = out["cpu_ms_per_tick_robot"] / bare_ms
-    out["world_to_bound"] = out["cpu_ms_per_tick_world"] / (ROBOTS * bare_ms + 0.1)
+    out["world_to_bound"] = out["cpu_ms_per_tick_world"] / (ns.robots * bare_ms + 0.1)
     if not ns.no_stages:
         with tempfile.TemporaryDirectory() as folder:
-            swarm(ns.ticks, ns.warm, folder)
+            swarm(ns.ticks, ns.warm, folder, robots=ns.robots)
             out.update(stage_table(Path(folder), ns.warm + ns.ticks + 100))
     print(json.dumps({k: round(v, 4) for k, v in out.items()}))
 
