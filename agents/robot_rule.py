@@ -167,6 +167,7 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
 
 
 def _fields(batch: Brain | Messages, names: tuple[str, ...]) -> list[np.ndarray]:
+    """The arrays of ``batch``, in the order of ``names`` (its dataclass fields)."""
     return [getattr(batch, name) for name in names]
 
 
