@@ -149,21 +149,31 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     the robots whose brains run (default all); the others keep their brains, send nothing
     and act ``STOPPED`` (the kernel's dead and empty slots).
     """
-    shape = brain.ids.shape
-    rows, lead = brain.ids.size, len(shape)
-    # A batch of one axis (the robot actor's, each tick) is not reshaped: in a process sharing a
-    # core with 30 others, every object its path touches is a cache miss.
-    new = [a.copy() if lead == 1 else a.reshape((rows,) + a.shape[lead:]).copy() for a in _fields(brain, _BRAIN)]
-    box = [a if lead == 1 else a.reshape((rows,) + a.shape[lead:]) for a in _fields(inbox, _MESSAGES)]
+    if brain.ids.ndim == 1:
+        return _step_flat(params, brain, state, forward, inbox, tick, active)
+    shape, rows, lead = brain.ids.shape, brain.ids.size, brain.ids.ndim
+    new = [a.reshape((rows,) + a.shape[lead:]).copy() for a in _fields(brain, _BRAIN)]
+    box = [a.reshape((rows,) + a.shape[lead:]) for a in _fields(inbox, _MESSAGES)]
     active = np.ones(rows, bool) if active is None else active.reshape(rows)
     action, out, event = _step_rows(*new, np.asarray(state, np.int64).reshape(rows),
                                     np.asarray(forward, float).reshape(rows), *box,
                                     rng.lanes(tick, np.int64, shape).reshape(rows), active, *params.core())
-    if lead == 1:
-        return Brain(*new), action, Messages(*out), event
     back = (a.reshape(shape + a.shape[1:]) for a in new)
     return Brain(*back), action.reshape(shape), Messages(*(a.reshape(shape + a.shape[1:]) for a in out)), \
         event.reshape(shape)
+
+
+def _step_flat(params: RobotParams, brain: Brain, state, forward, inbox: Messages, tick,
+               active: np.ndarray | None) -> tuple[Brain, np.ndarray, Messages, np.ndarray]:
+    """:func:`robot_step` of a batch of one axis ``(n,)``, nothing reshaped: the robot actor's
+    path (a batch of one, each tick). In a process that shares a core with 30 others every
+    object it touches is a cache miss, so it touches as few as it can."""
+    n = brain.ids.shape[0]
+    new = [getattr(brain, name).copy() for name in _BRAIN]
+    action, out, event = _step_rows(*new, np.asarray(state, np.int64), np.asarray(forward, float), inbox.kind,
+                                    inbox.src, inbox.dst, inbox.fitness, inbox.chrom, rng.lanes(tick, np.int64, (n,)),
+                                    np.ones(n, bool) if active is None else active, *params.core())
+    return Brain(*new), action, Messages(*out), event
 
 
 def _fields(batch: Brain | Messages, names: tuple[str, ...]) -> list[np.ndarray]:
