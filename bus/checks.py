@@ -66,7 +66,7 @@ def checker(spec: Field) -> Callable[[Any], Any]:
     if spec.kind == "int":
         return int_checker(spec)
     if spec.kind == "float":
-        return check_float
+        return _check_float
     if spec.kind == "bool":
         return _check_bool
     if spec.kind == "str":
@@ -86,7 +86,7 @@ def int_checker(spec: Field) -> Callable[[Any], int]:
     return check
 
 
-def check_float(value: Any) -> float:
+def _check_float(value: Any) -> float:
     if type(value) is not float and type(value) is not int:
         raise DecodeError("wrong type", "expected number")
     if not math.isfinite(value):
@@ -109,20 +109,13 @@ def _str_checker(max_len: int) -> Callable[[Any], str]:
 
 
 def _array_checker(spec: Field) -> Callable[[Any], np.ndarray]:
-    parts = array_parts_checker(spec)
+    """The check of an array field on the wire: ``[dtype name, shape, bytes]``."""
+    dtype, shape_of, values = array_dtype(spec), _shape_checker(spec), values_checker(spec)
 
     def check(value: Any) -> np.ndarray:
         if type(value) is not list or len(value) != 3:
             raise DecodeError("wrong type", "expected [dtype, shape, bytes]")
-        return parts(*value)
-    return check
-
-
-def array_parts_checker(spec: Field) -> Callable[[Any, Any, Any], np.ndarray]:
-    """The check of an array field's three parts on the wire: dtype name, shape, bytes."""
-    dtype, shape_of, values = array_dtype(spec), _shape_checker(spec), values_checker(spec)
-
-    def check(name: Any, shape: Any, data: Any) -> np.ndarray:
+        name, shape, data = value
         if name != spec.dtype:
             raise DecodeError("wrong dtype")
         dims, size = shape_of(shape)

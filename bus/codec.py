@@ -14,10 +14,11 @@ Two paths, one set of rules. The checked path (:func:`decode_checked`: msgpack, 
 field checks of :mod:`bus.checks`) is the reference and names every refusal. The fast path
 (msgspec: the envelope and each schema's body decoded and type-checked in C, then the same
 array and finiteness checks) takes the messages it accepts, and it accepts only what the
-reference accepts (a test holds the two to the same verdict on random input); whatever it
-refuses goes to the reference, which refuses it with its reason (or, where msgspec is
-stricter than needed, such as ``v`` sent as ``1.0``, accepts it). Why: a lockstep tick's
-decoding was 40 % of the world's event loop at 32 robots (docs/decisions.md).
+reference accepts (tests hold the two to the same verdict, on every edge value of every
+field and on random input); whatever it refuses goes to the reference, which refuses it with
+its reason (or, where msgspec is stricter than needed, such as ``v`` sent as ``1.0``, accepts
+it). Why: a lockstep tick's decoding was 40 % of the world's event loop at 32 robots
+(docs/decisions.md).
 """
 
 from __future__ import annotations
