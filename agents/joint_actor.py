@@ -16,12 +16,16 @@ serves tick t + D. Under realtime the newest message is used anyway, so a lost o
 not there (a delay is refused). The count of the tick's losses of messages it needed (one
 hop, or two while bridging) travels with the command.
 
-Healing: it also reads its grandparent's ``down`` and its grandchildren's ``up`` (the ACL
-allows two hops) and watches its neighbours' liveliness tokens. When a neighbour's agent
-dies its joint is braked by the world, so its last known local transform stays true; the
-actor then computes the dead node's messages itself, with the same rule functions, from the
-messages one hop further. The root (it receives the target and sums the body) and two
-adjacent dead agents are beyond this bridge.
+Healing: it watches the liveliness tokens of the agents within two hops (the ACL lets it
+read them). When a neighbour's agent dies its joint is braked by the world, so its last
+known local transform stays true; the actor then computes the dead node's messages itself,
+with the same rule functions, from the messages one hop further: its grandparent's ``down``
+and its grandchildren's ``up``. It subscribes to those only once a death is judged, and its
+own ``up`` and ``down`` keep their last ``KEPT`` messages (zenoh-ext's advanced publisher and
+subscriber, :meth:`bus.actor.Actor.keep_recent`), so the late subscriber first gets the
+messages of the ticks still open and the heal stays exact. Reading the two-hop copies all
+along cost a run without deaths about a sixth of its speed (docs/decisions.md). The root (it
+receives the target and sums the body) and two adjacent dead agents are beyond this bridge.
 
 A joint process runs the node steps of :mod:`agents.joint_core` interpreted
 (``NUMBA_DISABLE_JIT``), the same source that the batch kernel runs compiled. At a batch of
@@ -67,6 +71,7 @@ from bus.session import parse_context  # noqa: E402
 
 _EYE = np.eye(4)[None]
 LOSS_WAIT_S = 0.002  # how long a lockstep receiver waits for a message before it counts it lost
+KEPT = 32  # messages a joint's up and down keys keep for late readers: two nodes', more ticks than are open
 
 
 @dataclass
@@ -145,13 +150,23 @@ class JointActor(Actor):
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
+        for key in (self.keys.up(self.name), self.keys.down(self.name)):
+            self.keep_recent(key, KEPT)
+        above, below = neighbours(self.tree, self.agent, hops=1)
+        self.far = []
         for a in sorted(self.above | self.below):
             name = joint_name(self.tree.agents[a])
             if a in self.above:
-                self.subscribe(self.keys.down(name))
+                (self.subscribe if a in above else self.far.append)(self.keys.down(name))
             if a in self.below:
-                self.subscribe(self.keys.up(name))
+                (self.subscribe if a in below else self.far.append)(self.keys.up(name))
             self.watch_liveliness(self.keys.alive(name))
+
+    def _read_far(self) -> None:
+        """A death judged: read the two-hop neighbours from now on, their last ``KEPT``
+        messages first, which hold the ticks still open."""
+        while self.far:
+            self.subscribe_recent(self.far.pop(), KEPT)
 
     # ---- input -------------------------------------------------------------------------
     def on_liveliness(self, name: str, alive: bool) -> None:
@@ -169,6 +184,7 @@ class JointActor(Actor):
         if agent in self._vanished:
             self._vanished.discard(agent)
             self.dead.add(agent)
+            self._read_far()
             self._advance_all()
 
     def _advance_all(self) -> None:

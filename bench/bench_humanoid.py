@@ -9,8 +9,7 @@
   1 / (hop x wave depth), the depth being encoder + up wave + down wave + command;
   ``actor_to_hop_bound`` is the ratio of the two.
 - ``bound_cycles_per_s`` (``--bound``): the same 22-process run with the joints' rule and strict
-  decoder removed (:mod:`bound_joint`: the same waits and messages, zeros inside), and
-  ``bound_one_hop_cycles_per_s`` the same without the two-hop copies that healing reads.
+  decoder removed (:mod:`bound_joint`: the same waits, subscriptions and messages, zeros inside).
 - ``kernel_us_per_robot_cycle``: the batch kernel (rule, integration, the world's measures)
   over ``--batch`` rollouts, set-up excluded; target 5 us (issue 15).
 - ``agent_cycle_ms``: one cycle of the whole body computed agent by agent (batch of one, every
@@ -34,7 +33,6 @@ from pathlib import Path
 
 import numpy as np
 from bench_actors import answered, bare
-from bound_joint import ONE_HOP_ENV
 
 from agents import joint_rule as jr
 from agents.coefficients import Coefficients
@@ -79,18 +77,14 @@ def actor_run(ticks: int) -> tuple[float, float]:
     return s["ticks"] / s["wall_s"], result.launch_s
 
 
-def bound_run(ticks: int, one_hop: bool) -> float:
+def bound_run(ticks: int) -> float:
     """Cycles per second of the same lockstep run with :class:`bound_joint.BoundJoint` processes
-    (the waves' messages, no rule, no strict decoder); ``one_hop``: without the healing copies."""
+    (the waves' messages, no rule, no strict decoder)."""
     _, world = reach_run(ticks)
     tree = hrp2_tree()
     joints = [ActorSpec(joint_name(a), BOUND_JOINT, JointSettings(world.tree, world.reach)) for a in tree.agents]
-    os.environ[ONE_HOP_ENV] = "1" if one_hop else "0"
-    try:
-        result = run_experiment("bench-bound", topology(tree), registry.world(world), joints, record=False,
-                                progress=False)
-    finally:
-        os.environ.pop(ONE_HOP_ENV)
+    result = run_experiment("bench-bound", topology(tree), registry.world(world), joints, record=False,
+                            progress=False)
     s = answered(result.summary, len(joints))
     return s["ticks"] / s["wall_s"]
 
@@ -170,8 +164,7 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--bound", action="store_true",
-                    help="also the joints' path with the rule and the decoder removed, with and without the "
-                         "two-hop copies (bound_*)")
+                    help="also the joints' path with the rule and the decoder removed (bound_cycles_per_s)")
     args = ap.parse_args()
     runs = []
     for _ in range(args.repeat):
@@ -183,8 +176,7 @@ def main() -> None:
                      "actor_to_hop_bound": cps / bound, "kernel_us_per_robot_cycle": kernel_us(args.batch, 50),
                      **agent_cycle(200)})
         if args.bound:
-            runs[-1].update(bound_cycles_per_s=bound_run(args.ticks, False),
-                            bound_one_hop_cycles_per_s=bound_run(args.ticks, True))
+            runs[-1]["bound_cycles_per_s"] = bound_run(args.ticks)
         print(json.dumps({k: round(v, 4) for k, v in runs[-1].items()}), file=sys.stderr)
     median = {k: round(statistics.median(r[k] for r in runs), 4) for k in runs[0]}
     median["wave_depth"] = wave_depth(hrp2_tree())

@@ -4,9 +4,7 @@
 A :class:`BoundJoint` waits for exactly what a joint waits for (its encoder, its children's
 ``up``, its parent's ``down``) and sends exactly the messages a joint sends, the same types and
 sizes, filled with zeros; it computes nothing and reads an incoming message with a bare msgpack
-unpack. With ``EVOMAS_BOUND_ONE_HOP=1`` in its environment it subscribes only to its direct
-neighbours, not also to the agents one hop further that healing needs: the bound of the wave if
-the two-hop copies were not delivered.
+unpack.
 """
 
 from __future__ import annotations
@@ -21,22 +19,15 @@ import msgpack  # noqa: E402
 import numpy as np  # noqa: E402
 
 from agents.joint_actor import JointActor, _Tick  # noqa: E402
-from agents.joint_tree import neighbours  # noqa: E402
 from bus.actor import DATA, run_actor  # noqa: E402
 from bus.codec import Message  # noqa: E402
 from bus.session import parse_context  # noqa: E402
 
-ONE_HOP_ENV = "EVOMAS_BOUND_ONE_HOP"
 _MATRIX, _POINT, _VECTOR = np.zeros((4, 4)), np.zeros(3), np.zeros(4)
 
 
 class BoundJoint(JointActor):
     """A joint agent's waits and sends, with no computation in between."""
-
-    async def on_start(self) -> None:
-        if os.environ.get(ONE_HOP_ENV) == "1":
-            self.above, self.below = neighbours(self.tree, self.agent, hops=1)
-        await super().on_start()
 
     def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
         if kind != DATA or key == self.keys.control(self.name):

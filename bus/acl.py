@@ -32,16 +32,23 @@ def _rule(rule_id: str, key_exprs: list[str], messages: list[str], flows: list[s
             "key_exprs": key_exprs}
 
 
+def _with_kept(keys: Keys, names: Sequence[str]) -> list[str]:
+    """The areas of ``names``, and inside them the ``@adv`` keys of zenoh-ext's advanced
+    publishers (their kept messages' queryable): wildcards never match a chunk that starts
+    with ``@``, so ``area/**`` alone would deny them."""
+    return [k for n in names for k in (keys.area(n), f"{keys.area(n)}/@adv/**")]
+
+
 def _actor_rules(keys: Keys, name: str, neighbours: Sequence[str]) -> list[dict]:
     user = user_of(name)
     if name in SUPERVISORS:
         return [_rule(f"{user}-all", [keys.everything()], _ALL_MESSAGES, ["ingress", "egress"])]
-    rules = [_rule(f"{user}-own", [keys.area(name)], _ALL_MESSAGES, ["ingress", "egress"])]
+    rules = [_rule(f"{user}-own", _with_kept(keys, [name]), _ALL_MESSAGES, ["ingress", "egress"])]
     if neighbours:
-        areas = [keys.area(check_actor_name(n)) for n in neighbours]
-        rules.append(_rule(f"{user}-read", areas, _READ_MESSAGES, ["egress"]))
-        rules.append(_rule(f"{user}-sub", areas, ["declare_subscriber",
-                                                  "declare_liveliness_subscriber"], ["ingress"]))
+        areas = _with_kept(keys, [check_actor_name(n) for n in neighbours])
+        rules.append(_rule(f"{user}-read", areas, [*_READ_MESSAGES, "reply"], ["egress"]))
+        rules.append(_rule(f"{user}-sub", areas, ["declare_subscriber", "declare_liveliness_subscriber",
+                                                  "query"], ["ingress"]))
     return rules
 
 

@@ -32,6 +32,7 @@ from typing import Any
 
 import uvloop
 import zenoh
+import zenoh.ext
 
 from bus import (
     messages,  # noqa: F401  (registers the bus message types)
@@ -82,6 +83,7 @@ class Actor:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._declared: list[Any] = []
         self._key_exprs: dict[str, zenoh.KeyExpr] = {}
+        self._cached: dict[str, Any] = {}  # key -> its zenoh-ext advanced publisher
         self.error: BaseException | None = None
 
     # ---- hooks -------------------------------------------------------------------------
@@ -105,6 +107,24 @@ class Actor:
         """
         origin = zenoh.Locality.REMOTE if remote_only else None
         self._declared.append(self.session.declare_subscriber(key_expr, self._on_sample, allowed_origin=origin))
+
+    def keep_recent(self, key: str, samples: int) -> None:
+        """Put on ``key`` from now on through a zenoh-ext advanced publisher that keeps its
+        last ``samples`` messages, for a subscriber that comes later
+        (:meth:`subscribe_recent`). Its messages carry sequence numbers (zenoh-ext's miss
+        detection, no heartbeat), so that the cache needs no timestamps (without either,
+        zenoh-ext refuses a cache unless the session stamps every put with its clock)."""
+        self._cached[key] = pub = zenoh.ext.declare_advanced_publisher(
+            self.session, key, congestion_control=zenoh.CongestionControl.BLOCK,
+            cache=zenoh.ext.CacheConfig(samples),
+            sample_miss_detection=zenoh.ext.MissDetectionConfig(heartbeat=None, sporadic_heartbeat=None))
+        self._declared.append(pub)
+
+    def subscribe_recent(self, key: str, samples: int) -> None:
+        """:meth:`subscribe` to ``key``, and first receive the last ``samples`` messages that
+        its publisher kept (:meth:`keep_recent`)."""
+        self._declared.append(zenoh.ext.declare_advanced_subscriber(
+            self.session, key, self._on_sample, history=zenoh.ext.HistoryConfig(max_samples=samples)))
 
     def watch_liveliness(self, key_expr: str) -> None:
         """Receive ``on_liveliness`` for tokens on ``key_expr``, those already present too."""
@@ -142,6 +162,9 @@ class Actor:
         wildcard subscription such as the world's ``robot/**`` from a robot whose area is
         ``robot/3/**``, so the publisher would drop everything. BLOCK, not zenoh's default
         DROP: in a burst a full queue would silently lose messages."""
+        cached = self._cached.get(key)
+        if cached is not None:
+            return self._put_kept(cached, payload)
         expr = self._key_exprs.get(key)
         if expr is None:
             expr = self._key_exprs[key] = self.session.declare_keyexpr(key)
@@ -150,6 +173,13 @@ class Actor:
             self.session.put(expr, payload, congestion_control=zenoh.CongestionControl.BLOCK, attachment=stages.stamp())
             return self._timed("put", start)
         self.session.put(expr, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+
+    def _put_kept(self, publisher: Any, payload: bytes) -> None:
+        if stages.ON:
+            start = stages.now()
+            publisher.put(payload, attachment=stages.stamp())
+            return self._timed("put", start)
+        publisher.put(payload)
 
     def stop(self) -> None:
         """Ask the actor to end (idempotent; safe from signal handlers)."""
