@@ -147,13 +147,13 @@ class JointActor(Actor):
         self.realtime = p.clock == "realtime"
         self.latest = _Tick()  # realtime: the newest up and down of every neighbour node
         self.links = LinkFaults(self.agent, p.link_loss, p.link_delay, p.seed, keep=p.max_age + 2)
+        self.far: list[str] = []  # the two-hop keys not yet read (until a death is judged)
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
         for key in (self.keys.up(self.name), self.keys.down(self.name)):
             self.keep_recent(key, KEPT)
         above, below = neighbours(self.tree, self.agent, hops=1)
-        self.far = []
         for a in sorted(self.above | self.below):
             name = joint_name(self.tree.agents[a])
             if a in self.above:
@@ -163,8 +163,9 @@ class JointActor(Actor):
             self.watch_liveliness(self.keys.alive(name))
 
     def _read_far(self) -> None:
-        """A death judged: read the two-hop neighbours from now on, their last ``KEPT``
-        messages first, which hold the ticks still open."""
+        """A death judged: read the two-hop neighbours from now on (for the rest of the run,
+        also once the dead agent is back), their last ``KEPT`` messages first, which hold the
+        ticks still open."""
         while self.far:
             self.subscribe_recent(self.far.pop(), KEPT)
 

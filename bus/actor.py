@@ -26,7 +26,9 @@ import os
 import signal
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -82,8 +84,7 @@ class Actor:
         self._stopped = asyncio.Event()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._declared: list[Any] = []
-        self._key_exprs: dict[str, zenoh.KeyExpr] = {}
-        self._cached: dict[str, Any] = {}  # key -> its zenoh-ext advanced publisher
+        self._senders: dict[str, Callable[..., None]] = {}  # key -> the put of its declared expression or publisher
         self.error: BaseException | None = None
 
     # ---- hooks -------------------------------------------------------------------------
@@ -114,11 +115,12 @@ class Actor:
         (:meth:`subscribe_recent`). Its messages carry sequence numbers (zenoh-ext's miss
         detection, no heartbeat), so that the cache needs no timestamps (without either,
         zenoh-ext refuses a cache unless the session stamps every put with its clock)."""
-        self._cached[key] = pub = zenoh.ext.declare_advanced_publisher(
+        pub = zenoh.ext.declare_advanced_publisher(
             self.session, key, congestion_control=zenoh.CongestionControl.BLOCK,
             cache=zenoh.ext.CacheConfig(samples),
             sample_miss_detection=zenoh.ext.MissDetectionConfig(heartbeat=None, sporadic_heartbeat=None))
         self._declared.append(pub)
+        self._senders[key] = pub.put
 
     def subscribe_recent(self, key: str, samples: int) -> None:
         """:meth:`subscribe` to ``key``, and first receive the last ``samples`` messages that
@@ -161,25 +163,20 @@ class Actor:
         publisher only sends once it has seen a matching subscriber, and the ACL hides a
         wildcard subscription such as the world's ``robot/**`` from a robot whose area is
         ``robot/3/**``, so the publisher would drop everything. BLOCK, not zenoh's default
-        DROP: in a burst a full queue would silently lose messages."""
-        cached = self._cached.get(key)
-        if cached is not None:
-            return self._put_kept(cached, payload)
-        expr = self._key_exprs.get(key)
-        if expr is None:
-            expr = self._key_exprs[key] = self.session.declare_keyexpr(key)
+        DROP: in a burst a full queue would silently lose messages. A key given to
+        :meth:`keep_recent` goes through its advanced publisher instead (its readers subscribe
+        to the exact key, which the ACL shows)."""
+        send = self._senders.get(key) or self._sender(key)
         if stages.ON:
             start = stages.now()
-            self.session.put(expr, payload, congestion_control=zenoh.CongestionControl.BLOCK, attachment=stages.stamp())
+            send(payload, attachment=stages.stamp())
             return self._timed("put", start)
-        self.session.put(expr, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+        send(payload)
 
-    def _put_kept(self, publisher: Any, payload: bytes) -> None:
-        if stages.ON:
-            start = stages.now()
-            publisher.put(payload, attachment=stages.stamp())
-            return self._timed("put", start)
-        publisher.put(payload)
+    def _sender(self, key: str) -> Callable[..., None]:
+        expr = self.session.declare_keyexpr(key)
+        send = self._senders[key] = partial(self.session.put, expr, congestion_control=zenoh.CongestionControl.BLOCK)
+        return send
 
     def stop(self) -> None:
         """Ask the actor to end (idempotent; safe from signal handlers)."""
