@@ -63,10 +63,10 @@ from agents.joint_rule import (  # noqa: E402
     node_up,
     root_global,
 )
-from agents.joint_tree import BodySpec, JointTree, make_tree, neighbours  # noqa: E402
+from agents.joint_tree import BodySpec, JointTree, make_tree, neighbours, within  # noqa: E402
 from bus.actor import Actor, run_actor  # noqa: E402
 from bus.codec import Message  # noqa: E402
-from bus.keys import joint_name  # noqa: E402
+from bus.keys import Keys, joint_name  # noqa: E402
 from bus.session import parse_context  # noqa: E402
 
 _EYE = np.eye(4)[None]
@@ -112,13 +112,22 @@ class JointSettings:
     death_grace_s: float = 0.1
 
 
-def one_hop_links(tree: JointTree, agent: int) -> set[tuple[str, int]]:
-    """The wave messages ``agent`` needs every tick, as (type, node): its nodes' parents' downs
-    and their children's ups, from nodes it does not host itself."""
+def links_within(tree: JointTree, agent: int, hops: int = 1) -> set[Link]:
+    """The wave messages, as (type, node), that ``agent`` reads from nodes it does not host:
+    with ``hops=1`` those it needs every tick (its nodes' parents' downs and children's ups),
+    with 2 also those a bridge of a dead neighbour reads (grandparents' downs, grandchildren's
+    ups)."""
     nodes = tree.hosted(agent)
-    downs = {("joint_down", int(tree.parent[k])) for k in nodes if tree.parent[k] >= 0}
-    ups = {("joint_up", c) for k in nodes for c in tree.children(k)}
+    downs = {("joint_down", k) for k in within(nodes, tree.parent_of, hops)}
+    ups = {("joint_up", k) for k in within(nodes, tree.children, hops)}
     return {(t, k) for t, k in downs | ups if k not in nodes}
+
+
+def wave_keys(keys: Keys, tree: JointTree) -> dict[Link, str]:
+    """Every node's up and down key, in its host's area, built once (the tick path looks them up)."""
+    hosts = [joint_name(tree.agents[int(h)]) for h in tree.host]
+    return {(t, k): (keys.up if t == "joint_up" else keys.down)(hosts[k], node)
+            for k, node in enumerate(tree.nodes) for t in ("joint_up", "joint_down")}
 
 
 class JointActor(Actor):
@@ -138,7 +147,7 @@ class JointActor(Actor):
             alpha = load(Path(p.params_file), self.tree.agents).of(self.tree.agents[self.agent])
         self.alpha = np.array([alpha[0]]), np.array([alpha[1]])
         self.above, self.below = neighbours(self.tree, self.agent)
-        self.near = one_hop_links(self.tree, self.agent)
+        self.near = links_within(self.tree, self.agent)
         self.dead: set[int] = set()
         self._vanished: set[int] = set()  # agents whose token went, not yet judged dead
         self.last_local: dict[int, np.ndarray] = {}
@@ -148,19 +157,20 @@ class JointActor(Actor):
         self.latest = _Tick()  # realtime: the newest up and down of every neighbour node
         self.links = LinkFaults(self.agent, p.link_loss, p.link_delay, p.seed, keep=p.max_age + 2)
         self.far: list[str] = []  # the two-hop keys not yet read (until a death is judged)
+        self.wave_keys = wave_keys(self.keys, self.tree)
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
-        for key in (self.keys.up(self.name), self.keys.down(self.name)):
-            self.keep_recent(key, KEPT)
-        above, below = neighbours(self.tree, self.agent, hops=1)
+        for k in self.nodes:
+            if self.tree.parent[k] >= 0:
+                self.keep_recent(self.wave_keys["joint_up", k], KEPT)
+            if self.tree.children(k):
+                self.keep_recent(self.wave_keys["joint_down", k], KEPT)
+        for link in sorted(self.near):
+            self.subscribe(self.wave_keys[link])
+        self.far = [self.wave_keys[link] for link in sorted(links_within(self.tree, self.agent, hops=2) - self.near)]
         for a in sorted(self.above | self.below):
-            name = joint_name(self.tree.agents[a])
-            if a in self.above:
-                (self.subscribe if a in above else self.far.append)(self.keys.down(name))
-            if a in self.below:
-                (self.subscribe if a in below else self.far.append)(self.keys.up(name))
-            self.watch_liveliness(self.keys.alive(name))
+            self.watch_liveliness(self.keys.alive(joint_name(self.tree.agents[a])))
 
     def _read_far(self) -> None:
         """A death judged: read the two-hop neighbours from now on (for the rest of the run,
@@ -322,7 +332,7 @@ class JointActor(Actor):
         up, subtree, to_hand = node_up(self.tree, k, t, inputs)
         st.mine[k], st.ups[k] = (t, dt, subtree, to_hand), up
         if self.tree.parent[k] >= 0:
-            self.publish(self.keys.up(self.name), "joint_up", tick, node=self.tree.nodes[k], moment=up.moment[0],
+            self.publish(self.wave_keys["joint_up", k], "joint_up", tick, node=self.tree.nodes[k], moment=up.moment[0],
                          hand=up.hand[0], local=t[0])
         else:
             st.glob = root_global(self.tree, self.params, up, st.target[None])
@@ -337,7 +347,7 @@ class JointActor(Actor):
         frame = node_down(self.tree, k, parent_frame, t)
         st.downs[k] = (frame, glob)
         if self.tree.children(k):
-            self.publish(self.keys.down(self.name), "joint_down", tick, node=self.tree.nodes[k], frame=frame[0],
+            self.publish(self.wave_keys["joint_down", k], "joint_down", tick, node=self.tree.nodes[k], frame=frame[0],
                          local=t[0], target=glob.target[0], hand=glob.hand[0], com=glob.com[0],
                          gamma=float(glob.gamma[0]), reached=bool(glob.reached[0]))
         st.grads[k] = node_gradients(self.tree, k, parent_frame, dt, subtree, to_hand, glob)

@@ -21,6 +21,7 @@ The footprint is the convex hull of both soles in the initial posture, in the ro
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -79,6 +80,10 @@ class JointTree:
 
     def children(self, k: int) -> list[int]:
         return self._children[k]
+
+    def parent_of(self, k: int) -> list[int]:
+        """Node ``k``'s parent as a list (empty at the root), the up-the-tree step of :func:`within`."""
+        return [int(self.parent[k])] if self.parent[k] >= 0 else []
 
     @cached_property
     def core(self) -> TreeCore:
@@ -237,7 +242,9 @@ def make_tree(spec: BodySpec) -> JointTree:
     return planar_tree(spec.lengths) if spec.planar else hrp2_tree()
 
 
-def _within(tree: JointTree, nodes: list[int], step, hops: int) -> set[int]:
+def within(nodes: list[int], step: Callable[[int], list[int]], hops: int) -> set[int]:
+    """The nodes one or two (``hops``) ``step``s (:meth:`JointTree.children` or
+    :meth:`JointTree.parent_of`) away from ``nodes``."""
     one = {m for k in nodes for m in step(k)}
     return one if hops == 1 else one | {m for k in one for m in step(k)}
 
@@ -247,8 +254,7 @@ def neighbours(tree: JointTree, agent: int, hops: int = 2) -> tuple[set[int], se
     whose ``down`` it reads; children and grandchildren, whose ``up`` it reads), itself
     excluded. Two hops is what healing needs; one is the wave alone."""
     nodes = tree.hosted(agent)
-    above = _within(tree, nodes, lambda k: [int(tree.parent[k])] if tree.parent[k] >= 0 else [], hops)
-    below = _within(tree, nodes, tree.children, hops)
+    above, below = within(nodes, tree.parent_of, hops), within(nodes, tree.children, hops)
     return ({int(tree.host[k]) for k in above} - {agent}, {int(tree.host[k]) for k in below} - {agent})
 
 

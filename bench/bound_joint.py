@@ -49,7 +49,7 @@ class BoundJoint(JointActor):
             return False
         st.mine[k], st.ups[k] = True, True
         if self.tree.parent[k] >= 0:
-            self.publish(self.keys.up(self.name), "joint_up", tick, node=self.tree.nodes[k], moment=_VECTOR,
+            self.publish(self.wave_keys["joint_up", k], "joint_up", tick, node=self.tree.nodes[k], moment=_VECTOR,
                          hand=_VECTOR, local=_MATRIX)
         else:
             st.glob = True
@@ -61,7 +61,7 @@ class BoundJoint(JointActor):
             return False
         st.downs[k] = True
         if self.tree.children(k):
-            self.publish(self.keys.down(self.name), "joint_down", tick, node=self.tree.nodes[k], frame=_MATRIX,
+            self.publish(self.wave_keys["joint_down", k], "joint_down", tick, node=self.tree.nodes[k], frame=_MATRIX,
                          local=_MATRIX, target=_POINT, hand=_POINT, com=_POINT, gamma=0.0, reached=False)
         st.grads[k] = True
         return True

@@ -94,13 +94,15 @@ class Keys:
         """The actor's event-loop heartbeat (a frozen or hung loop stops it)."""
         return self._leaf(name, "heartbeat")
 
-    def down(self, name: str) -> str:
-        """Joint -> children: frame 0T_i and the target (humanoid frame wave)."""
-        return self._leaf(name, "down")
+    # One key per tree node, not per agent: an agent hosting two nodes (a left-leg joint and
+    # its right-leg copy) would otherwise wake every reader of one node with the other's too.
+    def down(self, name: str, node: str) -> str:
+        """Joint -> children: node ``node``'s frame 0T_i and the target (humanoid frame wave)."""
+        return self._leaf(name, f"down.{node}")
 
-    def up(self, name: str) -> str:
-        """Joint -> parent: i-1T_n and the subtree mass moment (humanoid return wave)."""
-        return self._leaf(name, "up")
+    def up(self, name: str, node: str) -> str:
+        """Joint -> parent: node ``node``'s i-1T_n and subtree mass moment (humanoid return wave)."""
+        return self._leaf(name, f"up.{node}")
 
     def control(self, name: str) -> str:
         """Launcher -> actor: lifecycle requests (for example a clean stop)."""

@@ -14,8 +14,10 @@ def test_keys_live_under_the_run_prefix():
 
 def test_name_of_inverts_the_leaves():
     keys = Keys("r")
-    for leaf in (keys.sense, keys.act, keys.alive, keys.heartbeat, keys.down, keys.up):
+    for leaf in (keys.sense, keys.act, keys.alive, keys.heartbeat):
         assert keys.name_of(leaf("robot/12")) == "robot/12"
+    for wave in (keys.down, keys.up):
+        assert keys.name_of(wave("joint/LLEG_JOINT0", "RLEG_JOINT0")) == "joint/LLEG_JOINT0"
     with pytest.raises(ValueError):
         keys.name_of("evo/other/robot/1/act")
 

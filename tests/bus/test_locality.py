@@ -94,17 +94,17 @@ def test_neighbours_may_read_but_not_write(bus):
     keys = launcher.keys
     a, b, world = open_as("joint-A"), open_as("joint-B"), open_as("world")
     got, control = Inbox(), Inbox()
-    a.declare_subscriber(keys.down("joint/B"), got)
+    a.declare_subscriber(keys.down("joint/B", "N"), got)
     world.declare_subscriber(keys.area("joint/B"), control)
     settle()
-    b.put(keys.down("joint/B"), b"frame")
+    b.put(keys.down("joint/B", "N"), b"frame")
     assert got.event.wait(5), "joint A reads its neighbour B"
-    a.put(keys.down("joint/B"), b"forged")
-    b.put(keys.up("joint/B"), b"last")
+    a.put(keys.down("joint/B", "N"), b"forged")
+    b.put(keys.up("joint/B", "N"), b"last")
     deadline = time.monotonic() + 5
     while len(control.keys) < 2 and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert control.keys == [keys.down("joint/B"), keys.up("joint/B")]
+    assert control.keys == [keys.down("joint/B", "N"), keys.up("joint/B", "N")]
 
 
 @pytest.mark.parametrize(("user", "password"), [("robot-3", "wrong"), ("nobody", "x"), ("robot-3", "")])

@@ -129,10 +129,10 @@ def test_lossy_slow_wave_links_lose_the_same_messages_twice_and_are_counted(tmp_
                           world_settings(ns, ticks, tmp_path / f"t{k}.npz", until_reached=False), ns)
         runs.append((result.summary, np.load(tmp_path / f"t{k}.npz")["q"]))
     (first, q0), (second, q1) = runs
-    from agents.joint_actor import one_hop_links
+    from agents.joint_actor import links_within
 
     tree = hrp2_tree()
-    needed = sum(len(one_hop_links(tree, a)) for a in range(len(tree.agents)))  # one-hop deliveries a tick
+    needed = sum(len(links_within(tree, a)) for a in range(len(tree.agents)))  # one-hop deliveries a tick
     assert 0.07 * needed * ticks < first["link_lost"] < 0.13 * needed * ticks
     assert first["link_lost"] == second["link_lost"] and np.array_equal(q0, q1)
     h = Humanoid()
