@@ -81,6 +81,7 @@ class _Tick:
     q: float | None = None
     target: np.ndarray | None = None
     glob: Global | None = None
+    transforms: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # node -> (T, dT)
     ups: dict[int, Up] = field(default_factory=dict)
     downs: dict[int, tuple[np.ndarray, Global]] = field(default_factory=dict)
     mine: dict[int, tuple[np.ndarray, ...]] = field(default_factory=dict)  # T, dT, H, iT_n
@@ -158,6 +159,8 @@ class JointActor(Actor):
         self.links = LinkFaults(self.agent, p.link_loss, p.link_delay, p.seed, keep=p.max_age + 2)
         self.far: list[str] = []  # the two-hop keys not yet read (until a death is judged)
         self.wave_keys = wave_keys(self.keys, self.tree)
+        self.key_node = {key: node for (_, node), key in self.wave_keys.items()}
+        self.host = self.tree.host.tolist()  # plain ints: the tick path compares them often
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
@@ -202,11 +205,11 @@ class JointActor(Actor):
         for tick in sorted(self.ticks):
             self._advance(tick)
 
-    def _node_of(self, key: str, body: dict) -> int | None:
-        """The sender's node, if it is one the key's agent hosts (else the message is dropped)."""
-        sender = self.tree.agents.index(self.keys.name_of(key).split("/", 1)[1])
-        node = self.tree.nodes.index(body["node"]) if body["node"] in self.tree.nodes else -1
-        if node < 0 or self.tree.host[node] != sender:
+    def _node_of(self, key: str, type_: str, body: dict) -> int | None:
+        """The message's node, if it is the node whose ``type_`` key it came on (the key lies in
+        the node's host's area, where only that host may write); else it is dropped."""
+        node = self.key_node.get(key)
+        if node is None or body["node"] != self.tree.nodes[node] or self.wave_keys[type_, node] != key:
             self.decode.dropped["bad node"] += 1
             return None
         return node
@@ -218,9 +221,14 @@ class JointActor(Actor):
             return self._on_wave(key, msg)  # a delayed message may serve a tick still to come
         if msg.tick <= self.done:
             return
-        st = self.ticks.setdefault(msg.tick, _Tick())
-        st.q, st.target = msg.body["q"], msg.body.get("target")
+        self._sensed(self.ticks.setdefault(msg.tick, _Tick()), msg.body)
         self._advance(msg.tick)
+
+    def _sensed(self, st: _Tick, body: dict) -> None:
+        """A tick's encoder: the angle, the target (at the root) and each hosted node's local
+        transform, computed now, while the up wave is still on its way (off the wave's path)."""
+        st.q, st.target = body["q"], body.get("target")
+        st.transforms = {k: local(self.tree, k, np.array([st.q])) for k in self.nodes}
 
     def _on_realtime(self, key: str, msg: Message) -> None:
         """Realtime clock: one computation per encoder tick, with the newest message of every
@@ -233,15 +241,15 @@ class JointActor(Actor):
             return
         if msg.tick <= self.done:
             return
-        self.ticks = {msg.tick: _Tick(msg.body["q"], msg.body.get("target"), ups=dict(self.latest.ups),
-                                      downs=dict(self.latest.downs))}
+        self.ticks = {msg.tick: _Tick(ups=dict(self.latest.ups), downs=dict(self.latest.downs))}
+        self._sensed(self.ticks[msg.tick], msg.body)
         self._advance(msg.tick)
 
     def _heard(self, key: str, msg: Message) -> tuple[Link, Any] | None:
         """(link, value) of a wave message, the value None if it was lost on its link; None for
         a message that is not a wave message of a node its sender hosts."""
         b = msg.body
-        if msg.type not in ("joint_up", "joint_down") or (node := self._node_of(key, b)) is None:
+        if msg.type not in ("joint_up", "joint_down") or (node := self._node_of(key, msg.type, b)) is None:
             return None
         link = (msg.type, node)
         if self.links.lost(link, msg.tick):
@@ -301,7 +309,7 @@ class JointActor(Actor):
 
     # ---- the waves ---------------------------------------------------------------------
     def _dead_node(self, k: int) -> bool:
-        return int(self.tree.host[k]) in self.dead
+        return self.host[k] in self.dead
 
     def _up_of(self, c: int, st: _Tick) -> Up | None:
         """Child ``c``'s up message, bridged from its children's if its agent is dead."""
@@ -328,7 +336,7 @@ class JointActor(Actor):
         inputs = [self._up_of(c, st) for c in self.tree.children(k)]
         if any(u is None for u in inputs) or (self.tree.parent[k] < 0 and st.target is None):
             return False
-        t, dt = local(self.tree, k, np.array([st.q]))
+        t, dt = st.transforms[k]
         up, subtree, to_hand = node_up(self.tree, k, t, inputs)
         st.mine[k], st.ups[k] = (t, dt, subtree, to_hand), up
         if self.tree.parent[k] >= 0:

@@ -142,6 +142,11 @@ def command(params: ReachParams, alpha_target: np.ndarray, alpha_com: np.ndarray
     """Eq. 6: the speed command (rad/s) of one agent ``(B,)`` or of a whole body ``(B, A)``, from
     its coefficients and gradients of that shape; zero once the target is reached."""
     g_target = np.asarray(g_target, float)
+    if g_target.ndim == 1 and all(np.shape(x) == g_target.shape for x in (alpha_target, alpha_com, g_com)):
+        # an agent's (B,), the actors' batch of one: a plain loop, a tenth of the generic walk's cost
+        return np.array([core.command_one(params.speed, params.max_speed, glob.gamma[b], glob.reached[b],
+                                          alpha_target[b], g_target[b], alpha_com[b], g_com[b])
+                         for b in range(len(g_target))])
     at, ac, gc = (np.broadcast_to(x, g_target.shape) for x in (alpha_target, alpha_com, g_com))
     out = np.empty(g_target.shape)
     for index in np.ndindex(g_target.shape):

@@ -1,0 +1,64 @@
+"""The joint actor's handling of wave messages, without a bus: which keys it reads, and what
+it drops. (Its runs over a real router are in tests/experiments/test_humanoid_actors.py.)"""
+
+import numpy as np
+import pytest
+
+from agents.joint_actor import JointActor, links_within
+from agents.joint_tree import hrp2_tree
+from bus.codec import Message
+from bus.config import Endpoint
+from bus.keys import joint_name
+from bus.session import ProcessContext
+
+TREE = hrp2_tree()
+
+
+def joint(agent: str) -> JointActor:
+    return JointActor(ProcessContext("r", joint_name(agent), Endpoint("unixsock-stream//nowhere"), "pw"))
+
+
+def up(node: str, tick: int = 0) -> Message:
+    return Message("joint_up", "r", tick, {"node": node, "moment": np.zeros(4), "hand": np.zeros(4),
+                                           "local": np.eye(4)})
+
+
+def readers(link: tuple[str, str]) -> set[str]:
+    """The agents that read node ``link[1]``'s ``link[0]`` message every tick."""
+    wanted = (link[0], TREE.nodes.index(link[1]))
+    return {TREE.agents[a] for a in range(len(TREE.agents)) if wanted in links_within(TREE, a)}
+
+
+def test_a_wave_key_carries_one_node_and_is_read_by_the_agents_that_need_it():
+    keys = joint("LARM_JOINT2").wave_keys
+    assert keys["joint_down", TREE.nodes.index("RLEG_JOINT0")] == "evo/r/joint/LLEG_JOINT0/down.RLEG_JOINT0"
+    # LLEG_JOINT0 hosts its own node and RLEG_JOINT0's copy: each node's frame goes to its own
+    # children's hosts only (with one key per agent, each reader also got the other node's)
+    assert readers(("joint_down", "LLEG_JOINT0")) == {"CHEST_JOINT0"}
+    assert readers(("joint_down", "RLEG_JOINT0")) == {"LLEG_JOINT1"}
+    assert readers(("joint_up", "RLEG_JOINT0")) == set()  # its parent is its own host's other node
+
+
+def test_one_hop_links_are_within_the_two_hop_ones():
+    for a in range(len(TREE.agents)):
+        near, far = links_within(TREE, a), links_within(TREE, a, hops=2)
+        assert near < far or not far - near and near == far
+        assert not any(TREE.host[k] == a for _, k in far)
+
+
+@pytest.mark.parametrize(("key_of", "node"), [
+    (("joint_up", "LARM_JOINT3"), "LARM_JOINT4"),   # another node's name on a node's key
+    (("joint_down", "LARM_JOINT3"), "LARM_JOINT3"),  # an up message on the node's down key
+])
+def test_a_message_on_another_nodes_key_is_dropped_and_counted(key_of, node):
+    actor = joint("LARM_JOINT2")
+    key = actor.wave_keys[key_of[0], TREE.nodes.index(key_of[1])]
+    actor.on_message(key, up(node))
+    assert actor.decode.dropped["bad node"] == 1 and not actor.ticks and not actor.last_local
+
+
+def test_a_childs_up_is_filed_for_its_tick():
+    actor = joint("LARM_JOINT2")
+    child = TREE.nodes.index("LARM_JOINT3")
+    actor.on_message(actor.wave_keys["joint_up", child], up("LARM_JOINT3", tick=4))
+    assert set(actor.ticks) == {4} and child in actor.ticks[4].ups and not actor.decode.dropped
