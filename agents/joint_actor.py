@@ -4,7 +4,9 @@ Each tick it gets its encoder (and, at the root, the target) on its own ``sense`
 hosts one tree node (a left-leg agent two: its own and the right-leg joint copying it) and
 plays the two waves of :mod:`agents.joint_rule` with its neighbours: ``up`` messages from
 its children, its own ``up`` to its parent, ``down`` from its parent, its own ``down`` to its
-children, then the speed command on ``act``. Messages of a tick may come before its encoder;
+children, then the speed command on ``act``. Each node's ``up`` and ``down`` have a key of
+their own in its host's area (``up.<node>``), so a reader gets only the nodes it needs
+(:func:`links_within`). Messages of a tick may come before its encoder;
 they wait in a per-tick buffer. With the realtime clock it computes once per encoder tick
 with the newest neighbour messages it has instead (see :meth:`JointActor._on_realtime`).
 
@@ -71,7 +73,7 @@ from bus.session import parse_context  # noqa: E402
 
 _EYE = np.eye(4)[None]
 LOSS_WAIT_S = 0.002  # how long a lockstep receiver waits for a message before it counts it lost
-KEPT = 32  # messages a joint's up and down keys keep for late readers: two nodes', more ticks than are open
+KEPT = 32  # messages each node's up and down keys keep for late readers: more ticks than are ever open
 
 
 @dataclass
