@@ -223,7 +223,7 @@ class JointActor(Actor):
             return self._on_wave(key, msg)  # a delayed message may serve a tick still to come
         if msg.tick <= self.done:
             return
-        self._sensed(self.ticks.setdefault(msg.tick, _Tick()), msg.body)
+        self._sensed(self._tick(msg.tick), msg.body)
         self._advance(msg.tick)
 
     def _sensed(self, st: _Tick, body: dict) -> None:
@@ -271,7 +271,7 @@ class JointActor(Actor):
             return
         link, value = heard
         for tick in self._open(self.links.serves(msg.tick)):
-            st = self.ticks.setdefault(tick, _Tick())
+            st = self._tick(tick)
             if value is None:
                 # counted only where the receiver waits for the message: a two-hop copy that
                 # heals no one may come after its tick is done, so counting it would depend on timing
@@ -281,6 +281,14 @@ class JointActor(Actor):
                 self._advance(tick)
         if value is None:
             self._loop.call_later(LOSS_WAIT_S, self._fall_back, msg.tick, link)
+
+    def _tick(self, tick: int) -> _Tick:
+        """What tick ``tick`` has brought so far (a new record the first time: ``setdefault``
+        would build one, six dictionaries, for every message)."""
+        st = self.ticks.get(tick)
+        if st is None:
+            st = self.ticks[tick] = _Tick()
+        return st
 
     def _open(self, ticks: list[int]) -> list[int]:
         return [t for t in ticks if t > self.done]
@@ -304,7 +312,7 @@ class JointActor(Actor):
         found = self.links.before(link, sent)
         then, value = found if found is not None else self.links.oldest(link)
         for tick in self._open(self.links.serves(sent)):
-            st = self.ticks.setdefault(tick, _Tick())
+            st = self._tick(tick)
             st.stale |= self._needed(*link) and (found is None or sent - then > self.settings.max_age)
             self._file(st, link, value)
             self._advance(tick)
