@@ -249,7 +249,7 @@ class JointActor(Actor):
 
     def _heard(self, key: str, msg: Message) -> tuple[Link, Any] | None:
         """(link, value) of a wave message, the value None if it was lost on its link; None for
-        a message that is not a wave message of a node its sender hosts."""
+        a message that is not a wave message of the node whose key it came on."""
         b = msg.body
         if msg.type not in ("joint_up", "joint_down") or (node := self._node_of(key, msg.type, b)) is None:
             return None

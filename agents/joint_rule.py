@@ -143,7 +143,7 @@ def command(params: ReachParams, alpha_target: np.ndarray, alpha_com: np.ndarray
     its coefficients and gradients of that shape; zero once the target is reached."""
     g_target = np.asarray(g_target, float)
     if g_target.ndim == 1 and all(np.shape(x) == g_target.shape for x in (alpha_target, alpha_com, g_com)):
-        # an agent's (B,), the actors' batch of one: a plain loop, a tenth of the generic walk's cost
+        # an agent's (B,), the actors' batch of one: a plain loop, a quarter of the generic walk's cost
         return np.array([core.command_one(params.speed, params.max_speed, glob.gamma[b], glob.reached[b],
                                           alpha_target[b], g_target[b], alpha_com[b], g_com[b])
                          for b in range(len(g_target))])
