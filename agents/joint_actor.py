@@ -162,12 +162,13 @@ class JointActor(Actor):
         self.far: list[str] = []  # the two-hop keys not yet read (until a death is judged)
         self.wave_keys = wave_keys(self.keys, self.tree)
         self.key_node = {key: node for (_, node), key in self.wave_keys.items()}
-        self.host = self.tree.host.tolist()  # plain ints: the tick path compares them often
+        # plain ints: the tick path reads them often
+        self.parent, self.host = self.tree.parent.tolist(), self.tree.host.tolist()
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.sense(self.name))
         for k in self.nodes:
-            if self.tree.parent[k] >= 0:
+            if self.parent[k] >= 0:
                 self.keep_recent(self.wave_keys["joint_up", k], KEPT)
             if self.tree.children(k):
                 self.keep_recent(self.wave_keys["joint_down", k], KEPT)
@@ -303,8 +304,8 @@ class JointActor(Actor):
         if (type_, node) in self.near:
             return True
         if type_ == "joint_up":
-            return self._dead_node(int(self.tree.parent[node]))
-        mine = {int(self.tree.parent[k]) for k in self.nodes}
+            return self._dead_node(self.parent[node])
+        mine = {self.parent[k] for k in self.nodes}
         return any(self._dead_node(c) for c in self.tree.children(node) if c in mine)
 
     def _fall_back(self, sent: int, link: Link) -> None:
@@ -335,7 +336,7 @@ class JointActor(Actor):
         """Parent ``p``'s frame and the root's sums, bridged from the grandparent if ``p`` is dead."""
         if p in st.downs or not self._dead_node(p) or p not in self.last_local:
             return st.downs.get(p)
-        grand = int(self.tree.parent[p])
+        grand = self.parent[p]
         if grand < 0 or grand not in st.downs:
             return None
         frame, glob = st.downs[grand]
@@ -344,12 +345,12 @@ class JointActor(Actor):
 
     def _try_up(self, k: int, tick: int, st: _Tick) -> bool:
         inputs = [self._up_of(c, st) for c in self.tree.children(k)]
-        if any(u is None for u in inputs) or (self.tree.parent[k] < 0 and st.target is None):
+        if any(u is None for u in inputs) or (self.parent[k] < 0 and st.target is None):
             return False
         t, dt = st.transforms[k]
         up, subtree, to_hand = node_up(self.tree, k, t, inputs)
         st.mine[k], st.ups[k] = (t, dt, subtree, to_hand), up
-        if self.tree.parent[k] >= 0:
+        if self.parent[k] >= 0:
             self.publish(self.wave_keys["joint_up", k], "joint_up", tick, node=self.tree.nodes[k], moment=up.moment[0],
                          hand=up.hand[0], local=t[0])
         else:
@@ -357,7 +358,7 @@ class JointActor(Actor):
         return True
 
     def _try_down(self, k: int, tick: int, st: _Tick) -> bool:
-        p = int(self.tree.parent[k])
+        p = self.parent[k]
         given = (_EYE, st.glob) if p < 0 else self._down_of(p, st)
         if given is None or given[1] is None:
             return False

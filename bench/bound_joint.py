@@ -45,10 +45,10 @@ class BoundJoint(JointActor):
         self._advance(msg.tick)
 
     def _try_up(self, k: int, tick: int, st: _Tick) -> bool:
-        if any(c not in st.ups for c in self.tree.children(k)) or (self.tree.parent[k] < 0 and st.target is None):
+        if any(c not in st.ups for c in self.tree.children(k)) or (self.parent[k] < 0 and st.target is None):
             return False
         st.mine[k], st.ups[k] = True, True
-        if self.tree.parent[k] >= 0:
+        if self.parent[k] >= 0:
             self.publish(self.wave_keys["joint_up", k], "joint_up", tick, node=self.tree.nodes[k], moment=_VECTOR,
                          hand=_VECTOR, local=_MATRIX)
         else:
@@ -56,7 +56,7 @@ class BoundJoint(JointActor):
         return True
 
     def _try_down(self, k: int, tick: int, st: _Tick) -> bool:
-        p = int(self.tree.parent[k])
+        p = self.parent[k]
         if (st.glob is None) if p < 0 else (p not in st.downs):
             return False
         st.downs[k] = True

@@ -42,7 +42,7 @@ def test_a_wave_key_carries_one_node_and_is_read_by_the_agents_that_need_it():
 def test_one_hop_links_are_within_the_two_hop_ones():
     for a in range(len(TREE.agents)):
         near, far = links_within(TREE, a), links_within(TREE, a, hops=2)
-        assert near < far or not far - near and near == far
+        assert near <= far
         assert not any(TREE.host[k] == a for _, k in far)
 
 
