@@ -15,6 +15,7 @@ class EchoActor(Actor):
     """Subscribes to its own ``sense`` key only and answers on its own ``act`` key."""
 
     records = True  # its running total, so that a test can read a part written by an actor
+    inline = True  # as the robots and joints: the hop it measures is theirs
 
     def __init__(self, ctx) -> None:
         super().__init__(ctx)

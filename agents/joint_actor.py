@@ -137,6 +137,7 @@ class JointActor(Actor):
     """One joint agent: its encoder in, its speed command out, transforms with neighbours only."""
 
     Settings = JointSettings
+    inline = True  # its on_message touches no asyncio object; timers go through self.later
 
     def __init__(self, ctx) -> None:
         super().__init__(ctx)
@@ -195,7 +196,7 @@ class JointActor(Actor):
         # judged ``death_grace_s`` later, as the world judges it: a router failing over drops
         # every token for a moment, and bridging a live neighbour would use a stale transform
         self._vanished.add(agent)
-        self._loop.call_later(self.settings.death_grace_s, self._judge, agent)
+        self.later(self.settings.death_grace_s, self._judge, agent)
 
     def _judge(self, agent: int) -> None:
         if agent in self._vanished:
@@ -281,7 +282,7 @@ class JointActor(Actor):
                 self._file(st, link, value)
                 self._advance(tick)
         if value is None:
-            self._loop.call_later(LOSS_WAIT_S, self._fall_back, msg.tick, link)
+            self.later(LOSS_WAIT_S, self._fall_back, msg.tick, link)
 
     def _tick(self, tick: int) -> _Tick:
         """What tick ``tick`` has brought so far (a new record the first time: ``setdefault``

@@ -52,6 +52,7 @@ class RobotActor(Actor):
     """One swarm robot: chromosome, fitness, crossover and mutation; never knows its position."""
 
     Settings = RobotSettings
+    inline = True  # its on_message touches no asyncio object
 
     def __init__(self, ctx) -> None:
         super().__init__(ctx)

@@ -61,6 +61,7 @@ class PongActor(Actor):
     """Answers every ping; counts a flood and reports its rate when the flood ends."""
 
     Settings = BenchSettings
+    inline = True  # it answers as a robot does
 
     async def on_start(self) -> None:
         self.subscribe(self.keys.act(self.settings.peer))

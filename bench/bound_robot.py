@@ -24,6 +24,8 @@ CHROM = np.zeros(5, np.int64)
 class BoundRobot(Actor):
     """A robot that answers every sensing message with "forward" and computes nothing."""
 
+    inline = True  # as the robot
+
     async def on_start(self) -> None:
         self.sense_key, self.act_key = self.keys.sense(self.name), self.keys.act(self.name)
         self.subscribe(self.sense_key)

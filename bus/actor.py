@@ -10,12 +10,19 @@ the death of the parent process, the router gone for ``ROUTER_LOST_S``, or
 :meth:`Actor.stop` end the actor cleanly, and the session is always closed (an unclosed
 session hangs the process at exit).
 
-Zenoh callbacks run on zenoh's threads; they only append ``(kind, key, bytes)`` to a deque
-and schedule one drain per burst with ``call_soon_threadsafe``. The drain empties the deque,
-decodes strictly (bad messages are dropped and counted, see :mod:`bus.codec`) and dispatches.
-The event loop is uvloop's (``EVOMAS_LOOP=asyncio`` for the standard library's). A heartbeat
-is published from the event loop, so a hung loop stops it even though zenoh's own threads keep
-the session (and its liveliness token) alive.
+Zenoh-python calls a subscription's callback on a thread of its own. By default the callback
+only appends ``(kind, key, bytes)`` to a deque and schedules one drain per burst with
+``call_soon_threadsafe``; the drain, on the event loop, empties the deque, decodes strictly (bad
+messages are dropped and counted, see :mod:`bus.codec`) and dispatches. An actor kind with
+``inline = True`` (the robots and the joints, whose ``on_message`` touches no asyncio object)
+decodes and handles each data message on the callback's thread instead, under the actor's lock:
+waking the event loop's thread cost each hop of a tick about a tenth of its time on this
+machine's two cores (docs/decisions.md, "Messages handled where they arrive"). Either way one
+message is handled at a time, and the loop's own callbacks that touch the actor's state
+(liveliness, :meth:`Actor.later`) hold the same lock. The event loop is uvloop's
+(``EVOMAS_LOOP=asyncio`` for the standard library's). A heartbeat is published from the event
+loop, so a hung loop stops it even though zenoh's own threads keep the session (and its
+liveliness token) alive.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import asyncio
 import logging
 import os
 import signal
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -69,6 +77,7 @@ class Actor:
 
     Settings: type = NoSettings
     records = False
+    inline = False  # handle data messages on zenoh's callback thread (see the module's docstring)
 
     def __init__(self, ctx: ProcessContext) -> None:
         self.ctx = ctx
@@ -81,6 +90,10 @@ class Actor:
         self.session: zenoh.Session | None = None
         self._inbox: deque[tuple[int, str, Any]] = deque()
         self._wake_pending = False
+        # one message, or one of the loop's callbacks into the actor, at a time (reentrant: the
+        # loop's thread holds it through on_start, and a drain may run at on_start's awaits)
+        self._lock = threading.RLock()
+        self._stopping = False
         self._stopped = asyncio.Event()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._declared: list[Any] = []
@@ -92,7 +105,8 @@ class Actor:
         """Declare subscriptions and publish what starts the actor's work."""
 
     def on_message(self, key: str, msg: Message) -> None:
-        """Handle one decoded message (synchronously: it runs inside the loop's drain)."""
+        """Handle one decoded message (synchronously: in the loop's drain, or for an ``inline``
+        kind on the thread that received it; never two at once)."""
 
     def on_liveliness(self, name: str, alive: bool) -> None:
         """A watched actor's liveliness token appeared (``alive``) or disappeared."""
@@ -178,15 +192,38 @@ class Actor:
         send = self._senders[key] = partial(self.session.put, expr, congestion_control=zenoh.CongestionControl.BLOCK)
         return send
 
+    def later(self, delay_s: float, fn: Callable[..., None], *args: Any) -> None:
+        """Call ``fn(*args)`` on the event loop in ``delay_s`` seconds, under the actor's lock
+        (from any thread: an ``inline`` kind's ``on_message`` runs on zenoh's)."""
+        self._loop.call_soon_threadsafe(self._loop.call_later, delay_s, self._locked, fn, *args)
+
+    def _locked(self, fn: Callable[..., None], *args: Any) -> None:
+        with self._lock:
+            if not self.stopping:
+                self._guarded(fn, *args)
+
+    def _guarded(self, fn: Callable[..., None], *args: Any) -> None:
+        try:
+            fn(*args)
+        except Exception as exc:  # a bug in a hook must end the process loudly, not silently
+            self.error = exc
+            log.error("%s: %r", self.name, exc, exc_info=exc)
+            self.stop()
+
     def stop(self) -> None:
-        """Ask the actor to end (idempotent; safe from signal handlers)."""
-        self._stopped.set()
+        """Ask the actor to end (idempotent; safe from signal handlers and from any thread)."""
+        self._stopping = True
+        loop = self._loop
+        if loop is None or loop.is_closed():
+            self._stopped.set()
+        else:
+            loop.call_soon_threadsafe(self._stopped.set)
 
     @property
     def stopping(self) -> bool:
-        return self._stopped.is_set()
+        return self._stopping
 
-    # ---- zenoh threads: append and wake, nothing else ----------------------------------
+    # ---- zenoh's threads: append and wake, or (inline) handle under the lock ----------
     def _push(self, item: tuple[int, str, Any]) -> None:
         self._inbox.append(item)
         if not self._wake_pending:
@@ -195,8 +232,12 @@ class Actor:
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         if stages.ON:
-            return self._push((DATA, str(sample.key_expr), sample.payload.to_bytes(), self._arrived(sample)))
-        self._push((DATA, str(sample.key_expr), sample.payload.to_bytes()))
+            item = (DATA, str(sample.key_expr), sample.payload.to_bytes(), self._arrived(sample))
+        else:
+            item = (DATA, str(sample.key_expr), sample.payload.to_bytes())
+        if self.inline:
+            return self._locked(self._handle, *item)
+        self._push(item)
 
     def _arrived(self, sample: zenoh.Sample) -> int:
         """(stages on) the hop's duration is recorded; returns the arrival time."""
@@ -216,13 +257,8 @@ class Actor:
         event loop per message, which is most of the actor layer's share of a round trip.
         """
         self._wake_pending = False
-        try:
-            while self._inbox and not self.stopping:
-                self._handle(*self._inbox.popleft())
-        except Exception as exc:  # a bug in a hook must end the process loudly, not silently
-            self.error = exc
-            log.error("%s: %r", self.name, exc, exc_info=exc)
-            self.stop()
+        while self._inbox and not self.stopping:
+            self._locked(self._handle, *self._inbox.popleft())
 
     def _handle(self, kind: int, key: str, value: Any, arrived: int = 0) -> None:
         if kind == LIVENESS:
@@ -307,7 +343,8 @@ class Actor:
         tasks: list[asyncio.Task] = []
         try:
             self.subscribe(self.keys.control(self.name))
-            await self.on_start()
+            with self._lock:  # an inline kind's first messages wait until it has started
+                await self.on_start()
             # The token comes last: whoever sees it may rely on our subscriptions existing.
             self._declared.append(self.session.liveliness().declare_token(
                 self.keys.alive(self.name)))
@@ -319,6 +356,8 @@ class Actor:
             await self._shutdown(tasks)
 
     async def _shutdown(self, tasks: list[asyncio.Task]) -> None:
+        with self._lock:  # a message being handled on zenoh's thread finishes first; none follows
+            self._stopping = True
         self._stopped.set()
         for task in tasks:
             task.cancel()
