@@ -198,11 +198,13 @@ class Actor:
         self._loop.call_soon_threadsafe(self._loop.call_later, delay_s, self._locked, fn, *args)
 
     def _locked(self, fn: Callable[..., None], *args: Any) -> None:
+        """``fn(*args)`` under the actor's lock, unless the actor is stopping."""
         with self._lock:
             if not self.stopping:
                 self._guarded(fn, *args)
 
     def _guarded(self, fn: Callable[..., None], *args: Any) -> None:
+        """``fn(*args)``; an exception in it ends the actor, recorded as its error."""
         try:
             fn(*args)
         except Exception as exc:  # a bug in a hook must end the process loudly, not silently
