@@ -207,10 +207,14 @@ class Actor:
         """``fn(*args)``; an exception in it ends the actor, recorded as its error."""
         try:
             fn(*args)
-        except Exception as exc:  # a bug in a hook must end the process loudly, not silently
-            self.error = exc
-            log.error("%s: %r", self.name, exc, exc_info=exc)
-            self.stop()
+        except Exception as exc:
+            self._fail(exc)
+
+    def _fail(self, exc: BaseException) -> None:
+        """A bug in a hook ends the process loudly, not leaving it alive and deaf."""
+        self.error = exc
+        log.error("%s: %r", self.name, exc, exc_info=exc)
+        self.stop()
 
     def stop(self) -> None:
         """Ask the actor to end (idempotent; safe from signal handlers and from any thread)."""
@@ -331,11 +335,8 @@ class Actor:
             await asyncio.sleep(PARENT_CHECK_S)
 
     def _task_done(self, task: asyncio.Task) -> None:
-        # A bug in a hook must end the process loudly, not leave it alive and deaf.
         if not task.cancelled() and task.exception() is not None:
-            self.error = task.exception()
-            log.error("%s: %r", self.name, self.error, exc_info=self.error)
-            self.stop()
+            self._fail(task.exception())
 
     async def _serve(self) -> None:
         self._loop = asyncio.get_running_loop()
