@@ -28,7 +28,8 @@ over would never mutate. A crossover or a mutation resets eq. 1.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -74,10 +75,11 @@ class RobotParams:
                 self.handshake_timeout, self.crossover_mode == "copy")
 
 
-@dataclass(frozen=True)
-class Brain:
+class Brain(NamedTuple):
     """State of a batch of robot brains; arrays of the batch shape ``B`` (``(n,)`` or
-    ``(runs, n)``) except ``chrom (*B, 5)``."""
+    ``(runs, n)``) except ``chrom (*B, 5)``. A named tuple, not a frozen dataclass: the robot
+    actor builds one every tick, and a frozen dataclass of twelve fields cost 3.7 us to build
+    here against 1.0 (``_replace`` is :func:`dataclasses.replace`'s counterpart)."""
 
     ids: np.ndarray
     seed: np.ndarray
@@ -93,8 +95,7 @@ class Brain:
     mutations: np.ndarray
 
 
-@dataclass(frozen=True)
-class Messages:
+class Messages(NamedTuple):
     """IR messages: ``kind, src, dst, fitness`` of shape S and ``chrom`` of shape S + (5,).
 
     An outbox has S = (B,): one message (or NONE) per robot. An inbox has S = (B, M):
@@ -118,8 +119,7 @@ class Messages:
         if extra <= 0:
             return self
         more = Messages.empty((*self.kind.shape[:-1], extra))
-        return Messages(*(np.concatenate([getattr(self, f.name), getattr(more, f.name)], axis=axis)
-                          for f in fields(Messages)))
+        return Messages(*(np.concatenate([mine, extra], axis=axis) for mine, extra in zip(self, more, strict=True)))
 
 
 def new_brains(params: RobotParams, seed, ids: np.ndarray, born=0) -> Brain:
@@ -132,8 +132,6 @@ def new_brains(params: RobotParams, seed, ids: np.ndarray, born=0) -> Brain:
     return Brain(ids, seed, chrom, np.zeros(ids.shape), z, z, z, z, z - 1, z, z, z)
 
 
-_BRAIN = tuple(f.name for f in fields(Brain))
-_MESSAGES = tuple(f.name for f in fields(Messages))
 
 
 def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np.ndarray, inbox: Messages,
@@ -152,8 +150,8 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     if brain.ids.ndim == 1:
         return _step_flat(params, brain, state, forward, inbox, tick, active)
     shape, rows, lead = brain.ids.shape, brain.ids.size, brain.ids.ndim
-    new = [a.reshape((rows,) + a.shape[lead:]).copy() for a in _fields(brain, _BRAIN)]
-    box = [a.reshape((rows,) + a.shape[lead:]) for a in _fields(inbox, _MESSAGES)]
+    new = [a.reshape((rows,) + a.shape[lead:]).copy() for a in brain]
+    box = [a.reshape((rows,) + a.shape[lead:]) for a in inbox]
     active = np.ones(rows, bool) if active is None else active.reshape(rows)
     action, out, event = _step_rows(*new, np.asarray(state, np.int64).reshape(rows),
                                     np.asarray(forward, float).reshape(rows), *box,
@@ -169,16 +167,11 @@ def _step_flat(params: RobotParams, brain: Brain, state, forward, inbox: Message
     path (a batch of one, each tick). In a process that shares a core with 30 others every
     object it touches is a cache miss, so it touches as few as it can."""
     n = brain.ids.shape[0]
-    new = [getattr(brain, name).copy() for name in _BRAIN]
-    action, out, event = _step_rows(*new, np.asarray(state, np.int64), np.asarray(forward, float), inbox.kind,
-                                    inbox.src, inbox.dst, inbox.fitness, inbox.chrom, rng.lanes(tick, np.int64, (n,)),
+    new = [a.copy() for a in brain]
+    action, out, event = _step_rows(*new, np.asarray(state, np.int64), np.asarray(forward, float), *inbox,
+                                    rng.lanes(tick, np.int64, (n,)),
                                     np.ones(n, bool) if active is None else active, *params.core())
     return Brain(*new), action, Messages(*out), event
-
-
-def _fields(batch: Brain | Messages, names: tuple[str, ...]) -> list[np.ndarray]:
-    """The arrays of ``batch``, in the order of ``names`` (its dataclass fields)."""
-    return [getattr(batch, name) for name in names]
 
 
 @njit(cache=True)

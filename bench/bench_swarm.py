@@ -7,6 +7,9 @@
 - ``bound_*`` (``--bound``): ``realtime_factor_32``, ``late_fraction_16`` and ``_32`` with the
   robots replaced by ``bound_robot.BoundRobot`` (each sensing message answered at once with
   "forward", no rule, no strict codec): what the actor layer allows at best on this machine.
+  ``bound_echo_realtime_factor_32``: the world's physics removed as well, the demo world
+  (``world.demo``) ticking 32 echo actors in lockstep: the clock, the fan-out and the answers
+  alone, the bound of ``realtime_factor_32`` with every rule removed.
 - ``launch_s_4``: seconds from the run's start to the world's first tick with 4 robots
   (processes started, compiled cores loaded from the cache, every actor alive).
 - ``kernel_robot_steps_per_s``: the batch kernel's stepping (``--runs`` runs of ``--kernel-robots``
@@ -38,10 +41,12 @@ from bench_actors import BOUND_ROBOT, answered
 
 from bus.keys import robot_name
 from bus.launcher import ActorSpec
+from experiments import demo, registry
 from experiments.runner import RunResult, run_experiment
 from experiments.swarm import swarm_run
 from experiments.swarm_kernel import SwarmBatch
 from world.clock import ClockSettings
+from world.demo import DemoWorldSettings
 from world.swarm import SwarmSettings
 from world.swarm_actor import SwarmWorldSettings
 
@@ -65,6 +70,18 @@ def actor_run(n: int, ticks: int, clock: str, record: bool, bound: bool = False)
 
 def realtime_factor(n: int, ticks: int, record: bool, bound: bool = False) -> float:
     s = answered(actor_run(n, ticks, "lockstep", record, bound).summary, n)
+    return s["ticks"] * CYCLE_S / s["wall_s"]
+
+
+def echo_realtime_factor(n: int, ticks: int) -> float:
+    """``realtime_factor_N``'s bound with every rule removed: ``n`` echo actors ticked in
+    lockstep by the demo world (no physics, no recording)."""
+    topology = demo.topology(n)
+    world = registry.world(DemoWorldSettings(ClockSettings(tuple(topology), max_ticks=ticks)))
+    with TemporaryDirectory() as tmp:
+        result = run_experiment("bench", topology, world, [registry.actor(name) for name in topology],
+                                recordings=Path(tmp), record=False, progress=False)
+    s = answered(result.summary, n)
     return s["ticks"] * CYCLE_S / s["wall_s"]
 
 
@@ -134,6 +151,7 @@ def main() -> None:
     }
     if ns.bound and not ns.kernel_only:
         out.update({"bound_realtime_factor_32": med(realtime_factor, 32, ns.ticks // 4, False, True),
+                    "bound_echo_realtime_factor_32": med(echo_realtime_factor, 32, ns.ticks // 4),
                     "bound_late_fraction_16": med(late_fraction, 16, ns.ticks // 2, True),
                     "bound_late_fraction_32": med(late_fraction, 32, ns.ticks // 4, True)})
     out.update({

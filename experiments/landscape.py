@@ -68,7 +68,7 @@ def fixed_runs(settings: SwarmSettings, chroms: np.ndarray, robots: int, seeds: 
     frozen = replace(settings, robot=replace(settings.robot, refractory=ticks + 1, mutation_period=ticks + 1))
     c, s = len(chroms), len(seeds)
     batch = SwarmBatch(frozen, np.tile(seeds, c).astype(np.uint64), np.full(c * s, robots))
-    batch.brain = replace(batch.brain, chrom=np.repeat(chroms, s * robots, axis=0).reshape(c * s, robots, N_WORDS))
+    batch.brain = batch.brain._replace(chrom=np.repeat(chroms, s * robots, axis=0).reshape(c * s, robots, N_WORDS))
     counts = np.zeros((c, N_WORDS))
     group = np.repeat(np.arange(c), s * robots)
     for tick in range(ticks):

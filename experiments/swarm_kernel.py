@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, is_dataclass
+from typing import Any
 
 import numpy as np
 
@@ -55,20 +56,29 @@ class KernelResult:
 _COUNTS = ("crossovers", "mutations")
 
 
+def _parts(obj) -> dict[str, Any]:
+    """The named arrays of a batch structure: a dataclass (the world's state) or a named tuple
+    (the brains, the messages)."""
+    return obj._asdict() if isinstance(obj, tuple) else {f.name: getattr(obj, f.name) for f in fields(obj)}
+
+
+def _nested(obj) -> bool:
+    return isinstance(obj, tuple) or is_dataclass(obj)
+
+
 def _keep(obj, keep: np.ndarray):
-    """The dataclass ``obj`` with every array field (nested dataclasses too) restricted to the runs ``keep``."""
-    return type(obj)(**{f.name: _keep(v, keep) if is_dataclass(v := getattr(obj, f.name)) else v[keep]
-                        for f in fields(obj)})
+    """The structure ``obj`` with every array (nested structures too) restricted to the runs ``keep``."""
+    return type(obj)(**{name: _keep(v, keep) if _nested(v) else v[keep] for name, v in _parts(obj).items()})
 
 
 def _join(a, b):
-    """Two dataclasses of the same type, their runs one after the other (nested message sets
+    """Two structures of the same type, their runs one after the other (nested message sets
     NONE-padded to the same width first)."""
     def both(x, y):
         if isinstance(x, Messages):
             return _join(*_same_size(x, y))
-        return _join(x, y) if is_dataclass(x) else np.concatenate([x, y])
-    return type(a)(**{f.name: both(getattr(a, f.name), getattr(b, f.name)) for f in fields(a)})
+        return _join(x, y) if _nested(x) else np.concatenate([x, y])
+    return type(a)(**{name: both(x, y) for (name, x), y in zip(_parts(a).items(), _parts(b).values(), strict=True)})
 
 
 def _same_size(a: Messages, b: Messages) -> tuple[Messages, Messages]:
@@ -78,16 +88,16 @@ def _same_size(a: Messages, b: Messages) -> tuple[Messages, Messages]:
 
 
 def _slots(obj, m: int, axes: tuple[int, ...]):
-    """The dataclass ``obj`` (nested ones too) with its slot axes cut to the first ``m`` robots."""
+    """The structure ``obj`` (nested ones too) with its slot axes cut to the first ``m`` robots."""
     def cut(a):
-        if is_dataclass(a):
+        if _nested(a):
             return _slots(a, m, axes)
         index = [slice(None)] * a.ndim
         for axis in axes:
             if axis < a.ndim and a.shape[axis] > m:
                 index[axis] = slice(m)
         return a[tuple(index)]
-    return type(obj)(**{f.name: cut(getattr(obj, f.name)) for f in fields(obj)})
+    return type(obj)(**{name: cut(a) for name, a in _parts(obj).items()})
 
 
 class SwarmBatch:
@@ -162,8 +172,7 @@ class SwarmBatch:
         self.world = SwarmState(pad(w.pos, 0.0), pad(w.heading, 0.0), pad(w.solid, False), pad(w.talking, False),
                                 pad(w.last_action, -1), pad(w.jammed, False), pad_box(w.flight))
         more = new_brains(self.settings.robot, self.seeds[:, None], np.broadcast_to(np.arange(n, m), extra))
-        self.brain = Brain(**{f.name: np.concatenate([getattr(self.brain, f.name), getattr(more, f.name)], axis=1)
-                              for f in fields(Brain)})
+        self.brain = Brain(*(np.concatenate(pair, axis=1) for pair in zip(self.brain, more, strict=True)))
         self.obs = Observation(pad(self.obs.state, 0), pad(self.obs.forward, 0.0), pad_box(self.obs.inbox))
 
     def converged(self) -> np.ndarray:
@@ -192,9 +201,8 @@ class SwarmBatch:
             a[r, robot] = b[0]
             return a
         # the counts are the slot's record over its lives (the world adds them up the same way)
-        self.brain = Brain(**{f.name: put(getattr(self.brain, f.name), getattr(fresh, f.name))
-                              for f in fields(Brain) if f.name not in _COUNTS},
-                           **{n: getattr(self.brain, n) for n in _COUNTS})
+        self.brain = Brain(*(mine if name in _COUNTS else put(mine, new)
+                             for name, mine, new in zip(Brain._fields, self.brain, fresh, strict=True)))
 
     def drop(self, keep: np.ndarray) -> None:
         """Keep only the runs ``keep``; cut the slots no remaining run uses."""

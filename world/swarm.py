@@ -10,7 +10,7 @@ action, silent), a ``broken`` robot (solid and still executing its last action, 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -137,10 +137,8 @@ def delayed(flight: Messages, sent: Messages) -> tuple[Messages, Messages]:
     Returns (arriving ``(B, N, M*)``, the queue moved on by one tick)."""
     m = max(flight.kind.shape[-1], sent.kind.shape[-1])
     flight, sent = flight.padded(m), sent.padded(m)
-    queue = Messages(*(np.concatenate([getattr(flight, f.name), getattr(sent, f.name)[:, :, None]], axis=2)
-                       for f in fields(Messages)))
-    return (Messages(*(getattr(queue, f.name)[:, :, 0] for f in fields(Messages))),
-            Messages(*(getattr(queue, f.name)[:, :, 1:] for f in fields(Messages))))
+    queue = Messages(*(np.concatenate([old, new[:, :, None]], axis=2) for old, new in zip(flight, sent, strict=True)))
+    return Messages(*(a[:, :, 0] for a in queue)), Messages(*(a[:, :, 1:] for a in queue))
 
 
 def converged(optimal: np.ndarray, talking: np.ndarray) -> np.ndarray:
