@@ -44,7 +44,7 @@ import numpy as np
 
 from agents import rng
 from agents.tables import Action
-from world.arena_core import Geometry, explored_core, links_core, move_core, sense_core
+from world.arena_core import Geometry, explored_core, links_core, move_core, sense_core, tick_core
 
 
 @dataclass(frozen=True)
@@ -238,8 +238,19 @@ def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray
     in metres (negative when going backward, 0 when blocked or turning).
     """
     speed_of, rate_of = _velocities(params)
-    return move_core(geometry(params), speed_of, rate_of, arena.centers, (arena.radii + params.robot_radius) ** 2,
+    return move_core(geometry(params), speed_of, rate_of, arena.centers, _block2(params, arena),
                      pos, heading, solid, np.asarray(action, np.int64), jammed)
+
+
+def _block2(params: ArenaParams, arena: Arena) -> np.ndarray:
+    """(K,) m^2: the squared centre distance at which a robot touches each obstacle."""
+    return (arena.radii + params.robot_radius) ** 2
+
+
+def _obstacle_near2(params: ArenaParams, arena: Arena) -> np.ndarray:
+    """(K,) m^2: the squared centre distance within which each obstacle is in reach of a ray
+    or a contact."""
+    return (arena.radii + params.robot_radius + max(params.sense_range, params.side_range)) ** 2
 
 
 def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
@@ -253,11 +264,10 @@ def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarra
     robot id, tick); a missed echo (``miss_rate``) reads "no obstacle" unless jammed.
     ``present (B, N)``: the slots to sense (default all); the others read "no obstacle".
     """
-    reach = max(params.sense_range, params.side_range)
     keys = (rng.lanes(x, t, solid.shape) for x, t in ((seed, np.uint64), (ids, np.int64), (tick, np.int64)))
     present = np.ones(solid.shape, bool) if present is None else present
     return sense_core(geometry(params), ray_caps(params), _COS_BEARINGS, _SIN_BEARINGS, arena.centers, arena.radii,
-                      (arena.radii + params.robot_radius + reach) ** 2, pos, heading, solid, present, *keys)
+                      _obstacle_near2(params, arena), pos, heading, solid, present, *keys)
 
 
 @dataclass(frozen=True)
@@ -287,3 +297,15 @@ def map_shape(params: ArenaParams) -> tuple[int, int]:
 def mark_explored(params: ArenaParams, explored: np.ndarray, pos: np.ndarray, present: np.ndarray) -> np.ndarray:
     """A copy of the ``(rows, cols)`` boolean map with the cells under present robots set."""
     return explored_core(explored, pos, present, float(params.map_cell))
+
+
+def step_bodies(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
+                talking: np.ndarray, last_action: np.ndarray, jammed: np.ndarray, actions: np.ndarray,
+                keep_last: bool, outbox: tuple, seed: np.ndarray, tick: np.ndarray, loss: float) -> tuple:
+    """:func:`move`, :func:`sense` at ``tick + 1`` and :func:`ir_links`, then the outbox's
+    messages delivered over the links, in one compiled call (:func:`world.arena_core.tick_core`,
+    which documents the arguments and the result); ``seed, tick (B,)``."""
+    speed_of, rate_of = _velocities(params)
+    return tick_core(geometry(params), speed_of, rate_of, ray_caps(params), _COS_BEARINGS, _SIN_BEARINGS, arena.centers,
+                     arena.radii, _block2(params, arena), _obstacle_near2(params, arena), arena.radii**2, pos, heading,
+                     solid, talking, last_action, jammed, actions, keep_last, *outbox, seed, tick, float(loss))

@@ -16,7 +16,7 @@ import numpy as np
 
 from agents import rng
 from agents.jit import njit
-from agents.tables import State
+from agents.tables import STOPPED, State
 
 _NO, _LEFT, _RIGHT, _FRONT, _JAMMED = (s.value for s in State)
 _MISS, _NOISE, _NOISY_STATE, _IR_LOSS = (int(p) for p in (rng.Purpose.SENSE_MISS, rng.Purpose.SENSE_NOISE,
@@ -275,3 +275,35 @@ def explored_core(explored, pos, present, cell: float):
             row = min(max(int(pos[i, 1] / cell), 0), rows - 1)
             out[row, col] = True
     return out
+
+
+@njit(cache=True)
+def tick_core(g, speed_of, rate_of, caps, cos_b, sin_b, centers, radii, block2, obstacle_near2, radii2, pos, heading,
+              solid, talking, last_action, jammed, actions, keep_last: bool, kind, src, dst, fitness, chrom, seed, tick,
+              loss: float):
+    """One tick of the swarm world in one call (:func:`world.swarm.world_tick`): the bodies
+    execute their actions (a talking robot its own, a silent solid one its last if
+    ``keep_last``, else none), move (:func:`move_core`), sense at ``tick + 1``
+    (:func:`sense_core`), and the messages of the outbox ``kind ... chrom (B, N)`` go over the
+    links between the moved robots (:func:`links_core`, :func:`deliver_core`). ``seed, tick (B,)``.
+
+    Returns ``pos', heading', last_action', jammed', forward, state`` and the inbox's five
+    arrays. One call, not four: a world of a few robots spent most of its tick in the Python
+    around the four cores."""
+    runs, n = solid.shape
+    act, last = np.empty((runs, n), np.int64), np.empty((runs, n), np.int64)
+    present = np.empty((runs, n), np.bool_)
+    keys, ids, at = np.empty((runs, n), np.uint64), np.empty((runs, n), np.int64), np.empty((runs, n), np.int64)
+    for b in range(runs):
+        for i in range(n):
+            silent = last_action[b, i] if solid[b, i] and keep_last else STOPPED
+            act[b, i] = actions[b, i] if talking[b, i] else silent
+            last[b, i] = actions[b, i] if talking[b, i] else last_action[b, i]
+            present[b, i] = solid[b, i] or talking[b, i]
+            keys[b, i], ids[b, i], at[b, i] = seed[b], i, tick[b] + 1
+    new_pos, new_heading, forward = move_core(g, speed_of, rate_of, centers, block2, pos, heading, solid, act, jammed)
+    state, new_jammed = sense_core(g, caps, cos_b, sin_b, centers, radii, obstacle_near2, new_pos, new_heading, solid,
+                                   present, keys, ids, at)
+    links = links_core(g, centers, radii2, new_pos, talking)
+    inbox = deliver_core(kind, src, dst, fitness, chrom, links[0], links[1], links[2], seed, tick + 1, loss)
+    return new_pos, new_heading, last, new_jammed, forward, state, inbox

@@ -17,7 +17,7 @@ import numpy as np
 from agents import rng
 from agents.robot_rule import Messages, RobotParams
 from agents.tables import STOPPED
-from world.arena import Arena, ArenaParams, Links, ir_links, move, place_robots, sense
+from world.arena import Arena, ArenaParams, Links, place_robots, sense, step_bodies
 from world.arena_core import deliver_core
 from world.trace import Trace
 
@@ -89,10 +89,15 @@ def deliver(outbox: Messages, links: Links, loss: float = 0.0, seeds=0, tick=0) 
     Compact rather than one column per sender: messages are few, and every robot-rule
     operation on the inbox costs in proportion to its size.
     """
-    runs = outbox.kind.shape[0]
-    seed, at = (rng.lanes(np.asarray(x, t).reshape(-1), t, (runs,)) for x, t in ((seeds, np.uint64), (tick, np.int64)))
+    seed, at = _run_keys(seeds, tick, outbox.kind.shape[0])
     return Messages(*deliver_core(outbox.kind, outbox.src, outbox.dst, outbox.fitness, outbox.chrom, links.b,
                                   links.receiver, links.sender, seed, at, float(loss)))
+
+
+def _run_keys(seeds, tick, runs: int) -> tuple[np.ndarray, np.ndarray]:
+    """The runs' seeds ``(runs,)`` uint64 and ticks ``(runs,)`` int64 (each broadcast from one
+    value or given per run)."""
+    return tuple(rng.lanes(np.asarray(x, t).reshape(-1), t, (runs,)) for x, t in ((seeds, np.uint64), (tick, np.int64)))
 
 
 def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick) -> tuple[np.ndarray, np.ndarray]:
@@ -117,14 +122,17 @@ def effective_actions(s: SwarmState, actions: np.ndarray, dead_mode: str) -> np.
 
 def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.ndarray, outbox: Messages,
                seeds, tick: int, dead_mode: str = "obstacle") -> tuple[SwarmState, Observation]:
-    """Move with the actions of tick t, then sense and deliver for tick t+1."""
-    act = effective_actions(s, actions, dead_mode)
-    pos, heading, forward = move(params, arena, s.pos, s.heading, s.solid, act, s.jammed)
-    s = replace(s, pos=pos, heading=heading, last_action=np.where(s.talking, actions, s.last_action))
-    state, jammed = sense_all(params, arena, s, seeds, tick + 1)
-    s = replace(s, jammed=jammed)
-    links = ir_links(params, arena, pos, s.talking)
-    inbox = deliver(outbox, links, params.ir_loss, seeds, tick + 1)
+    """Move with the actions of tick t (:func:`effective_actions`), then sense
+    (:func:`sense_all`) and deliver (:func:`deliver` over :func:`world.arena.ir_links`) for
+    tick t+1; ``tick``: an int, or per run ``(B,)`` or ``(B, 1)``. The four steps run in one
+    compiled call (:func:`world.arena.step_bodies`): at a few robots, the Python around four
+    calls cost more than their work (a test holds the call equal to the steps composed)."""
+    seed, at = _run_keys(seeds, tick, s.solid.shape[0])
+    pos, heading, last, jammed, forward, state, box = step_bodies(
+        params, arena, s.pos, s.heading, s.solid, s.talking, s.last_action, s.jammed, np.asarray(actions, np.int64),
+        dead_mode == "broken", outbox, seed, at, params.ir_loss)
+    s = SwarmState(pos, heading, s.solid, s.talking, last, jammed, s.flight)
+    inbox = Messages(*box)
     if params.ir_delay:
         inbox, flight = delayed(s.flight, inbox)
         s = replace(s, flight=flight)

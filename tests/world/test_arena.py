@@ -6,7 +6,7 @@ import pytest
 from agents.robot_rule import Messages
 from agents.tables import Action, State
 from world import arena as A
-from world.swarm import delayed, deliver, first_observation, initial_state, world_tick
+from world.swarm import delayed, deliver, effective_actions, first_observation, initial_state, world_tick
 
 P = A.ArenaParams(miss_rate=0.0)  # geometry first; the missed echoes have their own test
 EMPTY = A.Arena(np.zeros((0, 2)), np.zeros(0))
@@ -95,6 +95,40 @@ def test_no_body_ever_overlaps_another_under_random_actions():
         assert d_obs.min() >= r - 1e-12
         assert (s.pos[..., 0] >= r).all() and (s.pos[..., 0] <= P.width - r).all()
         assert (s.pos[..., 1] >= r).all() and (s.pos[..., 1] <= P.height - r).all()
+
+
+def composed_tick(params, arena, s, actions, outbox, seeds, tick, dead_mode):
+    """world_tick as its parts, each called on its own: the reference the one-call tick must equal."""
+    pos, heading, forward = A.move(params, arena, s.pos, s.heading, s.solid, effective_actions(s, actions, dead_mode),
+                                   s.jammed)
+    ids = np.arange(s.pos.shape[1])[None]
+    state, jammed = A.sense(params, arena, pos, heading, s.solid, np.asarray(seeds)[:, None], ids, tick + 1,
+                            s.solid | s.talking)
+    inbox = deliver(outbox, A.ir_links(params, arena, pos, s.talking), params.ir_loss, seeds, tick + 1)
+    return (pos, heading, np.where(s.talking, actions, s.last_action), jammed), (state, forward, *inbox)
+
+
+@pytest.mark.parametrize("dead_mode", ["obstacle", "broken", "removed"])
+def test_the_one_call_tick_equals_its_parts_composed(dead_mode):
+    """Three runs on their own clocks, dead and broken bodies, noisy sensing, lossy IR, and
+    outboxes of random messages: every array of the new state and observation is equal."""
+    params = A.ArenaParams(sense_noise=0.1, ir_loss=0.3)
+    arena, seeds, n = A.make_arena(params, 1), np.array([5, 6, 7], np.uint64), 12
+    s = initial_state(params, arena, seeds, n, np.ones((3, n), bool))
+    rng = np.random.default_rng(dead_mode.encode()[0])
+    tick = np.array([[0], [40], [7]])
+    for t in range(60):
+        dead = rng.random((3, n)) < 0.2
+        s = s.__class__(s.pos, s.heading, s.solid & ~(dead & (dead_mode == "removed")), s.talking & ~dead,
+                        s.last_action, s.jammed, s.flight)
+        box = Messages(rng.integers(0, 4, (3, n)), np.tile(np.arange(n), (3, 1)), rng.integers(-1, n, (3, n)),
+                       rng.random((3, n)), rng.integers(0, 4, (3, n, 5)))
+        actions = rng.integers(0, 4, (3, n))
+        body, seen = composed_tick(params, arena, s, actions, box, seeds, tick + t, dead_mode)
+        s, obs = world_tick(params, arena, s, actions, box, seeds, tick + t, dead_mode)
+        for want, got in zip((*body, *seen), (s.pos, s.heading, s.last_action, s.jammed, obs.state, obs.forward,
+                                              *obs.inbox), strict=True):
+            np.testing.assert_array_equal(got, want)
 
 
 def linked(arena, pos, talking):
