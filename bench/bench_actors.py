@@ -41,6 +41,7 @@ from bus import stages
 from bus.config import Endpoint, client_config
 from bus.keys import Keys, robot_name
 from bus.launcher import ActorSpec, Launcher
+from experiments import cores
 from experiments.swarm import swarm_run
 from world.clock import ClockSettings
 from world.demo import DemoWorldSettings
@@ -214,6 +215,7 @@ def main() -> None:
     if ns.bare_pong:
         endpoint, password, run, rounds = ns.bare_pong
         return bare_pong(endpoint, password, run, int(rounds))
+    cores.prepare(progress=False)  # the processes load the compiled cores; none compiles them in the timed runs
     runs, bares, bounds = [], [], []
     for _ in range(ns.repeat):
         with Launcher(f"bench-{uuid.uuid4().hex[:6]}", {"demo/0": [], "demo/1": []}, record=False) as launcher:

@@ -34,8 +34,8 @@ from world.swarm import SwarmSettings, first_observation, initial_state, world_t
 SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 # The cores that the actors' and kernels' Python code calls (the others are compiled into these).
 ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
-                arena_core.links_core, arena_core.deliver_core, arena_core.explored_core, joint_core.body_cycle_rows,
-                joint_core.gamma_one, body_core.measure_rows, body_core.kinetic_rows)
+                arena_core.links_core, arena_core.deliver_core, arena_core.tick_core, arena_core.explored_core,
+                joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows, body_core.kinetic_rows)
 
 
 ROOT = Path(__file__).resolve().parents[1]
