@@ -113,20 +113,14 @@ def first_observation(params: ArenaParams, arena: Arena, s: SwarmState, seeds) -
     return Observation(state, np.zeros((b, n)), Messages.empty((b, n, 1)))
 
 
-def effective_actions(s: SwarmState, actions: np.ndarray, dead_mode: str) -> np.ndarray:
-    """Actions the bodies execute: talking robots their own, broken ones their last, others none."""
-    keep = dead_mode == "broken"
-    silent = np.where(s.solid & keep, s.last_action, STOPPED)
-    return np.where(s.talking, actions, silent)
-
-
 def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.ndarray, outbox: Messages,
                seeds, tick: int, dead_mode: str = "obstacle") -> tuple[SwarmState, Observation]:
-    """Move with the actions of tick t (:func:`effective_actions`), then sense
-    (:func:`sense_all`) and deliver (:func:`deliver` over :func:`world.arena.ir_links`) for
-    tick t+1; ``tick``: an int, or per run ``(B,)`` or ``(B, 1)``. The four steps run in one
-    compiled call (:func:`world.arena.step_bodies`): at a few robots, the Python around four
-    calls cost more than their work (a test holds the call equal to the steps composed)."""
+    """Move with the actions of tick t (the bodies execute: a talking robot its own, a broken
+    one its last, any other none), then sense (as :func:`sense_all`) and deliver (as
+    :func:`deliver` over :func:`world.arena.ir_links`) for tick t+1; ``tick``: an int, or per
+    run ``(B,)`` or ``(B, 1)``. These steps run in one compiled call
+    (:func:`world.arena.step_bodies`): at a few robots, the Python around four calls cost more
+    than their work (a test holds the call equal to the steps composed)."""
     seed, at = _run_keys(seeds, tick, s.solid.shape[0])
     pos, heading, last, jammed, forward, state, box = step_bodies(
         params, arena, s.pos, s.heading, s.solid, s.talking, s.last_action, s.jammed, np.asarray(actions, np.int64),

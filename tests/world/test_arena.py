@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from agents.robot_rule import Messages
-from agents.tables import Action, State
+from agents.tables import STOPPED, Action, State
 from world import arena as A
-from world.swarm import delayed, deliver, effective_actions, first_observation, initial_state, world_tick
+from world.swarm import delayed, deliver, first_observation, initial_state, world_tick
 
 P = A.ArenaParams(miss_rate=0.0)  # geometry first; the missed echoes have their own test
 EMPTY = A.Arena(np.zeros((0, 2)), np.zeros(0))
@@ -98,8 +98,10 @@ def test_no_body_ever_overlaps_another_under_random_actions():
 
 
 def composed_tick(params, arena, s, actions, outbox, seeds, tick, dead_mode):
-    """world_tick as its parts, each called on its own: the reference the one-call tick must equal."""
-    pos, heading, forward = A.move(params, arena, s.pos, s.heading, s.solid, effective_actions(s, actions, dead_mode),
+    """world_tick as its parts, each called on its own: the reference the one-call tick must
+    equal. The bodies execute: a talking robot its own action, a broken one its last, any other none."""
+    silent = np.where(s.solid & (dead_mode == "broken"), s.last_action, STOPPED)
+    pos, heading, forward = A.move(params, arena, s.pos, s.heading, s.solid, np.where(s.talking, actions, silent),
                                    s.jammed)
     ids = np.arange(s.pos.shape[1])[None]
     state, jammed = A.sense(params, arena, pos, heading, s.solid, np.asarray(seeds)[:, None], ids, tick + 1,
