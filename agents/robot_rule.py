@@ -132,8 +132,6 @@ def new_brains(params: RobotParams, seed, ids: np.ndarray, born=0) -> Brain:
     return Brain(ids, seed, chrom, np.zeros(ids.shape), z, z, z, z, z - 1, z, z, z)
 
 
-
-
 def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np.ndarray, inbox: Messages,
                tick, active: np.ndarray | None = None) -> tuple[Brain, np.ndarray, Messages, np.ndarray]:
     """One sensorimotor cycle of a batch of robots (any leading batch shape ``B``).
