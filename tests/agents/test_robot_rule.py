@@ -64,8 +64,8 @@ def test_mutation_probability_falls_with_fitness():
 def brains(chroms, fitness):
     b = R.new_brains(P, 1, np.arange(len(chroms)))
     return b._replace(chrom=np.array(chroms, np.int64), fitness=np.array(fitness, float),
-                   steps=np.full(len(chroms), 100), since=np.full(len(chroms), 1000),
-                   since_cross=np.full(len(chroms), 1000))
+                      steps=np.full(len(chroms), 100), since=np.full(len(chroms), 1000),
+                      since_cross=np.full(len(chroms), 1000))
 
 
 def exchange(outbox, links):

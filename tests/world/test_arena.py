@@ -1,5 +1,7 @@
 """Physics and sensing of the swarm arena, without any network."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -121,8 +123,7 @@ def test_the_one_call_tick_equals_its_parts_composed(dead_mode):
     tick = np.array([[0], [40], [7]])
     for t in range(60):
         dead = rng.random((3, n)) < 0.2
-        s = s.__class__(s.pos, s.heading, s.solid & ~(dead & (dead_mode == "removed")), s.talking & ~dead,
-                        s.last_action, s.jammed, s.flight)
+        s = replace(s, solid=s.solid & ~(dead & (dead_mode == "removed")), talking=s.talking & ~dead)
         box = Messages(rng.integers(0, 4, (3, n)), np.tile(np.arange(n), (3, 1)), rng.integers(-1, n, (3, n)),
                        rng.random((3, n)), rng.integers(0, 4, (3, n, 5)))
         actions = rng.integers(0, 4, (3, n))
