@@ -9,6 +9,11 @@ every tick.
 A restarted robot (incarnation >= 1) is a new brain in the old body: its chromosome is drawn
 afresh for the tick of its first sensing and eq. 1 starts again (:func:`new_brains`'s
 ``born``), as the batch kernel revives a robot; it sends its telemetry at once.
+
+A sensing message takes the compiled path (:mod:`agents.robot_wire`: its bytes in, the
+action's bytes out, in one call) when it is laid out as the codec writes it; any other
+message, and the first sensing of a restarted robot, takes the codec and
+:func:`agents.robot_rule.robot_step`. Both run the same rule and send the same bytes.
 """
 
 from __future__ import annotations
@@ -20,9 +25,11 @@ import numpy as np
 
 from agents.messages import INBOX_COLUMNS
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
+from agents.robot_wire import EMPTY_COLUMNS, RobotWire, owned
 from agents.tables import Event
-from bus.actor import Actor, run_actor
-from bus.codec import Message
+from bus import stages
+from bus.actor import DATA, Actor, run_actor
+from bus.codec import Message, encode
 from bus.session import parse_context
 
 # Most sensing messages deliver nothing: they share one empty inbox (robot_step never modifies
@@ -58,41 +65,70 @@ class RobotActor(Actor):
         super().__init__(ctx)
         self.params = self.settings.robot
         self.robot_id = int(self.name.split("/")[1])
-        self.brain = new_brains(self.params, self.settings.seed, np.array([self.robot_id]))
+        self.brain = owned(new_brains(self.params, self.settings.seed, np.array([self.robot_id])))
         self.telemetry_every = self.settings.telemetry_every
         self.unborn = ctx.incarnation > 0  # a restart: born at the first sensing's tick
+        self.wire = RobotWire(ctx.run, self.params)
+        self.sense_key, self.act_key = self.keys.sense(self.name), self.keys.act(self.name)
 
     async def on_start(self) -> None:
-        self.subscribe(self.keys.sense(self.name))
-        # The first call loads the compiled rule (13 ms of CPU measured): paid here, before this
-        # robot's token tells the world it is ready, not at the first tick, where 16 robots
-        # doing it at once made the realtime clock's first periods late.
+        self.subscribe(self.sense_key)
+        # The first calls load the compiled rule (13 ms of CPU measured): paid here, on a copy of
+        # the brain, before this robot's token tells the world it is ready, not at the first
+        # tick, where 16 robots doing it at once made the realtime clock's first periods late.
         robot_step(self.params, self.brain, np.zeros(1, np.int64), np.zeros(1), NO_MESSAGES, 0)
+        self.wire.tick(encode(self.ctx.run, 0, "robot_sense", state=0, forward=0.0, **EMPTY_COLUMNS), owned(self.brain))
 
-    def _partner(self, event: int, out: Messages, was_waiting_on: int) -> int:
+    def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
+        if kind != DATA or key != self.sense_key or self.unborn or not self._compiled(value, arrived):
+            super()._handle(kind, key, value, arrived)
+
+    def _compiled(self, payload: bytes, arrived: int) -> bool:
+        """The tick by the compiled path; False if it did not take the message (``arrived``:
+        its arrival time when ``EVOMAS_STAGES`` is on, else 0)."""
+        start = stages.now() if arrived else 0
+        was_waiting_on = int(self.brain.partner[0])
+        answer = self.wire.tick(payload, self.brain)
+        if answer is None:
+            return False
+        act, tick, event, dst = answer
+        if arrived:
+            self.stages.add("queue", start - arrived)
+            self.stages.add("compiled", stages.now() - start)
+        self._report(tick, event, dst, was_waiting_on, False)
+        self._put(self.act_key, act)
+        if arrived:
+            self.stages.add("handle", stages.now() - start)
+        return True
+
+    def _report(self, tick: int, event: int, dst: int, was_waiting_on: int, first: bool) -> None:
+        """The telemetry of the tick just computed, when it is due."""
+        b = self.brain
+        started = was_waiting_on < 0 <= int(b.partner[0])  # a handshake began: observers may want to know
+        if event != _NONE or started or first or tick % self.telemetry_every == 0:
+            self.publish(self.keys.telemetry(self.name), "robot_telemetry", tick, chrom=b.chrom[0],
+                         fitness=b.fitness[0], crossovers=b.crossovers[0], mutations=b.mutations[0],
+                         event=event, partner=self._partner(event, dst, was_waiting_on))
+
+    def _partner(self, event: int, dst: int, was_waiting_on: int) -> int:
         """The robot this tick's crossover was with, else the one it waits on (or -1)."""
         if event == Event.ACCEPTED:
-            return int(out.dst[0])
+            return dst
         if event == Event.CROSSED:
             return was_waiting_on
         return int(self.brain.partner[0])
 
     def on_message(self, key: str, msg: Message) -> None:
+        """A sensing message that the compiled path did not take (checked by the codec)."""
         body = msg.body
         first, self.unborn = self.unborn, False
         if first:
             self.brain = new_brains(self.params, self.settings.seed, np.array([self.robot_id]), msg.tick)
-        inbox = inbox_of(body)
         was_waiting_on = int(self.brain.partner[0])
         self.brain, action, out, events = robot_step(self.params, self.brain, np.array([body["state"]]),
-                                                     np.array([body["forward"]]), inbox, msg.tick)
-        b, event = self.brain, int(events[0])
-        started = was_waiting_on < 0 <= int(b.partner[0])  # a handshake began: observers may want to know
-        if event != _NONE or started or first or msg.tick % self.telemetry_every == 0:
-            self.publish(self.keys.telemetry(self.name), "robot_telemetry", msg.tick, chrom=b.chrom[0],
-                         fitness=b.fitness[0], crossovers=b.crossovers[0], mutations=b.mutations[0],
-                         event=event, partner=self._partner(event, out, was_waiting_on))
-        self.publish(self.keys.act(self.name), "robot_act", msg.tick, action=action[0], out_kind=out.kind[0],
+                                                     np.array([body["forward"]]), inbox_of(body), msg.tick)
+        self._report(msg.tick, int(events[0]), int(out.dst[0]), was_waiting_on, first)
+        self.publish(self.act_key, "robot_act", msg.tick, action=action[0], out_kind=out.kind[0],
                      out_dst=out.dst[0], out_fitness=out.fitness[0], out_chrom=out.chrom[0])
 
 if __name__ == "__main__":

@@ -10,7 +10,9 @@ microseconds:
 - ``queue``: our callback to the event loop's drain taking the message (the loop's wake-up);
 - ``decode``: the strict codec;
 - ``handle``: the actor's ``on_message`` (``rule`` is it without ``encode`` and ``put``);
-- ``encode`` and ``put``: per message sent.
+- ``encode`` and ``put``: per message sent;
+- ``compiled``: a robot's tick by its compiled path (decoding, rule and encoding in one call,
+  :mod:`agents.robot_wire`), which then has no ``decode``, ``rule`` or ``encode``.
 
 At exit it writes ``<folder>/<user>.json``: per stage the count, p50 and p99 (us), and the
 process's ``received`` count.

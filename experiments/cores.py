@@ -22,10 +22,11 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 
-from agents import body_core, joint_core, rng
+from agents import body_core, joint_core, rng, robot_wire
 from agents import joint_rule as jr
 from agents import robot_rule as rule
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
+from bus.codec import encode
 from experiments.humanoid_kernel import Humanoid, rollout
 from world import arena_core
 from world.arena import make_arena, map_shape, mark_explored
@@ -35,14 +36,16 @@ SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 # The cores that the actors' and kernels' Python code calls (the others are compiled into these).
 ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
                 arena_core.links_core, arena_core.deliver_core, arena_core.tick_core, arena_core.explored_core,
-                joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows, body_core.kinetic_rows)
+                joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows, body_core.kinetic_rows,
+                robot_wire.robot_tick)
 
 
 ROOT = Path(__file__).resolve().parents[1]
 # Every module with compiled code, or with constants that compiled code reads.
 CORE_SOURCES = tuple(ROOT / f for f in (
     "agents/jit.py", "agents/rng.py", "agents/tables.py", "agents/geometry.py", "agents/swarm_ops.py",
-    "agents/robot_rule.py", "agents/joint_core.py", "agents/body_core.py", "world/arena_core.py"))
+    "agents/robot_rule.py", "agents/messages.py", "agents/robot_wire.py", "agents/joint_core.py",
+    "agents/body_core.py", "world/arena_core.py"))
 STAMP = ROOT / "agents" / "__pycache__" / "cores.sha256"
 
 
@@ -77,6 +80,8 @@ def _swarm(runs: int, robots: int) -> None:
     mark_explored(st.arena, np.zeros(map_shape(st.arena), bool), world.pos[0], world.solid[0])
     one = new_brains(RobotParams(), 0, np.array([0]))
     robot_step(RobotParams(), one, np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0)
+    sensing = encode("warm", 0, "robot_sense", state=0, forward=0.0, **robot_wire.EMPTY_COLUMNS)
+    robot_wire.RobotWire("warm", RobotParams()).tick(sensing, robot_wire.owned(one))
 
 
 def _humanoid() -> None:
