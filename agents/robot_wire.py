@@ -67,12 +67,6 @@ def _chunks(*parts: bytes) -> tuple[np.ndarray, np.ndarray]:
     return np.frombuffer(b"".join(parts), np.uint8), np.cumsum([len(p) for p in parts])
 
 
-@njit(cache=True)
-def _chunk(data, ends, i):
-    """Part ``i`` of the parts :func:`_chunks` put end to end."""
-    return data[ends[i - 1] if i else 0:ends[i]]
-
-
 def sense_chunks(run: str) -> tuple[np.ndarray, np.ndarray]:
     """The fixed bytes of a ``robot_sense`` message of run ``run``, in order, between its values."""
     head = _map(5) + _msgpack("v", VERSION, "run", run, "tick")
@@ -93,13 +87,17 @@ def act_chunks(run: str) -> tuple[np.ndarray, np.ndarray]:
 
 # ---- reading: each returns the position after what it read, or -1 -------------------------
 @njit(cache=True)
-def _match(buf, pos, chunk) -> int:
-    if pos < 0 or pos + chunk.size > buf.size:
+def _match(buf, pos, data, ends, i) -> int:
+    """Past part ``i`` of the fixed bytes ``data, ends`` (:func:`_chunks`) if ``buf`` holds it
+    at ``pos``."""
+    start = ends[i - 1] if i else 0
+    n = ends[i] - start
+    if pos < 0 or pos + n > buf.size:
         return -1
-    for i in range(chunk.size):
-        if buf[pos + i] != chunk[i]:
+    for j in range(n):
+        if buf[pos + j] != data[start + j]:
             return -1
-    return pos + chunk.size
+    return pos + n
 
 
 @njit(cache=True)
@@ -179,10 +177,10 @@ def _read_bin(buf, pos, size) -> int:
 
 
 @njit(cache=True)
-def _read_column(buf, pos, chunk, width) -> tuple[int, int]:
+def _read_column(buf, pos, data, ends, i, width) -> tuple[int, int]:
     """(rows, position of the data) of an int64 or float64 array field ``(rows,)``
     (``width`` 0) or ``(rows, width)``, rows at most ``MAX_INBOX``; else (0, -1)."""
-    rows, pos = _read_int(buf, _match(buf, pos, chunk))
+    rows, pos = _read_int(buf, _match(buf, pos, data, ends, i))
     if pos < 0 or not 0 <= rows <= MAX_INBOX:
         return 0, -1
     if width:
@@ -218,20 +216,19 @@ def _floats(buf, pos, out) -> bool:
 @njit(cache=True)
 def _read_sense(buf, data, ends):
     """(tick, state, forward, the inbox's five columns ``(1, M)``, ok) of a ``robot_sense`` message."""
-    head, mid, fw_key, kind_c, src_c, dst_c, fit_c, chrom_c = [_chunk(data, ends, i) for i in range(8)]
-    tick, pos = _read_int(buf, _match(buf, 0, head))
-    state, pos = _read_int(buf, _match(buf, pos, mid))
-    forward, pos = _read_float(buf, _match(buf, pos, fw_key))
-    m, pos = _read_column(buf, pos, kind_c, 0)
+    tick, pos = _read_int(buf, _match(buf, 0, data, ends, 0))
+    state, pos = _read_int(buf, _match(buf, pos, data, ends, 1))
+    forward, pos = _read_float(buf, _match(buf, pos, data, ends, 2))
+    m, pos = _read_column(buf, pos, data, ends, 3, 0)
     kind, src, dst = np.zeros((1, m), np.int64), np.zeros((1, m), np.int64), np.zeros((1, m), np.int64)
     fitness, chrom = np.zeros((1, m)), np.zeros((1, m, N_WORDS), np.int64)
     ok = pos >= 0 and _STATE[0] <= state <= _STATE[1] and _ints(buf, pos, kind, _KIND[0], _KIND[1])
-    for chunk, column in ((src_c, src), (dst_c, dst)):
-        rows, pos = _read_column(buf, pos + 8 * m if ok else -1, chunk, 0)
+    for part, column in ((4, src), (5, dst)):
+        rows, pos = _read_column(buf, pos + 8 * m if ok else -1, data, ends, part, 0)
         ok = pos >= 0 and rows == m and _ints(buf, pos, column, -_INT64_MAX - 1, _INT64_MAX)
-    rows, pos = _read_column(buf, pos + 8 * m if ok else -1, fit_c, 0)
+    rows, pos = _read_column(buf, pos + 8 * m if ok else -1, data, ends, 6, 0)
     ok = pos >= 0 and rows == m and _floats(buf, pos, fitness)
-    rows, pos = _read_column(buf, pos + 8 * m if ok else -1, chrom_c, N_WORDS)
+    rows, pos = _read_column(buf, pos + 8 * m if ok else -1, data, ends, 7, N_WORDS)
     ok = pos >= 0 and rows == m and _ints(buf, pos, chrom, _WORD[0], _WORD[1])
     ok = ok and pos + 8 * m * N_WORDS == buf.size
     return tick, state, forward, kind, src, dst, fitness, chrom, ok
@@ -239,9 +236,12 @@ def _read_sense(buf, data, ends):
 
 # ---- writing: each returns the position after what it wrote ---------------------------------
 @njit(cache=True)
-def _put_bytes(out, pos, chunk) -> int:
-    out[pos:pos + chunk.size] = chunk
-    return pos + chunk.size
+def _put_bytes(out, pos, data, ends, i) -> int:
+    """Part ``i`` of the fixed bytes ``data, ends`` written at ``pos``."""
+    start = ends[i - 1] if i else 0
+    n = ends[i] - start
+    out[pos:pos + n] = data[start:start + n]
+    return pos + n
 
 
 @njit(cache=True)
@@ -269,15 +269,14 @@ def _put_int(out, pos, v) -> int:
 @njit(cache=True)
 def _put_act(out, data, ends, tick, action, kind, dst, fitness, chrom) -> int:
     """The ``robot_act`` message into ``out``; returns its length."""
-    head, mid, kind_key, dst_key, fit_key, chrom_c = [_chunk(data, ends, i) for i in range(6)]
-    pos = _put_int(out, _put_bytes(out, 0, head), tick)
-    pos = _put_int(out, _put_bytes(out, pos, mid), action)
-    pos = _put_int(out, _put_bytes(out, pos, kind_key), kind)
-    pos = _put_int(out, _put_bytes(out, pos, dst_key), dst)
-    pos = _put_bytes(out, pos, fit_key)
+    pos = _put_int(out, _put_bytes(out, 0, data, ends, 0), tick)
+    pos = _put_int(out, _put_bytes(out, pos, data, ends, 1), action)
+    pos = _put_int(out, _put_bytes(out, pos, data, ends, 2), kind)
+    pos = _put_int(out, _put_bytes(out, pos, data, ends, 3), dst)
+    pos = _put_bytes(out, pos, data, ends, 4)
     out[pos] = 0xcb
     pos = _put_big_endian(out, pos + 1, np.array([fitness]).view(np.uint64)[0], 8)
-    pos = _put_bytes(out, pos, chrom_c)
+    pos = _put_bytes(out, pos, data, ends, 5)
     out[pos:pos + _CHROM_BYTES] = chrom.view(np.uint8)
     return pos + _CHROM_BYTES
 
@@ -320,3 +319,4 @@ class RobotWire:
         n, tick, event, dst = robot_tick(np.frombuffer(payload, np.uint8), *self.sense, *self.act, self.out,
                                          *brain, *self.core)
         return None if n < 0 else (self.out[:n].tobytes(), tick, event, dst)
+

@@ -42,6 +42,7 @@ from bus.config import Endpoint, client_config
 from bus.keys import Keys, robot_name
 from bus.launcher import ActorSpec, Launcher
 from experiments import cores
+from experiments.runner import START_PER_PROCESS_S, START_S
 from experiments.swarm import swarm_run
 from world.clock import ClockSettings
 from world.demo import DemoWorldSettings
@@ -149,7 +150,7 @@ def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False, robot
         with Launcher(f"bench-{uuid.uuid4().hex[:6]}", plan.topology, record=False) as launcher:
             for spec in (plan.world, *plan.robots):
                 launcher.spawn(spec)
-            launcher.wait_alive(["world", *names])
+            launcher.wait_alive(["world", *names], START_S + START_PER_PROCESS_S * len(names))
             procs = ["world", "router", *names]
             launcher.wait_for(lambda: launcher.tick >= warm, 120, 0.001)
             split = ("world", names[0])
@@ -177,7 +178,7 @@ def echo_world(ticks: int, warm: int, robots: int = ROBOTS) -> dict:
     with Launcher(f"bench-{uuid.uuid4().hex[:6]}", {n: [] for n in names}, record=False) as launcher:
         for spec in (world, *(ActorSpec(n, "agents.echo") for n in names)):
             launcher.spawn(spec)
-        launcher.wait_alive(["world", *names])
+        launcher.wait_alive(["world", *names], START_S + START_PER_PROCESS_S * len(names))
         launcher.wait_for(lambda: launcher.tick >= warm, 120, 0.001)
         t0, c0 = launcher.tick, cpu_s(launcher.pid("world"))
         launcher.wait_for(lambda: launcher.tick >= warm + ticks, 300, 0.001)

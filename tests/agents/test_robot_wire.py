@@ -143,21 +143,29 @@ def test_what_the_codec_refuses_the_compiled_path_does_not_take(name):
         np.testing.assert_array_equal(a, b)
 
 
-@settings(max_examples=500, deadline=None)
-@given(cut=st.integers(0, 400), at=st.integers(0, 400), byte=st.integers(0, 255), how=st.sampled_from(
-    ["set", "insert", "delete", "truncate"]), inbox=rows)
-def test_a_damaged_message_is_taken_only_if_the_codec_takes_it_and_then_alike(cut, at, byte, how, inbox):
-    good = bytearray(sensing(columns=columns_of(inbox)))
-    i = at % len(good)
+def damaged(payload: bytes, how: str, at: int, byte: int) -> bytes:
+    """``payload`` with the byte at ``at`` (modulo its length) set to ``byte``, ``byte``
+    inserted there, that byte deleted, or everything from there cut."""
+    out, i = bytearray(payload), at % len(payload)
     if how == "set":
-        good[i] = byte
+        out[i] = byte
     elif how == "insert":
-        good.insert(i, byte)
+        out.insert(i, byte)
     elif how == "delete":
-        del good[i]
+        del out[i]
     else:
-        del good[cut % len(good):]
-    payload, brain = bytes(good), brain_of(3, 4, (2, 3, 1), -1, 0)
+        del out[i:]
+    return bytes(out)
+
+
+damages = {"how": st.sampled_from(["set", "insert", "delete", "cut"]), "at": st.integers(0, 400),
+           "byte": st.integers(0, 255)}
+
+
+@settings(max_examples=500, deadline=None)
+@given(inbox=rows, **damages)
+def test_a_damaged_message_is_taken_only_if_the_codec_takes_it_and_then_alike(inbox, how, at, byte):
+    payload, brain = damaged(sensing(columns=columns_of(inbox)), how, at, byte), brain_of(3, 4, (2, 3, 1), -1, 0)
     try:
         decode(payload, RUN)
     except DecodeError:
@@ -187,3 +195,4 @@ def test_the_actor_answers_a_message_in_another_layout_by_the_codec_and_drops_a_
     assert fast_sent == slow_sent and [k for k, _ in fast_sent] == [fast.keys.telemetry("robot/3"), fast.act_key]
     slow._handle(DATA, slow.sense_key, REFUSED["state out of range"])
     assert len(slow_sent) == 2 and slow.decode.dropped == {"out of range": 1}
+
