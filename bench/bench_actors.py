@@ -82,8 +82,9 @@ def bare_pong(endpoint: str, password: str, run: str, rounds: int) -> None:
 
 def bare(launcher: Launcher, rounds: int, warm: int = 300) -> tuple[float, float]:
     """(CPU us per message of the bare echo, round trip p50 us)."""
-    pong = subprocess.Popen([sys.executable, __file__, "--bare-pong", launcher.endpoint.locator,
-                             launcher.passwords["world"], launcher.run, str(rounds + warm)],
+    # one JSON argument: a password may begin with "-", which argparse would take for an option
+    pong = subprocess.Popen([sys.executable, __file__, "--bare-pong", json.dumps(
+        [launcher.endpoint.locator, launcher.passwords["world"], launcher.run, rounds + warm])],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         assert pong.stdout.readline().strip() == "ready"
@@ -211,11 +212,11 @@ def main() -> None:
     ap.add_argument("--no-stages", action="store_true", help="skip the run with the per-stage split")
     ap.add_argument("--bound", action="store_true", help="also the robots' path with the rule and codec removed")
     ap.add_argument("--robots", type=int, default=ROBOTS, help="robots of the swarm runs (the targets are at 4)")
-    ap.add_argument("--bare-pong", nargs=4)
+    ap.add_argument("--bare-pong", type=json.loads, help="(internal) [locator, password, run, rounds]")
     ns = ap.parse_args()
     if ns.bare_pong:
         endpoint, password, run, rounds = ns.bare_pong
-        return bare_pong(endpoint, password, run, int(rounds))
+        return bare_pong(endpoint, password, run, rounds)
     cores.prepare(progress=False)  # the processes load the compiled cores; none compiles them in the timed runs
     runs, bares, bounds = [], [], []
     for _ in range(ns.repeat):

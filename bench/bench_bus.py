@@ -194,8 +194,9 @@ def raw_ping(session: zenoh.Session, run: str, rounds: int, gap_s: float = 0.0) 
 
 def measure_raw(launcher: Launcher, rounds: int, gap_s: float = 0.0) -> tuple[float, float]:
     pw = launcher.passwords
-    pong = subprocess.Popen([sys.executable, __file__, "--raw-pong", launcher.endpoint.locator,
-                             "world", pw["world"], launcher.run, str(rounds + 200)],
+    # one JSON argument: a password may begin with "-", which argparse would take for an option
+    pong = subprocess.Popen([sys.executable, __file__, "--raw-pong", json.dumps(
+        [launcher.endpoint.locator, "world", pw["world"], launcher.run, rounds + 200])],
                             stdout=subprocess.PIPE, text=True)
     try:
         assert pong.stdout.readline().strip() == "ready"
@@ -225,12 +226,12 @@ def main() -> None:
     ap.add_argument("--flood", type=int, default=100_000)
     ap.add_argument("--gap-ms", type=float, default=0.0, help="idle time between round trips")
     ap.add_argument("--bound", action="store_true", help="also the actors' round trip with the codec removed")
-    ap.add_argument("--raw-pong", nargs=5)
+    ap.add_argument("--raw-pong", type=json.loads, help="(internal) [locator, user, password, run, rounds]")
     ap.add_argument("--listen", help="router endpoint (default: a Unix socket), e.g. tcp/127.0.0.1:7447")
     ns, rest = ap.parse_known_args()
     if ns.raw_pong:
         endpoint, user, password, run, rounds = ns.raw_pong
-        return raw_pong(endpoint, user, password, run, int(rounds))
+        return raw_pong(endpoint, user, password, run, rounds)
     listen = Endpoint.parse(ns.listen) if ns.listen else None
     with Launcher(f"bench-{uuid.uuid4().hex[:6]}", TOPOLOGY, record=False, listen=listen) as launcher:
         raw, raw_p99 = measure_raw(launcher, ns.rounds, ns.gap_ms / 1e3)
