@@ -25,11 +25,11 @@ import numpy as np
 
 from agents.messages import INBOX_COLUMNS
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
-from agents.robot_wire import EMPTY_COLUMNS, RobotWire, owned
+from agents.robot_wire import RobotWire, owned
 from agents.tables import Event
 from bus import stages
 from bus.actor import DATA, Actor, run_actor
-from bus.codec import Message, encode
+from bus.codec import Message
 from bus.session import parse_context
 
 # Most sensing messages deliver nothing: they share one empty inbox (robot_step never modifies
@@ -77,7 +77,7 @@ class RobotActor(Actor):
         # the brain, before this robot's token tells the world it is ready, not at the first
         # tick, where 16 robots doing it at once made the realtime clock's first periods late.
         robot_step(self.params, self.brain, np.zeros(1, np.int64), np.zeros(1), NO_MESSAGES, 0)
-        self.wire.tick(encode(self.ctx.run, 0, "robot_sense", state=0, forward=0.0, **EMPTY_COLUMNS), owned(self.brain))
+        self.wire.warm(self.brain)
 
     def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
         if kind != DATA or key != self.sense_key or self.unborn or not self._compiled(value, arrived):

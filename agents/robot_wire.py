@@ -29,7 +29,7 @@ from agents.jit import njit
 from agents.messages import ACT, INBOX_COLUMNS, MAX_INBOX, SENSE
 from agents.robot_rule import Brain, Messages, RobotParams, _step_rows
 from agents.tables import N_WORDS
-from bus.codec import MAX_BYTES, VERSION
+from bus.codec import MAX_BYTES, VERSION, encode
 
 _STATE = SENSE.fields["state"].lo, SENSE.fields["state"].hi
 _KIND = SENSE.fields["in_kind"].lo, SENSE.fields["in_kind"].hi
@@ -37,7 +37,7 @@ _WORD = SENSE.fields["in_chrom"].lo, SENSE.fields["in_chrom"].hi
 _INT64_MAX = (1 << 63) - 1
 # the act's out_chrom: (N_WORDS,) int64, a bin of known size
 _CHROM_BYTES = N_WORDS * 8
-_ACT_BYTES = 512  # more than any robot_act message (152 bytes with a 7-letter run id, 64 at most)
+_ACT_BYTES = 512  # more than any robot_act message: 145 bytes and its run id (64 letters at most)
 EMPTY_COLUMNS = dict(zip(INBOX_COLUMNS, (a[0] for a in Messages.empty((1, 0))), strict=True))  # no IR message
 
 
@@ -308,7 +308,7 @@ class RobotWire:
     def __init__(self, run: str, params: RobotParams) -> None:
         self.sense, self.act = sense_chunks(run), act_chunks(run)
         self.core = params.core()
-        self.out = np.zeros(_ACT_BYTES + len(run), np.uint8)
+        self.run, self.out = run, np.zeros(_ACT_BYTES, np.uint8)
 
     def tick(self, payload: bytes, brain: Brain) -> tuple[bytes, int, int, int] | None:
         """(the ``robot_act`` payload, the tick, the event, the outbox's ``dst``) of the sensing
@@ -319,4 +319,8 @@ class RobotWire:
         n, tick, event, dst = robot_tick(np.frombuffer(payload, np.uint8), *self.sense, *self.act, self.out,
                                          *brain, *self.core)
         return None if n < 0 else (self.out[:n].tobytes(), tick, event, dst)
+
+    def warm(self, brain: Brain) -> None:
+        """Load the compiled code: one tick of an empty sensing on a copy of ``brain``."""
+        self.tick(encode(self.run, 0, SENSE.type, state=0, forward=0.0, **EMPTY_COLUMNS), owned(brain))
 

@@ -26,7 +26,6 @@ from agents import body_core, joint_core, rng, robot_wire
 from agents import joint_rule as jr
 from agents import robot_rule as rule
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
-from bus.codec import encode
 from experiments.humanoid_kernel import Humanoid, rollout
 from world import arena_core
 from world.arena import make_arena, map_shape, mark_explored
@@ -80,8 +79,7 @@ def _swarm(runs: int, robots: int) -> None:
     mark_explored(st.arena, np.zeros(map_shape(st.arena), bool), world.pos[0], world.solid[0])
     one = new_brains(RobotParams(), 0, np.array([0]))
     robot_step(RobotParams(), one, np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0)
-    sensing = encode("warm", 0, "robot_sense", state=0, forward=0.0, **robot_wire.EMPTY_COLUMNS)
-    robot_wire.RobotWire("warm", RobotParams()).tick(sensing, robot_wire.owned(one))
+    robot_wire.RobotWire("warm", RobotParams()).warm(one)
 
 
 def _humanoid() -> None:
