@@ -161,17 +161,6 @@ class Actor:
         self.stages.add(stage, spent)
         self.stages.io_ns += spent
 
-    def publish_many(self, batch: list[tuple[str, str, int, dict[str, Any]]]) -> None:
-        """Encode every ``(key, type, tick, body)`` first, then put them back to back.
-
-        Answers to the first puts arrive while the later ones go out; encoding everything
-        before the first put keeps this thread from competing for the GIL with zenoh's
-        receiving threads in the middle of the encoding work.
-        """
-        payloads = [(k, encode(self.ctx.run, tick, type_, **body)) for k, type_, tick, body in batch]
-        for key, payload in payloads:
-            self._put(key, payload)
-
     def _put(self, key: str, payload: bytes) -> None:
         """``session.put`` on a declared key expression, not a declared publisher: a
         publisher only sends once it has seen a matching subscriber, and the ACL hides a

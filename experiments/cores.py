@@ -36,14 +36,14 @@ SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
                 arena_core.links_core, arena_core.deliver_core, arena_core.tick_core, arena_core.explored_core,
                 joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows, body_core.kinetic_rows,
-                robot_wire.robot_tick)
+                robot_wire.robot_tick, robot_wire.write_senses)
 
 
 ROOT = Path(__file__).resolve().parents[1]
 # Every module with compiled code, or with constants that compiled code reads.
 CORE_SOURCES = tuple(ROOT / f for f in (
     "agents/jit.py", "agents/rng.py", "agents/tables.py", "agents/geometry.py", "agents/swarm_ops.py",
-    "agents/robot_rule.py", "agents/messages.py", "agents/robot_wire.py", "agents/joint_core.py",
+    "agents/robot_rule.py", "agents/messages.py", "agents/wire.py", "agents/robot_wire.py", "agents/joint_core.py",
     "agents/body_core.py", "world/arena_core.py"))
 STAMP = ROOT / "agents" / "__pycache__" / "cores.sha256"
 
@@ -75,7 +75,10 @@ def _swarm(runs: int, robots: int) -> None:
     obs = first_observation(st.arena, arena, world, seeds)
     brain = new_brains(RobotParams(), seeds[:, None], np.broadcast_to(np.arange(robots), (runs, robots)))
     _, action, outbox, _ = robot_step(RobotParams(), brain, obs.state, obs.forward, obs.inbox, 0)
-    world_tick(st.arena, arena, world, action, outbox, seeds, 0)
+    _, after = world_tick(st.arena, arena, world, action, outbox, seeds, 0)
+    for seen in (obs, after):  # the first observation's inbox, and one of a tick
+        robot_wire.SenseWire("warm").write(0, np.arange(robots), seen.state[0], seen.forward[0],
+                                           Messages(*(column[0] for column in seen.inbox)))
     mark_explored(st.arena, np.zeros(map_shape(st.arena), bool), world.pos[0], world.solid[0])
     one = new_brains(RobotParams(), 0, np.array([0]))
     robot_step(RobotParams(), one, np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0)

@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from bus.actor import Actor
-from bus.codec import Message
+from bus.codec import Message, encode
 from bus.files import write_atomic
 
 START_TIMEOUT_S = 30.0
@@ -114,8 +114,18 @@ class ClockedWorld(Actor):
 
     # ---- for subclasses -------------------------------------------------------------------
     def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
-        """Per live actor: (message type, body) of the tick's sensing."""
+        """Per live actor: (message type, body) of the tick's sensing (unless the subclass gives
+        :meth:`sense_payloads` itself)."""
         raise NotImplementedError
+
+    def sense_payloads(self, tick: int, names: list[str]) -> list[tuple[str, bytes]]:
+        """(name, encoded message) of the tick's sensing of each of ``names``: by default
+        :meth:`sense`'s messages through the codec. A world whose fan-out is its hot path writes
+        the bytes itself (:class:`world.swarm_actor.SwarmWorld`). All are encoded before the
+        first put: answers to the first puts arrive while the later ones go out, and encoding
+        in between would compete for the GIL with zenoh's receiving threads."""
+        sensed = self.sense(tick, names).items()
+        return [(name, encode(self.ctx.run, tick, type_, **body)) for name, (type_, body) in sensed]
 
     def step(self, tick: int, actions: dict[str, Message]) -> None:
         """Advance the physics by one tick with the actions received."""
@@ -227,8 +237,8 @@ class ClockedWorld(Actor):
     def _publish_sense(self) -> list[str]:
         # Unresponsive actors still get their sensing, so that they can catch up.
         names = sorted(self.live)
-        self.publish_many([(self.keys.sense(name), type_, self.tick, body)
-                           for name, (type_, body) in self.sense(self.tick, names).items()])
+        for name, payload in self.sense_payloads(self.tick, names):
+            self._put(self.keys.sense(name), payload)
         return names
 
     async def _lockstep_tick(self) -> None:

@@ -22,8 +22,9 @@ import numpy as np
 
 from agents import messages  # noqa: F401  (registers the swarm message types)
 from agents.robot_rule import Messages
+from agents.robot_wire import SenseWire
 from agents.swarm_ops import is_optimal
-from agents.tables import N_WORDS, STOPPED, Kind
+from agents.tables import N_WORDS, STOPPED
 from bus.actor import run_actor
 from bus.codec import Message
 from bus.keys import robot_name
@@ -43,10 +44,6 @@ from world.swarm import (
     world_tick,
 )
 from world.swarm_record import SwarmRecording
-
-NONE = Kind.NONE.value
-EMPTY_INBOX = {"in_kind": np.zeros(0, np.int64), "in_src": np.zeros(0, np.int64), "in_dst": np.zeros(0, np.int64),
-               "in_fitness": np.zeros(0), "in_chrom": np.zeros((0, N_WORDS), np.int64)}
 
 
 @dataclass(frozen=True)
@@ -95,6 +92,7 @@ class SwarmWorld(ClockedWorld):
         self.restarted: list[tuple[int, str]] = []
         self._joining: list[str] = []
         self.trace = SwarmTrace()
+        self.sense_wire = SenseWire(ctx.run)
         self.record = SwarmRecording(self.recorder, self.arena_params, self.arena, p.swarm.robot.r_max)
 
     @staticmethod
@@ -156,23 +154,15 @@ class SwarmWorld(ClockedWorld):
             self.dead.append((self.tick, name))
             self.record.event(self.tick, f"{name} died; it becomes {self.dead_mode}", "WARN")
 
-    def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
-        out = {}
-        inbox, obs = self.obs.inbox, self.obs
-        state, forward, heard = obs.state[0].tolist(), obs.forward[0].tolist(), (inbox.kind[0] != NONE).any(-1)
-        for name in names:
-            i = self.slot(name)
-            columns = self._inbox_of(inbox, i) if heard[i] else EMPTY_INBOX  # most robots hear nothing
-            out[name] = ("robot_sense", {"state": state[i], "forward": forward[i], **columns})
+    def sense_payloads(self, tick: int, names: list[str]) -> list[tuple[str, bytes]]:
+        """Each robot's ``robot_sense`` of the tick (its state, forward distance and delivered IR
+        messages), all written in one compiled call (:class:`agents.robot_wire.SenseWire`:
+        through the codec, the fan-out was a third of this process's event loop at 32 robots)."""
+        obs = self.obs
+        payloads = self.sense_wire.write(tick, np.array([self.slot(n) for n in names], np.int64), obs.state[0],
+                                         obs.forward[0], Messages(*(column[0] for column in obs.inbox)))
         self.event[:] = 0
-        return out
-
-    @staticmethod
-    def _inbox_of(inbox: Messages, i: int) -> dict[str, np.ndarray]:
-        """Robot ``i``'s delivered IR messages as the sensing message's columns."""
-        got = np.flatnonzero(inbox.kind[0, i] != NONE)
-        return {"in_kind": inbox.kind[0, i, got], "in_src": inbox.src[0, i, got], "in_dst": inbox.dst[0, i, got],
-                "in_fitness": inbox.fitness[0, i, got], "in_chrom": inbox.chrom[0, i, got]}
+        return list(zip(names, payloads, strict=True))
 
     def _actions(self, actions: dict[str, Message]) -> tuple[np.ndarray, Messages]:
         action = np.full((1, self.n_slots), STOPPED)

@@ -11,8 +11,9 @@ from hypothesis import strategies as st
 from agents.messages import INBOX_COLUMNS
 from agents.robot_actor import RobotActor
 from agents.robot_rule import Brain, Messages, RobotParams, new_brains, robot_step
-from agents.robot_wire import EMPTY_COLUMNS, RobotWire, _put_int, owned
+from agents.robot_wire import EMPTY_COLUMNS, RobotWire, owned
 from agents.tables import N_WORDS
+from agents.wire import put_int
 from bus.actor import DATA
 from bus.codec import DecodeError, decode, encode
 from bus.config import Endpoint
@@ -90,7 +91,7 @@ def test_a_full_inbox_and_a_long_run_id_take_the_compiled_path():
 @pytest.mark.parametrize("value", INT_EDGES)
 def test_ints_are_written_as_msgspec_writes_them(value):
     out = np.zeros(16, np.uint8)
-    n = _put_int(out, 0, value)
+    n = put_int(out, 0, value)
     assert out[:n].tobytes() == msgspec.msgpack.encode(value)
 
 
