@@ -4,7 +4,12 @@ Measured in one run, on this machine:
 
 - ``bare_cpu_us_per_msg``: the CPU (utime + stime from ``/proc``, start-up excluded) that a
   plain zenoh-python process spends per message it receives and answers through the run's
-  router (no codec, no asyncio), and ``bare_rtt_us``, the round trip seen by its partner;
+  router (no codec, no asyncio), measured as the issue defines it, "in the same run and under
+  the same load": through the swarm's router while the swarm goes on, right after the timed
+  window (``bare_loaded_*``, the same figure; ``bare_loaded_rtt_us``, the round trip seen by
+  its partner). ``bare_alone_*``: the same echo on a quiet machine before the swarm starts
+  (its CPU per message differs by a third either way here: an idle core's wake-up costs, and
+  so does sharing the cores); ``*_to_bare_alone``, ``world_to_bound_alone`` against it;
 - a lockstep swarm of 4 robots (``--robots``; ``--ticks`` timed after ``--warm``): ``cpu_ms_per_tick_robot``
   (mean over the robots), ``_world`` and ``_router``, the world's and robot 0's split by thread
   (``cpu_ms_per_tick_world_main``: its event loop, ``_zenoh``: zenoh's runtime, ``_callbacks``:
@@ -137,11 +142,15 @@ def cpu_s_of(stat: Path) -> float:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
-def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False, robots: int = ROBOTS) -> dict:
+def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False, robots: int = ROBOTS,
+          bare_rounds: int = 0) -> dict:
     """One lockstep run of ``robots`` robots: CPU per tick per process kind over the timed window;
-    ``bound``: with ``bound_robot.BoundRobot`` instead of the robots."""
+    ``bound``: with ``bound_robot.BoundRobot`` instead of the robots; ``bare_rounds``: after the
+    timed window, while the swarm goes on, :func:`bare` through the same router
+    (``bare_loaded_*``: the baseline under the same load), after which the run is cut short."""
     names = tuple(robot_name(i) for i in range(robots))
-    plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=warm + ticks + 100), robots, 1,
+    budget = warm + ticks + (10**6 if bare_rounds else 100)  # the swarm runs on until the bare echo is done
+    plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=budget), robots, 1,
                                         SwarmSettings(), until_converged=False))
     if bound:
         plan = replace(plan, robots=[ActorSpec(n, BOUND_ROBOT) for n in names])
@@ -160,15 +169,18 @@ def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False, robot
             launcher.wait_for(lambda: launcher.tick >= warm + ticks, 300, 0.001)
             t1, c1, w1 = launcher.tick, sample(launcher, procs), time.perf_counter()
             s1 = {n: threads_s(launcher.pid(n)) for n in split}
-            launcher.wait_exit("world", 120)
+            loaded = bare(launcher, bare_rounds) if bare_rounds else None
+            if loaded is None:
+                launcher.wait_exit("world", 120)
     finally:
         os.environ.pop(stages.ENV, None)
     per_tick = {n: (c1[n] - c0[n]) / (t1 - t0) * 1e3 for n in procs}
     threads = {f"cpu_ms_per_tick_{n.split('/')[0]}_{kind}": (s1[n][kind] - s0[n].get(kind, 0.0)) / (t1 - t0) * 1e3
                for n in split for kind in ("main", "zenoh", "callbacks") if kind in s1[n]}
+    bare_loaded = {"bare_loaded_cpu_us_per_msg": loaded[0], "bare_loaded_rtt_us": loaded[1]} if loaded else {}
     return {"cpu_ms_per_tick_robot": statistics.mean(per_tick[n] for n in names),
             "cpu_ms_per_tick_world": per_tick["world"], "cpu_ms_per_tick_router": per_tick["router"],
-            f"realtime_factor_{robots}": (t1 - t0) * CYCLE_S / (w1 - w0), **threads}
+            f"realtime_factor_{robots}": (t1 - t0) * CYCLE_S / (w1 - w0), **threads, **bare_loaded}
 
 
 def echo_world(ticks: int, warm: int, robots: int = ROBOTS) -> dict:
@@ -222,17 +234,18 @@ def main() -> None:
     for _ in range(ns.repeat):
         with Launcher(f"bench-{uuid.uuid4().hex[:6]}", {"demo/0": [], "demo/1": []}, record=False) as launcher:
             bares.append(bare(launcher, ns.rounds))
-        runs.append(swarm(ns.ticks, ns.warm, robots=ns.robots))
+        runs.append(swarm(ns.ticks, ns.warm, robots=ns.robots, bare_rounds=ns.rounds))
         if ns.bound:
             bounds.append({**swarm(ns.ticks, ns.warm, bound=True, robots=ns.robots),
                            **echo_world(ns.ticks, ns.warm, ns.robots)})
     out = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
     out.update({f"bound_{key}": statistics.median(r[key] for r in bounds) for key in (bounds[0] if bounds else {})})
-    out["bare_cpu_us_per_msg"] = statistics.median(b[0] for b in bares)
-    out["bare_rtt_us"] = statistics.median(b[1] for b in bares)
-    bare_ms = out["bare_cpu_us_per_msg"] / 1e3
-    out["robot_to_bare"] = out["cpu_ms_per_tick_robot"] / bare_ms
-    out["world_to_bound"] = out["cpu_ms_per_tick_world"] / (ns.robots * bare_ms + 0.1)
+    out["bare_alone_cpu_us_per_msg"] = statistics.median(b[0] for b in bares)
+    out["bare_alone_rtt_us"] = statistics.median(b[1] for b in bares)
+    out["bare_cpu_us_per_msg"] = out["bare_loaded_cpu_us_per_msg"]  # the issue's baseline: under the same load
+    for suffix, bare_us in (("", out["bare_cpu_us_per_msg"]), ("_alone", out["bare_alone_cpu_us_per_msg"])):
+        out[f"robot_to_bare{suffix}"] = out["cpu_ms_per_tick_robot"] / (bare_us / 1e3)
+        out[f"world_to_bound{suffix}"] = out["cpu_ms_per_tick_world"] / (ns.robots * bare_us / 1e3 + 0.1)
     if not ns.no_stages:
         with tempfile.TemporaryDirectory() as folder:
             swarm(ns.ticks, ns.warm, folder, robots=ns.robots)
