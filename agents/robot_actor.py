@@ -25,7 +25,7 @@ import numpy as np
 
 from agents.messages import INBOX_COLUMNS
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
-from agents.robot_wire import RobotWire, owned
+from agents.robot_wire import RobotWire, owned, store
 from agents.tables import Event
 from bus import stages
 from bus.actor import DATA, Actor, run_actor
@@ -65,7 +65,8 @@ class RobotActor(Actor):
         super().__init__(ctx)
         self.params = self.settings.robot
         self.robot_id = int(self.name.split("/")[1])
-        self.brain = owned(new_brains(self.params, self.settings.seed, np.array([self.robot_id])))
+        # the brain's buffer (the compiled path's) and its twelve arrays, views of it
+        self.mem, self.brain = owned(new_brains(self.params, self.settings.seed, np.array([self.robot_id])))
         self.telemetry_every = self.settings.telemetry_every
         self.unborn = ctx.incarnation > 0  # a restart: born at the first sensing's tick
         self.wire = RobotWire(ctx.run, self.params)
@@ -77,7 +78,7 @@ class RobotActor(Actor):
         # the brain, before this robot's token tells the world it is ready, not at the first
         # tick, where 16 robots doing it at once made the realtime clock's first periods late.
         robot_step(self.params, self.brain, np.zeros(1, np.int64), np.zeros(1), NO_MESSAGES, 0)
-        self.wire.warm(self.brain)
+        self.wire.warm(self.mem)
 
     def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
         if kind != DATA or key != self.sense_key or self.unborn or not self._compiled(value, arrived):
@@ -88,7 +89,7 @@ class RobotActor(Actor):
         its arrival time when ``EVOMAS_STAGES`` is on, else 0)."""
         start = stages.now() if arrived else 0
         was_waiting_on = int(self.brain.partner[0])
-        answer = self.wire.tick(payload, self.brain)
+        answer = self.wire.tick(payload, self.mem)
         if answer is None:
             return False
         act, tick, event, dst = answer
@@ -123,10 +124,11 @@ class RobotActor(Actor):
         body = msg.body
         first, self.unborn = self.unborn, False
         if first:
-            self.brain = new_brains(self.params, self.settings.seed, np.array([self.robot_id]), msg.tick)
+            store(self.brain, new_brains(self.params, self.settings.seed, np.array([self.robot_id]), msg.tick))
         was_waiting_on = int(self.brain.partner[0])
-        self.brain, action, out, events = robot_step(self.params, self.brain, np.array([body["state"]]),
-                                                     np.array([body["forward"]]), inbox_of(body), msg.tick)
+        new, action, out, events = robot_step(self.params, self.brain, np.array([body["state"]]),
+                                              np.array([body["forward"]]), inbox_of(body), msg.tick)
+        store(self.brain, new)
         self._report(msg.tick, int(events[0]), int(out.dst[0]), was_waiting_on, first)
         self.publish(self.act_key, "robot_act", msg.tick, action=action[0], out_kind=out.kind[0],
                      out_dst=out.dst[0], out_fitness=out.fitness[0], out_chrom=out.chrom[0])

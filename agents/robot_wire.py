@@ -62,10 +62,37 @@ _NONE = Kind.NONE.value
 EMPTY_COLUMNS = dict(zip(INBOX_COLUMNS, (a[0] for a in Messages.empty((1, 0))), strict=True))  # no IR message
 
 
-def owned(brain: Brain) -> Brain:
-    """A copy of ``brain`` whose arrays share nothing (:func:`agents.robot_rule.new_brains`
-    shares its zeros), for :meth:`RobotWire.tick`, which changes them in place."""
-    return Brain(*(a.copy() for a in brain))
+# One robot's brain (a :class:`Brain` of batch one) lives in one int64 buffer, its twelve arrays
+# views of it: numba's dispatcher types each argument of a call, and twelve arrays cost more
+# to type than the tick's work (2.3 us against 1.0 for 26 arguments and 8, warm).
+_CHROM_AT = 2  # ids, seed, then the chromosome's words, the fitness and eight counters
+BRAIN_WORDS = _CHROM_AT + N_WORDS + 1 + 8
+
+
+@njit(cache=True)
+def brain_views(mem):
+    """The twelve arrays of :class:`Brain` ``(1,)`` (``chrom (1, N_WORDS)``, the seed uint64,
+    the fitness float64) as views of the buffer ``mem (BRAIN_WORDS,)`` int64."""
+    fit = _CHROM_AT + N_WORDS
+    return (mem[0:1], mem[1:2].view(np.uint64), mem[_CHROM_AT:fit].reshape(1, N_WORDS),
+            mem[fit:fit + 1].view(np.float64), mem[fit + 1:fit + 2], mem[fit + 2:fit + 3], mem[fit + 3:fit + 4],
+            mem[fit + 4:fit + 5], mem[fit + 5:fit + 6], mem[fit + 6:fit + 7], mem[fit + 7:fit + 8],
+            mem[fit + 8:fit + 9])
+
+
+def owned(brain: Brain) -> tuple[np.ndarray, Brain]:
+    """A copy of the batch-of-one ``brain`` in a buffer of its own, for :meth:`RobotWire.tick`,
+    which changes it in place: (the buffer ``(BRAIN_WORDS,)``, the :class:`Brain` of its views)."""
+    mem = np.zeros(BRAIN_WORDS, np.int64)
+    views = Brain(*brain_views(mem))
+    store(views, brain)
+    return mem, views
+
+
+def store(views: Brain, brain: Brain) -> None:
+    """Copy ``brain``'s values into ``views`` (an :func:`owned` brain)."""
+    for view, value in zip(views, brain, strict=True):
+        view[...] = value
 
 
 def sense_chunks(run: str) -> tuple[np.ndarray, np.ndarray]:
@@ -136,22 +163,22 @@ def _put_act(out, data, ends, tick, action, kind, dst, fitness, chrom) -> int:
 
 
 @njit(cache=True)
-def robot_tick(buf, sense, sense_ends, act, act_ends, out, ids, seed, chrom, fitness, steps, since, since_cross,
-               since_mutation, partner, timer, crossovers, mutations, refractory, period, evaluation, p_min, k, r_max,
-               timeout, copy):
+def robot_tick(buf, sense, sense_ends, act, act_ends, out, mem, ints, floats):
     """One robot's tick: the ``robot_sense`` message ``buf`` (uint8) read with the fixed bytes
-    ``sense, sense_ends`` (:func:`sense_chunks`), the rule on the brain's twelve arrays ``(1,)``
-    (in place) with the settings :meth:`RobotParams.core`, the ``robot_act`` message written
-    into ``out`` with ``act, act_ends`` (:func:`act_chunks`). Returns (its length, or -1 if the
-    message was not taken and the brain is untouched; the tick; the event; the outbox's
-    ``dst``)."""
+    ``sense, sense_ends`` (:func:`sense_chunks`), the rule on the brain ``mem`` (:func:`owned`:
+    in place) with the settings of :meth:`RobotWire.settings`, the ``robot_act`` message
+    written into ``out`` with ``act, act_ends`` (:func:`act_chunks`). Returns (its length, or
+    -1 if the message was not taken and the brain is untouched; the tick; the event; the
+    outbox's ``dst``)."""
     tick, state, forward, in_kind, in_src, in_dst, in_fitness, in_chrom, ok = _read_sense(buf, sense, sense_ends)
     if not ok:
         return -1, 0, 0, 0
+    ids, seed, chrom, fitness, steps, since, since_cross, since_mutation, partner, timer, crossovers, mutations = \
+        brain_views(mem)
     action, box, event = _step_rows(ids, seed, chrom, fitness, steps, since, since_cross, since_mutation, partner,
                                     timer, crossovers, mutations, np.full(1, state), np.full(1, forward), in_kind,
                                     in_src, in_dst, in_fitness, in_chrom, np.full(1, tick), np.ones(1, np.bool_),
-                                    refractory, period, evaluation, p_min, k, r_max, timeout, copy)
+                                    ints[0], ints[1], ints[2], floats[0], floats[1], floats[2], ints[3], ints[4] != 0)
     n = _put_act(out, act, act_ends, tick, action[0], box[0][0], box[2][0], box[3][0], box[4][0])
     return n, tick, event[0], box[2][0]
 
@@ -161,22 +188,29 @@ class RobotWire:
 
     def __init__(self, run: str, params: RobotParams) -> None:
         self.sense, self.act = sense_chunks(run), act_chunks(run)
-        self.core = params.core()
+        self.ints, self.floats = self.settings(params)
         self.run, self.out = run, np.zeros(_ACT_BYTES, np.uint8)
 
-    def tick(self, payload: bytes, brain: Brain) -> tuple[bytes, int, int, int] | None:
+    @staticmethod
+    def settings(params: RobotParams) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`RobotParams.core` as two arrays, its ints (refractory, mutation period,
+        evaluation, handshake timeout, copy) and its floats (p_min, k, r_max)."""
+        refractory, period, evaluation, p_min, k, r_max, timeout, copy = params.core()
+        return np.array([refractory, period, evaluation, timeout, copy], np.int64), np.array([p_min, k, r_max])
+
+    def tick(self, payload: bytes, mem: np.ndarray) -> tuple[bytes, int, int, int] | None:
         """(the ``robot_act`` payload, the tick, the event, the outbox's ``dst``) of the sensing
-        ``payload``, the rule applied to ``brain``'s arrays (a batch of one) in place; None,
-        with ``brain`` untouched, if the message is not one this path takes."""
+        ``payload``, the rule applied to the brain ``mem`` (:func:`owned`) in place; None, with
+        the brain untouched, if the message is not one this path takes."""
         if len(payload) > MAX_BYTES:
             return None
-        n, tick, event, dst = robot_tick(np.frombuffer(payload, np.uint8), *self.sense, *self.act, self.out,
-                                         *brain, *self.core)
+        n, tick, event, dst = robot_tick(np.frombuffer(payload, np.uint8), *self.sense, *self.act, self.out, mem,
+                                         self.ints, self.floats)
         return None if n < 0 else (self.out[:n].tobytes(), tick, event, dst)
 
-    def warm(self, brain: Brain) -> None:
-        """Load the compiled code: one tick of an empty sensing on a copy of ``brain``."""
-        self.tick(encode(self.run, 0, SENSE.type, state=0, forward=0.0, **EMPTY_COLUMNS), owned(brain))
+    def warm(self, mem: np.ndarray) -> None:
+        """Load the compiled code: one tick of an empty sensing on a copy of the brain ``mem``."""
+        self.tick(encode(self.run, 0, SENSE.type, state=0, forward=0.0, **EMPTY_COLUMNS), mem.copy())
 
 
 @njit(cache=True)

@@ -58,8 +58,8 @@ def by_the_codec(payload: bytes, brain: Brain, run: str = RUN) -> tuple[bytes, B
 
 def assert_same_tick(payload: bytes, brain: Brain, run: str = RUN) -> None:
     """The compiled path takes ``payload`` and computes what the slow path does."""
-    mine = owned(brain)
-    got = RobotWire(run, PARAMS).tick(payload, mine)
+    mem, mine = owned(brain)
+    got = RobotWire(run, PARAMS).tick(payload, mem)
     assert got is not None
     act, new, event, dst = by_the_codec(payload, brain, run)
     assert got[0] == act and got[1:] == (decode(payload, run).tick, event, dst)
@@ -135,11 +135,11 @@ REFUSED = {
 
 @pytest.mark.parametrize("name", sorted(REFUSED))
 def test_what_the_codec_refuses_the_compiled_path_does_not_take(name):
-    payload, brain = REFUSED[name], owned(brain_of(1, 2, (0, 0, 0), -1, 0))
+    payload, (mem, brain) = REFUSED[name], owned(brain_of(1, 2, (0, 0, 0), -1, 0))
     with pytest.raises(DecodeError):
         decode(payload, RUN)
     before = [a.copy() for a in brain]
-    assert RobotWire(RUN, PARAMS).tick(payload, brain) is None
+    assert RobotWire(RUN, PARAMS).tick(payload, mem) is None
     for a, b in zip(before, brain, strict=True):
         np.testing.assert_array_equal(a, b)
 
@@ -170,9 +170,9 @@ def test_a_damaged_message_is_taken_only_if_the_codec_takes_it_and_then_alike(in
     try:
         decode(payload, RUN)
     except DecodeError:
-        assert RobotWire(RUN, PARAMS).tick(payload, owned(brain)) is None
+        assert RobotWire(RUN, PARAMS).tick(payload, owned(brain)[0]) is None
         return
-    if RobotWire(RUN, PARAMS).tick(payload, owned(brain)) is not None:
+    if RobotWire(RUN, PARAMS).tick(payload, owned(brain)[0]) is not None:
         assert_same_tick(payload, brain)
 
 
@@ -190,7 +190,7 @@ def test_the_actor_answers_a_message_in_another_layout_by_the_codec_and_drops_a_
     slow, slow_sent = robot()
     message = msgpack.unpackb(sensing(tick=0))
     reordered = msgpack.packb(dict(reversed(message.items())), use_bin_type=True)  # valid, not as encode writes it
-    assert RobotWire(RUN, fast.params).tick(reordered, owned(fast.brain)) is None
+    assert RobotWire(RUN, fast.params).tick(reordered, owned(fast.brain)[0]) is None
     fast._handle(DATA, fast.sense_key, sensing(tick=0))
     slow._handle(DATA, slow.sense_key, reordered)
     assert fast_sent == slow_sent and [k for k, _ in fast_sent] == [fast.keys.telemetry("robot/3"), fast.act_key]
