@@ -136,7 +136,12 @@ def test_sigint_to_the_cli_stops_every_process(recordings):
         time.sleep(0.5)
         children = [int(p) for p in __import__("json").loads(pids_file.read_text()).values()]
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
+        try:
+            out, err = proc.communicate(timeout=60)  # the clean-clone CI's busy minutes took more than 30 s
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+            raise AssertionError(f"the CLI did not exit 60 s after SIGINT; its stderr ended: {err[-2000:]}") from None
     finally:
         if proc.poll() is None:
             proc.kill()
