@@ -14,7 +14,8 @@ Zenoh-python calls a subscription's callback on a thread of its own. By default 
 only appends ``(kind, key, bytes)`` to a deque and schedules one drain per burst with
 ``call_soon_threadsafe``; the drain, on the event loop, empties the deque, decodes strictly (bad
 messages are dropped and counted, see :mod:`bus.codec`) and dispatches. An actor kind with
-``inline = True`` (the robots and the joints, whose ``on_message`` touches no asyncio object)
+``inline = True`` (the robots, the joints and the worlds, whose ``on_message`` touches no
+asyncio object)
 decodes and handles each data message on the callback's thread instead, under the actor's lock:
 waking the event loop's thread cost each hop of a tick about a tenth of its time on this
 machine's two cores (docs/decisions.md, "Messages handled where they arrive"). Either way one

@@ -103,6 +103,10 @@ def client_config(endpoint: Endpoint, user: str, password: str,
                        "timeout_ms": {"client": connect_timeout_ms}}
     conf["listen"] = {"endpoints": []}
     conf["transport"]["auth"] = {"usrpwd": {"user": user, "password": password}}
+    # A put that has waited a lease for room in the send queue closes the link (zenoh's default:
+    # 5 s), so that a client whose router died mid-put fails over as fast as the lease tells it
+    # to: the world puts from the thread that holds its lock (world.clock), and waited 5 s there.
+    conf["transport"]["link"]["tx"]["queue"] = {"congestion_control": {"block": {"wait_before_close": LEASE_MS * 1000}}}
     if endpoint.tls:
         if not endpoint.ca:
             raise ValueError(f"{endpoint.locator}: a TLS endpoint needs the run's CA certificate (--ca FILE)")

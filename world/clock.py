@@ -5,7 +5,9 @@ of its kind the tick's sensing, collects the actions, and steps its physics:
 
 - ``lockstep`` (default): it waits until every live actor has answered tick t, or until
   its liveliness token disappears, or until ``deadline_s`` passes (the actor is then set
-  aside as unresponsive until it answers again). Given the seed, the run is deterministic.
+  aside as unresponsive until it answers again; given up on at most ``deadline_s / 8``
+  late). Given the seed, the run is deterministic. The tick whose last answer arrives steps
+  and sends the next tick's sensing on the thread that received it (:meth:`ClockedWorld._lockstep`).
 - ``realtime``: it steps every ``period_s`` of wall time with the latest action it has; an
   action that has not arrived for the tick is counted late, never waited for.
 
@@ -83,6 +85,9 @@ class ClockedWorld(Actor):
 
     kind = "actor"
     records = True
+    # Messages are handled on zenoh's callback thread, and a lockstep tick's last answer runs the
+    # next tick there (:meth:`_lockstep`); the loop's own work on the actor's state holds the lock.
+    inline = True
     # None: every key of the kind (actions and telemetry); else only this leaf, e.g. "act",
     # so that the world does not receive the traffic the actors exchange among themselves.
     leaf: str | None = None
@@ -99,7 +104,9 @@ class ClockedWorld(Actor):
         self.answers = 0
         self.actions: dict[str, Message] = {}
         self._pending: set[str] = set()
-        self._all_in: asyncio.Future | None = None  # the lockstep tick's wait: True when all answered
+        self._open = False  # a lockstep tick's sensing is out and its answers are awaited
+        self._began = 0.0  # when the open tick began (time.monotonic)
+        self._stretch: asyncio.Future | None = None  # done when a stretch of lockstep ticks ends
         self._task: asyncio.Task | None = None
         self.started_at = 0.0
         self.wall_s = 0.0
@@ -107,7 +114,6 @@ class ClockedWorld(Actor):
         self.held_s = 0.0
         self.longest_tick_s, self.longest_tick = 0.0, -1  # the slowest tick, holds excluded
         self.slow_ticks = 0  # lockstep ticks that waited more than SLOW_TICK_S (a stopped or lost actor)
-        self._last_in = ""  # the actor whose answer completed the tick
         self._resumed = asyncio.Event()
         self.bus_lost_at: int | None = None
         self._dying: set[str] = set()
@@ -169,7 +175,7 @@ class ClockedWorld(Actor):
         # forgets the router only after some of those callbacks have run (seen here: 2 of 3
         # robots declared dead before the session had no router left).
         self._dying.add(name)
-        self._loop.call_later(self.settings.clock.grace_s, self._judge, name)
+        self._loop.call_later(self.settings.clock.grace_s, self._locked, self._judge, name)
 
     def _judge(self, name: str) -> None:
         """A token went ``grace_s`` ago (or an exact kill's token went): the bus is gone, or the
@@ -223,9 +229,10 @@ class ClockedWorld(Actor):
     # ---- the clock ------------------------------------------------------------------------
     def _answered(self, name: str) -> None:
         self._pending.discard(name)
-        if not self._pending and self._all_in is not None and not self._all_in.done():
-            self._last_in = name
-            self._all_in.set_result(True)
+        if not self._pending and self._open:
+            self._open = False
+            self._note_slow(time.monotonic() - self._began, f"the last answer was {name}'s")
+            self._run_ticks()
 
     async def _wait_for_expected(self) -> None:
         end = time.monotonic() + START_TIMEOUT_S
@@ -241,32 +248,77 @@ class ClockedWorld(Actor):
             self._put(self.keys.sense(name), payload)
         return names
 
-    async def _lockstep_tick(self) -> None:
-        self.actions = {}
-        self._pending = set(self.live - self.unresponsive)
-        self._all_in = self._loop.create_future()
-        self._publish_sense()
-        if self._pending:
-            began = time.monotonic()
-            if await self._answers_or_deadline():
-                self._note_slow(time.monotonic() - began, f"the last answer was {self._last_in}'s")
-            else:
-                self.late += len(self._pending)
-                self.unresponsive |= self._pending
-                self._note_slow(time.monotonic() - began, f"gave up on {', '.join(sorted(self._pending))}")
-        self._all_in = None
-        self.step(self.tick, self.actions)
-
-    async def _answers_or_deadline(self) -> bool:
-        """True once every pending actor has answered, False after ``deadline_s``. A future and
-        a timer: ``asyncio.wait_for`` on an event made a task a tick (50 us of the world's CPU
-        per tick in situ, under py-spy)."""
-        all_in = self._all_in
-        timer = self._loop.call_later(self.deadline_s, lambda: all_in.done() or all_in.set_result(False))
+    async def _lockstep(self) -> None:
+        """Lockstep ticks run where their last answer arrives (:meth:`_run_ticks`, on zenoh's
+        callback thread, under the actor's lock): the event loop only starts each stretch of
+        ticks, holds between stretches and gives up on late answers (:meth:`_deadlines`). Each
+        tick through the loop cost the world a wake-up of its thread and of the clock's task,
+        most of the world's event-loop CPU at 4 robots (docs/decisions.md)."""
+        deadlines = asyncio.create_task(self._deadlines())
+        deadlines.add_done_callback(self._task_done)
         try:
-            return await all_in
+            while self.tick < self.max_ticks and not self.finished(self.tick) and not self.stopping:
+                if self.tick in self.hold or self.tick in self.rejoin:
+                    await self._held()
+                self._stretch = self._loop.create_future()
+                with self._lock:
+                    self._open_tick()
+                    if not self._pending:
+                        self._run_ticks()
+                await self._stretch
         finally:
-            timer.cancel()
+            deadlines.cancel()
+
+    def _open_tick(self) -> None:
+        """Send tick ``self.tick``'s sensing and await every responsive live actor's answer."""
+        self.actions, self._pending = {}, set(self.live - self.unresponsive)
+        self._began, self._open = time.monotonic(), True
+        self._publish_sense()
+
+    def _run_ticks(self) -> None:
+        """The open tick's answers are in, or given up on: step it, then open the next ticks
+        while they need nothing of the loop (a hold, a restart, the end), stepping at once those
+        with no one to wait for; the stretch ends at the first tick that does."""
+        while True:
+            self._open = False
+            self.step(self.tick, self.actions)
+            self._ticked(self._began)
+            if self.tick >= self.max_ticks or self.finished(self.tick) or self.tick in self.hold \
+                    or self.tick in self.rejoin or self.stopping:
+                self._loop.call_soon_threadsafe(self._end_stretch)
+                return
+            self._open_tick()
+            if self._pending:
+                return
+
+    def _end_stretch(self) -> None:
+        if self._stretch is not None and not self._stretch.done():
+            self._stretch.set_result(None)
+
+    def _ticked(self, began: float) -> None:
+        """Tick ``self.tick``, begun at ``began``, is done: count it and report progress."""
+        if time.monotonic() - began > self.longest_tick_s:
+            self.longest_tick_s, self.longest_tick = time.monotonic() - began, self.tick
+        self.tick += 1
+        if self.tick % PROGRESS_EVERY == 0 or self.tick + 1 in self.hold or self.tick + 1 in self.rejoin:
+            self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks, held=False)
+
+    async def _deadlines(self) -> None:
+        """Give up on an open tick's missing answers ``deadline_s`` after it began: one task for
+        the run, not a timer per tick (each a wake-up of the loop). It looks again when the open
+        tick is due, or every eighth of ``deadline_s`` while none is open, so a tick is given up
+        on at most ``deadline_s / 8`` late."""
+        while True:
+            with self._lock:
+                wait = self._began + self.deadline_s - time.monotonic() if self._open else self.deadline_s / 8
+                if self._open and wait <= 0:
+                    self.late += len(self._pending)
+                    self.unresponsive |= self._pending
+                    self._open = False
+                    self._note_slow(time.monotonic() - self._began, f"gave up on {', '.join(sorted(self._pending))}")
+                    self._run_ticks()
+                    wait = self.deadline_s / 8
+            await asyncio.sleep(wait)
 
     def _note_slow(self, waited_s: float, why: str) -> None:
         """A tick that waited long (a stopped actor, messages lost in a failover) goes into the
@@ -275,16 +327,23 @@ class ClockedWorld(Actor):
             self.slow_ticks += 1
             self.recorder.text(self.tick, "events", f"tick {self.tick} waited {waited_s:.2f} s: {why}", "WARN")
 
-    async def _realtime_tick(self, due: float) -> None:
-        names = self._publish_sense()
-        await asyncio.sleep(max(0.0, due - time.monotonic()))
-        self.late += sum(1 for n in names
-                         if n not in self.actions or self.actions[n].tick != self.tick)
-        self.step(self.tick, {n: m for n, m in self.actions.items() if n in self.live})
+    async def _realtime(self) -> None:
+        """Realtime ticks, every ``period_s`` of wall time, on the event loop."""
+        while self.tick < self.max_ticks and not self.finished(self.tick):
+            if self.tick in self.hold or self.tick in self.rejoin:
+                await self._held()
+            began = time.monotonic()
+            with self._lock:
+                names = self._publish_sense()
+            await asyncio.sleep(max(0.0, self.started_at + (self.tick + 1) * self.period_s - time.monotonic()))
+            with self._lock:
+                self.late += sum(1 for n in names if n not in self.actions or self.actions[n].tick != self.tick)
+                self.step(self.tick, {n: m for n, m in self.actions.items() if n in self.live})
+                self._ticked(began)
 
     def on_control(self, command: str) -> None:
-        if command == "resume":
-            self._resumed.set()
+        if command == "resume":  # on zenoh's callback thread: the event is the loop's
+            self._loop.call_soon_threadsafe(self._resumed.set)
 
     async def _held(self) -> None:
         """Wait for the launcher's resume, then for the killed actors' tokens to go and the
@@ -297,32 +356,19 @@ class ClockedWorld(Actor):
         end = time.monotonic() + START_TIMEOUT_S
         while (killed & self.live or back - self.live) and time.monotonic() < end:
             for name in sorted(killed & self._dying):  # killed on purpose: no grace to wait
-                self._judge(name)
+                self._locked(self._judge, name)
             await asyncio.sleep(0.001)
         if back - self.live:
             raise TimeoutError(f"restarted actors never came back at tick {self.tick}: {sorted(back - self.live)}")
-        for name in sorted(back):
-            self.unresponsive.discard(name)
-            self.actor_rejoined(name)
+        with self._lock:
+            for name in sorted(back):
+                self.unresponsive.discard(name)
+                self.actor_rejoined(name)
         self.held_s += time.monotonic() - began
 
     async def _run(self) -> None:
         await self._wait_for_expected()
         self.started_at = time.monotonic()
-        while self.tick < self.max_ticks:
-            if self.tick in self.hold or self.tick in self.rejoin:
-                await self._held()
-            began = time.monotonic()
-            if self.clock == "realtime":
-                await self._realtime_tick(self.started_at + (self.tick + 1) * self.period_s)
-            else:
-                await self._lockstep_tick()
-            if time.monotonic() - began > self.longest_tick_s:
-                self.longest_tick_s, self.longest_tick = time.monotonic() - began, self.tick
-            self.tick += 1
-            if self.tick % PROGRESS_EVERY == 0 or self.tick + 1 in self.hold or self.tick + 1 in self.rejoin:
-                self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks, held=False)
-            if self.finished(self.tick):
-                break
+        await (self._realtime() if self.clock == "realtime" else self._lockstep())
         self.wall_s = time.monotonic() - self.started_at
         self.stop()
