@@ -13,7 +13,9 @@ import os
 from collections.abc import Callable
 from typing import Any
 
-if os.environ.get("NUMBA_DISABLE_JIT") == "1":
+COMPILED = os.environ.get("NUMBA_DISABLE_JIT") != "1"  # whether ``njit`` compiles in this process
+
+if not COMPILED:
     def njit(*args: Any, **_options: Any) -> Any:
         """The function itself, used as ``@njit`` or ``@njit(...)``."""
         if len(args) == 1 and callable(args[0]):

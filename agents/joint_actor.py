@@ -29,29 +29,44 @@ messages of the ticks still open and the heal stays exact. Reading the two-hop c
 along cost a run without deaths about a sixth of its speed (docs/decisions.md). The root (it
 receives the target and sums the body) and two adjacent dead agents are beyond this bridge.
 
-A joint process runs the node steps of :mod:`agents.joint_core` interpreted
-(``NUMBA_DISABLE_JIT``), the same source that the batch kernel runs compiled. At a batch of
-one node that costs about as much as the compiled call (all 22 agents of a tick: 3.2 ms
-interpreted, 2.5 ms compiled, 2.8 ms with the former numpy rule), while loading the
-compiled code costs each process 0.3-0.5 s of CPU before its first tick: 22 of them on two
-cores would add seconds to every launch (docs/decisions.md, "Compiled rule cores").
+Asked to (``JointSettings.compiled``, ``--compiled-joints``), a joint under the lockstep
+clock without link faults takes its compiled path (:mod:`agents.joint_wave`): each message's
+bytes go into one compiled call that reads it, plays the waves as far as it allows (bridging
+included) and writes what goes out. The methods below then serve only the liveliness and a
+message in another layout that the codec accepts. It gives about a quarter more cycles per
+second, and costs each joint numba's loading at launch (docs/decisions.md, "The joints'
+waves compiled"). A process on the Python path runs the node steps of :mod:`agents.joint_core`
+interpreted (``NUMBA_DISABLE_JIT``), the same source the batch kernel runs compiled: at a batch
+of one that costs about what a compiled call of one step does, and such a process does not
+load numba.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import sys
 
-if __name__ == "__main__":  # a joint process of its own: set before numba is first imported
-    os.environ.setdefault("NUMBA_DISABLE_JIT", "1")
 
-import sys  # noqa: E402
+def takes_compiled_path(argv: list[str]) -> bool:
+    """Whether the joint process of command line ``argv`` plays its waves compiled: lockstep,
+    no link faults, asked for (:class:`JointSettings` as ``--params`` JSON)."""
+    params = json.loads(argv[argv.index("--params") + 1]) if "--params" in argv else {}
+    return (params.get("compiled", False) and params.get("clock", "lockstep") == "lockstep"
+            and not params.get("link_loss", 0.0) and not params.get("link_delay", 0))
+
+
+if __name__ == "__main__":  # a joint process of its own: decided before numba is first imported
+    os.environ.setdefault("NUMBA_DISABLE_JIT", "0" if takes_compiled_path(sys.argv) else "1")
+
 from dataclasses import dataclass, field  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from agents import joint_messages  # noqa: E402, F401  (registers the joint message types)
+from agents import jit  # noqa: E402
+from agents import joint_messages as jm  # noqa: E402  (registers the joint message types)
 from agents.coefficients import load  # noqa: E402
 from agents.joint_links import Link, LinkFaults  # noqa: E402
 from agents.joint_rule import (  # noqa: E402
@@ -66,8 +81,11 @@ from agents.joint_rule import (  # noqa: E402
     root_global,
 )
 from agents.joint_tree import BodySpec, JointTree, make_tree, neighbours, within  # noqa: E402
-from bus.actor import Actor, run_actor  # noqa: E402
-from bus.codec import Message  # noqa: E402
+from agents.joint_wave import JointWire  # noqa: E402
+from agents.joint_wire import ACT_KEY, DOWN, SENSE, UP  # noqa: E402
+from bus import stages  # noqa: E402
+from bus.actor import DATA, Actor, run_actor  # noqa: E402
+from bus.codec import Message, encode  # noqa: E402
 from bus.keys import Keys, joint_name  # noqa: E402
 from bus.session import parse_context  # noqa: E402
 
@@ -100,7 +118,8 @@ class JointSettings:
     lossy and slow links: ``link_loss`` per message and ``link_delay`` ticks, keyed by
     ``seed``, last values at most ``max_age`` ticks old (see the module's docstring); a
     neighbour whose token went counts as dead once it has stayed away ``death_grace_s`` (the
-    world's ``ClockSettings.grace_s``)."""
+    world's ``ClockSettings.grace_s``). ``compiled``: the compiled waves (:mod:`agents.joint_wave`;
+    lockstep without link faults only), which cost the process numba's loading at launch."""
 
     tree: BodySpec = field(default_factory=BodySpec)
     reach: ReachParams = field(default_factory=ReachParams)
@@ -113,6 +132,7 @@ class JointSettings:
     seed: int = 0
     max_age: int = 10
     death_grace_s: float = 0.1
+    compiled: bool = False
 
 
 def links_within(tree: JointTree, agent: int, hops: int = 1) -> set[Link]:
@@ -165,9 +185,21 @@ class JointActor(Actor):
         self.key_node = {key: node for (_, node), key in self.wave_keys.items()}
         # plain ints: the tick path reads them often
         self.parent, self.host = self.tree.parent.tolist(), self.tree.host.tolist()
+        compiled = p.compiled and jit.COMPILED and not self.realtime and not p.link_loss and not p.link_delay
+        self.wire = JointWire(self.ctx.run, self.tree, self.nodes, p.reach, (float(alpha[0]), float(alpha[1]))) \
+            if compiled else None
+        self.sense_key = self.keys.sense(self.name)
+        self.link_of = {key: (UP if t == "joint_up" else DOWN, node) for (t, node), key in self.wave_keys.items()}
+        self.link_of[self.sense_key] = (SENSE, -1)
+        self.out_keys = {ACT_KEY: self.keys.act(self.name)}
+        for k in self.nodes:
+            self.out_keys[2 * k] = self.wave_keys["joint_up", k]
+            self.out_keys[2 * k + 1] = self.wave_keys["joint_down", k]
 
     async def on_start(self) -> None:
-        self.subscribe(self.keys.sense(self.name))
+        if self.wire is not None:
+            self.wire.warm()  # loads the compiled code before this joint's token says it is ready
+        self.subscribe(self.sense_key)
         for k in self.nodes:
             if self.parent[k] >= 0:
                 self.keep_recent(self.wave_keys["joint_up", k], KEPT)
@@ -206,8 +238,53 @@ class JointActor(Actor):
             self._advance_all()
 
     def _advance_all(self) -> None:
+        if self.wire is not None:
+            return self._send(self.wire.advance(self.dead))
         for tick in sorted(self.ticks):
             self._advance(tick)
+
+    # ---- the compiled path -------------------------------------------------------------
+    def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
+        if kind != DATA or self.wire is None or not self._compiled(key, value, arrived):
+            super()._handle(kind, key, value, arrived)
+
+    def _compiled(self, key: str, payload: bytes, arrived: int) -> bool:
+        """The message by the compiled path; False if it did not take it (``arrived``: its
+        arrival time when ``EVOMAS_STAGES`` is on, else 0)."""
+        link = self.link_of.get(key)
+        if link is None:
+            return False
+        start = stages.now() if arrived else 0
+        sent = self.wire.hop(payload, *link)
+        if sent is None:
+            return False
+        if arrived:
+            self.stages.add("queue", start - arrived)
+            self.stages.add("compiled", stages.now() - start)
+        self._send(sent)
+        if arrived:
+            self.stages.add("handle", stages.now() - start)
+        return True
+
+    def _send(self, sent: list[tuple[int, bytes]]) -> None:
+        for key, payload in sent:
+            self._put(self.out_keys[key], payload)
+
+    def _recoded(self, key: str, msg: Message) -> None:
+        """The compiled path's message in another layout that the codec accepted: checked as
+        the Python path checks it, then given to the compiled path in the codec's own layout."""
+        if msg.type == "joint_sense":
+            link, fields = (SENSE, -1), [f for f in jm.SENSE.fields if f in msg.body]
+        elif msg.type in ("joint_up", "joint_down") and (node := self._node_of(key, msg.type, msg.body)) is not None:
+            up = msg.type == "joint_up"
+            link, fields = (UP if up else DOWN, node), list((jm.UP if up else jm.DOWN).fields)
+        else:
+            return
+        body = {f: _canonical(msg.body[f]) for f in fields}
+        sent = self.wire.hop(encode(self.ctx.run, msg.tick, msg.type, **body), *link)
+        if sent is None:
+            raise RuntimeError(f"the compiled wave refused a {msg.type} in the codec's layout")
+        self._send(sent)
 
     def _node_of(self, key: str, type_: str, body: dict) -> int | None:
         """The message's node, if it is the node whose ``type_`` key it came on (the key lies in
@@ -219,6 +296,8 @@ class JointActor(Actor):
         return node
 
     def on_message(self, key: str, msg: Message) -> None:
+        if self.wire is not None:
+            return self._recoded(key, msg)
         if self.realtime:
             return self._on_realtime(key, msg)
         if msg.type != "joint_sense":
@@ -399,6 +478,13 @@ class JointActor(Actor):
         self.publish(self.keys.act(self.name), "joint_act", tick, dq=dq, **counts)
         self.done = tick
         self.ticks = {t: s for t, s in self.ticks.items() if t > tick}
+
+
+def _canonical(value: Any) -> Any:
+    """A checked field's value as the joints write it (a float field may arrive as an int)."""
+    if isinstance(value, bool | str):
+        return value
+    return np.asarray(value, float) if isinstance(value, np.ndarray) else float(value)
 
 
 if __name__ == "__main__":

@@ -4,6 +4,8 @@
   it runs ``--ticks`` cycles), cycles / wall time of the world's tick loop; target 200 (5 ms).
 - ``launch_s_22``: seconds from that run's start to its first tick (23 processes started, every
   joint alive).
+- ``compiled_cycles_per_s``, ``launch_s_22_compiled``: the same with ``--compiled-joints`` (the
+  joints' compiled waves, :mod:`agents.joint_wave`), run right after.
 - ``hop_us``: the actor layer's one-way hop, measured in the same run: half the tick time of
   a lockstep world with one echo actor (two hops per tick). ``hop_bound_cycles_per_s`` =
   1 / (hop x wave depth), the depth being encoder + up wave + down wave + command;
@@ -62,16 +64,18 @@ def hop_s(ticks: int) -> float:
     return result.summary["wall_s"] / ticks / 2
 
 
-def reach_run(ticks: int):
+def reach_run(ticks: int, compiled: bool = False):
     """The options and the body world of a ``ticks``-cycle reach towards an unreachable target."""
-    ns = build_parser().parse_args(["humanoid", "reach", "--no-record", "--no-progress", "--target", UNREACHABLE])
+    ns = build_parser().parse_args(["humanoid", "reach", "--no-record", "--no-progress", "--target", UNREACHABLE,
+                                    *(["--compiled-joints"] if compiled else [])])
     ns.ticks = ticks
     return ns, body_world(ns, BodySpec(), ReachParams(), TargetPath("fixed", ns.target))
 
 
-def actor_run(ticks: int) -> tuple[float, float]:
-    """The 22 joint processes' cycles per second, and seconds from the run's start to its first tick."""
-    ns, world = reach_run(ticks)
+def actor_run(ticks: int, compiled: bool = False) -> tuple[float, float]:
+    """The 22 joint processes' cycles per second, and seconds from the run's start to its first
+    tick; ``compiled``: their compiled waves."""
+    ns, world = reach_run(ticks, compiled)
     result = run_body("bench-humanoid", Coefficients.uniform(hrp2_tree().agents), world, ns)
     s = answered(result.summary, len(hrp2_tree().agents))
     return s["ticks"] / s["wall_s"], result.launch_s
@@ -91,23 +95,39 @@ def bound_run(ticks: int) -> float:
 
 def wave_stages(ticks: int) -> dict[str, float]:
     """The 22-joint lockstep run with ``EVOMAS_STAGES`` on: the p50/p99 of one hop of the wave
-    (a neighbour's put to the joint's callback, median over the joints), the messages delivered
-    to the joints and to the world per tick, and a bare zenoh-python hop (half its round trip)
-    through a router measured just before."""
+    (a neighbour's put to the joint's callback, median over the joints) and of a joint's
+    handling of a message (decoding included), the messages delivered to the joints and to the
+    world per tick, and a bare zenoh-python hop (half its round trip) through a router measured
+    just before; ``compiled_*``: the same with the compiled waves."""
     with Launcher(f"bench-{uuid.uuid4().hex[:6]}", {"demo/0": [], "demo/1": []}, record=False) as launcher:
         _, bare_rtt = bare(launcher, 1000)
+    out = {"bare_hop_us": bare_rtt / 2}
+    for prefix, compiled in (("", False), ("compiled_", True)):
+        joints, world = staged_run(ticks, compiled)
+        out.update({f"{prefix}hop_p50_us": statistics.median(t["hop"]["p50_us"] for t in joints),
+                    f"{prefix}hop_p99_us": statistics.median(t["hop"]["p99_us"] for t in joints),
+                    f"{prefix}handle_p50_us": statistics.median(_handling_p50(t) for t in joints),
+                    f"{prefix}deliveries_per_tick": sum(t["queue"]["n"] for t in joints) / ticks})
+    out["world_deliveries_per_tick"] = world["queue"]["n"] / ticks
+    return out
+
+
+def staged_run(ticks: int, compiled: bool) -> tuple[list[dict], dict]:
+    """The joints' and the world's stage tables of one run with ``EVOMAS_STAGES`` on."""
     with tempfile.TemporaryDirectory() as folder:
         os.environ[stages.ENV] = folder
         try:
-            actor_run(ticks)
+            actor_run(ticks, compiled)
         finally:
             os.environ.pop(stages.ENV)
         tables = {p.stem: json.loads(p.read_text()) for p in Path(folder).glob("*.json")}
-    joints = [t for name, t in tables.items() if name.startswith("joint-")]
-    return {"hop_p50_us": statistics.median(t["hop"]["p50_us"] for t in joints),
-            "hop_p99_us": statistics.median(t["hop"]["p99_us"] for t in joints), "bare_hop_us": bare_rtt / 2,
-            "deliveries_per_tick": sum(t["queue"]["n"] for t in joints) / ticks,
-            "world_deliveries_per_tick": tables["world"]["queue"]["n"] / ticks}
+    return [t for name, t in tables.items() if name.startswith("joint-")], tables["world"]
+
+
+def _handling_p50(table: dict) -> float:
+    """A message's handling (p50, us): decoding and handling by the codec's path, the one call
+    (and the puts) by the compiled one."""
+    return table["handle"]["p50_us"] + (table["decode"]["p50_us"] if "decode" in table else 0.0)
 
 
 def kernel_us(batch: int, cycles: int) -> float:
@@ -170,8 +190,10 @@ def main() -> None:
     for _ in range(args.repeat):
         hop = hop_s(1000)
         cps, launch = actor_run(args.ticks)
+        compiled, compiled_launch = actor_run(args.ticks, compiled=True)
         bound = 1 / (hop * wave_depth(hrp2_tree()))
-        runs.append({"actor_cycles_per_s": cps, "launch_s_22": launch, "hop_us": hop * 1e6,
+        runs.append({"actor_cycles_per_s": cps, "launch_s_22": launch, "compiled_cycles_per_s": compiled,
+                     "launch_s_22_compiled": compiled_launch, "hop_us": hop * 1e6,
                      "hop_bound_cycles_per_s": bound,
                      "actor_to_hop_bound": cps / bound, "kernel_us_per_robot_cycle": kernel_us(args.batch, 50),
                      **agent_cycle(200)})

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 
-from agents import body_core, joint_core, rng, robot_wire
+from agents import body_core, joint_core, joint_wave, rng, robot_wire
 from agents import joint_rule as jr
 from agents import robot_rule as rule
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
@@ -36,7 +36,7 @@ SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
                 arena_core.links_core, arena_core.deliver_core, arena_core.tick_core, arena_core.explored_core,
                 joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows, body_core.kinetic_rows,
-                robot_wire.robot_tick, robot_wire.write_senses, robot_wire.brain_views)
+                robot_wire.robot_tick, robot_wire.write_senses, robot_wire.brain_views, joint_wave.joint_hop)
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,7 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CORE_SOURCES = tuple(ROOT / f for f in (
     "agents/jit.py", "agents/rng.py", "agents/tables.py", "agents/geometry.py", "agents/swarm_ops.py",
     "agents/robot_rule.py", "agents/messages.py", "agents/wire.py", "agents/robot_wire.py", "agents/joint_core.py",
-    "agents/body_core.py", "world/arena_core.py"))
+    "agents/body_core.py", "agents/joint_wire.py", "agents/joint_wave.py", "world/arena_core.py"))
 STAMP = ROOT / "agents" / "__pycache__" / "cores.sha256"
 
 
@@ -86,12 +86,13 @@ def _swarm(runs: int, robots: int) -> None:
 
 
 def _humanoid() -> None:
-    """Two cycles of the humanoid kernel, and the world process's measures of one body. (The
-    joint processes run the node steps interpreted: :mod:`agents.joint_actor`.)"""
+    """Two cycles of the humanoid kernel, the world process's measures of one body, and a joint
+    process's compiled waves (:mod:`agents.joint_wave`)."""
     h = Humanoid()
     q, ones = h.start(1), np.ones((1, len(h.tree.agents)))
     rollout(h, q, np.array([[0.35, 0.25, 0.9]]), ones, ones, 2)
     jr.stability_gamma(h.tree, np.zeros((1, 3)))
+    joint_wave.JointWire("warm", h.tree, h.tree.hosted(0), jr.ReachParams(), (1.0, 1.0)).warm()
 
 
 def warm(say: Callable[[str], None] | None = None) -> float:

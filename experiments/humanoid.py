@@ -125,8 +125,11 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
         policy, faults = from_options(ns, list(topo), world.clock.max_ticks, ns.seed, world.clock, bridgeable(tree))
     if ns.link_delay and ns.clock != "lockstep":
         raise UsageError("--link-delay needs the lockstep clock (under realtime the newest message is used anyway)")
+    if ns.compiled_joints and (ns.clock != "lockstep" or ns.link_loss or ns.link_delay):
+        raise UsageError("--compiled-joints needs the lockstep clock without --link-loss or --link-delay")
     joints = [JointSettings(world.tree, world.reach, *coeffs.of(a), clock=ns.clock, link_loss=ns.link_loss,
-                            link_delay=ns.link_delay, seed=ns.seed, death_grace_s=world.clock.grace_s)
+                            link_delay=ns.link_delay, seed=ns.seed, death_grace_s=world.clock.grace_s,
+                            compiled=ns.compiled_joints)
               for a in tree.agents]
     actors = supervised([registry.actor(joint_name(a), s) for a, s in zip(tree.agents, joints, strict=True)],
                         policy, world.clock)
@@ -183,6 +186,10 @@ def add_body_options(p: argparse.ArgumentParser, ticks: int) -> None:
                         "seed); a lost one is replaced by the last value heard (agents/joint_links.py)")
     p.add_argument("--link-delay", type=int, default=0, choices=range(0, 101), metavar="TICKS",
                    help="each wave message serves the receiver TICKS cycles after it was sent (lockstep)")
+    p.add_argument("--compiled-joints", action="store_true",
+                   help="the joints play their waves compiled (lockstep, no link faults): about a quarter more "
+                        "cycles/s, but each joint loads numba first (some 6 s more at launch on two cores): worth "
+                        "it beyond about 800 cycles (agents/joint_wave.py)")
     add_run_options(p)
 
 

@@ -6,7 +6,9 @@ import pytest
 
 from agents.joint_actor import JointActor, links_within
 from agents.joint_tree import hrp2_tree
-from bus.codec import Message
+from agents.joint_wave import HAVE_UP
+from bus.actor import DATA
+from bus.codec import Message, encode
 from bus.config import Endpoint
 from bus.keys import joint_name
 from bus.session import ProcessContext
@@ -14,8 +16,12 @@ from bus.session import ProcessContext
 TREE = hrp2_tree()
 
 
-def joint(agent: str) -> JointActor:
-    return JointActor(ProcessContext("r", joint_name(agent), Endpoint("unixsock-stream//nowhere"), "pw"))
+def joint(agent: str, compiled: bool = False) -> JointActor:
+    """A joint actor (no session); by its Python path unless ``compiled``."""
+    actor = JointActor(ProcessContext("r", joint_name(agent), Endpoint("unixsock-stream//nowhere"), "pw",
+                                      params={"compiled": compiled}))
+    assert (actor.wire is not None) == compiled
+    return actor
 
 
 def up(node: str, tick: int = 0) -> Message:
@@ -55,6 +61,26 @@ def test_a_message_on_another_nodes_key_is_dropped_and_counted(key_of, node):
     key = actor.wave_keys[key_of[0], TREE.nodes.index(key_of[1])]
     actor.on_message(key, up(node))
     assert actor.decode.dropped["bad node"] == 1 and not actor.ticks and not actor.last_local
+
+
+@pytest.mark.parametrize(("key_of", "node"), [
+    (("joint_up", "LARM_JOINT3"), "LARM_JOINT4"),
+    (("joint_down", "LARM_JOINT3"), "LARM_JOINT3"),
+])
+def test_the_compiled_path_drops_and_counts_them_too(key_of, node):
+    actor = joint("LARM_JOINT2", compiled=True)
+    key = actor.wave_keys[key_of[0], TREE.nodes.index(key_of[1])]
+    actor._handle(DATA, key, encode("r", 0, "joint_up", **up(node).body))
+    assert actor.decode.dropped["bad node"] == 1 and not actor.wire.wave.heard.any()
+
+
+def test_the_compiled_path_takes_another_layout_that_the_codec_accepts():
+    """A child's up with its fields in another order (the codec accepts any): filed for its tick."""
+    actor, child = joint("LARM_JOINT2", compiled=True), TREE.nodes.index("LARM_JOINT3")
+    body = dict(reversed(up("LARM_JOINT3").body.items()))
+    actor._handle(DATA, actor.wave_keys["joint_up", child], encode("r", 4, "joint_up", **body))
+    wave = actor.wire.wave
+    assert wave.heard[child] and wave.tick_of[4] == 4 and wave.flags[4, child, HAVE_UP] and not actor.decode.dropped
 
 
 def test_a_childs_up_is_filed_for_its_tick():

@@ -39,9 +39,10 @@ def assert_summary_is_the_kernels(s: dict, k) -> None:
     assert s["tracking_error"] == pytest.approx(float(k.tracking_error[0]), rel=1e-9, abs=1e-9)
 
 
-def test_lockstep_joint_processes_equal_the_kernel(tmp_path):
+@pytest.mark.parametrize("path", [[], ["--compiled-joints"]], ids=["python", "compiled"])
+def test_lockstep_joint_processes_equal_the_kernel(tmp_path, path):
     ticks = 300
-    ns = reach_args(tmp_path / "rec", "--no-record")
+    ns = reach_args(tmp_path / "rec", "--no-record", *path)
     rng = np.random.default_rng(4)  # non-uniform coefficients, so that every agent's own pair matters
     coeffs = Coefficients(hrp2_tree().agents, rng.uniform(0.5, 1.0, 22), rng.uniform(-0.2, 0.2, 22))  # reaches at 211
     result = run_body("humanoid", coeffs, world_settings(ns, ticks, tmp_path / "t.npz"), ns)
@@ -87,7 +88,8 @@ def test_a_joint_killed_mid_reach_is_braked_and_bridged(tmp_path):
     assert ("3D", "body") in summary.views and ("TextLog", "events") in summary.views  # the blueprint came along
 
 
-def test_joints_killed_and_restarted_equal_the_kernel_braking_them_while_dead(tmp_path):
+@pytest.mark.parametrize("path", [[], ["--compiled-joints"]], ids=["python", "compiled"])
+def test_joints_killed_and_restarted_equal_the_kernel_braking_them_while_dead(tmp_path, path):
     """--chaos every=40 with --restart on-crash and --restart-delay 5: each killed joint is
     braked for 5 cycles, its neighbours bridge it from its last message, then its restarted
     process reads its encoder and commands again; the trajectory is the kernel's given the
@@ -97,7 +99,7 @@ def test_joints_killed_and_restarted_equal_the_kernel_braking_them_while_dead(tm
 
     ticks = 200
     ns = reach_args(tmp_path / "rec", "--no-record", "--restart", "on-crash", "--restart-delay", "5",
-                    "--chaos", "every=40", "--seed", "3")
+                    "--chaos", "every=40", "--seed", "3", *path)
     coeffs = Coefficients.uniform(hrp2_tree().agents)
     result = run_body("humanoid", coeffs, world_settings(ns, ticks, tmp_path / "t.npz", until_reached=False), ns)
     faults, s = result.faults, result.summary

@@ -25,6 +25,8 @@ def evomas(*args, cwd):
     ["humanoid", "reach", "--path", "circle:-1"],
     ["humanoid", "reach", "--kill", "robot/1@10"],
     ["humanoid", "reach", "--speed", "0"],
+    ["humanoid", "reach", "--compiled-joints", "--clock", "realtime"],
+    ["humanoid", "reach", "--compiled-joints", "--link-loss", "0.1"],
     ["humanoid"],
     ["planar", "--ticks", "0"],
     ["humanoid", "evolve", "--fitness", "speed"],

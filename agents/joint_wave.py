@@ -1,0 +1,357 @@
+"""A joint's lockstep waves, compiled: a message's bytes in, the messages it lets the joint send,
+out, in one call (:class:`JointWire`, the fast path of :class:`agents.joint_actor.JointActor`).
+
+In situ, with 22 joint processes on two cores, a joint spent about 280 us of CPU on each wave
+message: 80 us decoding it, 60 us in the node steps, 140 us in the actor's bookkeeping around
+them (docs/decisions.md, "The joints' waves compiled"). :func:`joint_hop` reads the message
+(:mod:`agents.joint_wire`), files it in its tick's slot of :class:`Wave`, advances that tick as
+far as it can and writes what goes out. It plays the up and down waves of
+:mod:`agents.joint_rule` with the node steps of :mod:`agents.joint_core` (their one
+implementation) in the order the Python path plays them (``JointActor._advance``), and bridges
+over a dead neighbour as it does: a dead child's up from its children's and its last local
+transform, a dead parent's frame from the grandparent's.
+
+It serves the lockstep clock without link faults; the realtime clock and lossy or slow links
+take the actor's Python path. A tick still open ``SLOTS`` ticks later is given up, its slot
+reused: the world stopped waiting for it long before.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from agents.jit import njit
+from agents.joint_core import command_one, directions, down_one, global_one, gradients_one, local_one, up_one
+from agents.joint_rule import ReachParams
+from agents.joint_tree import JointTree
+from agents.joint_wire import (
+    MAX_OUT,
+    SENSE,
+    UP,
+    Io,
+    _read,
+    _send_act,
+    _send_down,
+    _send_up,
+    name_chunks,
+    wave_chunks,
+)
+from bus.codec import MAX_BYTES
+
+SLOTS = 32  # open ticks a joint keeps (as many as each wave key keeps for late readers)
+ADVANCE = 3  # a call that brings no message: advance every open tick (a death judged, a return)
+HAVE_UP, HAVE_DOWN, MINE, GRADED = 0, 1, 2, 3  # a node's flags in a slot
+HAS_Q, HAS_TARGET, HAS_GLOB = 0, 1, 2  # a slot's flags
+_SPEED, _MAX_SPEED, _REACHED_WITHIN, _ALPHA_TARGET, _ALPHA_COM = range(5)  # the rule's floats
+_NO_MESSAGE = np.frombuffer(b"", np.uint8)  # read-only, as every payload: one signature
+class Wave(NamedTuple):
+    """A joint's open ticks, ``S`` slots over the tree's ``N`` nodes (``A`` agents): per slot the
+    hosted nodes' ``t``, ``dt (S, N, 4, 4)``, ``subtree``, ``to_hand (S, N, 4)``; every node's up
+    (``moment``, ``hand (S, N, 4)``), frame (``frames (S, N + 1, 4, 4)``, slot N the root's
+    parent, the identity) and root sums (``target``, ``ghand``, ``com (S, N, 3)`` m, ``gamma``,
+    ``reached (S, N)``) as this joint heard, bridged or computed them; the encoder ``q (S,)`` rad,
+    the root's ``sense_target (S, 3)``, the hosted nodes' ``grads (S, N, 2)``; ``flags (S, N, 4)``,
+    ``slot_flags (S, 3)``, ``tick_of (S,)``; across ticks each neighbour's ``last_local (N, 4, 4)``
+    and whether it was ``heard (N,)``, the agents judged ``dead (A,)``, the last tick answered
+    ``done (1,)`` and a ``scratch`` for a message being read."""
+
+    t: np.ndarray
+    dt: np.ndarray
+    subtree: np.ndarray
+    to_hand: np.ndarray
+    moment: np.ndarray
+    hand: np.ndarray
+    frames: np.ndarray
+    target: np.ndarray
+    ghand: np.ndarray
+    com: np.ndarray
+    gamma: np.ndarray
+    reached: np.ndarray
+    q: np.ndarray
+    sense_target: np.ndarray
+    grads: np.ndarray
+    flags: np.ndarray
+    slot_flags: np.ndarray
+    tick_of: np.ndarray
+    last_local: np.ndarray
+    heard: np.ndarray
+    dead: np.ndarray
+    done: np.ndarray
+    scratch: np.ndarray
+
+
+def new_wave(nodes: int, agents: int) -> Wave:
+    """No tick open, nothing heard, nobody dead (``t`` and ``dt`` zero: the node steps write only
+    their non-zero entries)."""
+    n, s = nodes, SLOTS
+    frames = np.zeros((s, n + 1, 4, 4))
+    frames[:, n] = np.eye(4)
+    return Wave(np.zeros((s, n, 4, 4)), np.zeros((s, n, 4, 4)), np.zeros((s, n, 4)), np.zeros((s, n, 4)),
+                np.zeros((s, n, 4)), np.zeros((s, n, 4)), frames, np.zeros((s, n, 3)), np.zeros((s, n, 3)),
+                np.zeros((s, n, 3)), np.zeros((s, n)), np.zeros((s, n), np.bool_), np.zeros(s), np.zeros((s, 3)),
+                np.zeros((s, n, 2)), np.zeros((s, n, 4), np.bool_), np.zeros((s, 3), np.bool_),
+                np.full(s, -1, np.int64), np.zeros((n, 4, 4)), np.zeros(n, np.bool_), np.zeros(agents, np.bool_),
+                np.full(1, -1, np.int64), np.zeros(48))
+
+
+# ---- filing -------------------------------------------------------------------------------------
+@njit(cache=True)
+def _slot(w, tick) -> int:
+    """The slot of ``tick``, emptied if it held another tick."""
+    s = tick % SLOTS
+    if w.tick_of[s] != tick:
+        w.tick_of[s] = tick
+        w.flags[s] = False
+        w.slot_flags[s] = False
+    return s
+
+
+@njit(cache=True)
+def _file_sense(tree, hosted, w, s, with_target) -> None:
+    """A tick's encoder (and, at the root, the target), and each hosted node's local transform."""
+    q = w.scratch[0]
+    w.q[s] = q
+    w.slot_flags[s, HAS_Q] = True
+    if with_target:
+        w.sense_target[s] = w.scratch[1:4]
+        w.slot_flags[s, HAS_TARGET] = True
+    for k in hosted:
+        local_one(tree.axis[k], tree.pre, tree.post, k, tree.sign[k] * q, tree.sign[k], w.t[s], w.dt[s], k)
+
+
+@njit(cache=True)
+def _hear(w, node, at) -> None:
+    """A neighbour's local transform, kept for a bridge (the newest heard, whatever its tick)."""
+    w.last_local[node] = w.scratch[at:at + 16].reshape(4, 4)
+    w.heard[node] = True
+
+
+@njit(cache=True)
+def _file_up(w, s, c) -> None:
+    w.moment[s, c] = w.scratch[0:4]
+    w.hand[s, c] = w.scratch[4:8]
+    w.flags[s, c, HAVE_UP] = True
+
+
+@njit(cache=True)
+def _file_down(w, s, p) -> None:
+    w.frames[s, p] = w.scratch[0:16].reshape(4, 4)
+    _copy_glob(w, s, p, w.scratch[32:35], w.scratch[35:38], w.scratch[38:41], w.scratch[41], w.scratch[42] != 0)
+    w.flags[s, p, HAVE_DOWN] = True
+
+
+@njit(cache=True)
+def _copy_glob(w, s, k, target, hand, com, gamma, reached) -> None:
+    w.target[s, k], w.ghand[s, k], w.com[s, k] = target, hand, com
+    w.gamma[s, k], w.reached[s, k] = gamma, reached
+
+
+# ---- the waves ----------------------------------------------------------------------------------
+@njit(cache=True)
+def _gather(tree, w, s, k) -> None:
+    """Node k's subtree moment and hand point from its children's ups (``joint_rule.node_up``)."""
+    path = tree.path_child[k]
+    for i in range(4):
+        total = tree.link[k, i]
+        for m in range(tree.child_start[k], tree.child_start[k + 1]):
+            total += w.moment[s, tree.child_index[m], i]
+        w.subtree[s, k, i] = total
+        if k == tree.hand_node:
+            w.to_hand[s, k, i] = tree.hand_point[i]
+        else:
+            w.to_hand[s, k, i] = w.hand[s, path, i] if path >= 0 else 0.0
+
+
+@njit(cache=True)
+def _dead(tree, w, k) -> bool:
+    return w.dead[tree.host[k]]
+
+
+@njit(cache=True)
+def _up_of(tree, w, s, c) -> bool:
+    """Whether child ``c``'s up is in, bridged from its children's if its agent is dead."""
+    if w.flags[s, c, HAVE_UP] or not _dead(tree, w, c) or not w.heard[c]:
+        return w.flags[s, c, HAVE_UP]
+    for m in range(tree.child_start[c], tree.child_start[c + 1]):
+        if not w.flags[s, tree.child_index[m], HAVE_UP]:
+            return False
+    _gather(tree, w, s, c)
+    up_one(tree.axis[c], w.last_local, w.subtree[s], w.to_hand[s], tree.on_path[c], w.moment[s], w.hand[s], c)
+    w.flags[s, c, HAVE_UP] = True
+    return True
+
+
+@njit(cache=True)
+def _down_of(tree, w, s, p) -> bool:
+    """Whether parent ``p``'s frame and sums are in, bridged from the grandparent's if ``p`` is dead."""
+    if w.flags[s, p, HAVE_DOWN] or not _dead(tree, w, p) or not w.heard[p]:
+        return w.flags[s, p, HAVE_DOWN]
+    g = tree.parent[p]
+    if g < 0 or not w.flags[s, g, HAVE_DOWN]:
+        return False
+    down_one(tree.axis[p], w.frames[s], g, w.last_local, p, w.frames[s])
+    _copy_glob(w, s, p, w.target[s, g], w.ghand[s, g], w.com[s, g], w.gamma[s, g], w.reached[s, g])
+    w.flags[s, p, HAVE_DOWN] = True
+    return True
+
+
+@njit(cache=True)
+def _try_up(tree, rule, w, io, s, k) -> bool:
+    """Node k's up wave step, once its children's ups (and, at the root, the target) are in."""
+    ready = True
+    for m in range(tree.child_start[k], tree.child_start[k + 1]):
+        ready &= _up_of(tree, w, s, tree.child_index[m])  # every child, as the Python path bridges them all
+    root = tree.parent[k] < 0
+    if not ready or (root and not w.slot_flags[s, HAS_TARGET]):
+        return False
+    _gather(tree, w, s, k)
+    up_one(tree.axis[k], w.t[s], w.subtree[s], w.to_hand[s], tree.on_path[k], w.moment[s], w.hand[s], k)
+    w.flags[s, k, MINE] = w.flags[s, k, HAVE_UP] = True
+    if not root:
+        _send_up(io, w, s, w.tick_of[s], k)
+        return True
+    w.target[s, k] = w.sense_target[s]
+    w.gamma[s, k], w.reached[s, k] = global_one(tree.root_moment, tree.footprint, tree.footprint_centre,
+                                                tree.stability, rule[_REACHED_WITHIN], w.moment[s], w.hand[s], k,
+                                                w.target[s], w.ghand[s], w.com[s], k)
+    w.slot_flags[s, HAS_GLOB] = True
+    return True
+
+
+@njit(cache=True)
+def _try_down(tree, w, io, s, k) -> bool:
+    """Node k's down wave step and gradients, once its parent's frame (at the root, its sums) is in."""
+    p = tree.parent[k]
+    if not (w.slot_flags[s, HAS_GLOB] if p < 0 else _down_of(tree, w, s, p)):
+        return False
+    ps = p if p >= 0 else len(tree.parent)
+    if p >= 0:
+        _copy_glob(w, s, k, w.target[s, p], w.ghand[s, p], w.com[s, p], w.gamma[s, p], w.reached[s, p])
+    down_one(tree.axis[k], w.frames[s], ps, w.t[s], k, w.frames[s])
+    w.flags[s, k, HAVE_DOWN] = True
+    if tree.child_start[k + 1] > tree.child_start[k]:
+        _send_down(io, w, s, w.tick_of[s], k)
+    u = directions(tree.footprint_centre, w.ghand[s], w.target[s], w.com[s], k)
+    w.grads[s, k, 0], w.grads[s, k, 1] = gradients_one(tree.axis[k], tree.on_path[k], tree.stability, tree.total_mass,
+                                                       w.frames[s], ps, w.dt[s], w.subtree[s], w.to_hand[s], k, u)
+    w.flags[s, k, GRADED] = True
+    return True
+
+
+@njit(cache=True)
+def _act(rule, hosted, w, io, s) -> None:
+    """Eq. 6 from the hosted nodes' gradients, summed in node order; the tick is done."""
+    g_target, g_com = 0.0, 0.0
+    for k in hosted:
+        g_target += w.grads[s, k, 0]
+        g_com += w.grads[s, k, 1]
+    first = hosted[0]
+    dq = command_one(rule[_SPEED], rule[_MAX_SPEED], w.gamma[s, first], w.reached[s, first], rule[_ALPHA_TARGET],
+                     g_target, rule[_ALPHA_COM], g_com)
+    _send_act(io, w.tick_of[s], dq)
+    w.done[0] = w.tick_of[s]
+
+
+@njit(cache=True)
+def _advance(tree, hosted, rule, w, io, s) -> None:
+    """Tick of slot ``s`` as far as what it has brought allows (``JointActor._advance``)."""
+    if not w.slot_flags[s, HAS_Q] or w.tick_of[s] <= w.done[0]:
+        return
+    progress = True
+    while progress:
+        progress = False
+        for k in hosted:
+            if not w.flags[s, k, MINE]:
+                progress |= _try_up(tree, rule, w, io, s, k)
+            elif not w.flags[s, k, GRADED]:
+                progress |= _try_down(tree, w, io, s, k)
+    for k in hosted:
+        if not w.flags[s, k, GRADED]:
+            return
+    _act(rule, hosted, w, io, s)
+
+
+@njit(cache=True)
+def _advance_open(tree, hosted, rule, w, io) -> None:
+    for s in np.argsort(w.tick_of):  # in tick order
+        if w.tick_of[s] > w.done[0]:
+            _advance(tree, hosted, rule, w, io, s)
+
+
+@njit(cache=True)
+def joint_hop(buf, code, node, tree, hosted, rule, w, io) -> int:
+    """One message of kind ``code`` (``SENSE``, or ``UP``/``DOWN`` from ``node``) in ``buf``
+    (uint8), or none (``ADVANCE``: every open tick), for the joint hosting ``hosted`` nodes of
+    ``tree`` (a :class:`~agents.joint_core.TreeCore`) with the rule's floats ``rule`` and its
+    state ``w``: returns how many messages it wrote into ``io``, or -1 if the message was not
+    taken (the state untouched)."""
+    io.cursor[0], io.cursor[1] = 0, 0
+    if code == ADVANCE:
+        _advance_open(tree, hosted, rule, w, io)
+        return io.cursor[0]
+    tick, with_target, taken = _read(buf, code, node, io, w.scratch)
+    if not taken:
+        return -1
+    if code != SENSE:
+        _hear(w, node, 8 if code == UP else 16)
+    if tick <= w.done[0]:
+        return 0
+    s = _slot(w, tick)
+    if code == SENSE:
+        _file_sense(tree, hosted, w, s, with_target)
+    elif code == UP:
+        _file_up(w, s, node)
+    else:
+        _file_down(w, s, node)
+    _advance(tree, hosted, rule, w, io, s)
+    return io.cursor[0]
+
+
+class JointWire:
+    """A joint's fast path: its tree, nodes, rule and coefficients, its open ticks, its buffers."""
+
+    def __init__(self, run: str, tree: JointTree, hosted: list[int], params: ReachParams,
+                 alpha: tuple[float, float]) -> None:
+        self.tree, self.hosted = tree.core, np.array(hosted, np.int64)
+        self.rule = np.array([params.speed, params.max_speed, params.reached, *alpha], float)
+        self.wave = new_wave(len(tree.nodes), len(tree.agents))
+        data, ends = wave_chunks(run)
+        names, name_ends = name_chunks(tree)
+        # a call sends at most every open tick's ups, downs and command; numba checks no bounds
+        most = SLOTS * (2 * len(hosted) + 1)
+        assert most <= MAX_OUT
+        size = data.size + names.size + 8 * (16 + 16 + 9 + 1) + 16  # every fixed part, then the values
+        self.io = Io(data, ends, names, name_ends, np.zeros(most * size, np.uint8), np.zeros(most, np.int64),
+                     np.zeros(most, np.int64), np.zeros(2, np.int64))
+
+    def hop(self, payload: bytes, code: int, node: int = -1) -> list[tuple[int, bytes]] | None:
+        """The (key code, payload) of each message that ``payload`` (of kind ``code``, from
+        ``node``) lets the joint send, in order; None if this path does not take it."""
+        if len(payload) > MAX_BYTES:
+            return None
+        return self._sent(joint_hop(np.frombuffer(payload, np.uint8), code, node, self.tree, self.hosted, self.rule,
+                                    self.wave, self.io))
+
+    def advance(self, dead: set[int]) -> list[tuple[int, bytes]]:
+        """The messages every open tick can now send, with the agents ``dead`` judged dead."""
+        self.wave.dead[:] = False
+        self.wave.dead[list(dead)] = True
+        return self._sent(joint_hop(_NO_MESSAGE, ADVANCE, -1, self.tree, self.hosted, self.rule, self.wave,
+                                    self.io))
+
+    @property
+    def done(self) -> int:
+        return int(self.wave.done[0])
+
+    def _sent(self, n: int) -> list[tuple[int, bytes]] | None:
+        if n < 0:
+            return None
+        ends = self.io.out_ends[:n].tolist()
+        data = self.io.out[:ends[-1]].tobytes() if n else b""
+        return [(key, data[a:b]) for key, a, b in zip(self.io.out_keys[:n].tolist(), [0, *ends], ends, strict=False)]
+
+    def warm(self) -> None:
+        """Load the compiled code (a call that takes nothing)."""
+        self.hop(b"", SENSE)
