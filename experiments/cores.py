@@ -25,6 +25,7 @@ from rich.console import Console
 from agents import body_core, joint_core, joint_wave, rng, robot_wire
 from agents import joint_rule as jr
 from agents import robot_rule as rule
+from agents.joint_tree import hrp2_tree
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
 from experiments.humanoid_kernel import Humanoid, rollout
 from world import arena_core
@@ -36,7 +37,7 @@ SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
                 arena_core.links_core, arena_core.deliver_core, arena_core.tick_core, arena_core.explored_core,
                 joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows, body_core.kinetic_rows,
-                robot_wire.robot_tick, robot_wire.write_senses, robot_wire.brain_views, joint_wave.joint_hop)
+                robot_wire.robot_tick, robot_wire.write_senses, robot_wire.brain_views)
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,13 +87,13 @@ def _swarm(runs: int, robots: int) -> None:
 
 
 def _humanoid() -> None:
-    """Two cycles of the humanoid kernel, the world process's measures of one body, and a joint
-    process's compiled waves (:mod:`agents.joint_wave`)."""
+    """Two cycles of the humanoid kernel, and the world process's measures of one body. (A joint
+    process runs the node steps interpreted unless asked for its compiled waves:
+    :func:`prepare_compiled_joints`.)"""
     h = Humanoid()
     q, ones = h.start(1), np.ones((1, len(h.tree.agents)))
     rollout(h, q, np.array([[0.35, 0.25, 0.9]]), ones, ones, 2)
     jr.stability_gamma(h.tree, np.zeros((1, 3)))
-    joint_wave.JointWire("warm", h.tree, h.tree.hosted(0), jr.ReachParams(), (1.0, 1.0)).warm()
 
 
 def warm(say: Callable[[str], None] | None = None) -> float:
@@ -115,8 +116,12 @@ def cached() -> bool:
     side and nothing needs compiling first, which saves a launch the 0.6 s of loading it here."""
     if not STAMP.is_file() or STAMP.read_text() != _digest():
         return False
+    return all(_in_cache(f) for f in ENTRY_POINTS)
+
+
+def _in_cache(core: Callable) -> bool:
     try:
-        return all(f._cache._cache_file._load_index() for f in ENTRY_POINTS)  # numba 0.68's cache index
+        return bool(core._cache._cache_file._load_index())  # numba 0.68's cache index
     except Exception:  # another numba: warm up to be safe
         return False
 
@@ -132,3 +137,20 @@ def prepare(progress: bool = True) -> None:
     console = Console(stderr=True)
     with console.status("loading the compiled rule cores (the first run compiles them)"):
         warm(console.print)
+
+
+def prepare_compiled_joints(progress: bool = True) -> None:
+    """:func:`prepare`, then the joints' compiled waves (``--compiled-joints``,
+    :mod:`agents.joint_wave`) unless numba's cache holds them: compiled here, once, so that no
+    joint process compiles them. Not part of :func:`warm`: compiling them costs about 50 s, which
+    a first run without that option should not pay."""
+    prepare(progress)
+    if _in_cache(joint_wave.joint_hop):
+        return
+    tree = hrp2_tree()
+    wire = joint_wave.JointWire("warm", tree, tree.hosted(0), jr.ReachParams(), (1.0, 1.0))
+    if not progress:
+        wire.warm()
+        return
+    with Console(stderr=True).status("compiling the joints' waves (the first run with --compiled-joints does)"):
+        wire.warm()

@@ -20,7 +20,7 @@ from agents.joint_actor import JointSettings
 from agents.joint_rule import ReachParams
 from agents.joint_tree import BodySpec, JointTree, hrp2_tree, make_tree, neighbours
 from bus.keys import joint_name
-from experiments import evolve_cli, registry, robustness
+from experiments import cores, evolve_cli, registry, robustness
 from experiments.args import (
     UsageError,
     add_run_options,
@@ -133,6 +133,8 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
               for a in tree.agents]
     actors = supervised([registry.actor(joint_name(a), s) for a, s in zip(tree.agents, joints, strict=True)],
                         policy, world.clock)
+    if ns.compiled_joints:
+        cores.prepare_compiled_joints(ns.progress)
     with live_viewer(ns) as viewer:
         result = run_experiment(experiment, topo, registry.world(world), actors, recordings=ns.recordings,
                                 record=ns.record, kills=faults.schedule(), progress=ns.progress, listen=ns.listen,
