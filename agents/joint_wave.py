@@ -31,12 +31,12 @@ from agents.joint_wire import (
     SENSE,
     UP,
     Io,
-    _read,
-    _send_act,
-    _send_down,
-    _send_up,
     name_chunks,
+    read_message,
     wave_chunks,
+    write_act,
+    write_down,
+    write_up,
 )
 from bus.codec import MAX_BYTES
 
@@ -210,7 +210,7 @@ def _try_up(tree, rule, w, io, s, k) -> bool:
     up_one(tree.axis[k], w.t[s], w.subtree[s], w.to_hand[s], tree.on_path[k], w.moment[s], w.hand[s], k)
     w.flags[s, k, MINE] = w.flags[s, k, HAVE_UP] = True
     if not root:
-        _send_up(io, w, s, w.tick_of[s], k)
+        write_up(io, w, s, w.tick_of[s], k)
         return True
     w.target[s, k] = w.sense_target[s]
     w.gamma[s, k], w.reached[s, k] = global_one(tree.root_moment, tree.footprint, tree.footprint_centre,
@@ -232,7 +232,7 @@ def _try_down(tree, w, io, s, k) -> bool:
     down_one(tree.axis[k], w.frames[s], ps, w.t[s], k, w.frames[s])
     w.flags[s, k, HAVE_DOWN] = True
     if tree.child_start[k + 1] > tree.child_start[k]:
-        _send_down(io, w, s, w.tick_of[s], k)
+        write_down(io, w, s, w.tick_of[s], k)
     u = directions(tree.footprint_centre, w.ghand[s], w.target[s], w.com[s], k)
     w.grads[s, k, 0], w.grads[s, k, 1] = gradients_one(tree.axis[k], tree.on_path[k], tree.stability, tree.total_mass,
                                                        w.frames[s], ps, w.dt[s], w.subtree[s], w.to_hand[s], k, u)
@@ -250,7 +250,7 @@ def _act(rule, hosted, w, io, s) -> None:
     first = hosted[0]
     dq = command_one(rule[_SPEED], rule[_MAX_SPEED], w.gamma[s, first], w.reached[s, first], rule[_ALPHA_TARGET],
                      g_target, rule[_ALPHA_COM], g_com)
-    _send_act(io, w.tick_of[s], dq)
+    write_act(io, w.tick_of[s], dq)
     w.done[0] = w.tick_of[s]
 
 
@@ -291,7 +291,7 @@ def joint_hop(buf, code, node, tree, hosted, rule, w, io) -> int:
     if code == ADVANCE:
         _advance_open(tree, hosted, rule, w, io)
         return io.cursor[0]
-    tick, with_target, taken = _read(buf, code, node, io, w.scratch)
+    tick, with_target, taken = read_message(buf, code, node, io, w.scratch)
     if not taken:
         return -1
     if code != SENSE:

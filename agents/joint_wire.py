@@ -109,7 +109,7 @@ def _field(buf, pos, io, part, scratch, at, n) -> int:
 
 
 @njit(cache=True)
-def _read(buf, code, node, io, scratch) -> tuple[int, bool, bool]:
+def read_message(buf, code, node, io, scratch) -> tuple[int, bool, bool]:
     """(tick, a sensing with the target, taken) of a message of kind ``code`` from ``node``, its
     values into ``scratch``: a sensing's q and target; an up's moment, hand, local; a down's
     frame, local, target, hand, com, gamma, reached (1.0 or 0.0)."""
@@ -165,14 +165,18 @@ def _close_message(io, pos, key) -> None:
 
 
 @njit(cache=True)
-def _send_up(io, w, s, tick, k) -> None:
+def write_up(io, w, s, tick, k) -> None:
+    """Node k's ``joint_up`` of ``tick``: its moment and hand point ``(4,)`` and local transform
+    ``(4, 4)`` from slot ``s`` of the wave state ``w`` (:class:`agents.joint_wave.Wave`)."""
     pos = _open_message(io, tick, _UP, k)
     pos = _put_floats(io.out, _put_floats(io.out, pos, io, _MOMENT, w.moment[s, k]), io, _HAND, w.hand[s, k])
     _close_message(io, _put_floats(io.out, pos, io, _LOCAL, w.t[s, k]), 2 * k)
 
 
 @njit(cache=True)
-def _send_down(io, w, s, tick, k) -> None:
+def write_down(io, w, s, tick, k) -> None:
+    """Node k's ``joint_down`` of ``tick``: its frame ``0T_k`` and local transform ``(4, 4)`` and
+    the root's sums (target, hand, COM ``(3,)`` m, gamma, reached) from slot ``s`` of ``w``."""
     pos = _open_message(io, tick, _DOWN, k)
     pos = _put_floats(io.out, _put_floats(io.out, pos, io, _FRAME, w.frames[s, k]), io, _DLOCAL, w.t[s, k])
     pos = _put_floats(io.out, _put_floats(io.out, pos, io, _DTARGET, w.target[s, k]), io, _DHAND, w.ghand[s, k])
@@ -184,5 +188,6 @@ def _send_down(io, w, s, tick, k) -> None:
 
 
 @njit(cache=True)
-def _send_act(io, tick, dq) -> None:
+def write_act(io, tick, dq) -> None:
+    """The joint's ``joint_act`` of ``tick``: its speed command ``dq`` (rad/s)."""
     _close_message(io, put_float(io.out, _open_message(io, tick, _ACT, -1), dq), ACT_KEY)

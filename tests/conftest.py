@@ -17,6 +17,14 @@ def compiled_cores() -> None:
     cores.warm()
 
 
+@pytest.fixture(scope="session")
+def compiled_joints() -> None:
+    """The joints' compiled waves (``--compiled-joints``), compiled or loaded once for the tests
+    that use them: about 55 s the first time on this machine and up to twice that when it is
+    busy, so those tests allow 300 s (a failure seen at the suite's default 120 s, busy)."""
+    cores.prepare_compiled_joints(progress=False)
+
+
 @pytest.fixture
 def run_id() -> str:
     return f"t-{uuid.uuid4().hex[:8]}"

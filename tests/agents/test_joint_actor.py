@@ -63,6 +63,8 @@ def test_a_message_on_another_nodes_key_is_dropped_and_counted(key_of, node):
     assert actor.decode.dropped["bad node"] == 1 and not actor.ticks and not actor.last_local
 
 
+@pytest.mark.timeout(300)
+@pytest.mark.usefixtures("compiled_joints")
 @pytest.mark.parametrize(("key_of", "node"), [
     (("joint_up", "LARM_JOINT3"), "LARM_JOINT4"),
     (("joint_down", "LARM_JOINT3"), "LARM_JOINT3"),
@@ -74,6 +76,8 @@ def test_the_compiled_path_drops_and_counts_them_too(key_of, node):
     assert actor.decode.dropped["bad node"] == 1 and not actor.wire.wave.heard.any()
 
 
+@pytest.mark.timeout(300)
+@pytest.mark.usefixtures("compiled_joints")
 def test_the_compiled_path_takes_another_layout_that_the_codec_accepts():
     """A child's up with its fields in another order (the codec accepts any): filed for its tick."""
     actor, child = joint("LARM_JOINT2", compiled=True), TREE.nodes.index("LARM_JOINT3")

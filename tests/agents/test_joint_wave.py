@@ -12,6 +12,7 @@ from agents.joint_wave import SENSE, JointWire
 from agents.joint_wire import ACT_KEY, DOWN, UP
 from bus.codec import decode, encode
 
+pytestmark = [pytest.mark.timeout(300), pytest.mark.usefixtures("compiled_joints")]
 RUN = "bench-humanoid-20261217-213255-f145"
 TREE = hrp2_tree()
 PARAMS = ReachParams()
