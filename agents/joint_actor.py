@@ -48,16 +48,17 @@ import os
 import sys
 
 
-def takes_compiled_path(argv: list[str]) -> bool:
-    """Whether the joint process of command line ``argv`` plays its waves compiled: lockstep,
-    no link faults, asked for (:class:`JointSettings` as ``--params`` JSON)."""
-    params = json.loads(argv[argv.index("--params") + 1]) if "--params" in argv else {}
-    return (params.get("compiled", False) and params.get("clock", "lockstep") == "lockstep"
-            and not params.get("link_loss", 0.0) and not params.get("link_delay", 0))
+def takes_compiled_path(params: dict) -> bool:
+    """Whether a joint with the settings ``params`` (:class:`JointSettings` as a dict, as its
+    ``--params`` JSON) plays its waves compiled: asked for, lockstep, no link faults."""
+    return bool(params.get("compiled", False) and params.get("clock", "lockstep") == "lockstep"
+                and not params.get("link_loss", 0.0) and not params.get("link_delay", 0))
 
 
 if __name__ == "__main__":  # a joint process of its own: decided before numba is first imported
-    os.environ.setdefault("NUMBA_DISABLE_JIT", "0" if takes_compiled_path(sys.argv) else "1")
+    _argv = sys.argv
+    _params = json.loads(_argv[_argv.index("--params") + 1]) if "--params" in _argv else {}
+    os.environ.setdefault("NUMBA_DISABLE_JIT", "0" if takes_compiled_path(_params) else "1")
 
 from dataclasses import dataclass, field  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -185,7 +186,7 @@ class JointActor(Actor):
         self.key_node = {key: node for (_, node), key in self.wave_keys.items()}
         # plain ints: the tick path reads them often
         self.parent, self.host = self.tree.parent.tolist(), self.tree.host.tolist()
-        compiled = p.compiled and jit.COMPILED and not self.realtime and not p.link_loss and not p.link_delay
+        compiled = jit.COMPILED and takes_compiled_path(self.ctx.params)
         self.wire = JointWire(self.ctx.run, self.tree, self.nodes, p.reach, (float(alpha[0]), float(alpha[1]))) \
             if compiled else None
         self.sense_key = self.keys.sense(self.name)

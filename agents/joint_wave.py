@@ -341,16 +341,12 @@ class JointWire:
         return self._sent(joint_hop(_NO_MESSAGE, ADVANCE, -1, self.tree, self.hosted, self.rule, self.wave,
                                     self.io))
 
-    @property
-    def done(self) -> int:
-        return int(self.wave.done[0])
-
     def _sent(self, n: int) -> list[tuple[int, bytes]] | None:
         if n < 0:
             return None
         ends = self.io.out_ends[:n].tolist()
-        data = self.io.out[:ends[-1]].tobytes() if n else b""
-        return [(key, data[a:b]) for key, a, b in zip(self.io.out_keys[:n].tolist(), [0, *ends], ends, strict=False)]
+        return [(key, self.io.out[a:b].tobytes())
+                for key, a, b in zip(self.io.out_keys[:n].tolist(), [0, *ends], ends, strict=False)]
 
     def warm(self) -> None:
         """Load the compiled code (a call that takes nothing)."""

@@ -4,7 +4,7 @@ it drops. (Its runs over a real router are in tests/experiments/test_humanoid_ac
 import numpy as np
 import pytest
 
-from agents.joint_actor import JointActor, links_within
+from agents.joint_actor import JointActor, links_within, takes_compiled_path
 from agents.joint_tree import hrp2_tree
 from agents.joint_wave import HAVE_UP
 from bus.actor import DATA
@@ -92,3 +92,14 @@ def test_a_childs_up_is_filed_for_its_tick():
     child = TREE.nodes.index("LARM_JOINT3")
     actor.on_message(actor.wave_keys["joint_up", child], up("LARM_JOINT3", tick=4))
     assert set(actor.ticks) == {4} and child in actor.ticks[4].ups and not actor.decode.dropped
+
+
+@pytest.mark.parametrize(("params", "compiled"), [
+    ({}, False),
+    ({"compiled": True}, True),
+    ({"compiled": True, "clock": "realtime"}, False),
+    ({"compiled": True, "link_loss": 0.1}, False),
+    ({"compiled": True, "link_delay": 2}, False),
+])
+def test_a_joint_plays_its_waves_compiled_only_when_asked_under_lockstep_without_link_faults(params, compiled):
+    assert takes_compiled_path(params) is compiled
