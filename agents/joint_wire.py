@@ -93,7 +93,7 @@ class Io(NamedTuple):
 @njit(cache=True)
 def _floats(buf, pos, scratch, at, n) -> int:
     """Past ``n`` finite float64 (little-endian) read at ``pos`` into ``scratch[at:at + n]``, else -1."""
-    if pos < 0 or pos + 8 * n > buf.size:
+    if pos < 0 or pos + 8 * n > len(buf):
         return -1
     for i in range(n):
         x = as_float(little_endian(buf, pos + 8 * i))
@@ -133,10 +133,10 @@ def read_message(buf, code, node, io, scratch) -> tuple[int, bool, bool]:
         scratch[41], pos = read_float(buf, match(buf, _field(buf, pos, io, _COM, scratch, 38, 3), io.data, io.ends,
                                                  _GAMMA))
         pos = match(buf, pos, io.data, io.ends, _REACHED)
-        if pos < 0 or pos >= buf.size or buf[pos] not in (0xc2, 0xc3):
+        if pos < 0 or pos >= len(buf) or buf[pos] not in (0xc2, 0xc3):
             return tick, False, False
         scratch[42], pos = (1.0 if buf[pos] == 0xc3 else 0.0), pos + 1
-    return tick, with_target, pos == buf.size
+    return tick, with_target, pos == len(buf)
 
 
 # ---- writing --------------------------------------------------------------------------------

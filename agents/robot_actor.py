@@ -11,7 +11,7 @@ afresh for the tick of its first sensing and eq. 1 starts again (:func:`new_brai
 ``born``), as the batch kernel revives a robot; it sends its telemetry at once.
 
 A sensing message takes the compiled path (:mod:`agents.robot_wire`: its bytes in, the
-action's bytes out, in one call) when it is laid out as the codec writes it; any other
+action's and the telemetry's bytes out, in one call) when it is laid out as the codec writes it; any other
 message, and the first sensing of a restarted robot, takes the codec and
 :func:`agents.robot_rule.robot_step`. Both run the same rule and send the same bytes.
 """
@@ -25,8 +25,7 @@ import numpy as np
 
 from agents.messages import INBOX_COLUMNS
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
-from agents.robot_wire import RobotWire, owned, store
-from agents.tables import Event
+from agents.robot_wire import RobotWire, owned, store, telemetry_due, telemetry_partner
 from bus import stages
 from bus.actor import DATA, Actor, run_actor
 from bus.codec import Message
@@ -35,7 +34,6 @@ from bus.session import parse_context
 # Most sensing messages deliver nothing: they share one empty inbox (robot_step never modifies
 # its inputs), which spares each tick five array allocations.
 NO_MESSAGES = Messages.empty((1, 1))
-_NONE = Event.NONE.value  # numpy compares an IntEnum member slowly
 
 
 def inbox_of(body: dict) -> Messages:
@@ -69,8 +67,9 @@ class RobotActor(Actor):
         self.mem, self.brain = owned(new_brains(self.params, self.settings.seed, np.array([self.robot_id])))
         self.telemetry_every = self.settings.telemetry_every
         self.unborn = ctx.incarnation > 0  # a restart: born at the first sensing's tick
-        self.wire = RobotWire(ctx.run, self.params)
+        self.wire = RobotWire(ctx.run, self.params, self.telemetry_every)
         self.sense_key, self.act_key = self.keys.sense(self.name), self.keys.act(self.name)
+        self.telemetry_key = self.keys.telemetry(self.name)
 
     async def on_start(self) -> None:
         self.subscribe(self.sense_key)
@@ -85,39 +84,32 @@ class RobotActor(Actor):
             super()._handle(kind, key, value, arrived)
 
     def _compiled(self, payload: bytes, arrived: int) -> bool:
-        """The tick by the compiled path; False if it did not take the message (``arrived``:
-        its arrival time when ``EVOMAS_STAGES`` is on, else 0)."""
+        """The tick by the compiled path, its telemetry included; False if it did not take the
+        message (``arrived``: its arrival time when ``EVOMAS_STAGES`` is on, else 0)."""
         start = stages.now() if arrived else 0
-        was_waiting_on = int(self.brain.partner[0])
         answer = self.wire.tick(payload, self.mem)
         if answer is None:
             return False
-        act, tick, event, dst = answer
+        act, telemetry = answer
         if arrived:
             self.stages.add("queue", start - arrived)
             self.stages.add("compiled", stages.now() - start)
-        self._report(tick, event, dst, was_waiting_on, False)
+        if telemetry:
+            self._put(self.telemetry_key, telemetry)
         self._put(self.act_key, act)
         if arrived:
             self.stages.add("handle", stages.now() - start)
         return True
 
     def _report(self, tick: int, event: int, dst: int, was_waiting_on: int, first: bool) -> None:
-        """The telemetry of the tick just computed, when it is due."""
+        """The telemetry of the tick just computed by the codec's path, when it is due (a
+        restarted robot's first tick always reports)."""
         b = self.brain
-        started = was_waiting_on < 0 <= int(b.partner[0])  # a handshake began: observers may want to know
-        if event != _NONE or started or first or tick % self.telemetry_every == 0:
-            self.publish(self.keys.telemetry(self.name), "robot_telemetry", tick, chrom=b.chrom[0],
-                         fitness=b.fitness[0], crossovers=b.crossovers[0], mutations=b.mutations[0],
-                         event=event, partner=self._partner(event, dst, was_waiting_on))
-
-    def _partner(self, event: int, dst: int, was_waiting_on: int) -> int:
-        """The robot this tick's crossover was with, else the one it waits on (or -1)."""
-        if event == Event.ACCEPTED:
-            return dst
-        if event == Event.CROSSED:
-            return was_waiting_on
-        return int(self.brain.partner[0])
+        partner = int(b.partner[0])
+        if first or telemetry_due(event, was_waiting_on, partner, tick, self.telemetry_every):
+            self.publish(self.telemetry_key, "robot_telemetry", tick, chrom=b.chrom[0], fitness=b.fitness[0],
+                         crossovers=b.crossovers[0], mutations=b.mutations[0], event=event,
+                         partner=telemetry_partner(event, dst, was_waiting_on, partner))
 
     def on_message(self, key: str, msg: Message) -> None:
         """A sensing message that the compiled path did not take (checked by the codec)."""

@@ -29,9 +29,9 @@ from __future__ import annotations
 import numpy as np
 
 from agents.jit import njit
-from agents.messages import ACT, INBOX_COLUMNS, MAX_INBOX, SENSE
+from agents.messages import ACT, INBOX_COLUMNS, MAX_INBOX, SENSE, TELEMETRY
 from agents.robot_rule import Brain, Messages, RobotParams, _step_rows
-from agents.tables import N_WORDS, Kind
+from agents.tables import N_WORDS, Event, Kind
 from agents.wire import (
     INT64_MAX,
     array_head,
@@ -55,10 +55,12 @@ from bus.codec import MAX_BYTES, VERSION, encode
 _STATE = SENSE.fields["state"].lo, SENSE.fields["state"].hi
 _KIND = SENSE.fields["in_kind"].lo, SENSE.fields["in_kind"].hi
 _WORD = SENSE.fields["in_chrom"].lo, SENSE.fields["in_chrom"].hi
-# the act's out_chrom: (N_WORDS,) int64, a bin of known size
+# a chromosome field: (N_WORDS,) int64, a bin of known size
 _CHROM_BYTES = N_WORDS * 8
-_ACT_BYTES = 512  # more than any robot_act message: 145 bytes and its run id (64 letters at most)
+# more than a robot_act and a robot_telemetry message: 145 and 152 bytes and their run ids (64 letters at most)
+_OUT_BYTES = 1024
 _NONE = Kind.NONE.value
+_NO_EVENT, _ACCEPTED, _CROSSED = Event.NONE.value, Event.ACCEPTED.value, Event.CROSSED.value
 EMPTY_COLUMNS = dict(zip(INBOX_COLUMNS, (a[0] for a in Messages.empty((1, 0))), strict=True))  # no IR message
 
 
@@ -95,23 +97,47 @@ def store(views: Brain, brain: Brain) -> None:
         view[...] = value
 
 
-def sense_chunks(run: str) -> tuple[np.ndarray, np.ndarray]:
+def sense_parts(run: str) -> tuple[bytes, ...]:
     """The fixed bytes of a ``robot_sense`` message of run ``run``, in order, between its values."""
     head = fixmap(5) + msgpack_of("v", VERSION, "run", run, "tick")
     assert tuple(SENSE.fields) == ("state", "forward", "in_kind", "in_src", "in_dst", "in_fitness", "in_chrom")
-    return chunks(head, msgpack_of("type", SENSE.type, "body") + fixmap(len(SENSE.fields)) + msgpack_of("state"),
-                  msgpack_of("forward"), array_head("in_kind", "int64", 1), array_head("in_src", "int64", 1),
-                  array_head("in_dst", "int64", 1), array_head("in_fitness", "float64", 1),
-                  array_head("in_chrom", "int64", 2))
+    return (head, msgpack_of("type", SENSE.type, "body") + fixmap(len(SENSE.fields)) + msgpack_of("state"),
+            msgpack_of("forward"), array_head("in_kind", "int64", 1), array_head("in_src", "int64", 1),
+            array_head("in_dst", "int64", 1), array_head("in_fitness", "float64", 1),
+            array_head("in_chrom", "int64", 2))
 
 
-def act_chunks(run: str) -> tuple[np.ndarray, np.ndarray]:
+def sense_chunks(run: str) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`sense_parts` as :func:`agents.wire.chunks`."""
+    return chunks(*sense_parts(run))
+
+
+def _chrom_head(key: str) -> bytes:
+    """A chromosome field's key and everything before its bytes: ``(N_WORDS,)`` int64, a bin."""
+    return array_head(key, "int64", 1) + msgpack_of(N_WORDS) + bytes([0xc4, _CHROM_BYTES])
+
+
+def act_parts(run: str) -> tuple[bytes, ...]:
     """The fixed bytes of a ``robot_act`` message of run ``run``, in order, between its values."""
     head = fixmap(5) + msgpack_of("v", VERSION, "run", run, "tick")
     assert tuple(ACT.fields) == ("action", "out_kind", "out_dst", "out_fitness", "out_chrom")
-    chrom = array_head("out_chrom", "int64", 1) + msgpack_of(N_WORDS) + bytes([0xc4, _CHROM_BYTES])
-    return chunks(head, msgpack_of("type", ACT.type, "body") + fixmap(len(ACT.fields)) + msgpack_of("action"),
-                  msgpack_of("out_kind"), msgpack_of("out_dst"), msgpack_of("out_fitness"), chrom)
+    return (head, msgpack_of("type", ACT.type, "body") + fixmap(len(ACT.fields)) + msgpack_of("action"),
+            msgpack_of("out_kind"), msgpack_of("out_dst"), msgpack_of("out_fitness"), _chrom_head("out_chrom"))
+
+
+def telemetry_parts(run: str) -> tuple[bytes, ...]:
+    """The fixed bytes of a ``robot_telemetry`` message of run ``run``, in order, between its
+    values (in the order :meth:`agents.robot_actor.RobotActor._report` gives them to the codec)."""
+    head = fixmap(5) + msgpack_of("v", VERSION, "run", run, "tick")
+    assert tuple(TELEMETRY.fields) == ("chrom", "fitness", "crossovers", "mutations", "event", "partner")
+    return (head, msgpack_of("type", TELEMETRY.type, "body") + fixmap(len(TELEMETRY.fields)) + _chrom_head("chrom"),
+            msgpack_of("fitness"), msgpack_of("crossovers"), msgpack_of("mutations"), msgpack_of("event"),
+            msgpack_of("partner"))
+
+
+# Where each message's parts begin among the robot's fixed bytes (:meth:`RobotWire.__init__`).
+_ACT_PART = len(sense_parts(""))
+_TELEMETRY_PART = _ACT_PART + len(act_parts(""))
 
 
 @njit(cache=True)
@@ -130,7 +156,8 @@ def _read_column(buf, pos, data, ends, i, width) -> tuple[int, int]:
 
 @njit(cache=True)
 def _read_sense(buf, data, ends):
-    """(tick, state, forward, the inbox's five columns ``(1, M)``, ok) of a ``robot_sense`` message."""
+    """(tick, state, forward, the inbox's five columns ``(1, M)``, ok) of a ``robot_sense``
+    message (its parts first among ``data, ends``)."""
     tick, pos = read_int(buf, match(buf, 0, data, ends, 0))
     state, pos = read_int(buf, match(buf, pos, data, ends, 1))
     forward, pos = read_float(buf, match(buf, pos, data, ends, 2))
@@ -145,68 +172,122 @@ def _read_sense(buf, data, ends):
     ok = pos >= 0 and rows == m and read_floats(buf, pos, fitness)
     rows, pos = _read_column(buf, pos + 8 * m if ok else -1, data, ends, 7, N_WORDS)
     ok = pos >= 0 and rows == m and read_ints(buf, pos, chrom, _WORD[0], _WORD[1])
-    ok = ok and pos + 8 * m * N_WORDS == buf.size
+    ok = ok and pos + 8 * m * N_WORDS == len(buf)
     return tick, state, forward, kind, src, dst, fitness, chrom, ok
 
 
 @njit(cache=True)
-def _put_act(out, data, ends, tick, action, kind, dst, fitness, chrom) -> int:
-    """The ``robot_act`` message into ``out``; returns its length."""
-    pos = put_int(out, put_bytes(out, 0, data, ends, 0), tick)
-    pos = put_int(out, put_bytes(out, pos, data, ends, 1), action)
-    pos = put_int(out, put_bytes(out, pos, data, ends, 2), kind)
-    pos = put_int(out, put_bytes(out, pos, data, ends, 3), dst)
-    pos = put_float(out, put_bytes(out, pos, data, ends, 4), fitness)
-    pos = put_bytes(out, pos, data, ends, 5)
-    out[pos:pos + _CHROM_BYTES] = chrom.view(np.uint8)
-    return pos + _CHROM_BYTES
+def _put_chrom(out, pos, chrom) -> int:
+    for w in range(N_WORDS):
+        pos = put_little_endian(out, pos, chrom[w])
+    return pos
 
 
 @njit(cache=True)
-def robot_tick(buf, sense, sense_ends, act, act_ends, out, mem, ints, floats):
-    """One robot's tick: the ``robot_sense`` message ``buf`` (uint8) read with the fixed bytes
-    ``sense, sense_ends`` (:func:`sense_chunks`), the rule on the brain ``mem`` (:func:`owned`:
-    in place) with the settings of :meth:`RobotWire.settings`, the ``robot_act`` message
-    written into ``out`` with ``act, act_ends`` (:func:`act_chunks`). Returns (its length, or
-    -1 if the message was not taken and the brain is untouched; the tick; the event; the
-    outbox's ``dst``)."""
-    tick, state, forward, in_kind, in_src, in_dst, in_fitness, in_chrom, ok = _read_sense(buf, sense, sense_ends)
+def _put_act(out, data, ends, tick, action, kind, dst, fitness, chrom) -> int:
+    """The ``robot_act`` message at the start of ``out``; returns its length."""
+    a = _ACT_PART
+    pos = put_int(out, put_bytes(out, 0, data, ends, a), tick)
+    pos = put_int(out, put_bytes(out, pos, data, ends, a + 1), action)
+    pos = put_int(out, put_bytes(out, pos, data, ends, a + 2), kind)
+    pos = put_int(out, put_bytes(out, pos, data, ends, a + 3), dst)
+    pos = put_float(out, put_bytes(out, pos, data, ends, a + 4), fitness)
+    return _put_chrom(out, put_bytes(out, pos, data, ends, a + 5), chrom)
+
+
+@njit(cache=True)
+def _put_telemetry(out, pos, data, ends, tick, chrom, fitness, crossovers, mutations, event, partner) -> int:
+    """The ``robot_telemetry`` message into ``out`` at ``pos``; returns the position after it."""
+    t = _TELEMETRY_PART
+    pos = put_int(out, put_bytes(out, pos, data, ends, t), tick)
+    pos = _put_chrom(out, put_bytes(out, pos, data, ends, t + 1), chrom)
+    pos = put_float(out, put_bytes(out, pos, data, ends, t + 2), fitness)
+    pos = put_int(out, put_bytes(out, pos, data, ends, t + 3), crossovers)
+    pos = put_int(out, put_bytes(out, pos, data, ends, t + 4), mutations)
+    pos = put_int(out, put_bytes(out, pos, data, ends, t + 5), event)
+    return put_int(out, put_bytes(out, pos, data, ends, t + 6), partner)
+
+
+@njit(cache=True)
+def telemetry_due(event, was_waiting_on, partner, tick, every) -> bool:
+    """Whether a robot reports the tick just computed: on an event, when a handshake began
+    (it waited on no one and now does: observers may want to know), and every ``every`` ticks."""
+    return event != _NO_EVENT or was_waiting_on < 0 <= partner or tick % every == 0
+
+
+@njit(cache=True)
+def telemetry_partner(event, dst, was_waiting_on, partner) -> int:
+    """The robot this tick's crossover was with (``dst``: the outbox's), else the one it waits on (or -1)."""
+    if event == _ACCEPTED:
+        return dst
+    if event == _CROSSED:
+        return was_waiting_on
+    return partner
+
+
+# A robot's wire constants, one int64 array: the rule's ints, its floats' bits, the fixed bytes' ends.
+_INTS, _FLOATS = 6, 3
+
+
+@njit(cache=True)
+def _wire_views(consts, io):
+    """(the ints: refractory, mutation period, evaluation, handshake timeout, copy, telemetry
+    period; the floats: p_min, k, r_max; the fixed bytes ``data, ends``; the output buffer) of a
+    :class:`RobotWire`'s ``consts`` int64 and ``io`` uint8 (the fixed bytes, then the output)."""
+    ends = consts[_INTS + _FLOATS:]
+    return consts[:_INTS], consts[_INTS:_INTS + _FLOATS].view(np.float64), io, ends, io[ends[-1]:]
+
+
+@njit(cache=True)
+def robot_tick(buf, mem, consts, io) -> tuple[int, int]:
+    """One robot's tick: the ``robot_sense`` message ``buf`` (bytes) read, the rule applied to
+    the brain ``mem`` (:func:`owned`: in place), its ``robot_act`` message written at the start of
+    the output buffer and, when due (:func:`telemetry_due`), its ``robot_telemetry`` message
+    after it, with the constants ``consts, io`` (:func:`_wire_views`). Four arguments: numba's
+    dispatcher types each, which in a process woken from idle costs about 1 us an argument.
+    Returns (the act's length, or -1 if the message was not taken and the brain is untouched;
+    the telemetry's length, 0 if none is due)."""
+    ints, floats, data, ends, out = _wire_views(consts, io)
+    tick, state, forward, in_kind, in_src, in_dst, in_fitness, in_chrom, ok = _read_sense(buf, data, ends)
     if not ok:
-        return -1, 0, 0, 0
+        return -1, 0
     ids, seed, chrom, fitness, steps, since, since_cross, since_mutation, partner, timer, crossovers, mutations = \
         brain_views(mem)
+    was_waiting_on = partner[0]
     action, box, event = _step_rows(ids, seed, chrom, fitness, steps, since, since_cross, since_mutation, partner,
                                     timer, crossovers, mutations, np.full(1, state), np.full(1, forward), in_kind,
                                     in_src, in_dst, in_fitness, in_chrom, np.full(1, tick), np.ones(1, np.bool_),
                                     ints[0], ints[1], ints[2], floats[0], floats[1], floats[2], ints[3], ints[4] != 0)
-    n = _put_act(out, act, act_ends, tick, action[0], box[0][0], box[2][0], box[3][0], box[4][0])
-    return n, tick, event[0], box[2][0]
+    n = _put_act(out, data, ends, tick, action[0], box[0][0], box[2][0], box[3][0], box[4][0])
+    if not telemetry_due(event[0], was_waiting_on, partner[0], tick, ints[5]):
+        return n, 0
+    told = telemetry_partner(event[0], box[2][0], was_waiting_on, partner[0])
+    return n, _put_telemetry(out, n, data, ends, tick, chrom[0], fitness[0], crossovers[0], mutations[0], event[0],
+                             told) - n
 
 
 class RobotWire:
     """A robot's fast path for run ``run``: the messages' fixed bytes and an output buffer."""
 
-    def __init__(self, run: str, params: RobotParams) -> None:
-        self.sense, self.act = sense_chunks(run), act_chunks(run)
-        self.ints, self.floats = self.settings(params)
-        self.run, self.out = run, np.zeros(_ACT_BYTES, np.uint8)
-
-    @staticmethod
-    def settings(params: RobotParams) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`RobotParams.core` as two arrays, its ints (refractory, mutation period,
-        evaluation, handshake timeout, copy) and its floats (p_min, k, r_max)."""
+    def __init__(self, run: str, params: RobotParams, telemetry_every: int) -> None:
+        data, ends = chunks(*sense_parts(run), *act_parts(run), *telemetry_parts(run))
         refractory, period, evaluation, p_min, k, r_max, timeout, copy = params.core()
-        return np.array([refractory, period, evaluation, timeout, copy], np.int64), np.array([p_min, k, r_max])
+        ints = np.array([refractory, period, evaluation, timeout, copy, telemetry_every], np.int64)
+        self.consts = np.concatenate([ints, np.array([p_min, k, r_max]).view(np.int64), ends])
+        self.io = np.concatenate([data, np.zeros(_OUT_BYTES, np.uint8)])
+        self.out = self.io[data.size:]
+        self.run = run
 
-    def tick(self, payload: bytes, mem: np.ndarray) -> tuple[bytes, int, int, int] | None:
-        """(the ``robot_act`` payload, the tick, the event, the outbox's ``dst``) of the sensing
-        ``payload``, the rule applied to the brain ``mem`` (:func:`owned`) in place; None, with
-        the brain untouched, if the message is not one this path takes."""
+    def tick(self, payload: bytes, mem: np.ndarray) -> tuple[bytes, bytes] | None:
+        """(the ``robot_act`` payload, the ``robot_telemetry`` payload or ``b""`` if none is
+        due) of the sensing ``payload``, the rule applied to the brain ``mem`` (:func:`owned`) in
+        place; None, with the brain untouched, if the message is not one this path takes."""
         if len(payload) > MAX_BYTES:
             return None
-        n, tick, event, dst = robot_tick(np.frombuffer(payload, np.uint8), *self.sense, *self.act, self.out, mem,
-                                         self.ints, self.floats)
-        return None if n < 0 else (self.out[:n].tobytes(), tick, event, dst)
+        n, told = robot_tick(payload, mem, self.consts, self.io)
+        if n < 0:
+            return None
+        return self.out[:n].tobytes(), self.out[n:n + told].tobytes() if told else b""
 
     def warm(self, mem: np.ndarray) -> None:
         """Load the compiled code: one tick of an empty sensing on a copy of the brain ``mem``."""

@@ -4,7 +4,9 @@ A message's fixed bytes (its keys, its run, its type, everything but the values)
 in Python (:func:`chunks`); the compiled readers check a buffer against them and read the values
 between, the compiled writers write the values between them. Each reader returns the position
 after what it read, or -1 (a reader given -1 returns -1: a chain of reads fails once, at its
-end); each writer returns the position after what it wrote. Ints and floats are written in the
+end); each writer returns the position after what it wrote. A reader's ``buf`` is a uint8 array or
+a ``bytes`` (numba reads a message's ``bytes`` in place: ``np.frombuffer`` costs more than the
+robot's whole rule in a process woken from idle, docs/decisions.md). Ints and floats are written in the
 shortest form msgspec writes (:func:`bus.codec.encode`'s encoder), so that a fast path's bytes
 equal the codec's (tests hold them to it: ``tests/agents/test_robot_wire.py``).
 """
@@ -46,7 +48,7 @@ def match(buf, pos, data, ends, i) -> int:
     at ``pos``."""
     start = ends[i - 1] if i else 0
     n = ends[i] - start
-    if pos < 0 or pos + n > buf.size:
+    if pos < 0 or pos + n > len(buf):
         return -1
     for j in range(n):
         if buf[pos + j] != data[start + j]:
@@ -82,7 +84,7 @@ def signed(v, n) -> int:
 @njit(cache=True)
 def read_int(buf, pos) -> tuple[int, int]:
     """(value, position after it) of a msgpack int that fits int64, else (0, -1)."""
-    if pos < 0 or pos >= buf.size:
+    if pos < 0 or pos >= len(buf):
         return 0, -1
     b = buf[pos]
     if b <= 0x7f:
@@ -91,7 +93,7 @@ def read_int(buf, pos) -> tuple[int, int]:
         return np.int64(b) - 256, pos + 1
     if 0xcc <= b <= 0xd3:
         n = 1 << ((b - 0xcc) % 4)
-        if pos + 1 + n > buf.size:
+        if pos + 1 + n > len(buf):
             return 0, -1
         v = big_endian(buf, pos + 1, n)
         if b <= 0xcf:  # unsigned
@@ -110,7 +112,7 @@ def as_float(bits) -> float:
 @njit(cache=True)
 def read_float(buf, pos) -> tuple[float, int]:
     """(value, position after it) of a finite msgpack float64, else (0, -1)."""
-    if pos < 0 or pos + 9 > buf.size or buf[pos] != 0xcb:
+    if pos < 0 or pos + 9 > len(buf) or buf[pos] != 0xcb:
         return 0.0, -1
     x = as_float(big_endian(buf, pos + 1, 8))
     return (x, pos + 9) if np.isfinite(x) else (0.0, -1)
@@ -119,15 +121,15 @@ def read_float(buf, pos) -> tuple[float, int]:
 @njit(cache=True)
 def read_bin(buf, pos, size) -> int:
     """Position of the data of a msgpack bin of ``size`` bytes, else -1."""
-    if pos < 0 or pos >= buf.size:
+    if pos < 0 or pos >= len(buf):
         return -1
     b = buf[pos]
     if not 0xc4 <= b <= 0xc6:
         return -1
     n = 1 << (b - 0xc4)
-    if pos + 1 + n > buf.size or big_endian(buf, pos + 1, n) != np.uint64(size):
+    if pos + 1 + n > len(buf) or big_endian(buf, pos + 1, n) != np.uint64(size):
         return -1
-    return pos + 1 + n if pos + 1 + n + size <= buf.size else -1
+    return pos + 1 + n if pos + 1 + n + size <= len(buf) else -1
 
 
 @njit(cache=True)

@@ -37,7 +37,8 @@ SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
                 arena_core.links_core, arena_core.deliver_core, arena_core.tick_core, arena_core.explored_core,
                 joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows, body_core.kinetic_rows,
-                robot_wire.robot_tick, robot_wire.write_senses, robot_wire.brain_views)
+                robot_wire.robot_tick, robot_wire.write_senses, robot_wire.brain_views, robot_wire.telemetry_due,
+                robot_wire.telemetry_partner)
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -83,7 +84,9 @@ def _swarm(runs: int, robots: int) -> None:
     mark_explored(st.arena, np.zeros(map_shape(st.arena), bool), world.pos[0], world.solid[0])
     one = new_brains(RobotParams(), 0, np.array([0]))
     robot_step(RobotParams(), one, np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0)
-    robot_wire.RobotWire("warm", RobotParams()).warm(robot_wire.owned(one)[0])
+    robot_wire.RobotWire("warm", RobotParams(), 10).warm(robot_wire.owned(one)[0])
+    robot_wire.telemetry_due(0, -1, -1, 0, 10)  # the codec path's report (a restarted robot's first tick)
+    robot_wire.telemetry_partner(0, -1, -1, -1)
 
 
 def _humanoid() -> None:

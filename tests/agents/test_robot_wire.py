@@ -12,7 +12,7 @@ from agents.messages import INBOX_COLUMNS
 from agents.robot_actor import RobotActor
 from agents.robot_rule import Brain, Messages, RobotParams, new_brains, robot_step
 from agents.robot_wire import EMPTY_COLUMNS, RobotWire, owned
-from agents.tables import N_WORDS
+from agents.tables import N_WORDS, Event
 from agents.wire import put_int
 from bus.actor import DATA
 from bus.codec import DecodeError, decode, encode
@@ -44,8 +44,12 @@ def brain_of(robot: int, seed: int, clocks: tuple[int, int, int], partner: int, 
                       partner=np.array([partner]), timer=np.array([timer]), steps=since.copy())
 
 
-def by_the_codec(payload: bytes, brain: Brain, run: str = RUN) -> tuple[bytes, Brain, int, int]:
-    """The slow path: the codec's decoding, :func:`robot_step`, the codec's encoding."""
+TELEMETRY_EVERY = 4
+
+
+def by_the_codec(payload: bytes, brain: Brain, run: str = RUN) -> tuple[bytes, bytes, Brain]:
+    """The slow path: the codec's decoding, :func:`robot_step`, the codec's encoding of the
+    action and, when it is due, of the telemetry."""
     msg = decode(payload, run)
     b = msg.body
     inbox = Messages(*(b[k][None] for k in INBOX_COLUMNS))
@@ -53,16 +57,22 @@ def by_the_codec(payload: bytes, brain: Brain, run: str = RUN) -> tuple[bytes, B
                                          msg.tick)
     act = encode(run, msg.tick, "robot_act", action=action[0], out_kind=out.kind[0], out_dst=out.dst[0],
                  out_fitness=out.fitness[0], out_chrom=out.chrom[0])
-    return act, new, int(event[0]), int(out.dst[0])
+    before, after = int(brain.partner[0]), int(new.partner[0])
+    if not (event[0] or before < 0 <= after or msg.tick % TELEMETRY_EVERY == 0):
+        return act, b"", new
+    partner = {Event.ACCEPTED: int(out.dst[0]), Event.CROSSED: before}.get(Event(event[0]), after)
+    told = encode(run, msg.tick, "robot_telemetry", chrom=new.chrom[0], fitness=new.fitness[0],
+                  crossovers=new.crossovers[0], mutations=new.mutations[0], event=event[0], partner=partner)
+    return act, told, new
 
 
 def assert_same_tick(payload: bytes, brain: Brain, run: str = RUN) -> None:
     """The compiled path takes ``payload`` and computes what the slow path does."""
     mem, mine = owned(brain)
-    got = RobotWire(run, PARAMS).tick(payload, mem)
+    got = RobotWire(run, PARAMS, TELEMETRY_EVERY).tick(payload, mem)
     assert got is not None
-    act, new, event, dst = by_the_codec(payload, brain, run)
-    assert got[0] == act and got[1:] == (decode(payload, run).tick, event, dst)
+    act, told, new = by_the_codec(payload, brain, run)
+    assert got == (act, told)
     for name, a, b in zip(Brain._fields, new, mine, strict=True):
         np.testing.assert_array_equal(a, b, err_msg=name)
 
@@ -139,7 +149,7 @@ def test_what_the_codec_refuses_the_compiled_path_does_not_take(name):
     with pytest.raises(DecodeError):
         decode(payload, RUN)
     before = [a.copy() for a in brain]
-    assert RobotWire(RUN, PARAMS).tick(payload, mem) is None
+    assert RobotWire(RUN, PARAMS, TELEMETRY_EVERY).tick(payload, mem) is None
     for a, b in zip(before, brain, strict=True):
         np.testing.assert_array_equal(a, b)
 
@@ -170,9 +180,9 @@ def test_a_damaged_message_is_taken_only_if_the_codec_takes_it_and_then_alike(in
     try:
         decode(payload, RUN)
     except DecodeError:
-        assert RobotWire(RUN, PARAMS).tick(payload, owned(brain)[0]) is None
+        assert RobotWire(RUN, PARAMS, TELEMETRY_EVERY).tick(payload, owned(brain)[0]) is None
         return
-    if RobotWire(RUN, PARAMS).tick(payload, owned(brain)[0]) is not None:
+    if RobotWire(RUN, PARAMS, TELEMETRY_EVERY).tick(payload, owned(brain)[0]) is not None:
         assert_same_tick(payload, brain)
 
 
@@ -190,7 +200,7 @@ def test_the_actor_answers_a_message_in_another_layout_by_the_codec_and_drops_a_
     slow, slow_sent = robot()
     message = msgpack.unpackb(sensing(tick=0))
     reordered = msgpack.packb(dict(reversed(message.items())), use_bin_type=True)  # valid, not as encode writes it
-    assert RobotWire(RUN, fast.params).tick(reordered, owned(fast.brain)[0]) is None
+    assert RobotWire(RUN, fast.params, 10).tick(reordered, owned(fast.brain)[0]) is None
     fast._handle(DATA, fast.sense_key, sensing(tick=0))
     slow._handle(DATA, slow.sense_key, reordered)
     assert fast_sent == slow_sent and [k for k, _ in fast_sent] == [fast.keys.telemetry("robot/3"), fast.act_key]

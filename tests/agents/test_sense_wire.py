@@ -80,5 +80,5 @@ def test_a_robot_takes_what_the_world_writes_by_its_compiled_path():
     inbox = Messages(kind, np.array([[0, 1, 0, 3]] * 2), np.array([[-1, 0, -1, -1]] * 2), np.full((2, 4), 0.25),
                      np.ones((2, 4, N_WORDS), np.int64))
     for payload in SenseWire(RUN).write(7, np.array([0, 1]), np.array([1, 2]), np.array([0.004, 0.0]), inbox):
-        assert RobotWire(RUN, PARAMS).tick(payload, owned(brain_of(0, 1, (5, 5, 5), -1, 0))[0]) is not None
+        assert RobotWire(RUN, PARAMS, 10).tick(payload, owned(brain_of(0, 1, (5, 5, 5), -1, 0))[0]) is not None
         assert decode(payload, RUN).tick == 7
