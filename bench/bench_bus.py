@@ -9,12 +9,14 @@
   side puts the bytes it got, or a ready-made payload): what the asyncio shell alone costs on top
   of bare zenoh (zenoh's callback thread, the hand-off to the event loop, the put), and
   ``bound_rtt_ratio``, that over ``raw_rtt_us``; with ``--gap-ms``, ``bound_rtt_p99_us`` too.
-- ``*_p99_us``, ``rtt_max_us``: the tails. ``--gap-ms 15`` idles between round trips as a
-  realtime clock does: measured here, the tails then grow to tens of ms for bare zenoh too
-  (an OS socket pair stays under 1 ms), which is what the realtime clock's late actions are.
+- ``*_p99_us``, ``rtt_max_us``: the tails; ``rtt_p99_ratio``, the actors' p99 over bare's.
+  ``--gap-ms 15`` idles between round trips as a realtime clock does: measured here, the tails
+  then grow to tens of ms for bare zenoh too (an OS socket pair stays under 1 ms), which is
+  what the realtime clock's late actions are.
 
-Usage: ``python bench/bench_bus.py [--rounds 2000] [--flood 100000] [--gap-ms 0] [--bound] [--listen tcp/H:P]``;
-the last line is JSON.
+Usage: ``python bench/bench_bus.py [--rounds 2000] [--flood 100000] [--gap-ms 0] [--repeat 3] [--bound]
+[--listen tcp/H:P]``; the last line is JSON: every figure the median of ``--repeat`` runs (each
+with a router of its own: bare zenoh first, then the actors).
 """
 
 from __future__ import annotations
@@ -220,18 +222,9 @@ def ping_pong(launcher: Launcher, names: tuple[str, str], rounds: int, flood: in
     return result
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--rounds", type=int, default=2000)
-    ap.add_argument("--flood", type=int, default=100_000)
-    ap.add_argument("--gap-ms", type=float, default=0.0, help="idle time between round trips")
-    ap.add_argument("--bound", action="store_true", help="also the actors' round trip with the codec removed")
-    ap.add_argument("--raw-pong", type=json.loads, help="(internal) [locator, user, password, run, rounds]")
-    ap.add_argument("--listen", help="router endpoint (default: a Unix socket), e.g. tcp/127.0.0.1:7447")
-    ns, rest = ap.parse_known_args()
-    if ns.raw_pong:
-        endpoint, user, password, run, rounds = ns.raw_pong
-        return raw_pong(endpoint, user, password, run, rounds)
+def measure(ns: argparse.Namespace) -> dict:
+    """One repeat: the bare round trips, then the actors' (and with ``--bound`` the bound
+    actors'), through one router."""
     listen = Endpoint.parse(ns.listen) if ns.listen else None
     with Launcher(f"bench-{uuid.uuid4().hex[:6]}", TOPOLOGY, record=False, listen=listen) as launcher:
         raw, raw_p99 = measure_raw(launcher, ns.rounds, ns.gap_ms / 1e3)
@@ -240,7 +233,26 @@ def main() -> None:
             bound = ping_pong(launcher, (BOUND_PING, BOUND_PONG), ns.rounds, 0, ns.gap_ms / 1e3, "bound_")
             result.update(bound_rtt_us=bound["rtt_us"], bound_rtt_ratio=bound["rtt_us"] / raw,
                           **({"bound_rtt_p99_us": bound["rtt_p99_us"]} if ns.gap_ms else {}))
-    result.update(raw_rtt_us=raw, raw_rtt_p99_us=raw_p99, rtt_ratio=result["rtt_us"] / raw)
+    result.update(raw_rtt_us=raw, raw_rtt_p99_us=raw_p99, rtt_ratio=result["rtt_us"] / raw,
+                  rtt_p99_ratio=result["rtt_p99_us"] / raw_p99)
+    return result
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--rounds", type=int, default=2000)
+    ap.add_argument("--flood", type=int, default=100_000)
+    ap.add_argument("--gap-ms", type=float, default=0.0, help="idle time between round trips")
+    ap.add_argument("--repeat", type=int, default=3, help="repeats; every figure is their median")
+    ap.add_argument("--bound", action="store_true", help="also the actors' round trip with the codec removed")
+    ap.add_argument("--raw-pong", type=json.loads, help="(internal) [locator, user, password, run, rounds]")
+    ap.add_argument("--listen", help="router endpoint (default: a Unix socket), e.g. tcp/127.0.0.1:7447")
+    ns, rest = ap.parse_known_args()
+    if ns.raw_pong:
+        endpoint, user, password, run, rounds = ns.raw_pong
+        return raw_pong(endpoint, user, password, run, rounds)
+    runs = [measure(ns) for _ in range(ns.repeat)]
+    result = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
     print(json.dumps({k: round(v, 2) if isinstance(v, float) else v for k, v in result.items()}))
 
 
