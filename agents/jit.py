@@ -27,3 +27,17 @@ if not COMPILED:
         return keep
 else:
     from numba import njit  # noqa: F401  (re-exported)
+
+
+def compiled_entry(function: Callable, *args: Any) -> Callable:
+    """``function``'s compiled code for arguments of exactly the types of ``args`` (loaded from
+    numba's cache, or compiled), to be called only with arguments of those types: it skips
+    numba's dispatch, which types every argument of every call. Warm, the joint's waves took
+    8.8 us a call through the dispatcher (50 arrays in named tuples) and 2.2 us without it; in
+    a process woken from idle the typing costs several times more. The function itself in a
+    process that compiles nothing."""
+    if not COMPILED:
+        return function
+    from numba import typeof
+
+    return function.compile(tuple(typeof(a) for a in args))

@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from agents.jit import njit
+from agents.jit import compiled_entry, njit
 from agents.joint_core import command_one, directions, down_one, global_one, gradients_one, local_one, up_one
 from agents.joint_rule import ReachParams
 from agents.joint_tree import JointTree
@@ -45,7 +45,6 @@ ADVANCE = 3  # a call that brings no message: advance every open tick (a death j
 HAVE_UP, HAVE_DOWN, MINE, GRADED = 0, 1, 2, 3  # a node's flags in a slot
 HAS_Q, HAS_TARGET, HAS_GLOB = 0, 1, 2  # a slot's flags
 _SPEED, _MAX_SPEED, _REACHED_WITHIN, _ALPHA_TARGET, _ALPHA_COM = range(5)  # the rule's floats
-_NO_MESSAGE = np.frombuffer(b"", np.uint8)  # read-only, as every payload: one signature
 class Wave(NamedTuple):
     """A joint's open ticks, ``S`` slots over the tree's ``N`` nodes (``A`` agents): per slot the
     hosted nodes' ``t``, ``dt (S, N, 4, 4)``, ``subtree``, ``to_hand (S, N, 4)``; every node's up
@@ -283,7 +282,7 @@ def _advance_open(tree, hosted, rule, w, io) -> None:
 @njit(cache=True)
 def joint_hop(buf, code, node, tree, hosted, rule, w, io) -> int:
     """One message of kind ``code`` (``SENSE``, or ``UP``/``DOWN`` from ``node``) in ``buf``
-    (uint8), or none (``ADVANCE``: every open tick), for the joint hosting ``hosted`` nodes of
+    (bytes), or none (``ADVANCE``: every open tick), for the joint hosting ``hosted`` nodes of
     ``tree`` (a :class:`~agents.joint_core.TreeCore`) with the rule's floats ``rule`` and its
     state ``w``: returns how many messages it wrote into ``io``, or -1 if the message was not
     taken (the state untouched)."""
@@ -325,21 +324,22 @@ class JointWire:
         size = data.size + names.size + 8 * (16 + 16 + 9 + 1) + 16  # every fixed part, then the values
         self.io = Io(data, ends, names, name_ends, np.zeros(most * size, np.uint8), np.zeros(most, np.int64),
                      np.zeros(most, np.int64), np.zeros(2, np.int64))
+        # every argument but the message and its kind and node is this wire's, of fixed types
+        self._hop = compiled_entry(joint_hop, b"", SENSE, -1, self.tree, self.hosted, self.rule, self.wave, self.io)
 
     def hop(self, payload: bytes, code: int, node: int = -1) -> list[tuple[int, bytes]] | None:
         """The (key code, payload) of each message that ``payload`` (of kind ``code``, from
         ``node``) lets the joint send, in order; None if this path does not take it."""
         if len(payload) > MAX_BYTES:
             return None
-        return self._sent(joint_hop(np.frombuffer(payload, np.uint8), code, node, self.tree, self.hosted, self.rule,
+        return self._sent(self._hop(bytes(payload), int(code), int(node), self.tree, self.hosted, self.rule,
                                     self.wave, self.io))
 
     def advance(self, dead: set[int]) -> list[tuple[int, bytes]]:
         """The messages every open tick can now send, with the agents ``dead`` judged dead."""
         self.wave.dead[:] = False
         self.wave.dead[list(dead)] = True
-        return self._sent(joint_hop(_NO_MESSAGE, ADVANCE, -1, self.tree, self.hosted, self.rule, self.wave,
-                                    self.io))
+        return self._sent(self._hop(b"", ADVANCE, -1, self.tree, self.hosted, self.rule, self.wave, self.io))
 
     def _sent(self, n: int) -> list[tuple[int, bytes]] | None:
         if n < 0:

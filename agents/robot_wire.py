@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from agents.jit import njit
+from agents.jit import compiled_entry, njit
 from agents.messages import ACT, INBOX_COLUMNS, MAX_INBOX, SENSE, TELEMETRY
 from agents.robot_rule import Brain, Messages, RobotParams, _step_rows
 from agents.tables import N_WORDS, Event, Kind
@@ -244,7 +244,9 @@ def robot_tick(buf, mem, consts, io) -> tuple[int, int]:
     the brain ``mem`` (:func:`owned`: in place), its ``robot_act`` message written at the start of
     the output buffer and, when due (:func:`telemetry_due`), its ``robot_telemetry`` message
     after it, with the constants ``consts, io`` (:func:`_wire_views`). Four arguments: numba's
-    dispatcher types each, which in a process woken from idle costs about 1 us an argument.
+    dispatcher types each, which in a process woken from idle costs about 1 us an argument
+    (:meth:`RobotWire.tick` calls the compiled code without the dispatcher, but still unboxes
+    each).
     Returns (the act's length, or -1 if the message was not taken and the brain is untouched;
     the telemetry's length, 0 if none is due)."""
     ints, floats, data, ends, out = _wire_views(consts, io)
@@ -277,6 +279,7 @@ class RobotWire:
         self.io = np.concatenate([data, np.zeros(_OUT_BYTES, np.uint8)])
         self.out = self.io[data.size:]
         self.run = run
+        self._tick = compiled_entry(robot_tick, b"", np.zeros(BRAIN_WORDS, np.int64), self.consts, self.io)
 
     def tick(self, payload: bytes, mem: np.ndarray) -> tuple[bytes, bytes] | None:
         """(the ``robot_act`` payload, the ``robot_telemetry`` payload or ``b""`` if none is
@@ -284,7 +287,7 @@ class RobotWire:
         place; None, with the brain untouched, if the message is not one this path takes."""
         if len(payload) > MAX_BYTES:
             return None
-        n, told = robot_tick(payload, mem, self.consts, self.io)
+        n, told = self._tick(bytes(payload), mem, self.consts, self.io)  # of the types it was compiled for
         if n < 0:
             return None
         return self.out[:n].tobytes(), self.out[n:n + told].tobytes() if told else b""
