@@ -1,4 +1,5 @@
-"""The robot's tick on the wire, compiled: its sensing message's bytes in, its action's bytes out.
+"""The robot's tick on the wire, compiled: its sensing message's bytes in, its action's (and
+its telemetry's) bytes out.
 
 The robot actor's fast path (:class:`agents.robot_actor.RobotActor`). With 32 robots on two
 cores, each robot's tick cost about 0.2 ms of CPU more than the same path with no rule and no
@@ -12,7 +13,10 @@ tick one compiled call that touches a few buffers:
   run, the table codes' ranges, finite floats, the inbox's sizes and equal columns);
 - it runs the rule, :func:`agents.robot_rule._step_rows` (its one implementation), on the
   actor's brain in place (the actor owns it);
-- it writes the ``robot_act`` message, byte for byte as :func:`bus.codec.encode` would.
+- it writes the ``robot_act`` message and, when it is due, the ``robot_telemetry`` message,
+  byte for byte as :func:`bus.codec.encode` would (the telemetry through the codec cost 33-37 us
+  p50 in situ, about one tick in nine: docs/decisions.md, "What a process woken from idle pays
+  for a compiled call").
 
 The world's side of the same messages, :class:`SenseWire`, writes every robot's sensing of a
 tick in one compiled call, byte for byte as :func:`bus.codec.encode` would (the world's
