@@ -11,8 +11,8 @@ afresh for the tick of its first sensing and eq. 1 starts again (:func:`new_brai
 ``born``), as the batch kernel revives a robot; it sends its telemetry at once.
 
 A sensing message takes the compiled path (:mod:`agents.robot_wire`: its bytes in, the
-action's and the telemetry's bytes out, in one call) when it is laid out as the codec writes it; any other
-message, and the first sensing of a restarted robot, takes the codec and
+action's and the telemetry's bytes out, in one call) when it is laid out as the codec writes
+it; any other message, and the first sensing of a restarted robot, takes the codec and
 :func:`agents.robot_rule.robot_step`. Both run the same rule and send the same bytes.
 """
 
