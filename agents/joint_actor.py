@@ -33,9 +33,9 @@ Asked to (``JointSettings.compiled``, ``--compiled-joints``), a joint under the 
 clock without link faults takes its compiled path (:mod:`agents.joint_wave`): each message's
 bytes go into one compiled call that reads it, plays the waves as far as it allows (bridging
 included) and writes what goes out. The methods below then serve only the liveliness and a
-message in another layout that the codec accepts. It gives a quarter to a half more cycles per
-second, and costs each joint numba's loading at launch (docs/decisions.md, "The joints'
-waves compiled"). A process on the Python path runs the node steps of :mod:`agents.joint_core`
+message in another layout that the codec accepts. In most runs it gives a quarter to a half
+more cycles per second, and costs each joint numba's loading at launch (docs/decisions.md, "The
+joints' waves compiled"). A process on the Python path runs the node steps of :mod:`agents.joint_core`
 interpreted (``NUMBA_DISABLE_JIT``), the same source the batch kernel runs compiled: at a batch
 of one that costs about what a compiled call of one step does, and such a process does not
 load numba.

@@ -189,9 +189,9 @@ def add_body_options(p: argparse.ArgumentParser, ticks: int) -> None:
     p.add_argument("--link-delay", type=int, default=0, choices=range(0, 101), metavar="TICKS",
                    help="each wave message serves the receiver TICKS cycles after it was sent (lockstep)")
     p.add_argument("--compiled-joints", action="store_true",
-                   help="the joints play their waves compiled (lockstep, no link faults): a quarter to a half more "
-                        "cycles/s, but each joint loads numba first (some 6 s more at launch on two cores): worth "
-                        "it beyond about a thousand cycles (agents/joint_wave.py)")
+                   help="the joints play their waves compiled (lockstep, no link faults): in most runs a quarter "
+                        "to a half more cycles/s, but each joint loads numba first (5-10 s more at launch on two "
+                        "cores): worth it beyond about a thousand cycles (agents/joint_wave.py)")
     add_run_options(p)
 
 
