@@ -16,6 +16,7 @@ from experiments.faults import Chaos
 from experiments.runner import Kill
 from world.arena import ArenaParams
 from world.clock import BUS_GRACE_S, CLOCKS, FAILOVER_GRACE_S, ClockSettings
+from world.swarm import STOP_RULES
 
 T = TypeVar("T")
 INTEGER_FIELDS = ("n_obstacles", "ir_delay")  # the ArenaParams fields that count
@@ -102,6 +103,13 @@ def arena_setting(text: str) -> tuple[str, float]:
     except ValueError as err:
         raise argparse.ArgumentTypeError(f"bad arena setting {text!r}: {err}") from None
     return name, number
+
+
+def add_stop_rule(p: argparse.ArgumentParser) -> None:
+    """``--stop-rule together|each``: the two readings of the chapter's stop rule."""
+    p.add_argument("--stop-rule", choices=STOP_RULES, default=STOP_RULES[0],
+                   help="when a run has converged: together, every live robot carries an optimum at once "
+                        "(default); each, every live robot has carried one at some time")
 
 
 def add_arena_settings(p: argparse.ArgumentParser) -> None:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from bus.acl import SUPERVISORS, write_private
 from bus.keys import check_actor_name, check_run_id, user_of
-from experiments import demo, humanoid, landscape, planar, registry, shot, swarm, sweep
+from experiments import demo, humanoid, landscape, planar, registry, shot, study, swarm, sweep
 from experiments.args import Parser, UsageError, argument_type, endpoint
 from experiments.runner import SIGNALS, RunFailed
 
@@ -97,6 +97,7 @@ def build_parser() -> Parser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     swarm.add_parser(sub)
     sweep.add_parser(sub)
+    study.add_parser(sub)
     landscape.add_parser(sub)
     humanoid.add_parser(sub)
     planar.add_parser(sub)

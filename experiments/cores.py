@@ -50,14 +50,16 @@ CORE_SOURCES = tuple(ROOT / f for f in (
 STAMP = ROOT / "agents" / "__pycache__" / "cores.sha256"
 
 
-def _digest() -> str:
+def source_digest() -> str:
+    """A digest of every module that compiled code reads (:data:`CORE_SOURCES`): what a result
+    of the cores depends on besides its inputs."""
     return hashlib.sha256(b"".join(path.read_bytes() for path in CORE_SOURCES)).hexdigest()
 
 
 def drop_stale_cache() -> bool:
     """Empty numba's caches of the core modules if any of :data:`CORE_SOURCES` changed since
     they were filled (True then); the next call of each core compiles it afresh."""
-    digest = _digest()
+    digest = source_digest()
     if STAMP.is_file() and STAMP.read_text() == digest:
         return False
     for folder in {path.parent / "__pycache__" for path in CORE_SOURCES}:
@@ -117,7 +119,7 @@ def cached() -> bool:
     """True when numba's cache holds compiled code for every entry point, current with its
     source (numba's own check of the cache index). The run's processes then load it side by
     side and nothing needs compiling first, which saves a launch the 0.6 s of loading it here."""
-    if not STAMP.is_file() or STAMP.read_text() != _digest():
+    if not STAMP.is_file() or STAMP.read_text() != source_digest():
         return False
     return all(_in_cache(f) for f in ENTRY_POINTS)
 

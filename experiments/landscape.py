@@ -24,8 +24,8 @@ import numpy as np
 from agents.robot_rule import RobotParams
 from agents.swarm_ops import is_optimal
 from agents.tables import ACTION_NAMES, N_ACTIONS, N_WORDS, State
-from experiments import cores
-from experiments.args import add_arena_settings, positive_int
+from experiments import cores, overrides
+from experiments.args import add_arena_settings, positive_int, usage_errors
 from experiments.swarm_kernel import SwarmBatch
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
@@ -140,7 +140,9 @@ def write_outputs(rows: list[dict], out: Path) -> list[Path]:
 
 def run(ns: argparse.Namespace) -> int:
     arena = replace(ArenaParams(), **dict(ns.arena))
-    settings = SwarmSettings(arena=arena, robot=RobotParams(), arena_seed=ns.arena_seed)
+    with usage_errors():
+        settings = overrides.apply(SwarmSettings(arena=arena, robot=RobotParams(), arena_seed=ns.arena_seed),
+                                   dict(ns.changes))
     cores.prepare(ns.progress)
     chroms = candidates(settings, ns.robots, ns.seed, ns.all)
     rows = landscape_rows(settings, chroms, ns.robots, np.arange(ns.seed, ns.seed + ns.seeds), ns.ticks)
@@ -164,6 +166,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"all 1024 chromosomes: a first pass ({SCREEN_SEEDS} seeds x {SCREEN_TICKS} cycles), then "
                         f"the optima and the {REFINED} best others measured in full")
     add_arena_settings(p)
+    overrides.add_set_option(p)
     p.add_argument("--out", type=Path, default=Path("results/landscape"), help="folder of landscape.png and .csv")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help="say so while the cores compile (default: on)")

@@ -19,11 +19,12 @@ from agents.swarm_ops import as_bits
 from agents.tables import ACTION_NAMES
 from bus.keys import robot_name
 from bus.launcher import ActorSpec
-from experiments import registry
+from experiments import overrides, registry
 from experiments.args import (
     UsageError,
     add_arena_settings,
     add_run_options,
+    add_stop_rule,
     clock_settings,
     positive_float,
     positive_int,
@@ -49,7 +50,9 @@ def settings_from(ns: argparse.Namespace) -> SwarmSettings:
     arena = replace(ArenaParams(n_obstacles=ns.obstacles, sense_noise=ns.sense_noise, ir_loss=ns.ir_loss,
                                  ir_delay=ns.ir_delay),
                     **dict(ns.arena))
-    return SwarmSettings(arena=arena, arena_seed=ns.arena_seed, dead_mode=ns.dead)
+    with usage_errors():
+        return overrides.apply(SwarmSettings(arena=arena, arena_seed=ns.arena_seed, dead_mode=ns.dead,
+                                             stop_rule=ns.stop_rule), dict(ns.changes))
 
 
 def _plan(ns: argparse.Namespace) -> tuple[list[str], list[tuple[int, str]]]:
@@ -132,6 +135,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help='circular obstacles in the arena')
     p.add_argument("--arena-seed", type=int, default=0, help="seed of the obstacles' layout")
     add_arena_settings(p)
+    add_stop_rule(p)
+    overrides.add_set_option(p)
     p.add_argument("--ticks", type=positive_int, default=300_000, help="cycle budget")
     p.add_argument("--until-converged", action=argparse.BooleanOptionalAction, default=True,
                    help='stop once every live robot carries an optimum (default: on)')

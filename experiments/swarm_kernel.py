@@ -23,12 +23,14 @@ from world.swarm import (
     SwarmSettings,
     SwarmState,
     SwarmTrace,
+    carried,
     converged,
     first_observation,
     initial_state,
     joiner_seed,
     kill,
     revive,
+    stop_mask,
     world_tick,
 )
 
@@ -115,6 +117,7 @@ class SwarmBatch:
         self.active = np.arange(len(seeds)) if runs is None else runs
         self.start = np.full(len(seeds), tick)
         self.world, self.obs, self.brain = self._fresh(seeds, counts, int(counts.max()))
+        self.carried = np.zeros(self.world.solid.shape, bool)  # (runs, N): :func:`world.swarm.carried`
 
     def _fresh(self, seeds: np.ndarray, counts: np.ndarray, n: int) -> tuple[SwarmState, Observation, Brain]:
         st = self.settings
@@ -158,6 +161,7 @@ class SwarmBatch:
         self.seeds, self.counts = np.concatenate([self.seeds, other.seeds]), np.concatenate([self.counts, other.counts])
         self.active = np.concatenate([self.active, other.active])
         self.start = np.concatenate([self.start, other.start])
+        self.carried = np.concatenate([self.carried, other.carried])
 
     def _widen(self, m: int) -> None:
         """Add empty slots up to ``m``: bodies absent, brains as a fresh run of ``m`` slots has them."""
@@ -174,10 +178,15 @@ class SwarmBatch:
         more = new_brains(self.settings.robot, self.seeds[:, None], np.broadcast_to(np.arange(n, m), extra))
         self.brain = Brain(*(np.concatenate(pair, axis=1) for pair in zip(self.brain, more, strict=True)))
         self.obs = Observation(pad(self.obs.state, 0), pad(self.obs.forward, 0.0), pad_box(self.obs.inbox))
+        self.carried = pad(self.carried, False)
 
     def converged(self) -> np.ndarray:
-        """(runs,) the stop rule (:func:`world.swarm.converged`) holds."""
-        return converged(is_optimal(self.brain.chrom), self.world.talking)
+        """(runs,) the stop rule (:func:`world.swarm.converged`, under the settings' reading)
+        holds after this tick; call once per tick, after :meth:`step` (it updates who has
+        carried an optimum)."""
+        optimal = is_optimal(self.brain.chrom)
+        self.carried = carried(self.carried, optimal, self.world.talking)
+        return converged(stop_mask(self.settings.stop_rule, optimal, self.carried), self.world.talking)
 
     def kill(self, run: int, robot: int) -> None:
         """Robot ``robot`` of original run ``run`` dies (if that run is still active)."""
@@ -203,6 +212,7 @@ class SwarmBatch:
         # the counts are the slot's record over its lives (the world adds them up the same way)
         self.brain = Brain(*(mine if name in _COUNTS else put(mine, new)
                              for name, mine, new in zip(Brain._fields, self.brain, fresh, strict=True)))
+        self.carried[r, robot] = False
 
     def drop(self, keep: np.ndarray) -> None:
         """Keep only the runs ``keep``; cut the slots no remaining run uses."""
@@ -210,9 +220,11 @@ class SwarmBatch:
         self.obs = Observation(self.obs.state[keep], self.obs.forward[keep], _keep(self.obs.inbox, keep))
         self.seeds, self.counts, self.active, self.start = (a[keep] for a in (self.seeds, self.counts, self.active,
                                                                                self.start))
+        self.carried = self.carried[keep]
         m = int(self.counts.max()) if len(self.counts) else 0
         if len(self.counts) and m < self.world.solid.shape[1]:
             self.world, self.brain = _slots(self.world, m, (1,)), _slots(self.brain, m, (1,))
+            self.carried = self.carried[:, :m]
             self.obs = Observation(self.obs.state[:, :m], self.obs.forward[:, :m], _slots(self.obs.inbox, m, (1,)))
 
 

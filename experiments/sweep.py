@@ -20,10 +20,7 @@ falls up to about 10 robots, then stays flat.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import multiprocessing
 import os
-import queue
 import textwrap
 import time
 from dataclasses import replace
@@ -33,8 +30,8 @@ from pathlib import Path
 import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from experiments import cores
-from experiments.args import add_arena_settings, positive_int, probability
+from experiments import cores, overrides, pool
+from experiments.args import add_arena_settings, add_stop_rule, positive_int, probability, usage_errors
 from experiments.swarm_kernel import KernelResult, RunQueue
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
@@ -81,19 +78,11 @@ def _plan(sizes: list[int], runs: int, seed: int, workers: int) -> list[list[lis
     return [[band[w::workers] for band in bands if band[w::workers]] for w in range(workers)]
 
 
-_report = None  # a worker's progress queue, set by the pool's initializer
-
-
-def _init_worker(report) -> None:
-    global _report
-    _report = report
-
-
-def _simulate_share(settings: SwarmSettings, bands: list[list[tuple[int, int]]], budget: int,
-                    worker: int) -> list[dict]:
-    """A worker's runs: one queue per band, all advancing side by side from the first tick, so
-    the long-lived small groups do not wait for the large ones; queues are merged as they thin
-    out (:func:`merge_cheap`). Rows in the order of ``bands``."""
+def simulate_share(settings: SwarmSettings, bands: list[list[tuple[int, int]]], budget: int) -> list[dict]:
+    """A share of a sweep's runs: one queue per band, all advancing side by side from the first
+    tick, so the long-lived small groups do not wait for the large ones; queues are merged as
+    they thin out (:func:`merge_cheap`). Rows in the order of ``bands``. A task of
+    :func:`experiments.pool.run_tasks` (it reports how many of its runs are left)."""
     parent = os.getppid()
     items = [item for band in bands for item in band]
     out = KernelResult.empty(len(items), max(n for n, _ in items))
@@ -111,9 +100,8 @@ def _simulate_share(settings: SwarmSettings, bands: list[list[tuple[int, int]]],
         if tick % PROGRESS_EVERY == 0:
             if os.getppid() != parent:  # the sweep was killed: do not run on as an orphan
                 raise SystemExit(1)
-            _report.put((worker, sum(q.left for q in queues)))
+            pool.report(sum(q.left for q in queues))
         queues = [q for q in queues if q.left]
-    _report.put((worker, 0))
     return [_row(out, k, n, seed, budget) for k, (n, seed) in enumerate(items)]
 
 
@@ -141,33 +129,33 @@ def _row(out: KernelResult, k: int, robots: int, seed: int, budget: int) -> dict
 
 
 def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int, seed: int,
-              progress: bool = True, workers: int = 2) -> list[dict]:
+              progress: bool = True, workers: int = 2, scheduler: str | None = None) -> list[dict]:
     """One dict per run: robots, seed, cycles (budget if not converged), converged, counts.
 
     Run k of the sweep (sizes in order, ``runs`` each) has seed ``seed + k``; its result does
-    not depend on ``workers`` (each run keeps its own clock in the kernel). The worker
+    not depend on ``workers`` or on where the runs go (``scheduler``: a Dask cluster's address,
+    :mod:`experiments.pool`), since each run keeps its own clock in the kernel. The worker
     processes end with the sweep, also when it is interrupted."""
     cores.prepare(progress)  # compiled once here, not in every worker
     plan = [share for share in _plan(sizes, runs, seed, workers) if share]
-    total = sum(len(band) for share in plan for band in share)
-    context = multiprocessing.get_context("spawn")
-    report = context.Queue()
-    pool = context.Pool(len(plan), initializer=_init_worker, initargs=(report,))
-    try:
-        with Progress(TextColumn("figure 4"), BarColumn(), TextColumn("{task.completed}/{task.total} runs done"),
-                      TimeElapsedColumn(), disable=not progress) as bar:
-            task = bar.add_task("sweep", total=total)
-            jobs = [pool.apply_async(_simulate_share, (settings, share, budget, w)) for w, share in enumerate(plan)]
-            left = [sum(len(band) for band in share) for share in plan]
-            while not all(job.ready() for job in jobs):
-                with contextlib.suppress(queue.Empty):
-                    worker, left[worker] = report.get(timeout=0.5)
-                    bar.update(task, completed=total - sum(left))
-            rows = [row for job in jobs for row in job.get()]
-            bar.update(task, completed=total)
-    finally:
-        pool.terminate()
-        pool.join()
+    sizes_of = [sum(len(band) for band in share) for share in plan]
+    rows: list[dict] = []
+    with Progress(TextColumn("figure 4"), BarColumn(), TextColumn("{task.completed}/{task.total} runs done"),
+                  TimeElapsedColumn(), disable=not progress) as bar:
+        task = bar.add_task("sweep", total=sum(sizes_of))
+        left = list(sizes_of)
+
+        def moved(share: int, runs_left: int) -> None:
+            left[share] = runs_left
+            bar.update(task, completed=sum(sizes_of) - sum(left))
+        tasks = [(settings, share, budget) for share in plan]
+        seen: list[tuple[float | None, str]] = []
+        for share, share_rows in pool.run_tasks(simulate_share, tasks, scheduler, workers, moved,
+                                                lambda took, host: seen.append((took, host))):
+            rows += share_rows
+            moved(share, 0)
+    if scheduler is not None:
+        print(pool.remote_summary(seen))
     return sorted(rows, key=lambda r: r["seed"])
 
 
@@ -197,9 +185,43 @@ def shape_holds(stats: list[dict], knee: int = 10) -> tuple[bool, str]:
                 f"{'the shape of figure 4 holds' if ok else 'the shape of figure 4 does NOT hold'}{caveat}")
 
 
-def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str) -> list[Path]:
+def survival(rows: list[dict], budget: int, points: int = 101) -> list[dict]:
+    """Per group size, the share of runs not yet converged at ``points`` cycle counts from 0 to
+    the budget: a run at the budget never leaves it, so the curve shows what the mean hides."""
+    out = []
+    for n in sorted({r["robots"] for r in rows}):
+        done = np.array([r["cycles"] for r in rows if r["robots"] == n and r["converged"]])
+        total = sum(r["robots"] == n for r in rows)
+        for t in np.linspace(0, budget, points).astype(int):
+            out.append({"robots": n, "cycles": int(t), "not_converged": round(1 - (done <= t).sum() / total, 4)})
+    return out
+
+
+def draw_survival(curves: list[dict], path: Path) -> Path:
+    """The survival curves of :func:`survival`, one line per group size."""
     plt = pyplot()
-    paths = [write_csv(out / "figure4_runs.csv", rows), write_csv(out / "figure4.csv", stats), out / "figure4.png"]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    sizes = sorted({c["robots"] for c in curves})
+    colours = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(sizes)))
+    for n, colour in zip(sizes, colours, strict=True):
+        mine = [c for c in curves if c["robots"] == n]
+        ax.step([c["cycles"] for c in mine], [c["not_converged"] for c in mine], where="post", color=colour,
+                label=f"{n}" if len(sizes) <= 12 or n in (sizes[0], sizes[-1]) or n % 5 == 0 else None)
+    ax.set_xlabel("cycles")
+    ax.set_ylabel("share of runs not converged")
+    ax.set_title("Runs still going, by group size")
+    ax.legend(title="robots", fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str, budget: int) -> list[Path]:
+    plt = pyplot()
+    curves = survival(rows, budget)
+    paths = [write_csv(out / "figure4_runs.csv", rows), write_csv(out / "figure4.csv", stats), out / "figure4.png",
+             write_csv(out / "survival.csv", curves), draw_survival(curves, out / "survival.png")]
     fig, ax = plt.subplots(figsize=(7, 4.5))
     n = [s["robots"] for s in stats]
     ax.errorbar(n, [s["mean"] for s in stats], yerr=[s["std"] for s in stats], fmt="o-", capsize=3, label="mean ± sd")
@@ -220,12 +242,14 @@ def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str) 
 
 def run(ns: argparse.Namespace) -> int:
     arena = replace(ArenaParams(n_obstacles=ns.obstacles, ir_loss=ns.ir_loss, ir_delay=ns.ir_delay), **dict(ns.arena))
-    settings = SwarmSettings(arena=arena, arena_seed=ns.arena_seed)
-    start = time.monotonic()
-    rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed, ns.progress, ns.workers)
+    with usage_errors():
+        settings = overrides.apply(SwarmSettings(arena=arena, arena_seed=ns.arena_seed, stop_rule=ns.stop_rule),
+                                   dict(ns.changes))
+        start = time.monotonic()
+        rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed, ns.progress, ns.workers, ns.scheduler)
     stats = per_size(rows)
     ok, verdict = shape_holds(stats)
-    paths = write_outputs(rows, stats, ns.out, verdict)
+    paths = write_outputs(rows, stats, ns.out, verdict, ns.budget)
     wall = time.monotonic() - start
     for s in stats:
         print(f"  {s['robots']:3d} robots: {s['converged']}/{s['runs']} converged, mean {s['mean']:9.0f} "
@@ -251,8 +275,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ir-delay", type=int, default=0, choices=range(0, 101), metavar="CYCLES",
                    help="every IR message arrives CYCLES cycles later than the next one (a slow relay)")
     add_arena_settings(p)
+    add_stop_rule(p)
+    overrides.add_set_option(p)
     p.add_argument("--out", type=Path, default=Path("results/sweep"), help='folder of figure4.png and the CSVs')
-    p.add_argument("--workers", type=positive_int, default=2, help="kernel processes")
+    p.add_argument("--workers", type=positive_int, default=2,
+                   help="kernel processes, or the tasks the runs are dealt into with --scheduler")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="send the runs to this Dask scheduler instead of local processes")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help='show a progress bar (default: on)')
     p.set_defaults(func=run)

@@ -22,21 +22,29 @@ from world.arena_core import deliver_core
 from world.trace import Trace
 
 DEAD_MODES = ("obstacle", "broken", "removed")
+# The two readings of the chapter's stop rule (section 3.5: "when each individual had performed
+# the chromosomal sequence"): every live robot carries an optimum at the same tick, or every
+# live robot has carried one at some tick of its present life.
+STOP_RULES = ("together", "each")
 
 
 @dataclass(frozen=True)
 class SwarmSettings:
     """Everything that defines a swarm experiment except the run seeds and group sizes: the
-    arena, the robot rule, the obstacles' seed and what a dead robot becomes (``DEAD_MODES``)."""
+    arena, the robot rule, the obstacles' seed, what a dead robot becomes (``DEAD_MODES``) and
+    which reading of the stop rule ends a run (``STOP_RULES``)."""
 
     arena: ArenaParams = field(default_factory=ArenaParams)
     robot: RobotParams = field(default_factory=RobotParams)
     arena_seed: int = 0
     dead_mode: str = "obstacle"
+    stop_rule: str = "together"
 
     def __post_init__(self) -> None:
         if self.dead_mode not in DEAD_MODES:
             raise ValueError(f"dead mode {self.dead_mode!r}: expected one of {', '.join(DEAD_MODES)}")
+        if self.stop_rule not in STOP_RULES:
+            raise ValueError(f"stop rule {self.stop_rule!r}: expected one of {', '.join(STOP_RULES)}")
 
 
 @dataclass(frozen=True)
@@ -146,8 +154,20 @@ def delayed(flight: Messages, sent: Messages) -> tuple[Messages, Messages]:
 def converged(optimal: np.ndarray, talking: np.ndarray) -> np.ndarray:
     """(B,) the stop rule of figure 4: every live robot carries one of the two optima of table 3
     (and some robot lives); ``optimal`` (:func:`agents.swarm_ops.is_optimal` of the
-    chromosomes) and ``talking`` are ``(B, N)``."""
+    chromosomes) and ``talking`` are ``(B, N)``. Under the ``each`` reading, ``optimal`` is
+    :func:`carried` instead: every live robot has carried an optimum."""
     return (optimal | ~talking).all(axis=-1) & talking.any(axis=-1)
+
+
+def carried(before: np.ndarray, optimal: np.ndarray, talking: np.ndarray) -> np.ndarray:
+    """(B, N) the robots that have carried an optimum while alive: ``before`` (the same mask a
+    tick earlier, cleared for a restarted robot's fresh brain) or optimal and talking now."""
+    return before | (optimal & talking)
+
+
+def stop_mask(rule: str, optimal: np.ndarray, have_carried: np.ndarray) -> np.ndarray:
+    """(B, N) what :func:`converged` tests under stop rule ``rule`` (``STOP_RULES``)."""
+    return have_carried if rule == "each" else optimal
 
 
 class SwarmTrace(Trace):

@@ -35,12 +35,14 @@ from world.swarm import (
     SwarmSettings,
     SwarmTrace,
     add_robot,
+    carried,
     converged,
     first_observation,
     initial_state,
     joiner_seed,
     kill,
     revive,
+    stop_mask,
     world_tick,
 )
 from world.swarm_record import SwarmRecording
@@ -79,6 +81,8 @@ class SwarmWorld(ClockedWorld):
         self.obs = first_observation(self.arena_params, self.arena, self.state, [self.seed])
         self.chrom = np.full((self.n_slots, N_WORDS), -1, dtype=np.int64)
         self.optimal = np.zeros(self.n_slots, dtype=bool)
+        self.carried = np.zeros(self.n_slots, dtype=bool)  # has carried an optimum in its present life
+        self.stop_rule = p.swarm.stop_rule
         self.fitness = np.zeros(self.n_slots)
         self.counts = np.zeros((self.n_slots, 2), dtype=np.int64)  # crossovers, mutations
         self.past = np.zeros((self.n_slots, 2), dtype=np.int64)  # those of the slot's earlier lives
@@ -144,6 +148,7 @@ class SwarmWorld(ClockedWorld):
         self.state = revive(self.arena_params, self.arena, self.state, 0, i, joiner_seed(self.seed, tick - 1))
         self.past[i] += self.counts[i]
         self.counts[i] = 0
+        self.carried[i] = False
         self.restarted.append((tick, name))
         self.record.event(tick, f"{name} restarted: a fresh brain in its body")
 
@@ -198,9 +203,12 @@ class SwarmWorld(ClockedWorld):
         live = self.state.talking[0]
         self.explored = mark_explored(self.arena_params, self.explored, self.state.pos[0], self.state.solid[0])
         optimal = self.optimal & live
-        if self.converged_at is None and converged(optimal[None], live[None])[0]:
+        self.carried = carried(self.carried, optimal, live)
+        if self.converged_at is None and converged(stop_mask(self.stop_rule, optimal, self.carried)[None],
+                                                   live[None])[0]:
             self.converged_at = tick + 1
-            self.record.event(tick, f"converged: every live robot carries an optimum after {tick + 1} cycles")
+            how = "has carried" if self.stop_rule == "each" else "carries"
+            self.record.event(tick, f"converged: every live robot {how} an optimum after {tick + 1} cycles")
         self.record.tick(tick, self.state, self.chrom, self.fitness, self.event, self.partner, optimal, self.explored)
         if self.settings.trace_path:
             self.trace.tick(self.state, self.chrom, self.event)

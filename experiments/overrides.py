@@ -1,0 +1,97 @@
+"""Named settings of a frozen settings tree, changed from the command line: ``robot.p_min=1e-3``.
+
+A path names a field of the settings dataclass, nested fields joined by dots (for the swarm:
+``robot.<field>`` of :class:`agents.robot_rule.RobotParams`, ``arena.<field>`` of
+:class:`world.arena.ArenaParams`, ``arena_seed``, ``dead_mode``, ``stop_rule``). A value is
+read as the type the field has now (int, float, bool, str), and the changed tree is rebuilt by
+:func:`bus.settings.from_params`, so each settings class checks its own fields: whatever it
+refuses is a ``ValueError`` of one line naming the field.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+from bus.settings import from_params, to_params
+
+T = TypeVar("T")
+
+
+def split(text: str) -> tuple[str, list[str]]:
+    """``PATH=V1,V2,...`` -> (path, the values as written); ValueError if there is no ``=``."""
+    path, sep, values = text.partition("=")
+    if not sep or not path or not values:
+        raise ValueError(f"bad setting {text!r}: expected PATH=VALUE, e.g. robot.p_min=1e-3")
+    return path.strip(), [v.strip() for v in values.split(",")]
+
+
+def paths(settings: Any) -> list[str]:
+    """Every settable path of ``settings`` (leaves of its tree), sorted."""
+    def walk(node: dict, prefix: str) -> list[str]:
+        return [p for k, v in node.items()
+                for p in (walk(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"])]
+    return sorted(walk(to_params(settings), ""))
+
+
+def current(settings: Any, path: str) -> Any:
+    """The value of ``path`` in ``settings``; ValueError naming the known paths if there is none."""
+    node: Any = to_params(settings)
+    for part in path.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise ValueError(f"unknown setting {path!r}: expected one of {', '.join(paths(settings))}")
+        node = node[part]
+    if isinstance(node, dict):
+        raise ValueError(f"setting {path!r} is a group: name one of its fields ({path}.<field>)")
+    return node
+
+
+def typed(example: Any, value: Any, path: str) -> Any:
+    """``value`` (text, or a number from a sampler) as the type of ``example``."""
+    kind = type(example)
+    try:
+        if kind is bool:
+            if str(value).lower() not in ("true", "false", "1", "0"):
+                raise ValueError
+            return str(value).lower() in ("true", "1")
+        if kind is int:
+            number = float(value)
+            if number != round(number) and isinstance(value, str):
+                raise ValueError
+            return int(round(number))
+        return kind(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"setting {path}: {value!r} is not {kind.__name__}") from None
+
+
+def apply(settings: T, changes: Mapping[str, Any]) -> T:
+    """A copy of ``settings`` with each ``path: value`` of ``changes`` set (values typed by
+    :func:`typed`), checked by the settings classes themselves."""
+    params = to_params(settings)
+    for path, value in changes.items():
+        example = current(settings, path)
+        node = params
+        *groups, leaf = path.split(".")
+        for part in groups:
+            node = node[part]
+        node[leaf] = typed(example, value, path)
+    return from_params(type(settings), params)
+
+
+def setting(text: str) -> tuple[str, str]:
+    """argparse type of ``--set PATH=VALUE`` (one value)."""
+    try:
+        path, values = split(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    if len(values) != 1:
+        raise argparse.ArgumentTypeError(f"bad setting {text!r}: one value here (a study takes several)")
+    return path, values[0]
+
+
+def add_set_option(p: argparse.ArgumentParser) -> None:
+    """``--set PATH=VALUE`` (repeatable), applied after every other option."""
+    p.add_argument("--set", dest="changes", type=setting, action="append", default=[], metavar="PATH=VALUE",
+                   help="change any setting of the experiment, e.g. robot.p_min=1e-3, robot.refractory=150, "
+                        "arena.n_obstacles=12, stop_rule=each (repeatable; applied last)")
