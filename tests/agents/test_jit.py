@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from agents.jit import compiled_entry, njit
 
@@ -27,6 +28,7 @@ def test_the_entry_computes_what_the_dispatcher_does():
         assert entry(payload, values, 3) == _scaled_sum(payload, values, 3) == (sum(payload) + 5.0) * 3
 
 
+@pytest.mark.processes
 def test_without_the_jit_the_entry_is_the_function_itself():
     code = ("from agents.jit import compiled_entry, njit\n"
             "f = njit(lambda x: x + 1)\n"

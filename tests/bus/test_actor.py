@@ -30,6 +30,7 @@ def test_the_default_runner_gives_a_uvloop_loop(monkeypatch):
     assert actor._runner()(loop_type()) is uvloop.Loop
 
 
+@pytest.mark.processes
 @pytest.mark.timeout(60)
 def test_an_inline_actor_handles_each_message_on_zenohs_thread_one_at_a_time(run_id, recordings, tmp_path):
     """Two subscriptions to one key: 2 x 40 deliveries on zenoh-python's callback threads, never

@@ -19,7 +19,7 @@ from tests.conftest import process_gone
 from world.clock import ClockSettings
 from world.demo import DemoWorldSettings
 
-pytestmark = pytest.mark.timeout(90)
+pytestmark = [pytest.mark.processes, pytest.mark.timeout(90)]
 TOPOLOGY = {"demo/0": [], "demo/1": []}
 
 

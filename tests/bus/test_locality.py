@@ -10,7 +10,7 @@ import zenoh
 from bus.config import client_config
 from bus.launcher import Launcher
 
-pytestmark = pytest.mark.timeout(60)
+pytestmark = [pytest.mark.processes, pytest.mark.timeout(60)]
 
 
 class Inbox:

@@ -49,6 +49,7 @@ def test_a_bad_setting_is_refused_with_its_path(params, message):
         from_params(Example, params)
 
 
+@pytest.mark.processes
 def test_a_hand_started_actor_with_a_misspelt_setting_exits_2_in_one_line(tmp_path):
     out = subprocess.run([sys.executable, "-m", "agents.robot_actor", "--run", "r1", "--name", "robot/1",
                           "--connect", f"unixsock-stream/{tmp_path}/none.sock", "--params", '{"sed": 3}'],

@@ -21,7 +21,7 @@ from experiments import cli
 from world.clock import ClockSettings
 from world.demo import DemoWorldSettings
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = [pytest.mark.processes, pytest.mark.timeout(120)]
 
 
 def free_port() -> int:

@@ -39,7 +39,7 @@ while time.monotonic() < end:
         break
 """
 
-pytestmark = [pytest.mark.timeout(240),
+pytestmark = [pytest.mark.processes, pytest.mark.timeout(240),
               pytest.mark.skipif(os.geteuid() != 0 or shutil.which("ip") is None,
                                  reason="needs root and iproute2 to create network namespaces")]
 

@@ -14,6 +14,7 @@ SMALL = EvolveSettings("distance", population=16, generations=8, cycles=150, tar
                        workers=1)
 
 
+@pytest.mark.processes
 def test_a_small_seeded_evolution_improves_and_repeats():
     """Called without a command line, as a library user would."""
     history, best, best_f = evolve(SMALL)

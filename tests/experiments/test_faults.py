@@ -18,7 +18,7 @@ from experiments.swarm import swarm_run
 from world.clock import FAILOVER_GRACE_S, ClockSettings
 from world.swarm_actor import SwarmWorldSettings
 
-pytestmark = pytest.mark.timeout(180)
+pytestmark = [pytest.mark.processes, pytest.mark.timeout(180)]
 
 
 def router_pid(recordings) -> int | None:

@@ -14,7 +14,7 @@ from experiments.humanoid import body_world, run_body, target_path
 from experiments.humanoid_kernel import Humanoid, dead_between, rollout
 from world.humanoid_actor import BodyWorldSettings
 
-pytestmark = pytest.mark.timeout(300)
+pytestmark = [pytest.mark.processes, pytest.mark.timeout(300)]
 
 
 def reach_args(recordings, *extra: str):

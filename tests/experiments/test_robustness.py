@@ -32,6 +32,7 @@ def test_locked_joints_stay_still_and_failures_count_reached_targets():
     assert np.ptp(out.q[:, 0, held[0]], axis=0).max() == 0.0 and np.ptp(out.q[:, 0], axis=0).max() > 0.01
 
 
+@pytest.mark.processes
 def test_a_coefficients_file_deployed_to_the_joint_processes_equals_the_kernel(tmp_path):
     from agents.joint_rule import ReachParams
     from agents.joint_tree import BodySpec

@@ -14,7 +14,7 @@ from experiments.tables import pyplot
 from world.arena import ArenaParams
 from world.blueprints import ARENA_MARGIN
 
-pytestmark = [pytest.mark.timeout(300),
+pytestmark = [pytest.mark.processes, pytest.mark.timeout(300),
               pytest.mark.skipif(not rasteriser_found(), reason="no Vulkan driver for the headless viewer "
                                  "(apt-get install mesa-vulkan-drivers; .ci/run installs it)")]
 

@@ -17,7 +17,7 @@ from world.clock import ClockSettings
 from world.swarm import SwarmSettings
 from world.swarm_actor import SwarmWorldSettings
 
-pytestmark = pytest.mark.timeout(300)
+pytestmark = [pytest.mark.processes, pytest.mark.timeout(300)]
 SETTINGS = SwarmSettings()
 
 
@@ -223,3 +223,16 @@ def test_a_stopped_robot_delays_its_tick_changes_nothing_and_the_recording_says_
     slow = [t for t in read_texts(result.recording) if "waited" in t]
     assert result.summary["slow_ticks"] == len(slow) >= 1 and result.summary["dead"] == []
     assert any("robot/1" in t for t in slow), slow
+
+
+def test_under_the_each_reading_the_actors_stop_when_the_kernel_does(tmp_path):
+    """Seed 348, 3 robots, p_min 0.003: an optimal robot loses its optimum before the last one
+    finds one, so only the ``each`` reading has converged by then (the kernel's own test)."""
+    seed, budget = 348, 12_000
+    each = SwarmSettings(robot=replace(SETTINGS.robot, p_min=0.003), stop_rule="each")
+    topology, world, robots = swarm_specs(3, seed, budget, settings=each, until_converged=True)
+    s = run_experiment("swarm", topology, world, robots, record=False, recordings=tmp_path / "rec",
+                       progress=False).summary
+    kernel = simulate(each, [seed], 3, budget)
+    assert kernel.converged[0] > 0 and s["converged_at"] == kernel.converged[0] == s["ticks"]
+    assert (s["crossovers"], s["mutations"]) == (kernel.crossovers[0], kernel.mutations[0])

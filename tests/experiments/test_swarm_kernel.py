@@ -97,3 +97,29 @@ def test_seeded_groups_of_4_and_7_every_run_converges_to_an_optimum():
     assert done.all(), f"only {done.sum()} of 16 runs converged: {out.converged.tolist()}"
     for run in np.flatnonzero(done):
         assert is_optimal(out.chrom[run, :sizes[run]]).all()
+
+
+def test_the_two_readings_of_the_stop_rule():
+    """together: every live robot optimal at one tick; each: every live robot has been optimal
+    in its present life (a restarted robot starts again)."""
+    from world.swarm import carried, converged, stop_mask
+
+    talking = np.array([[True, True, False]])
+    seen = np.zeros((1, 3), bool)
+    for optimal in ([True, False, False], [False, True, False]):  # robot 0 then robot 1, never both
+        now = np.array([optimal])
+        seen = carried(seen, now, talking)
+        assert not converged(stop_mask("together", now, seen), talking)[0]
+    assert converged(stop_mask("each", now, seen), talking)[0]
+    assert not converged(np.ones((1, 3), bool), np.zeros((1, 3), bool))[0]  # nobody alive: not converged
+
+
+def test_the_each_reading_ends_a_run_the_together_reading_does_not():
+    from dataclasses import replace
+
+    settings = replace(SETTINGS, robot=replace(SETTINGS.robot, p_min=0.003))
+    together = simulate(settings, [348], 3, 12_000).converged[0]
+    each = simulate(replace(settings, stop_rule="each"), [348], 3, 12_000).converged[0]
+    assert together == -1 and 0 < each < 12_000
+    assert simulate(replace(SETTINGS, stop_rule="each"), [340], 4, 6000).converged[0] == \
+        simulate(SETTINGS, [340], 4, 6000).converged[0] == 2027  # no optimum lost on the way: the same tick

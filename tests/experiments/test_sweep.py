@@ -1,5 +1,7 @@
 """The figure 4 sweep: its runs do not depend on how the work is shared among processes."""
 
+import pytest
+
 from experiments.swarm_kernel import KernelResult, RunQueue
 from experiments.sweep import _plan, merge_cheap, run_sweep
 from world.swarm import SwarmSettings
@@ -16,6 +18,7 @@ def test_the_plan_deals_every_run_once_by_bands_largest_groups_first():
     assert abs(sum(map(len, plan[0])) - sum(map(len, plan[1]))) <= 1
 
 
+@pytest.mark.processes
 def test_one_or_two_workers_give_the_same_runs():
     args = (SwarmSettings(), [1, 3, 4], 2, 700, 5)
     one = run_sweep(*args, progress=False, workers=1)

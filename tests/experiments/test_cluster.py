@@ -1,0 +1,48 @@
+"""A study on a real Dask cluster (a scheduler and two workers, each its own process on
+loopback) equals the same study run locally, also when a worker is killed midway."""
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from experiments import pool, study
+from world.swarm import SwarmSettings
+
+pytestmark = [pytest.mark.processes, pytest.mark.timeout(300)]
+POINTS = study.sample([study.Axis.parse("robot.k=1,2,3"), study.Axis.parse("robot.refractory=150,300")], "grid", 0,
+                      0)
+PLAN = study.Plan((2, 3), 2, 2500, 5)
+
+
+def _kill_after_first_point(folder, worker, stored_then, timeout_s=120.0):
+    """SIGKILL ``worker`` once the first point is stored; ``stored_then`` gets the count then."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and not list((folder / "points").glob("*.json")):
+        time.sleep(0.02)
+    os.kill(worker.pid, signal.SIGKILL)
+    stored_then.append(len(list((folder / "points").glob("*.json"))))
+
+
+def test_a_study_on_a_dask_cluster_survives_a_killed_worker_and_equals_the_local_one(tmp_path):
+    with pool.loopback_cluster(tmp_path) as (address, workers):
+        stored_then = []
+        killer = threading.Thread(target=_kill_after_first_point, args=(tmp_path / "dask", workers[0], stored_then))
+        killer.start()
+        remote, ran = study.run_study(SwarmSettings(), POINTS, PLAN, tmp_path / "dask", chunks=2, scheduler=address,
+                                      progress=False)
+        killer.join(timeout=130)
+        assert workers[0].wait(timeout=10) == -signal.SIGKILL and workers[1].poll() is None
+    assert 1 <= stored_then[0] < len(POINTS), "the worker must die with points still to run"
+    assert ran == len(POINTS) == len(list((tmp_path / "dask" / "points").glob("*.json")))
+    local, _ = study.run_study(SwarmSettings(), POINTS, PLAN, tmp_path / "local", chunks=1, progress=False)
+    assert remote == local  # every point whole, its runs those of the local study whatever ran where
+    assert all(len(p["rows"]) == len(PLAN.sizes) * PLAN.runs for p in remote)
+
+
+def test_a_scheduler_that_does_not_answer_is_one_line(monkeypatch):
+    monkeypatch.setenv("EVOMAS_SCHEDULER_TIMEOUT_S", "1")
+    with pytest.raises(ValueError, match="no Dask scheduler answers at tcp://127.0.0.1:9"):
+        list(pool.run_tasks(len, [("x",)], scheduler="tcp://127.0.0.1:9"))
