@@ -41,6 +41,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import zenoh
+from spread import medians, merged, rounded
 
 from bus import stages
 from bus.config import Endpoint, client_config
@@ -238,8 +239,7 @@ def main() -> None:
         if ns.bound:
             bounds.append({**swarm(ns.ticks, ns.warm, bound=True, robots=ns.robots),
                            **echo_world(ns.ticks, ns.warm, ns.robots)})
-    out = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
-    out.update({f"bound_{key}": statistics.median(r[key] for r in bounds) for key in (bounds[0] if bounds else {})})
+    out = merged(medians(runs), medians(bounds, "bound_") if bounds else {})
     out["bare_alone_cpu_us_per_msg"] = statistics.median(b[0] for b in bares)
     out["bare_alone_rtt_us"] = statistics.median(b[1] for b in bares)
     out["bare_cpu_us_per_msg"] = out["bare_loaded_cpu_us_per_msg"]  # the baseline: under the same load
@@ -250,7 +250,7 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as folder:
             swarm(ns.ticks, ns.warm, folder, robots=ns.robots)
             out.update(stage_table(Path(folder), ns.warm + ns.ticks + 100))
-    print(json.dumps({k: round(v, 4) for k, v in out.items()}))
+    print(json.dumps(rounded(out)))
 
 
 if __name__ == "__main__":

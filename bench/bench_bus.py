@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
+from spread import medians, rounded
 
 from bus.actor import DATA, Actor, run_actor
 from bus.codec import Message, encode
@@ -252,8 +253,7 @@ def main() -> None:
         endpoint, user, password, run, rounds = ns.raw_pong
         return raw_pong(endpoint, user, password, run, rounds)
     runs = [measure(ns) for _ in range(ns.repeat)]
-    result = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
-    print(json.dumps({k: round(v, 2) if isinstance(v, float) else v for k, v in result.items()}))
+    print(json.dumps(rounded(medians(runs), 2)))
 
 
 if __name__ == "__main__":

@@ -41,7 +41,8 @@ def main() -> None:
     med = statistics.median(runs)
     print(json.dumps({"generation_s": round(med, 3), "generation_runs_s": [round(r, 3) for r in runs],
                       "single_worker_s": round(single, 3), "speedup": round(single / med, 3),
-                      "ratio_to_1s_target": round(1 / med, 3), "full_run_50_estimate_s": round(50 * med, 1)}))
+                      "ratio_to_1s_target": round(1 / med, 3), "full_run_50_estimate_s": round(50 * med, 1),
+                      "spread": {"generation_s": [round(min(runs), 3), round(max(runs), 3)]}}))
 
 
 if __name__ == "__main__":

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 from bench_actors import answered, bare
+from spread import medians, rounded
 
 from agents import joint_rule as jr
 from agents.coefficients import Coefficients
@@ -200,12 +201,12 @@ def main() -> None:
         if args.bound:
             runs[-1]["bound_cycles_per_s"] = bound_run(args.ticks)
         print(json.dumps({k: round(v, 4) for k, v in runs[-1].items()}), file=sys.stderr)
-    median = {k: round(statistics.median(r[k] for r in runs), 4) for k in runs[0]}
+    median = medians(runs)
     median["wave_depth"] = wave_depth(hrp2_tree())
     median.update({k: round(v, 2) for k, v in wave_stages(args.ticks).items()})
     median["kernel_ratio_to_5us"] = round(5 / median["kernel_us_per_robot_cycle"], 3)
     median["agent_cycle_ratio_to_matlab_0.68ms"] = round(0.68 / median["agent_cycle_ms"], 3)
-    print(json.dumps(median))
+    print(json.dumps(rounded(median)))
 
 
 if __name__ == "__main__":

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -38,6 +37,7 @@ from tempfile import TemporaryDirectory
 
 import numpy as np
 from bench_actors import BOUND_ROBOT, answered
+from spread import Repeats, rounded
 
 from bus.keys import robot_name
 from bus.launcher import ActorSpec
@@ -117,13 +117,13 @@ def kernel_call_ms(ticks: int) -> float:
     return _stepped_s(1, 2, ticks) / ticks * 1e3
 
 
-def _mesa(med, kernel: float) -> dict:
+def _mesa(rep: Repeats, kernel: float) -> dict:
     """Mesa's rate at 10 robots and the kernel's ratio to it (None without Mesa)."""
     try:
         from mesa_swarm import mesa_rate
     except ImportError:
         return {"mesa_robot_steps_per_s": None, "kernel_vs_mesa": None}
-    rate = med(mesa_rate, 10, 1000)
+    rate = rep.named("mesa_robot_steps_per_s", mesa_rate, 10, 1000)
     return {"mesa_robot_steps_per_s": rate, "kernel_vs_mesa": kernel / rate}
 
 
@@ -138,30 +138,27 @@ def main() -> None:
                     help="also the 32- and 16-robot runs with the robots' rule and codec removed (bound_*)")
     ns = ap.parse_args()
 
-    def med(fn, *args):
-        return statistics.median(fn(*args) for _ in range(ns.repeat))
-
-    out = {} if ns.kernel_only else {
-        "realtime_factor_4": med(realtime_factor, 4, ns.ticks, False),
-        "realtime_factor_4_recorded": med(realtime_factor, 4, ns.ticks, True),
-        "realtime_factor_32": med(realtime_factor, 32, ns.ticks // 4, False),
-        "late_fraction_16": med(late_fraction, 16, ns.ticks // 2),
-        "late_fraction_32": med(late_fraction, 32, ns.ticks // 4),
-        "launch_s_4": med(launch_s, 4),
-    }
+    rep = Repeats(ns.repeat)
+    figures = [] if ns.kernel_only else [
+        ("realtime_factor_4", realtime_factor, 4, ns.ticks, False),
+        ("realtime_factor_4_recorded", realtime_factor, 4, ns.ticks, True),
+        ("realtime_factor_32", realtime_factor, 32, ns.ticks // 4, False),
+        ("late_fraction_16", late_fraction, 16, ns.ticks // 2),
+        ("late_fraction_32", late_fraction, 32, ns.ticks // 4),
+        ("launch_s_4", launch_s, 4)]
     if ns.bound and not ns.kernel_only:
-        out.update({"bound_realtime_factor_32": med(realtime_factor, 32, ns.ticks // 4, False, True),
-                    "bound_echo_realtime_factor_32": med(echo_realtime_factor, 32, ns.ticks // 4),
-                    "bound_late_fraction_16": med(late_fraction, 16, ns.ticks // 2, True),
-                    "bound_late_fraction_32": med(late_fraction, 32, ns.ticks // 4, True)})
-    out.update({
-        "kernel_robot_steps_per_s": med(kernel_rate, ns.runs, ns.kernel_robots, 300),
-        "kernel_robot_steps_per_s_30": med(kernel_rate, ns.runs // 5, 30, 300),
-        "kernel_call_ms": med(kernel_call_ms, 2000),
-    })
+        figures += [("bound_realtime_factor_32", realtime_factor, 32, ns.ticks // 4, False, True),
+                    ("bound_echo_realtime_factor_32", echo_realtime_factor, 32, ns.ticks // 4),
+                    ("bound_late_fraction_16", late_fraction, 16, ns.ticks // 2, True),
+                    ("bound_late_fraction_32", late_fraction, 32, ns.ticks // 4, True)]
+    figures += [("kernel_robot_steps_per_s", kernel_rate, ns.runs, ns.kernel_robots, 300),
+                ("kernel_robot_steps_per_s_30", kernel_rate, ns.runs // 5, 30, 300),
+                ("kernel_call_ms", kernel_call_ms, 2000)]
+    out: dict = {name: rep.named(name, fn, *args) for name, fn, *args in figures}
     out["kernel_ratio"] = out["kernel_robot_steps_per_s"] / 1e6
-    out.update(_mesa(med, out["kernel_robot_steps_per_s"]))
-    print(json.dumps({k: None if v is None else round(v, 4) for k, v in out.items()}))
+    out.update(_mesa(rep, out["kernel_robot_steps_per_s"]))
+    out["spread"] = rep.spread
+    print(json.dumps(rounded({k: v for k, v in out.items() if v is not None or k.startswith("mesa")})))
 
 
 if __name__ == "__main__":
