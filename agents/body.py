@@ -1,4 +1,4 @@
-"""The HRP-2-like body of ``../shared/reference/hrp2_like_model.md``: kinematics and masses.
+"""The HRP-2-like body: kinematics and masses (its sources: ``docs/design/humanoid.md``).
 
 Conventions of the reference: x forward, y left, z up; at q = 0 every frame is parallel to
 the waist frame; each joint's frame is ``parent * Trans(origin) * Rot(axis, q)``; a joint's
@@ -9,8 +9,8 @@ The chapter's chain is rooted at the left sole, which stays on the floor: :func:
 gives everything in that frame (origin under the left ankle, on the ground). The right leg
 copies the left leg's angles and the head stays at zero (:func:`full_posture`).
 
-This is the body model only (issue 4 builds the joint agents, the world process and the URDF
-export on it); it is checked against the reference's half-sitting figures.
+This is the body model only (the joint agents, the world process and the URDF export build on
+it); it is checked against the half-sitting figures of its sources.
 """
 
 from __future__ import annotations

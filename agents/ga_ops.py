@@ -1,13 +1,13 @@
 """The humanoid GA's operators (chapter section 4.5), small pure functions in DEAP's families.
 
-A population is ``(n, 44)``: 22 alpha^Target then 22 alpha^COM (table 4, corrected: DESIGN
-section 8), each in [-1, 1]. Every draw is counter-based, keyed by (seed, individual,
-generation, purpose, gene), so an evolution is repeatable whatever the batch layout; no
+A population is ``(n, 44)``: 22 alpha^Target then 22 alpha^COM (table 4, corrected: the
+chapter's text calls the second half alpha^COM), each in [-1, 1]. Every draw is counter-based,
+keyed by (seed, individual, generation, purpose, gene), so an evolution is repeatable whatever the batch layout; no
 operator touches its inputs.
 
 - init: :func:`initial_population`, uniform in [-1, 1].
 - selection: :func:`roulette` on :func:`selection_score` = 1 / (1 + F), a positive score that
-  grows as the minimised fitness F falls (DESIGN section 8).
+  grows as the minimised fitness F falls (roulette needs a score to maximise).
 - crossover: :func:`uniform_crossover`, one child per pair, each gene from either parent with
   probability 1/2.
 - mutation: :func:`mutate`, ``rate`` of the population (10 %) gets one random gene redrawn

@@ -26,19 +26,18 @@ and its grandchildren's ``up``. It subscribes to those only once a death is judg
 own ``up`` and ``down`` keep their last ``KEPT`` messages (zenoh-ext's advanced publisher and
 subscriber, :meth:`bus.actor.Actor.keep_recent`), so the late subscriber first gets the
 messages of the ticks still open and the heal stays exact. Reading the two-hop copies all
-along cost a run without deaths about a sixth of its speed (docs/decisions.md). The root (it
+along cost a run without deaths a sixth of its speed (docs/design/faults.md). The root (it
 receives the target and sums the body) and two adjacent dead agents are beyond this bridge.
 
 Asked to (``JointSettings.compiled``, ``--compiled-joints``), a joint under the lockstep
 clock without link faults takes its compiled path (:mod:`agents.joint_wave`): each message's
 bytes go into one compiled call that reads it, plays the waves as far as it allows (bridging
 included) and writes what goes out. The methods below then serve only the liveliness and a
-message in another layout that the codec accepts. In most runs it gives a quarter to a half
-more cycles per second, and costs each joint numba's loading at launch (docs/decisions.md, "The
-joints' waves compiled"). A process on the Python path runs the node steps of :mod:`agents.joint_core`
-interpreted (``NUMBA_DISABLE_JIT``), the same source the batch kernel runs compiled: at a batch
-of one that costs about what a compiled call of one step does, and such a process does not
-load numba.
+message in another layout that the codec accepts. It gives more cycles per second in most runs,
+and costs each joint numba's loading at launch (docs/design/performance.md). A process on the
+Python path runs the node steps of :mod:`agents.joint_core` interpreted (``NUMBA_DISABLE_JIT``),
+the same source the batch kernel runs compiled: at a batch of one that costs about what a
+compiled call of one step does, and such a process does not load numba.
 """
 
 from __future__ import annotations

@@ -13,7 +13,8 @@ Per tick, for node k of a :class:`~agents.joint_tree.JointTree` (batch B, homoge
    least that gets it to every agent at the tick it belongs to.)
 4. Down wave, :func:`node_down`: ``0T_i = 0T_{i-1} . i-1T_i`` to its children; then
    :func:`node_gradients`: eq. 5 ``dP_n/dq_i = 0T_{i-1} . d(i-1T_i)/dq_i . iT_n . X0`` into the
-   corrected eq. 4 ``d eps/dq_i = (P_n - P_T) . dP_n/dq_i / eps`` (DESIGN section 8), and the same
+   corrected eq. 4 ``d eps/dq_i = (P_n - P_T) . dP_n/dq_i / eps`` (the printed sign is opposite),
+   and the same
    product for the COM, ``dC/dq_i = (0T_{i-1} . d(i-1T_i)/dq_i . H_i)[:3] / M`` (the reference's
    subtree mass moment), into ``d eps_COM/dq_i`` on the floor plane.
 5. :func:`command`: eq. 6, ``dq_i = -K_s (gamma a_T g_T + (1 - gamma) a_COM g_COM)`` in rad/s,

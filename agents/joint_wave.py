@@ -1,9 +1,9 @@
 """A joint's lockstep waves, compiled: a message's bytes in, the messages it lets the joint send,
 out, in one call (:class:`JointWire`, the fast path of :class:`agents.joint_actor.JointActor`).
 
-In situ, with 22 joint processes on two cores, a joint spent about 280 us of CPU on each wave
-message: 80 us decoding it, 60 us in the node steps, 140 us in the actor's bookkeeping around
-them (docs/decisions.md, "The joints' waves compiled"). :func:`joint_hop` reads the message
+In situ, with 22 joint processes on two cores, a joint spent more CPU on each wave message
+decoding it and in the actor's bookkeeping than in the node steps themselves
+(docs/design/performance.md). :func:`joint_hop` reads the message
 (:mod:`agents.joint_wire`), files it in its tick's slot of :class:`Wave`, advances that tick as
 far as it can and writes what goes out. It plays the up and down waves of
 :mod:`agents.joint_rule` with the node steps of :mod:`agents.joint_core` (their one

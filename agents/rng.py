@@ -47,7 +47,7 @@ class Purpose(IntEnum):
     GA_GENE = 17
     GA_VALUE = 18
     FAILURES = 19
-    IR_LOSS = 20  # 15 until session 8, which GA_CROSS had already: an alias, not a counter of its own
+    IR_LOSS = 20  # never 15, which GA_CROSS has: two equal values would make an alias, not a purpose
     CHAOS_KILL = 21
     CHAOS_STOP = 22
     CHAOS_VICTIM = 23

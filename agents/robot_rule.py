@@ -18,7 +18,7 @@ with the action of tick t arrives with the sensing of tick t+1, so it takes thre
    timeout (partner dead, out of range, or engaged elsewhere).
 
 So a robot is never engaged with two partners, and changes its chromosome once or not at all.
-Mutation (DESIGN section 8, and the chapter's conditions "not performed a previous mutation
+Mutation (the chapter's conditions "not performed a previous mutation
 recently and fitness low"): once ``mutation_period`` cycles have passed since its last
 mutation and ``evaluation`` cycles since its chromosome last changed, a free robot mutates one
 word with probability p(R) per mutation period (a hazard of p(R) / mutation_period per cycle).
@@ -53,7 +53,7 @@ _MUTATE_P = int(rng.Purpose.MUTATE_P)
 
 @dataclass(frozen=True)
 class RobotParams:
-    """Settings of the robot rule; defaults are DESIGN section 8's."""
+    """Settings of the robot rule (the chapter leaves them open: ``docs/design/swarm.md``)."""
 
     refractory: int = 300           # cycles after a change before the next crossover
     mutation_period: int = 200      # cycles after a mutation before the next; p(R) is per period

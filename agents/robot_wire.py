@@ -1,12 +1,10 @@
 """The robot's tick on the wire, compiled: its sensing message's bytes in, its action's (and
 its telemetry's) bytes out.
 
-The robot actor's fast path (:class:`agents.robot_actor.RobotActor`). With 32 robots on two
-cores, each robot's tick cost about 0.2 ms of CPU more than the same path with no rule and no
-codec, for about 40 us of Python that costs that much only when it runs alone: in a process
-that shares the cores with 34 others, every object the tick touches is a cache miss
-(docs/decisions.md, "The robot's tick in one compiled call"). :meth:`RobotWire.tick` makes the
-tick one compiled call that touches a few buffers:
+The robot actor's fast path (:class:`agents.robot_actor.RobotActor`). Through the codec and the
+rule, a robot's tick touches dozens of Python objects, and in a process that shares two cores
+with thirty others every one of them is a cache miss (docs/design/codec.md).
+:meth:`RobotWire.tick` makes the tick one compiled call that touches a few buffers:
 
 - it reads a ``robot_sense`` message laid out exactly as :func:`bus.codec.encode` writes it,
   with every check of the codec's reference (:mod:`agents.messages`' schema: the version, the
@@ -14,13 +12,12 @@ tick one compiled call that touches a few buffers:
 - it runs the rule, :func:`agents.robot_rule._step_rows` (its one implementation), on the
   actor's brain in place (the actor owns it);
 - it writes the ``robot_act`` message and, when it is due, the ``robot_telemetry`` message,
-  byte for byte as :func:`bus.codec.encode` would (the telemetry through the codec cost 33-37 us
-  p50 in situ, about one tick in nine: docs/decisions.md, "What a process woken from idle pays
-  for a compiled call").
+  byte for byte as :func:`bus.codec.encode` would (through the codec, the telemetry of about one
+  tick in nine cost more than the rest of the tick).
 
 The world's side of the same messages, :class:`SenseWire`, writes every robot's sensing of a
-tick in one compiled call, byte for byte as :func:`bus.codec.encode` would (the world's
-fan-out: 21 us of Python a robot through the codec, most of it the five inbox arrays).
+tick in one compiled call, byte for byte as :func:`bus.codec.encode` would (through the codec,
+the fan-out was a third of the world's event loop at 32 robots, most of it the inbox arrays).
 
 The robot's reader accepts only what the reference accepts. Any other layout (another key order, a float32, an
 int where a float is expected), and anything the reference refuses, is not taken: the actor

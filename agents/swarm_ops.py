@@ -64,7 +64,8 @@ def keep_one(r_own: float, r_other: float) -> float:
 
 @njit(cache=True)
 def mutation_one(fitness: float, r_max: float, p_min: float, k: float) -> float:
-    """p = p_min + (1 - p_min)(1 - R / R_max)^k, R clipped to [0, R_max] (DESIGN section 8)."""
+    """p = p_min + (1 - p_min)(1 - R / R_max)^k, R clipped to [0, R_max] (the chapter's "fitness low"
+    condition as a probability; ``docs/design/swarm.md``)."""
     low = 1.0 - min(max(fitness / r_max, 0.0), 1.0)
     return p_min + (1.0 - p_min) * (low * low if k == 2.0 else low**k)  # x * x: numpy's own square for k = 2
 

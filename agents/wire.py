@@ -6,7 +6,7 @@ between, the compiled writers write the values between them. Each reader returns
 after what it read, or -1 (a reader given -1 returns -1: a chain of reads fails once, at its
 end); each writer returns the position after what it wrote. A reader's ``buf`` is a uint8
 array or a ``bytes`` (numba reads a message's ``bytes`` in place: ``np.frombuffer`` costs more
-than the robot's whole rule in a process woken from idle, docs/decisions.md). Ints and floats
+than the robot's whole rule in a process woken from idle). Ints and floats
 are written in the shortest form msgspec writes (:func:`bus.codec.encode`'s encoder), so that a
 fast path's bytes equal the codec's (tests hold them to it: ``tests/agents/test_robot_wire.py``).
 """

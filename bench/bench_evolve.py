@@ -1,6 +1,6 @@
 """Benchmark of the humanoid GA: one generation (``--population`` x 18 targets x up to
 ``--cycles`` cycles, random initial coefficients) with the batch kernel over ``--workers``
-processes; target 1 s (issue 15). ``generation_s`` is the median of ``--repeat`` generations (seeds 1..);
+processes; target 1 s. ``generation_s`` is the median of ``--repeat`` generations (seeds 1..);
 ``single_worker_s`` the same work in one process, the baseline of ``speedup``.
 
 Usage: ``python bench/bench_evolve.py``; the last line is JSON.

@@ -13,7 +13,7 @@
 - ``bound_cycles_per_s`` (``--bound``): the same 22-process run with the joints' rule and strict
   decoder removed (:mod:`bound_joint`: the same waits, subscriptions and messages, zeros inside).
 - ``kernel_us_per_robot_cycle``: the batch kernel (rule, integration, the world's measures)
-  over ``--batch`` rollouts, set-up excluded; target 5 us (issue 15).
+  over ``--batch`` rollouts, set-up excluded; target 5 us.
 - ``agent_cycle_ms``: one cycle of the whole body computed agent by agent (batch of one, every
   node in turn, as the chapter's Matlab simulator did: 0.68 ms), with its breakdown into
   kinematics, derivative, distances and command (``share_*``).

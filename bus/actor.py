@@ -18,7 +18,7 @@ messages are dropped and counted, see :mod:`bus.codec`) and dispatches. An actor
 asyncio object)
 decodes and handles each data message on the callback's thread instead, under the actor's lock:
 waking the event loop's thread cost each hop of a tick about a tenth of its time on this
-machine's two cores (docs/decisions.md, "Messages handled where they arrive"). Either way one
+machine's two cores (docs/design/clock.md). Either way one
 message is handled at a time, and the loop's own callbacks that touch the actor's state
 (liveliness, :meth:`Actor.later`) hold the same lock. The event loop is uvloop's
 (``EVOMAS_LOOP=asyncio`` for the standard library's). A heartbeat is published from the event
@@ -380,7 +380,7 @@ def run_actor(make: type[Actor], ctx: ProcessContext) -> int:
 
 PROFILE_ENV = "EVOMAS_PROFILE"  # a folder: each actor writes <folder>/<name>.prof (cProfile) when it stops
 # Set to "asyncio", the actors run on the standard library's event loop instead of uvloop's (the
-# default since it cut the world's CPU per lockstep tick in same-minute pairs: docs/decisions.md).
+# default since it cut the world's CPU per lockstep tick in same-minute pairs: docs/design/clock.md).
 LOOP_ENV = "EVOMAS_LOOP"
 
 

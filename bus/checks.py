@@ -60,9 +60,9 @@ class Field:
 
 
 def checker(spec: Field) -> Callable[[Any], Any]:
-    """The check of one field, specialised once at registration: an interpreter that looked
-    the field's kind, bounds and dtype up again for every value cost a robot's world 44 us a
-    message here (the same checks, specialised: see docs/decisions.md)."""
+    """The check of one field, specialised once at registration: an interpreter that looked the
+    field's kind, bounds and dtype up again for every value cost the world more than the rest of
+    its decoding (the same checks, specialised: docs/design/codec.md)."""
     if spec.kind == "int":
         return int_checker(spec)
     if spec.kind == "float":

@@ -17,8 +17,8 @@ array and finiteness checks) takes the messages it accepts, and it accepts only 
 reference accepts (tests hold the two to the same verdict, on every edge value of every
 field and on random input); whatever it refuses goes to the reference, which refuses it with
 its reason (or, where msgspec is stricter than needed, such as ``v`` sent as ``1.0``, accepts
-it). Why: a lockstep tick's decoding was 40 % of the world's event loop at 32 robots
-(docs/decisions.md).
+it). Why: decoding was the largest part of the world's event loop at 32 robots
+(docs/design/codec.md).
 """
 
 from __future__ import annotations

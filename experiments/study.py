@@ -7,7 +7,9 @@ same seeds at every point, so points differ only by their settings.
 
 Each point is stored on its own, when all its runs are done, as ``points/<key>.json`` under the
 study's folder: ``key`` is a hash of everything that decides its runs (the full settings, sizes,
-runs, budget, first seed, and a digest of the compiled cores' sources). A file is written to a
+runs, budget and first seed). The file also records a digest of the compiled cores' sources;
+a study that finds points stored by other sources says so (they are kept: a changed comment
+changes the digest too, so a new ``--out`` is the way to compute them again). A file is written to a
 temporary name and renamed, so a point on disk is always whole; an interrupted study run again
 runs only the points it lacks, and a point already stored is never run again. The outputs
 (``study_runs.csv``, ``study.csv``, ``study_sizes.csv``, ``study.png``) are written from the
@@ -117,7 +119,7 @@ class Plan:
     def key(self, settings: SwarmSettings) -> str:
         """The hash that names a point's file: everything its runs depend on."""
         spec = {"settings": to_params(settings), "sizes": list(self.sizes), "runs": self.runs,
-                "budget": self.budget, "seed": self.seed, "cores": cores.source_digest()}
+                "budget": self.budget, "seed": self.seed}
         return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:20]
 
 
@@ -143,7 +145,12 @@ def run_study(base: SwarmSettings, points: list[dict[str, Any]], plan: Plan, fol
     if todo:
         cores.prepare(progress)
         _run_points(todo, plan, folder, chunks, workers, scheduler, progress)
-    return [{**stored(folder, key), "changes": typed} for key, typed, _ in resolved], len(todo)
+    done = [{**stored(folder, key), "changes": typed} for key, typed, _ in resolved]
+    other = sum(p.get("cores") != cores.source_digest() for p in done)
+    if other:
+        print(f"{other} of the {len(done)} points were computed with other sources of the compiled cores "
+              f"(kept; a new --out computes them again)")
+    return done, len(todo)
 
 
 def _run_points(todo: list[tuple[str, dict, SwarmSettings]], plan: Plan, folder: Path, chunks: int, workers: int,
@@ -176,6 +183,7 @@ def _run_points(todo: list[tuple[str, dict, SwarmSettings]], plan: Plan, folder:
                 settings = next(s for k, _, s in todo if k == key)
                 write_json(folder / "points" / f"{key}.json",
                                   {"key": key, "settings": to_params(settings), "plan": plan.__dict__,
+                                   "cores": cores.source_digest(),
                                    "rows": sorted(rows.pop(key), key=lambda r: r["seed"])})
                 bar.update(job, points=len(todo) - len(rows))
     if scheduler is not None:

@@ -209,6 +209,7 @@ def draw_survival(curves: list[dict], path: Path) -> Path:
                 label=f"{n}" if len(sizes) <= 12 or n in (sizes[0], sizes[-1]) or n % 5 == 0 else None)
     ax.set_xlabel("cycles")
     ax.set_ylabel("share of runs not converged")
+    ax.set_ylim(0, 1.02)
     ax.set_title("Runs still going, by group size")
     ax.legend(title="robots", fontsize=7, ncol=2)
     fig.tight_layout()

@@ -1,4 +1,4 @@
-"""The world's clock (DESIGN section 4): lockstep or realtime, over any kind of actor.
+"""The world's clock (docs/design/clock.md): lockstep or realtime, over any kind of actor.
 
 A :class:`ClockedWorld` is the world process's actor. Each tick it sends every live actor
 of its kind the tick's sensing, collects the actions, and steps its physics:
@@ -253,7 +253,7 @@ class ClockedWorld(Actor):
         callback thread, under the actor's lock): the event loop only starts each stretch of
         ticks, holds between stretches and gives up on late answers (:meth:`_deadlines`). Each
         tick through the loop cost the world a wake-up of its thread and of the clock's task,
-        most of the world's event-loop CPU at 4 robots (docs/decisions.md)."""
+        most of the world's event-loop CPU at 4 robots (docs/design/clock.md)."""
         deadlines = asyncio.create_task(self._deadlines())
         deadlines.add_done_callback(self._task_done)
         try:

@@ -1,4 +1,4 @@
-"""What the humanoid world records (DESIGN section 7), through the process's :class:`Recorder`.
+"""What the humanoid world records (the views: world/blueprints.py), through the process's :class:`Recorder`.
 
 Static: the footprint (hull of both soles) on the floor, and the blueprint
 (:func:`world.blueprints.body`). Every ``every`` ticks: the body as 3D line strips (each joint

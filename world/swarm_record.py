@@ -1,4 +1,4 @@
-"""What the swarm world records (DESIGN section 7), through the process's :class:`Recorder`.
+"""What the swarm world records (the views: world/blueprints.py), through the process's :class:`Recorder`.
 
 Static: the arena walls and obstacles, and the blueprint (:func:`world.blueprints.swarm`).
 Per tick: robots as discs with their heading, coloured by chromosome (:func:`policy_colour`),

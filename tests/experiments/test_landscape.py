@@ -1,4 +1,4 @@
-"""The fixed-chromosome landscape (issue 12's measurement), with the kernel and no network."""
+"""The fixed-chromosome landscape (what figure 4's GA has to tell apart), with the kernel and no network."""
 
 import numpy as np
 
