@@ -26,7 +26,7 @@ class EchoActor(Actor):
 
     def on_message(self, key: str, msg: Message) -> None:
         self.total += msg.body["value"]
-        if self.recorder.enabled:  # building a rerun archetype costs ~24 us, recorded or not
+        if self.recorder.enabled:  # building a rerun archetype costs, recorded or not
             self.recorder.log(msg.tick, f"{self.name}/total", rr.Scalars(self.total))
         self.publish(self.keys.act(self.name), "demo_act", msg.tick, value=self.total,
                      name=self.name)

@@ -1,7 +1,7 @@
 """``njit`` for the rule cores, or the functions themselves in a process that runs them interpreted.
 
 numba's own switch ``NUMBA_DISABLE_JIT=1`` makes ``njit`` return the Python function, but the
-import of numba alone costs a process 0.2-0.3 s of CPU. A joint process sets the switch
+import of numba alone costs a process a noticeable share of its start-up. A joint process sets the switch
 (:mod:`agents.joint_actor`) and runs the node steps at a batch of one; with it set, this
 module does not import numba at all, so 22 joint processes on two cores start as fast as
 they did before the cores were compiled.
@@ -32,10 +32,9 @@ else:
 def compiled_entry(function: Callable, *args: Any) -> Callable:
     """``function``'s compiled code for arguments of exactly the types of ``args`` (loaded from
     numba's cache, or compiled), to be called only with arguments of those types: it skips
-    numba's dispatch, which types every argument of every call. Warm, the joint's waves took
-    8.8 us a call through the dispatcher (50 arrays in named tuples) and 2.2 us without it; in
-    a process woken from idle the typing costs several times more. The function itself in a
-    process that compiles nothing."""
+    numba's dispatch, which types every argument of every call: for the joint's waves (50 arrays
+    in named tuples) that typing cost several times the call itself, and more in a process woken
+    from idle. The function itself in a process that compiles nothing."""
     if not COMPILED:
         return function
     from numba import typeof

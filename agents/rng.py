@@ -97,8 +97,8 @@ def _bits_flat(seed, agent, tick, purpose, lane):
 def lanes(x, dtype, shape: tuple[int, ...]) -> np.ndarray:
     """A fresh C-contiguous array of ``shape`` holding ``x`` broadcast to it: the key arrays
     (seed, id, tick) that the compiled cores take, always of one array type. At a batch of
-    one, ``np.array(np.broadcast_to(...))`` cost 4-5 us an array here, these paths 0.5-2.5."""
-    if type(x) is int:  # the actors' tick: 2.6 us against 4.5 through asarray
+    one, ``np.array(np.broadcast_to(...))`` costs several times what these paths do."""
+    if type(x) is int:  # the actors' tick: cheaper than through asarray
         return np.full(shape, x, dtype)
     a = np.asarray(x, dtype)
     if a.shape == shape:

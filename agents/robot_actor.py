@@ -73,7 +73,7 @@ class RobotActor(Actor):
 
     async def on_start(self) -> None:
         self.subscribe(self.sense_key)
-        # The first calls load the compiled rule (13 ms of CPU measured): paid here, on a copy of
+        # The first calls load the compiled rule: paid here, on a copy of
         # the brain, before this robot's token tells the world it is ready, not at the first
         # tick, where 16 robots doing it at once made the realtime clock's first periods late.
         robot_step(self.params, self.brain, np.zeros(1, np.int64), np.zeros(1), NO_MESSAGES, 0)

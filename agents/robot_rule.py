@@ -78,8 +78,8 @@ class RobotParams:
 class Brain(NamedTuple):
     """State of a batch of robot brains; arrays of the batch shape ``B`` (``(n,)`` or
     ``(runs, n)``) except ``chrom (*B, 5)``. A named tuple, not a frozen dataclass: the robot
-    actor builds one every tick, and a frozen dataclass of twelve fields cost 3.7 us to build
-    here against 1.0 (``_replace`` is :func:`dataclasses.replace`'s counterpart)."""
+    actor builds one every tick, and a frozen dataclass of twelve fields costs several times as
+    much to build (``_replace`` is :func:`dataclasses.replace`'s counterpart)."""
 
     ids: np.ndarray
     seed: np.ndarray

@@ -67,7 +67,7 @@ EMPTY_COLUMNS = dict(zip(INBOX_COLUMNS, (a[0] for a in Messages.empty((1, 0))), 
 
 # One robot's brain (a :class:`Brain` of batch one) lives in one int64 buffer, its twelve arrays
 # views of it: numba's dispatcher types each argument of a call, and twelve arrays cost more
-# to type than the tick's work (2.3 us against 1.0 for 26 arguments and 8, warm).
+# to type than the tick's work.
 _CHROM_AT = 2  # ids, seed, then the chromosome's words, the fitness and eight counters
 BRAIN_WORDS = _CHROM_AT + N_WORDS + 1 + 8
 
@@ -245,7 +245,7 @@ def robot_tick(buf, mem, consts, io) -> tuple[int, int]:
     the brain ``mem`` (:func:`owned`: in place), its ``robot_act`` message written at the start of
     the output buffer and, when due (:func:`telemetry_due`), its ``robot_telemetry`` message
     after it, with the constants ``consts, io`` (:func:`_wire_views`). Four arguments: numba's
-    dispatcher types each, which in a process woken from idle costs about 1 us an argument
+    dispatcher types each, which costs most in a process woken from idle
     (:meth:`RobotWire.tick` calls the compiled code without the dispatcher, but still unboxes
     each).
     Returns (the act's length, or -1 if the message was not taken and the brain is untouched;

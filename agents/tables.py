@@ -3,7 +3,7 @@
 Integer codes on the wire and in the batch arrays; the values are part of every recorded
 result, so they are fixed here, never derived from an order. In numpy expressions on the hot
 paths write ``Kind.ACCEPT.value``: numpy takes an IntEnum member through a slow path (an
-``array == member`` costs 3.8 us against 0.7 us with the plain int, measured here).
+``array == member`` costs several times what it costs with the plain int).
 """
 
 from __future__ import annotations

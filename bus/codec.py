@@ -72,7 +72,7 @@ class Schema:
 
 class Message(msgspec.Struct, frozen=True):
     """A decoded message: its type, run id, tick and checked body. A frozen msgspec struct, not
-    a frozen dataclass: one is built for every message, in 70 ns against 560."""
+    a frozen dataclass: one is built for every message, at a fraction of a dataclass's cost."""
 
     type: str
     run: str
@@ -172,7 +172,7 @@ def _check_columns(body: dict[str, Any], same_length: tuple[str, ...]) -> None:
 
 
 _ENCODER = msgspec.msgpack.Encoder()
-_DTYPE_NAMES = {np.dtype(name): name for name in ARRAY_DTYPES}  # dtype.name is slow (~8 us)
+_DTYPE_NAMES = {np.dtype(name): name for name in ARRAY_DTYPES}  # dtype.name is slow
 
 
 def _encode_value(value: Any) -> Any:

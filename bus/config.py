@@ -12,14 +12,13 @@ tokio thread (:func:`use_one_thread_runtime`: ``ZENOH_RUNTIME``, read when the p
 its first session; a value already in the environment wins). Zenoh's default spreads a
 message's path over several runtimes of two threads each, and every hand-over between them
 is a thread wake-up; with two cores and up to 34 processes those wake-ups are most of a
-hop's latency. Measured here (``/tmp``-style A/B, same hour): the 4-robot lockstep went from
-3.1-3.3x to 4.4-4.9x real time, the 22 joints from 13.6 to 17.9-18.4 cycles/s, the
-actor-layer hop from 580 to 410-445 us. (Running the subscriber callbacks on zenoh's thread
-as well, ``indirect=False``, was no faster and cut a one-way flood from 88 000 to 30 000
-messages/s: the one network thread then waits for the GIL at every sample.) The router
-keeps zenoh's default threads: with one thread (or one runtime of two) a router whose queue
-towards a busy subscriber is full blocks the thread that could empty it, and 20 000-message
-bursts through it lost 28-50 % of their messages.
+hop's latency: on one thread, same-hour A/Bs ran the 4-robot lockstep and the 22 joints
+faster and cut the actor layer's hop by a quarter. (Running the subscriber callbacks on
+zenoh's thread as well, ``indirect=False``, was no faster and cut a one-way flood to a third:
+the one network thread then waits for the GIL at every sample.) The router keeps zenoh's
+default threads: with one thread (or one runtime of two) a router whose queue towards a busy
+subscriber is full blocks the thread that could empty it, and bursts through it lost a
+quarter to a half of their messages (docs/design/bus.md).
 """
 
 from __future__ import annotations

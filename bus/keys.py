@@ -139,8 +139,8 @@ class Keys:
 
 
 # Keys are built and read on every message of the tick path, always the same few per process:
-# cached, a key costs a dictionary lookup instead of two regular expressions and a format
-# (4.2 us each, measured offline). The caches are bounded; a run has a few hundred keys.
+# cached, a key costs a dictionary lookup instead of two regular expressions and a format.
+# The caches are bounded; a run has a few hundred keys.
 @lru_cache(maxsize=4096)
 def _leaf_key(run: str, name: str, leaf: str) -> str:
     return f"{ROOT}/{run}/{check_actor_name(name)}/{leaf}"

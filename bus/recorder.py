@@ -38,7 +38,7 @@ def _copied(value: Any) -> Any:
 
 def _rr():
     """rerun, imported on first use: a process that records nothing (robots, joints) never pays
-    its import (0.4-0.5 s of CPU, measured; 33 processes start on two cores)."""
+    its import, a large share of a process's start-up when 33 processes start on two cores."""
     import rerun
 
     return rerun

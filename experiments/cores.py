@@ -4,7 +4,8 @@ numba compiles each core on its first call and caches the machine code next to t
 (``__pycache__``), keyed by the source and the argument types. :func:`warm` calls every
 core with the argument types that the actors and the kernels pass, so that the first run
 compiles them once, in one process, and every actor process it then spawns loads them
-from the cache (about 0.2 s) instead of compiling them again (about 15 s of CPU each).
+from the cache instead of compiling them again (a fraction of a second against tens of seconds
+of CPU each).
 
 numba checks a cached core against its own file only: a constant it reads from another module
 (a draw's ``rng.Purpose``, a table of :mod:`agents.tables`) is frozen into the machine code,
@@ -118,7 +119,7 @@ def warm(say: Callable[[str], None] | None = None) -> float:
 def cached() -> bool:
     """True when numba's cache holds compiled code for every entry point, current with its
     source (numba's own check of the cache index). The run's processes then load it side by
-    side and nothing needs compiling first, which saves a launch the 0.6 s of loading it here."""
+    side and nothing needs compiling first, which saves a launch the loading here."""
     if not STAMP.is_file() or STAMP.read_text() != source_digest():
         return False
     return all(_in_cache(f) for f in ENTRY_POINTS)

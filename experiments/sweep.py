@@ -43,13 +43,9 @@ BANDS = ((1, 2), (3, 4), (5, 7), (8, 11), (12, 17), (18, 25), (26, 10_000))
 ROBOTS_PER_BATCH = 2400  # a band's batch holds about this many robot slots (amortises the per-call cost)
 PROGRESS_EVERY = 200  # ticks between a worker's progress reports
 MERGE_EVERY = 1000  # ticks between looks at whether the bands' batches are cheaper merged
-# The fixed cost of one batch cycle, in robot slots. Measured with the numpy kernel on a tail like the
-# full sweep's (one worker's half of the 75 runs still going at cycle 200 000, 1-29 robots,
-# started fresh: in their 7 bands, 316 slots, 5.1 ms a cycle; merged into 2 batches of 523
-# slots, 1.9 ms): 0.7 ms a call with runs in it that talk and mutate, about
-# 1 us a slot (bench/bench_swarm.py's kernel_call_ms, 0.46 ms, is a quiet 2-robot run). Not
-# re-tuned for the compiled cores (0.08-0.13 ms a call, 0.3-0.4 us a slot): the full sweep
-# takes 231 s with it, and its results do not depend on it.
+# The fixed cost of one batch cycle, in robot slots: measured on a tail like the full sweep's
+# (the runs still going at cycle 200 000, in their bands and merged), the cost of a call over the
+# cost of a slot. It decides when batches merge, never a result.
 CALL_SLOTS = 700
 
 

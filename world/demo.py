@@ -41,7 +41,7 @@ class DemoWorld(ClockedWorld):
     def step(self, tick: int, actions: dict[str, Message]) -> None:
         expected = tick * (tick + 1) / 2
         self.mismatches += sum(msg.body["value"] != expected for msg in actions.values())
-        if not self.recorder.enabled:  # building a rerun archetype costs ~24 us, recorded or not
+        if not self.recorder.enabled:  # building a rerun archetype costs, recorded or not
             return
         for name, msg in sorted(actions.items()):
             self.recorder.log(tick, f"world/answers/{name}", rr.Scalars(msg.body["value"]))

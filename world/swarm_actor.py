@@ -106,7 +106,7 @@ class SwarmWorld(ClockedWorld):
     async def on_start(self) -> None:
         await super().on_start()
         self.record.static()
-        # The first tick loads the compiled physics (21 ms of CPU measured): paid before the
+        # The first tick loads the compiled physics: paid before the
         # clock starts, on a throwaway copy (world_tick is pure), not in the first period.
         action, outbox = self._actions({})
         world_tick(self.arena_params, self.arena, self.state, action, outbox, [self.seed], 0, self.dead_mode)

@@ -3,7 +3,7 @@
 Static: the arena walls and obstacles, and the blueprint (:func:`world.blueprints.swarm`).
 Per tick: robots as discs with their heading, coloured by chromosome (:func:`policy_colour`),
 sent in batches of ``batch`` ticks with ``send_columns`` (one ``rr.log`` per tick and entity
-costs about 35 us); crossover links between partners, crossover and mutation events as a
+would cost more than the tick); crossover links between partners, crossover and mutation events as a
 text log. Every ``series_every`` ticks: each robot's fitness normalised by R_max (eq. 1's R
 over the distance of a forward cycle, so 1 is a robot that never turns or stops), the fraction
 of live robots that carry an optimum, and each robot's trail over the last ``trail`` ticks.
