@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
 import statistics
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 from agents import ga_ops
 from experiments.evolve import evaluate_parallel, targets
 from experiments.humanoid_kernel import Humanoid
+from experiments.pool import Pool
 
 
 def generation_s(pool, workers: int, seed: int, population: int, cycles: int) -> float:
@@ -34,7 +33,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with Pool(None, args.workers) as pool:
         generation_s(pool, args.workers, 0, args.workers, 5)  # start the workers before timing
         runs = [generation_s(pool, args.workers, s, args.population, args.cycles) for s in range(1, args.repeat + 1)]
     single = generation_s(None, 1, 1, args.population, args.cycles)

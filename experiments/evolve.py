@@ -20,10 +20,8 @@ generation), 10 % mutation, no elitism (as the chapter).
 from __future__ import annotations
 
 import itertools
-import multiprocessing
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import nullcontext
 from dataclasses import dataclass
 
@@ -32,6 +30,7 @@ import numpy as np
 from agents import ga_ops, rng
 from agents.joint_tree import JointTree
 from experiments.humanoid_kernel import Humanoid, Rollout, rollout
+from experiments.pool import Pool
 from world.reach import Totals
 
 FITNESSES = ("time", "distance", "energy")
@@ -95,12 +94,14 @@ def _evaluate_chunk(args: tuple) -> tuple[np.ndarray, np.ndarray]:
     return s.fitness, s.reached
 
 
-def evaluate_parallel(pool, h: Humanoid, population: np.ndarray, points: np.ndarray, kind: str, budget: int,
-                      workers: int, held: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(fitness, reached) of every individual, the population split over ``workers`` processes."""
+def evaluate_parallel(pool: Pool | None, h: Humanoid, population: np.ndarray, points: np.ndarray, kind: str,
+                      budget: int, workers: int, held: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(fitness, reached) of every individual, the population split into ``workers`` tasks, run in
+    ``pool`` (:class:`experiments.pool.Pool`: local processes or a Dask cluster) or here. A
+    rollout depends on its individual and target only, so the split changes nothing."""
     chunks = np.array_split(population, workers)
-    jobs = [(h, c, points, kind, budget, held) for c in chunks if len(c)]
-    results = list(pool.map(_evaluate_chunk, jobs)) if pool else [_evaluate_chunk(j) for j in jobs]
+    jobs = [((h, c, points, kind, budget, held),) for c in chunks if len(c)]
+    results = pool.map(_evaluate_chunk, jobs) if pool else [_evaluate_chunk(*j) for j in jobs]
     return np.concatenate([r[0] for r in results]), np.concatenate([r[1] for r in results])
 
 
@@ -112,7 +113,8 @@ class EvolveSettings:
     """One evolution: the ``fitness`` to minimise, ``population`` individuals over
     ``generations``, each rollout ``cycles`` long, on the ``targets`` set; the share of the
     population mutated, the ``elite`` kept unchanged, the seed of every draw, the evaluation
-    ``workers`` and the actuators locked while evolving (comma-separated joint names).
+    ``workers`` (tasks per generation; on the Dask cluster at ``scheduler`` if one is given) and
+    the actuators locked while evolving (comma-separated joint names).
     Defaults are the chapter's where it gives them (no elitism) and the issue's budget."""
 
     fitness: str = "time"
@@ -125,6 +127,7 @@ class EvolveSettings:
     seed: int = 1
     workers: int = 2
     fail: str = ""
+    scheduler: str = ""
 
     def __post_init__(self) -> None:
         if self.fitness not in FITNESSES or self.targets not in TARGET_SETS:
@@ -146,8 +149,8 @@ def evolve(s: EvolveSettings, on_generation: Callable[[dict], None] | None = Non
     h, points, held = Humanoid(), targets(s.targets, s.seed), failed_mask(s.fail, Humanoid().tree)
     population = ga_ops.initial_population(s.seed, s.population)
     history, best, best_f = [], population[0], np.inf
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(s.workers, mp_context=context) if s.workers > 1 else nullcontext() as pool:
+    remote = s.scheduler or None
+    with Pool(remote, s.workers) if s.workers > 1 or remote else nullcontext() as pool:
         for gen in range(s.generations):
             start = time.monotonic()
             fitness, reached = evaluate_parallel(pool, h, population, points, s.fitness, s.cycles, s.workers, held)

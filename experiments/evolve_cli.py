@@ -27,7 +27,7 @@ def settings_from(ns: argparse.Namespace) -> EvolveSettings:
     """The evolution the options ask for; a refused setting is the CLI's one-line error."""
     with usage_errors():
         return EvolveSettings(ns.fitness, ns.population, ns.generations, ns.cycles, ns.targets, ns.mutation, ns.elite,
-                              ns.seed, ns.workers, ns.fail or "")
+                              ns.seed, ns.workers, ns.fail or "", ns.scheduler or "")
 
 
 def draw(history: list[dict], fitness: str, path: Path) -> Path:
@@ -87,7 +87,10 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     e.add_argument("--mutation", type=float, default=0.1, help="share of the population mutated")
     e.add_argument("--elite", type=int, default=0, help="best individuals kept unchanged (0: the chapter)")
     e.add_argument("--seed", type=int, default=1, help='seed of every draw of the GA')
-    e.add_argument("--workers", type=positive_int, default=2, help="evaluation processes")
+    e.add_argument("--workers", type=positive_int, default=2,
+                   help="evaluation processes (tasks per generation with --scheduler)")
+    e.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="evaluate on this Dask scheduler's workers instead of local processes")
     e.add_argument("--fail", metavar="JOINT[,JOINT...]", help="lock these actuators while evolving")
     e.add_argument("--out", type=Path, default=Path("results/evolve"),
                    help='folder of the CSV, PNG and best coefficients')

@@ -16,6 +16,7 @@ so a candidate mechanism can be tried without editing code.
 from __future__ import annotations
 
 import argparse
+from contextlib import nullcontext
 from dataclasses import replace
 from pathlib import Path
 
@@ -26,6 +27,7 @@ from agents.swarm_ops import is_optimal
 from agents.tables import ACTION_NAMES, N_ACTIONS, N_WORDS, State
 from experiments import cores, overrides
 from experiments.args import add_arena_settings, positive_int, usage_errors
+from experiments.pool import Pool
 from experiments.swarm_kernel import SwarmBatch
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
@@ -78,6 +80,17 @@ def fixed_runs(settings: SwarmSettings, chroms: np.ndarray, robots: int, seeds: 
     return fitness, counts / counts.sum(axis=1, keepdims=True)
 
 
+def fixed_runs_shared(settings: SwarmSettings, chroms: np.ndarray, robots: int, seeds: np.ndarray, ticks: int,
+                      pool: Pool | None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`fixed_runs`, the chromosomes dealt into ``pool.workers`` tasks (every run keeps its
+    own clock and draws, so the split changes nothing); here without a pool."""
+    if pool is None:
+        return fixed_runs(settings, chroms, robots, seeds, ticks)
+    parts = pool.map(fixed_runs, [(settings, part, robots, seeds, ticks)
+                                  for part in np.array_split(chroms, pool.workers) if len(part)])
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+
 def describe(chrom: np.ndarray) -> str:
     """The chromosome as table 3 reads it: "forward, right, left, left, backward"."""
     return ", ".join(ACTION_NAMES[int(a)].replace("turn ", "") for a in chrom)
@@ -89,22 +102,23 @@ def differences(chrom: np.ndarray) -> str:
     return "+".join(State(int(w)).name.lower() for w in min(diffs, key=len))
 
 
-def candidates(settings: SwarmSettings, robots: int, seed: int, exhaustive: bool) -> np.ndarray:
+def candidates(settings: SwarmSettings, robots: int, seed: int, exhaustive: bool,
+               pool: Pool | None = None) -> np.ndarray:
     """The chromosomes to measure: :func:`near_optima`, or with ``exhaustive`` the optima and
     the ``REFINED`` best others of a short first pass over all 1024."""
     if not exhaustive:
         return near_optima()
     every = every_chromosome()
-    first, _ = fixed_runs(settings, every, robots, np.arange(seed, seed + SCREEN_SEEDS), SCREEN_TICKS)
+    first, _ = fixed_runs_shared(settings, every, robots, np.arange(seed, seed + SCREEN_SEEDS), SCREEN_TICKS, pool)
     optimal = is_optimal(every)
     rank = np.argsort(np.argsort(-np.where(optimal, -np.inf, first.mean(axis=1))))
     return every[optimal | (rank < REFINED)]
 
 
-def landscape_rows(settings: SwarmSettings, chroms: np.ndarray, robots: int, seeds: np.ndarray, ticks: int
-                   ) -> list[dict]:
+def landscape_rows(settings: SwarmSettings, chroms: np.ndarray, robots: int, seeds: np.ndarray, ticks: int,
+                   pool: Pool | None = None) -> list[dict]:
     """One row per chromosome of ``chroms (C, 5)``, best mean fitness first."""
-    fitness, share = fixed_runs(settings, chroms, robots, seeds, ticks)
+    fitness, share = fixed_runs_shared(settings, chroms, robots, seeds, ticks, pool)
     rows = [{"chromosome": describe(ch), "differs_in": differences(ch), "optimal": bool(is_optimal(ch)),
              "fitness": round(float(f.mean()), 4),
              "stderr": round(float(f.std(ddof=1) / np.sqrt(len(f))) if len(f) > 1 else 0.0, 4),
@@ -144,8 +158,11 @@ def run(ns: argparse.Namespace) -> int:
         settings = overrides.apply(SwarmSettings(arena=arena, robot=RobotParams(), arena_seed=ns.arena_seed),
                                    dict(ns.changes))
     cores.prepare(ns.progress)
-    chroms = candidates(settings, ns.robots, ns.seed, ns.all)
-    rows = landscape_rows(settings, chroms, ns.robots, np.arange(ns.seed, ns.seed + ns.seeds), ns.ticks)
+    with usage_errors(), Pool(ns.scheduler, ns.workers) if ns.workers > 1 or ns.scheduler else nullcontext() as pool:
+        chroms = candidates(settings, ns.robots, ns.seed, ns.all, pool)
+        rows = landscape_rows(settings, chroms, ns.robots, np.arange(ns.seed, ns.seed + ns.seeds), ns.ticks, pool)
+        if pool is not None and pool.summary():
+            print(pool.summary())
     print(f"{'chromosome':42s} {'R/Rmax':>7s} {'+-':>6s}  share of cycles: " +
           " ".join(f"{st.name.lower()[:5]:>6s}" for st in State))
     for r in rows:
@@ -168,6 +185,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_arena_settings(p)
     overrides.add_set_option(p)
     p.add_argument("--out", type=Path, default=Path("results/landscape"), help="folder of landscape.png and .csv")
+    p.add_argument("--workers", type=positive_int, default=2,
+                   help="kernel processes, or the tasks the chromosomes are dealt into with --scheduler")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="send the runs to this Dask scheduler instead of local processes")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help="say so while the cores compile (default: on)")
     p.set_defaults(func=run)

@@ -2,7 +2,9 @@
 
 A task is a top-level function and its arguments (picklable, pure: its result depends on its
 arguments only), so it gives the same result wherever it runs, and a task whose worker dies can
-simply be run again. :func:`run_tasks` yields ``(index, result)`` as tasks finish, in any order.
+simply be run again. :class:`Pool` runs batches of tasks (:meth:`Pool.run` yields ``(index,
+result)`` as they finish, :meth:`Pool.map` returns them in order); :func:`run_tasks` is one
+batch in a pool of its own. Studies and sweeps, the landscape and the humanoid GA use it.
 
 - Local (the default): ``workers`` processes started with ``spawn``; a task may report its
   progress through :func:`report` (the number of its runs still going).
@@ -68,38 +70,81 @@ def _call_remote(fn: Callable, args: tuple) -> tuple[Any, float | None, str]:
     return fn(*args), took, socket.gethostname()
 
 
-def run_tasks(fn: Callable, tasks: list[tuple], scheduler: str | None = None, workers: int = 2,
-              on_progress: Callable[[int, int], None] | None = None,
-              on_remote: Callable[[float | None, str], None] | None = None) -> Iterator[tuple[int, Any]]:
-    """``fn(*tasks[i])`` for every i, yielded as ``(i, result)`` when each is done.
+class Pool:
+    """Where tasks run, open for several batches of them (a GA's generations): ``workers``
+    local processes, or the Dask cluster at ``scheduler``. Use as a context manager."""
 
-    ``on_progress(i, left)``: a local task's own report (:func:`report`); ``on_remote(seconds,
-    host)``: where a Dask task ran, and what loading the compiled cores took it (None when its
-    worker process had loaded them already)."""
-    if not tasks:
-        return
-    if scheduler is None:
-        yield from _local(fn, tasks, workers, on_progress)
-    else:
-        yield from _dask(fn, tasks, scheduler, on_remote)
+    def __init__(self, scheduler: str | None = None, workers: int = 2) -> None:
+        self.scheduler, self.workers = scheduler, workers
+        self.seen: list[tuple[float | None, str]] = []  # (seconds loading the cores, host) per Dask task
+        self._local = self._client = self._progress = None
 
+    def __enter__(self) -> Pool:
+        if self.scheduler is not None:
+            self._client = connect(self.scheduler)
+        return self
 
-def _local(fn: Callable, tasks: list[tuple], workers: int,
-           on_progress: Callable[[int, int], None] | None) -> Iterator[tuple[int, Any]]:
-    context = multiprocessing.get_context("spawn")
-    progress = context.Queue()
-    pool = context.Pool(min(workers, len(tasks)), initializer=_init_worker, initargs=(progress,))
-    try:
-        results = pool.imap_unordered(_call_local, [(i, fn, args) for i, args in enumerate(tasks)])
+    def __exit__(self, *exc) -> None:
+        if self._local is not None:
+            self._local.terminate()
+            self._local.join()
+        if self._client is not None:
+            self._client.close()
+
+    def run(self, fn: Callable, tasks: list[tuple],
+            on_progress: Callable[[int, int], None] | None = None) -> Iterator[tuple[int, Any]]:
+        """``fn(*tasks[i])`` for every i, yielded as ``(i, result)`` when each is done;
+        ``on_progress(i, left)``: a local task's own report (:func:`report`)."""
+        if not tasks:
+            return
+        if self._client is not None:
+            yield from self._dask(fn, tasks)
+        else:
+            yield from self._processes(fn, tasks, on_progress)
+
+    def map(self, fn: Callable, tasks: list[tuple]) -> list[Any]:
+        """The results of :meth:`run` in the order of ``tasks``."""
+        done = dict(self.run(fn, tasks))
+        return [done[i] for i in range(len(tasks))]
+
+    def _processes(self, fn: Callable, tasks: list[tuple],
+                   on_progress: Callable[[int, int], None] | None) -> Iterator[tuple[int, Any]]:
+        if self._local is None:
+            context = multiprocessing.get_context("spawn")
+            self._progress = context.Queue()
+            self._local = context.Pool(self.workers, initializer=_init_worker, initargs=(self._progress,))
+        results = self._local.imap_unordered(_call_local, [(i, fn, args) for i, args in enumerate(tasks)])
         done = 0
         while done < len(tasks):
             with contextlib.suppress(multiprocessing.TimeoutError):
                 yield results.next(timeout=0.25)
                 done += 1
-            _drain(progress, on_progress)
-    finally:
-        pool.terminate()
-        pool.join()
+            _drain(self._progress, on_progress)
+
+    def _dask(self, fn: Callable, tasks: list[tuple]) -> Iterator[tuple[int, Any]]:
+        from distributed import as_completed
+
+        futures = {self._client.submit(_call_remote, fn, args, pure=False): i for i, args in enumerate(tasks)}
+        try:
+            for future in as_completed(futures):
+                result, seconds, host = future.result()
+                self.seen.append((seconds, host))
+                yield futures[future], result
+        finally:
+            self._client.cancel(list(futures))
+
+    def summary(self) -> str | None:
+        """One line on where the Dask tasks went and what loading the cores cost (None locally)."""
+        return None if self.scheduler is None else remote_summary(self.seen)
+
+
+def run_tasks(fn: Callable, tasks: list[tuple], scheduler: str | None = None, workers: int = 2,
+              on_progress: Callable[[int, int], None] | None = None) -> Iterator[tuple[int, Any]]:
+    """:meth:`Pool.run` in a pool of its own; prints the Dask summary at the end."""
+    with Pool(scheduler, min(workers, max(1, len(tasks)))) as pool:
+        yield from pool.run(fn, tasks, on_progress)
+        if pool.summary():
+            print(pool.summary())
 
 
 def _drain(progress, on_progress: Callable[[int, int], None] | None) -> None:
@@ -131,25 +176,6 @@ def connect(scheduler: str):
         return Client(scheduler, timeout=float(os.environ.get("EVOMAS_SCHEDULER_TIMEOUT_S", "10")))
     except (OSError, TimeoutError) as err:
         raise ValueError(f"no Dask scheduler answers at {scheduler}: {err}") from None
-
-
-def _dask(fn: Callable, tasks: list[tuple], scheduler: str,
-          on_remote: Callable[[float | None, str], None] | None) -> Iterator[tuple[int, Any]]:
-    from distributed import as_completed
-
-    client = connect(scheduler)
-    futures = {}
-    try:
-        for i, args in enumerate(tasks):
-            futures[client.submit(_call_remote, fn, args, pure=False)] = i
-        for future in as_completed(futures):
-            result, seconds, host = future.result()
-            if on_remote is not None:
-                on_remote(seconds, host)
-            yield futures[future], result
-    finally:
-        client.cancel(list(futures))
-        client.close()
 
 
 @contextlib.contextmanager

@@ -164,7 +164,6 @@ def _run_points(todo: list[tuple[str, dict, SwarmSettings]], plan: Plan, folder:
     size = [sum(len(band) for band in task[1]) for task in tasks]
     left, pending = list(size), {key: owner.count(key) for key, _, _ in todo}
     rows: dict[str, list[dict]] = {key: [] for key in pending}
-    compiled: list[tuple[float | None, str]] = []
     with Progress(TextColumn("study"), BarColumn(), TextColumn("{task.fields[points]}/{task.fields[of]} points, "
                                                                "{task.completed}/{task.total} runs"),
                   TimeElapsedColumn(), disable=not progress) as bar:
@@ -173,8 +172,7 @@ def _run_points(todo: list[tuple[str, dict, SwarmSettings]], plan: Plan, folder:
         def moved(task: int, runs_left: int) -> None:
             left[task] = runs_left
             bar.update(job, completed=sum(size) - sum(left))
-        for task, task_rows in pool.run_tasks(simulate_share, tasks, scheduler, workers, moved,
-                                              lambda s, host: compiled.append((s, host))):
+        for task, task_rows in pool.run_tasks(simulate_share, tasks, scheduler, workers, moved):
             key = owner[task]
             rows[key] += task_rows
             pending[key] -= 1
@@ -186,8 +184,6 @@ def _run_points(todo: list[tuple[str, dict, SwarmSettings]], plan: Plan, folder:
                                    "cores": cores.source_digest(),
                                    "rows": sorted(rows.pop(key), key=lambda r: r["seed"])})
                 bar.update(job, points=len(todo) - len(rows))
-    if scheduler is not None:
-        print(pool.remote_summary(compiled))
 
 
 def score(point: dict, judge_from: int) -> tuple[int, float]:

@@ -145,13 +145,9 @@ def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int,
             left[share] = runs_left
             bar.update(task, completed=sum(sizes_of) - sum(left))
         tasks = [(settings, share, budget) for share in plan]
-        seen: list[tuple[float | None, str]] = []
-        for share, share_rows in pool.run_tasks(simulate_share, tasks, scheduler, workers, moved,
-                                                lambda took, host: seen.append((took, host))):
+        for share, share_rows in pool.run_tasks(simulate_share, tasks, scheduler, workers, moved):
             rows += share_rows
             moved(share, 0)
-    if scheduler is not None:
-        print(pool.remote_summary(seen))
     return sorted(rows, key=lambda r: r["seed"])
 
 

@@ -6,6 +6,7 @@ import signal
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from experiments import pool, study
@@ -46,3 +47,22 @@ def test_a_scheduler_that_does_not_answer_is_one_line(monkeypatch):
     monkeypatch.setenv("EVOMAS_SCHEDULER_TIMEOUT_S", "1")
     with pytest.raises(ValueError, match="no Dask scheduler answers at tcp://127.0.0.1:9"):
         list(pool.run_tasks(len, [("x",)], scheduler="tcp://127.0.0.1:9"))
+
+
+def test_a_landscape_and_an_evolution_on_the_cluster_equal_the_local_ones(tmp_path):
+    from dataclasses import replace
+
+    from experiments.evolve import EvolveSettings, evolve
+    from experiments.landscape import landscape_rows, near_optima
+
+    small = EvolveSettings(population=6, generations=2, cycles=60, targets="random7", workers=2)
+    chroms, seeds = near_optima()[:6], np.arange(2)
+    local_rows = landscape_rows(SwarmSettings(), chroms, 2, seeds, 300)
+    local_history, local_best, _ = evolve(small)
+    with pool.loopback_cluster(tmp_path) as (address, _):
+        with pool.Pool(address, 3) as cluster:
+            assert landscape_rows(SwarmSettings(), chroms, 2, seeds, 300, cluster) == local_rows
+            assert {host for _, host in cluster.seen} and len(cluster.seen) == 3
+        history, best, _ = evolve(replace(small, scheduler=address))
+    assert [h["best"] for h in history] == [h["best"] for h in local_history]
+    assert np.array_equal(best, local_best)
