@@ -33,6 +33,7 @@ BENCHES = {
     "bench_swarm": ["--bound"],
     "bench_humanoid": ["--bound"],
     "bench_evolve": [],
+    "bench_study": [],
 }
 
 
@@ -88,6 +89,11 @@ FIGURES = (
            "the chapter's Matlab simulator"),
     Figure("bench_evolve", "generation_s", "s", "one GA generation, 40 x 18 targets x 500 cycles, 2 workers",
            "single_worker_s", "the same in one process"),
+    Figure("bench_study", "dask_s", "s", "a 100-point study on a loopback Dask cluster, one worker killed midway",
+           "local_s", "the same study in two local processes"),
+    Figure("bench_study", "lost", "points", "points lost by the Dask study (stored once each: 0)"),
+    Figure("bench_study", "tasks_run", "tasks", "tasks the cluster ran (the killed worker's run again)", "points",
+           "the study's points"),
 )
 
 

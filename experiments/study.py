@@ -23,6 +23,7 @@ the group sizes of each size's mean convergence time (runs at the budget counted
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import itertools
 import json
@@ -130,12 +131,14 @@ def stored(folder: Path, key: str) -> dict | None:
 
 
 def run_study(base: SwarmSettings, points: list[dict[str, Any]], plan: Plan, folder: Path, chunks: int = 1,
-              workers: int = 2, scheduler: str | None = None, progress: bool = True) -> tuple[list[dict], int]:
+              workers: int = 2, scheduler: str | None = None, progress: bool = True,
+              where: pool.Pool | None = None) -> tuple[list[dict], int]:
     """Run the points not yet stored under ``folder``; returns every point of the study as stored
     (``key``, ``changes`` typed, ``settings``, ``rows``: one dict per run) and how many ran now.
 
     Each point's runs are dealt into ``chunks`` tasks (:func:`experiments.sweep._plan`), sent to
-    local workers or a Dask cluster (:mod:`experiments.pool`); results do not depend on either."""
+    local workers or a Dask cluster (:mod:`experiments.pool`; ``where``: a pool already open);
+    results do not depend on either."""
     resolved = []
     for changes in points:
         settings = overrides.apply(base, changes)
@@ -144,7 +147,10 @@ def run_study(base: SwarmSettings, points: list[dict[str, Any]], plan: Plan, fol
     todo = list({key: (key, typed, s) for key, typed, s in resolved if stored(folder, key) is None}.values())
     if todo:
         cores.prepare(progress)
-        _run_points(todo, plan, folder, chunks, workers, scheduler, progress)
+        with pool.Pool(scheduler, workers) if where is None else contextlib.nullcontext(where) as tasks:
+            _run_points(todo, plan, folder, chunks, tasks, progress)
+            if where is None and tasks.summary():
+                print(tasks.summary())
     done = [{**stored(folder, key), "changes": typed} for key, typed, _ in resolved]
     other = sum(p.get("cores") != cores.source_digest() for p in done)
     if other:
@@ -153,8 +159,8 @@ def run_study(base: SwarmSettings, points: list[dict[str, Any]], plan: Plan, fol
     return done, len(todo)
 
 
-def _run_points(todo: list[tuple[str, dict, SwarmSettings]], plan: Plan, folder: Path, chunks: int, workers: int,
-                scheduler: str | None, progress: bool) -> None:
+def _run_points(todo: list[tuple[str, dict, SwarmSettings]], plan: Plan, folder: Path, chunks: int,
+                tasks_pool: pool.Pool, progress: bool) -> None:
     tasks, owner = [], []
     for key, _, settings in todo:
         for share in _plan(list(plan.sizes), plan.runs, plan.seed, chunks):
@@ -172,7 +178,7 @@ def _run_points(todo: list[tuple[str, dict, SwarmSettings]], plan: Plan, folder:
         def moved(task: int, runs_left: int) -> None:
             left[task] = runs_left
             bar.update(job, completed=sum(size) - sum(left))
-        for task, task_rows in pool.run_tasks(simulate_share, tasks, scheduler, workers, moved):
+        for task, task_rows in tasks_pool.run(simulate_share, tasks, moved):
             key = owner[task]
             rows[key] += task_rows
             pending[key] -= 1
