@@ -4,7 +4,7 @@ Measured in one run, on this machine:
 
 - ``bare_cpu_us_per_msg``: the CPU (utime + stime from ``/proc``, start-up excluded) that a
   plain zenoh-python process spends per message it receives and answers through the run's
-  router (no codec, no asyncio), measured as the issue defines it, "in the same run and under
+  router (no codec, no asyncio), measured "in the same run and under
   the same load": through the swarm's router while the swarm goes on, right after the timed
   window (``bare_loaded_*``, the same figure; ``bare_loaded_rtt_us``, the round trip seen by
   its partner). ``bare_alone_*``: the same echo on a quiet machine before the swarm starts
@@ -15,7 +15,7 @@ Measured in one run, on this machine:
   (``cpu_ms_per_tick_world_main``: its event loop, ``_zenoh``: zenoh's runtime, ``_callbacks``:
   zenoh-python's callback threads; the same for ``robot``), and each against its bound
   (``*_to_bare``: a robot receives and answers one message a tick, the world 4, plus 0.1 ms of
-  physics in the issue's target); ``realtime_factor_4`` (``_N`` with ``--robots N``);
+  physics in the target); ``realtime_factor_4`` (``_N`` with ``--robots N``);
 - ``--bound``: the same swarm with ``bound_robot.BoundRobot`` robots (rule and strict codec
   removed: ``bound_*``), and ``bound_echo_world_cpu_ms_per_tick``, a world with no physics
   (``world.demo``) ticking 4 echo actors: what the world's clock and messages cost alone;
@@ -242,7 +242,7 @@ def main() -> None:
     out = merged(medians(runs), medians(bounds, "bound_") if bounds else {})
     out["bare_alone_cpu_us_per_msg"] = statistics.median(b[0] for b in bares)
     out["bare_alone_rtt_us"] = statistics.median(b[1] for b in bares)
-    out["bare_cpu_us_per_msg"] = out["bare_loaded_cpu_us_per_msg"]  # the issue's baseline: under the same load
+    out["bare_cpu_us_per_msg"] = out["bare_loaded_cpu_us_per_msg"]  # the baseline: under the same load
     for suffix, bare_us in (("", out["bare_cpu_us_per_msg"]), ("_alone", out["bare_alone_cpu_us_per_msg"])):
         out[f"robot_to_bare{suffix}"] = out["cpu_ms_per_tick_robot"] / (bare_us / 1e3)
         out[f"world_to_bound{suffix}"] = out["cpu_ms_per_tick_world"] / (ns.robots * bare_us / 1e3 + 0.1)

@@ -13,7 +13,7 @@ plus penalties, in the fitness's own unit: a target not reached within the budge
 (the robot falls) adds ``PENALTY[fitness]`` once more. The 18 targets (the chapter's figure
 11 gives no coordinates) are a 3 x 2 x 3 grid in front of the left shoulder: x 0.25/0.35/0.45,
 y 0.15/0.35, z 0.7/0.9/1.1 m (left-sole frame); ``--targets random7`` draws 7 in the box they
-span. Defaults: 40 individuals and 50 generations (the issue's budget: 40 x 18 x 500 cycles a
+span. Defaults: 40 individuals and 50 generations (the project's budget: 40 x 18 x 500 cycles a
 generation), 10 % mutation, no elitism (as the chapter).
 """
 
@@ -115,7 +115,7 @@ class EvolveSettings:
     population mutated, the ``elite`` kept unchanged, the seed of every draw, the evaluation
     ``workers`` (tasks per generation; on the Dask cluster at ``scheduler`` if one is given) and
     the actuators locked while evolving (comma-separated joint names).
-    Defaults are the chapter's where it gives them (no elitism) and the issue's budget."""
+    Defaults are the chapter's where it gives them (no elitism) and the project's budget."""
 
     fitness: str = "time"
     population: int = 40

@@ -227,27 +227,28 @@ def summaries(points: list[dict], judge_from: int) -> tuple[list[dict], list[dic
 
 
 def draw(per_point: list[dict], axes: list[Axis], judge_from: int, path: Path) -> Path:
-    """One panel per setting: each point's mean convergence time against that setting's value,
-    coloured by its runs at the budget; the best point ringed."""
+    """One panel per setting that varies: each point's mean convergence time against that
+    setting's value, coloured by its runs at the budget; the best point ringed."""
     plt = pyplot()
-    fig, panels = plt.subplots(1, len(axes), figsize=(4.2 * len(axes), 3.8), squeeze=False)
+    varied = [a for a in axes if len({p[a.path] for p in per_point}) > 1] or axes[:1]
+    fig, panels = plt.subplots(1, len(varied), figsize=(3.6 * len(varied) + 1.2, 3.8), squeeze=False, sharey=True)
     censored = np.array([p[f"censored_from_{judge_from}"] for p in per_point])
-    for ax, axis in zip(panels[0], axes, strict=True):
+    y = [p["mean_of_size_means"] for p in per_point]
+    for ax, axis in zip(panels[0], varied, strict=True):
         values = [p[axis.path] for p in per_point]
         numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
-        labels = sorted(set(values), key=lambda v: (isinstance(v, str), v)) if not numeric else None
-        x = np.array(values, float) if numeric else np.array([labels.index(v) for v in values], float)
-        y = [p["mean_of_size_means"] for p in per_point]
+        labels = None if numeric else sorted({str(v) for v in values})
+        x = np.array(values, float) if numeric else np.array([labels.index(str(v)) for v in values], float)
         dots = ax.scatter(x, y, c=censored, cmap="viridis_r", vmin=0, vmax=max(1, censored.max()), s=22)
         ax.scatter([x[0]], [y[0]], s=160, facecolors="none", edgecolors="red", label="best")
-        if numeric and min(x) > 0 and max(x) / min(x) > 30:
+        if numeric and min(x) > 0 and max(x) / min(x) >= 10:
             ax.set_xscale("log")
         if labels is not None:
-            ax.set_xticks(range(len(labels)), [str(v) for v in labels])
+            ax.set_xticks(range(len(labels)), labels)
         ax.set_xlabel(axis.path)
-        ax.set_ylabel("mean over sizes of mean cycles")
-    fig.colorbar(dots, ax=panels[0].tolist(), label=f"runs at the budget ({judge_from}+ robots)")
+    panels[0][0].set_ylabel("mean over sizes of mean cycles")
     panels[0][0].legend(fontsize=8)
+    fig.colorbar(dots, ax=panels[0].tolist(), label=f"runs at the budget ({judge_from}+ robots)")
     fig.suptitle("Parameter study: convergence time by setting")
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)

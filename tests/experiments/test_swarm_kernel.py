@@ -83,20 +83,22 @@ def test_a_queue_with_runs_waiting_is_not_merged():
         b.absorb(a)
 
 
+@pytest.mark.processes  # the two group sizes in two worker processes
 @pytest.mark.timeout(900)
 def test_seeded_groups_of_4_and_7_every_run_converges_to_an_optimum():
     """Seeds 0-7 with 4 and with 7 robots, budget 200 000 cycles (50 min of robot time).
 
     Measured with the defaults: all 16 converge (4 robots: 22 280 to 106 114 cycles; 7 robots:
-    22 443 to 154 746). Seeds 8-15 need up to 547 829 cycles (README).
+    22 443 to 154 746). Seeds 8-15 need up to 547 829 cycles.
     """
-    seeds = np.concatenate([np.arange(8), np.arange(8)])
-    sizes = np.repeat([4, 7], 8)
-    out = simulate(SETTINGS, seeds, sizes, 200_000)
-    done = out.converged > 0
-    assert done.all(), f"only {done.sum()} of 16 runs converged: {out.converged.tolist()}"
-    for run in np.flatnonzero(done):
-        assert is_optimal(out.chrom[run, :sizes[run]]).all()
+    from experiments.pool import Pool
+
+    with Pool(None, 2) as pool:
+        groups = pool.map(simulate, [(SETTINGS, np.arange(8), n, 200_000) for n in (4, 7)])
+    for n, out in zip((4, 7), groups, strict=True):
+        done = out.converged > 0
+        assert done.all(), f"{n} robots: only {done.sum()} of 8 runs converged: {out.converged.tolist()}"
+        assert all(is_optimal(out.chrom[run, :n]).all() for run in range(8))
 
 
 def test_the_two_readings_of_the_stop_rule():
