@@ -210,7 +210,8 @@ def draw_survival(curves: list[dict], path: Path) -> Path:
     return path
 
 
-def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str, budget: int) -> list[Path]:
+def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str, budget: int,
+                  stop_rule: str = "together") -> list[Path]:
     plt = pyplot()
     curves = survival(rows, budget)
     paths = [write_csv(out / "figure4_runs.csv", rows), write_csv(out / "figure4.csv", stats), out / "figure4.png",
@@ -224,7 +225,7 @@ def write_outputs(rows: list[dict], stats: list[dict], out: Path, verdict: str, 
                     xytext=(4, 6), fontsize=7)
     ax.set_xlabel("number of robots")
     ax.set_ylabel("convergence time (cycles)")
-    ax.set_title("Convergence time versus number of robots (chapter figure 4)")
+    ax.set_title(f"Convergence time versus number of robots (chapter figure 4; stop rule: {stop_rule})")
     ax.legend()
     fig.text(0.01, 0.01, "\n".join(textwrap.wrap(verdict, 130)), fontsize=7)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
@@ -242,7 +243,7 @@ def run(ns: argparse.Namespace) -> int:
         rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed, ns.progress, ns.workers, ns.scheduler)
     stats = per_size(rows)
     ok, verdict = shape_holds(stats)
-    paths = write_outputs(rows, stats, ns.out, verdict, ns.budget)
+    paths = write_outputs(rows, stats, ns.out, verdict, ns.budget, settings.stop_rule)
     wall = time.monotonic() - start
     for s in stats:
         print(f"  {s['robots']:3d} robots: {s['converged']}/{s['runs']} converged, mean {s['mean']:9.0f} "
