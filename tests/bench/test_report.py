@@ -24,13 +24,14 @@ def test_the_page_gives_each_figure_its_spread_baseline_and_ratio():
     report = _report()
     results = {"bench_bus": {"rtt_us": 400.0, "raw_rtt_us": 320.0, "spread": {"rtt_us": [380.0, 450.0]}},
                "bench_swarm": {"realtime_factor_4": 12.5, "spread": {}}}
-    text = report.page(results, [], 0.0)
+    run = {"commit": "abc1234", "machine": [["cores", "2"]], "busy": []}
+    text = report.page(results, run, 0.0)
     assert "| round trip between two actors (asyncio shell, strict codec) | 400 us | 380-450 | 320 (bare" in text
     assert "| 1.25 | `rtt_us` |" in text
     assert "| 12.5 x | 12.5-12.5 | 1 (real time) | 12.5 |" in text
     assert "## bench_humanoid" in text and "Not measured in this run." in text
     assert "| its 99th percentile | not measured |" in text
-    assert "1970-01-01 00:00 UTC" in text and "| cores |" in text
+    assert "1970-01-01 00:00 UTC" in text and "| cores | 2 |" in text and "`abc1234`" in text
 
 
 def test_every_figure_names_a_bench_that_the_page_runs():
