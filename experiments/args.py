@@ -105,6 +105,13 @@ def arena_setting(text: str) -> tuple[str, float]:
     return name, number
 
 
+def add_scheduler(p: argparse.ArgumentParser) -> None:
+    """``--scheduler tcp://HOST:PORT``: the work goes to a Dask cluster (:mod:`experiments.pool`)."""
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="send the work to this Dask scheduler's workers instead of local processes "
+                        "(pip install 'evomas[cluster]')")
+
+
 def add_stop_rule(p: argparse.ArgumentParser) -> None:
     """``--stop-rule together|each``: the two readings of the chapter's stop rule."""
     p.add_argument("--stop-rule", choices=STOP_RULES, default=STOP_RULES[0],

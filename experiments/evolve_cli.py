@@ -17,7 +17,7 @@ import numpy as np
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from agents.coefficients import Coefficients
-from experiments.args import positive_int, usage_errors
+from experiments.args import add_scheduler, positive_int, usage_errors
 from experiments.evolve import FITNESSES, TARGET_SETS, EvolveSettings, evolve
 from experiments.humanoid_kernel import Humanoid
 from experiments.tables import pyplot, write_csv
@@ -57,7 +57,8 @@ def run(ns: argparse.Namespace) -> int:
         def tick(row: dict) -> None:
             bar.update(task, advance=1, note=f"best {row['best']:.1f} mean {row['mean']:.1f}")
 
-        history, best, best_f = evolve(settings, tick)
+        with usage_errors():  # a scheduler that does not answer
+            history, best, best_f = evolve(settings, tick)
     ns.out.mkdir(parents=True, exist_ok=True)
     agents = Humanoid().tree.agents
     info = {"fitness": ns.fitness, "failed": ns.fail or "", "seed": ns.seed, "population": ns.population,
@@ -89,8 +90,7 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     e.add_argument("--seed", type=int, default=1, help='seed of every draw of the GA')
     e.add_argument("--workers", type=positive_int, default=2,
                    help="evaluation processes (tasks per generation with --scheduler)")
-    e.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                   help="evaluate on this Dask scheduler's workers instead of local processes")
+    add_scheduler(e)
     e.add_argument("--fail", metavar="JOINT[,JOINT...]", help="lock these actuators while evolving")
     e.add_argument("--out", type=Path, default=Path("results/evolve"),
                    help='folder of the CSV, PNG and best coefficients')

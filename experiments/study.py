@@ -38,7 +38,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from bus.settings import to_params
 from experiments import cores, overrides, pool
-from experiments.args import positive_int, usage_errors
+from experiments.args import add_scheduler, positive_int, usage_errors
 from experiments.sweep import _plan, simulate_share, size_range
 from experiments.tables import pyplot, write_csv, write_json
 from world.swarm import SwarmSettings
@@ -302,8 +302,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=positive_int, default=2, help="local kernel processes (without --scheduler)")
     p.add_argument("--chunks", type=positive_int, default=0,
                    help="tasks per point (default 1, or --workers when there are fewer points than workers)")
-    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                   help="send the tasks to this Dask scheduler instead of local processes")
+    add_scheduler(p)
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help="show a progress bar (default: on)")
     p.set_defaults(func=run)

@@ -31,7 +31,7 @@ import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from experiments import cores, overrides, pool
-from experiments.args import add_arena_settings, add_stop_rule, positive_int, probability, usage_errors
+from experiments.args import add_arena_settings, add_scheduler, add_stop_rule, positive_int, probability, usage_errors
 from experiments.swarm_kernel import KernelResult, RunQueue
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
@@ -274,8 +274,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=Path("results/sweep"), help='folder of figure4.png and the CSVs')
     p.add_argument("--workers", type=positive_int, default=2,
                    help="kernel processes, or the tasks the runs are dealt into with --scheduler")
-    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                   help="send the runs to this Dask scheduler instead of local processes")
+    add_scheduler(p)
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help='show a progress bar (default: on)')
     p.set_defaults(func=run)

@@ -66,3 +66,21 @@ def test_a_landscape_and_an_evolution_on_the_cluster_equal_the_local_ones(tmp_pa
         history, best, _ = evolve(replace(small, scheduler=address))
     assert [h["best"] for h in history] == [h["best"] for h in local_history]
     assert np.array_equal(best, local_best)
+
+
+@pytest.mark.parametrize("command", [
+    ["study", "--vary", "robot.k=1,2", "--robots", "2", "--runs", "1", "--budget", "100"],
+    ["sweep", "--robots", "2", "--runs", "1", "--budget", "100"],
+    ["landscape", "--seeds", "1", "--ticks", "10"],
+    ["humanoid", "evolve", "--generations", "1", "--population", "4", "--cycles", "10"],
+], ids=["study", "sweep", "landscape", "evolve"])
+def test_every_command_with_a_scheduler_that_does_not_answer_exits_2_in_one_line(tmp_path, command):
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "experiments.cli", *command, "--out", str(tmp_path / "out"),
+                          "--scheduler", "tcp://127.0.0.1:9"], capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "EVOMAS_SCHEDULER_TIMEOUT_S": "1"})
+    assert out.returncode == 2, out.stderr[-2000:]
+    assert out.stderr.strip().splitlines()[-1].startswith("evomas: error: no Dask scheduler answers at")
+    assert not (tmp_path / "out" / "points").exists() or not list((tmp_path / "out" / "points").iterdir())
