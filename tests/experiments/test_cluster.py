@@ -74,13 +74,18 @@ def test_a_landscape_and_an_evolution_on_the_cluster_equal_the_local_ones(tmp_pa
     ["landscape", "--seeds", "1", "--ticks", "10"],
     ["humanoid", "evolve", "--generations", "1", "--population", "4", "--cycles", "10"],
 ], ids=["study", "sweep", "landscape", "evolve"])
-def test_every_command_with_a_scheduler_that_does_not_answer_exits_2_in_one_line(tmp_path, command):
-    import subprocess
-    import sys
+def test_every_command_with_a_scheduler_that_does_not_answer_exits_2_in_one_line(tmp_path, monkeypatch, capsys,
+                                                                                 command):
+    from experiments import cli
 
-    out = subprocess.run([sys.executable, "-m", "experiments.cli", *command, "--out", str(tmp_path / "out"),
-                          "--scheduler", "tcp://127.0.0.1:9"], capture_output=True, text=True, timeout=120,
-                         env={**os.environ, "EVOMAS_SCHEDULER_TIMEOUT_S": "1"})
-    assert out.returncode == 2, out.stderr[-2000:]
-    assert out.stderr.strip().splitlines()[-1].startswith("evomas: error: no Dask scheduler answers at")
+    monkeypatch.setenv("EVOMAS_SCHEDULER_TIMEOUT_S", "1")
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGPIPE)}  # cli.main sets both
+    try:
+        with pytest.raises(SystemExit) as end:
+            cli.main([*command, "--out", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9", "--no-progress"])
+    finally:
+        for number, handler in handlers.items():
+            signal.signal(number, handler)
+    assert end.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("evomas: error: no Dask scheduler answers at")
     assert not (tmp_path / "out" / "points").exists() or not list((tmp_path / "out" / "points").iterdir())
