@@ -9,6 +9,7 @@ import shlex
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -86,6 +87,28 @@ def test_the_tutorial_has_the_commands_it_promises():
         assert verb in commands
 
 
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def _stop_group(proc: subprocess.Popen, grace_s: float = 15.0) -> None:
+    """SIGINT to the command's whole process group (the viewer is a grandchild), then SIGKILL to
+    whatever of it is left after ``grace_s``: nothing of the command outlives the test."""
+    os.killpg(proc.pid, signal.SIGINT)
+    deadline = time.monotonic() + grace_s
+    while _group_alive(proc.pid) and time.monotonic() < deadline:
+        proc.poll()
+        time.sleep(0.1)
+    if _group_alive(proc.pid):
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    assert not _group_alive(proc.pid), "a process of the command outlived it"
+
+
 def _run(command: str, cwd: Path) -> None:
     """One tutorial command through a shell (its globs expand), with the venv's evomas first on
     the PATH; a command marked ``# stops with Ctrl-C`` runs until its first line, then gets SIGINT."""
@@ -97,12 +120,7 @@ def _run(command: str, cwd: Path) -> None:
             first = proc.stdout.readline()
             assert first.strip(), f"{command!r} printed nothing"
         finally:
-            os.killpg(proc.pid, signal.SIGINT)
-            try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=10)
+            _stop_group(proc)
         return
     out = subprocess.run(["bash", "-c", command], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, f"{command!r} exited {out.returncode}:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}"
