@@ -105,6 +105,13 @@ def arena_setting(text: str) -> tuple[str, float]:
     return name, number
 
 
+def add_pool_options(p: argparse.ArgumentParser, workers_help: str) -> None:
+    """``--workers N`` (its help ``workers_help``) and ``--scheduler tcp://HOST:PORT``: local
+    processes or a Dask cluster (:mod:`experiments.pool`)."""
+    p.add_argument("--workers", type=positive_int, default=2, help=workers_help)
+    add_scheduler(p)
+
+
 def add_scheduler(p: argparse.ArgumentParser) -> None:
     """``--scheduler tcp://HOST:PORT``: the work goes to a Dask cluster (:mod:`experiments.pool`)."""
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",

@@ -26,7 +26,7 @@ from agents.robot_rule import RobotParams
 from agents.swarm_ops import is_optimal
 from agents.tables import ACTION_NAMES, N_ACTIONS, N_WORDS, State
 from experiments import cores, overrides
-from experiments.args import add_arena_settings, add_scheduler, positive_int, usage_errors
+from experiments.args import add_arena_settings, add_pool_options, positive_int, usage_errors
 from experiments.pool import Pool
 from experiments.swarm_kernel import SwarmBatch
 from experiments.tables import pyplot, write_csv
@@ -185,9 +185,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_arena_settings(p)
     overrides.add_set_option(p)
     p.add_argument("--out", type=Path, default=Path("results/landscape"), help="folder of landscape.png and .csv")
-    p.add_argument("--workers", type=positive_int, default=2,
-                   help="kernel processes, or the tasks the chromosomes are dealt into with --scheduler")
-    add_scheduler(p)
+    add_pool_options(p, "kernel processes, or the tasks the chromosomes are dealt into with --scheduler")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help="say so while the cores compile (default: on)")
     p.set_defaults(func=run)

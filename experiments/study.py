@@ -38,7 +38,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from bus.settings import to_params
 from experiments import cores, overrides, pool
-from experiments.args import add_scheduler, positive_int, usage_errors
+from experiments.args import add_pool_options, positive_int, usage_errors
 from experiments.sweep import _plan, simulate_share, size_range
 from experiments.tables import pyplot, write_csv, write_json
 from world.swarm import SwarmSettings
@@ -262,8 +262,6 @@ def run(ns: argparse.Namespace) -> int:
         how, count = ns.sample
         points = sample(axes, how, count, ns.sample_seed)
         plan = Plan(tuple(ns.robots), ns.runs, ns.budget, ns.seed)
-        for point in points[:1]:
-            overrides.apply(base, point)  # a bad path or value fails here, before any work
         start = time.monotonic()
         done, ran = run_study(base, points, plan, ns.out, ns.chunks or (1 if len(points) >= ns.workers
                                                                          else ns.workers),
@@ -299,10 +297,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the criterion counts runs at the budget from this group size up (default 2)")
     p.add_argument("--out", type=Path, default=Path("results/study"),
                    help="the study's folder: points/ (one file per finished point) and the CSVs and PNG")
-    p.add_argument("--workers", type=positive_int, default=2, help="local kernel processes (without --scheduler)")
     p.add_argument("--chunks", type=positive_int, default=0,
                    help="tasks per point (default 1, or --workers when there are fewer points than workers)")
-    add_scheduler(p)
+    add_pool_options(p, "local kernel processes (with --scheduler, --chunks sets the tasks per point)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help="show a progress bar (default: on)")
     p.set_defaults(func=run)

@@ -31,7 +31,14 @@ import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from experiments import cores, overrides, pool
-from experiments.args import add_arena_settings, add_scheduler, add_stop_rule, positive_int, probability, usage_errors
+from experiments.args import (
+    add_arena_settings,
+    add_pool_options,
+    add_stop_rule,
+    positive_int,
+    probability,
+    usage_errors,
+)
 from experiments.swarm_kernel import KernelResult, RunQueue
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
@@ -272,9 +279,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_stop_rule(p)
     overrides.add_set_option(p)
     p.add_argument("--out", type=Path, default=Path("results/sweep"), help='folder of figure4.png and the CSVs')
-    p.add_argument("--workers", type=positive_int, default=2,
-                   help="kernel processes, or the tasks the runs are dealt into with --scheduler")
-    add_scheduler(p)
+    add_pool_options(p, "kernel processes, or the tasks the runs are dealt into with --scheduler")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help='show a progress bar (default: on)')
     p.set_defaults(func=run)
