@@ -27,13 +27,28 @@ from agents.joint_core import command_one, directions, down_one, global_one, gra
 from agents.joint_rule import ReachParams
 from agents.joint_tree import JointTree
 from agents.joint_wire import (
+    DOWN_COM,
+    DOWN_FRAME,
+    DOWN_GAMMA,
+    DOWN_HAND,
+    DOWN_LOCAL,
+    DOWN_REACHED,
+    DOWN_TARGET,
+    LOST_LENGTH,
     MAX_OUT,
+    PLAN,
     SENSE,
+    STALE_LENGTH,
+    TARGET,
     UP,
-    Io,
-    name_chunks,
+    UP_HAND,
+    UP_LOCAL,
+    UP_MOMENT,
+    WITH_TARGET,
+    Q,
+    new_io,
     read_message,
-    wave_chunks,
+    values,
     write_act,
     write_down,
     write_up,
@@ -41,7 +56,9 @@ from agents.joint_wire import (
 from bus.codec import MAX_BYTES
 
 SLOTS = 32  # open ticks a joint keeps (as many as each wave key keeps for late readers)
-ADVANCE = 3  # a call that brings no message: advance every open tick (a death judged, a return)
+LATEST = SLOTS  # the slot of the newest message of every neighbour (the realtime clock's)
+ADVANCE = 4  # no message (none of the plan's): advance every open tick (a death judged, a return)
+HEAR, REALTIME = 1, 2  # how a message is filed (:func:`wave_file`): its local transform kept; realtime
 HAVE_UP, HAVE_DOWN, MINE, GRADED = 0, 1, 2, 3  # a node's flags in a slot
 HAS_Q, HAS_TARGET, HAS_GLOB = 0, 1, 2  # a slot's flags
 _SPEED, _MAX_SPEED, _REACHED_WITHIN, _ALPHA_TARGET, _ALPHA_COM = range(5)  # the rule's floats
@@ -52,9 +69,11 @@ class Wave(NamedTuple):
     parent, the identity) and root sums (``target``, ``ghand``, ``com (S, N, 3)`` m, ``gamma``,
     ``reached (S, N)``) as this joint heard, bridged or computed them; the encoder ``q (S,)`` rad,
     the root's ``sense_target (S, 3)``, the hosted nodes' ``grads (S, N, 2)``; ``flags (S, N, 4)``,
-    ``slot_flags (S, 3)``, ``tick_of (S,)``; across ticks each neighbour's ``last_local (N, 4, 4)``
-    and whether it was ``heard (N,)``, the agents judged ``dead (A,)``, the last tick answered
-    ``done (1,)`` and a ``scratch`` for a message being read."""
+    ``slot_flags (S, 3)``, ``tick_of (S,)``, the messages ``lost (S,)`` on their links and whether
+    a value too old was used (``stale (S,)``, its command then 0); across ticks each neighbour's
+    ``last_local (N, 4, 4)`` and whether it was ``heard (N,)``, the agents judged ``dead (A,)``,
+    the last tick answered ``done (1,)``. ``S`` is ``SLOTS + 1``: slot ``LATEST`` holds the
+    newest message of every neighbour, whatever its tick."""
 
     t: np.ndarray
     dt: np.ndarray
@@ -78,13 +97,14 @@ class Wave(NamedTuple):
     heard: np.ndarray
     dead: np.ndarray
     done: np.ndarray
-    scratch: np.ndarray
+    lost: np.ndarray
+    stale: np.ndarray
 
 
 def new_wave(nodes: int, agents: int) -> Wave:
     """No tick open, nothing heard, nobody dead (``t`` and ``dt`` zero: the node steps write only
     their non-zero entries)."""
-    n, s = nodes, SLOTS
+    n, s = nodes, SLOTS + 1
     frames = np.zeros((s, n + 1, 4, 4))
     frames[:, n] = np.eye(4)
     return Wave(np.zeros((s, n, 4, 4)), np.zeros((s, n, 4, 4)), np.zeros((s, n, 4)), np.zeros((s, n, 4)),
@@ -92,7 +112,7 @@ def new_wave(nodes: int, agents: int) -> Wave:
                 np.zeros((s, n, 3)), np.zeros((s, n)), np.zeros((s, n), np.bool_), np.zeros(s), np.zeros((s, 3)),
                 np.zeros((s, n, 2)), np.zeros((s, n, 4), np.bool_), np.zeros((s, 3), np.bool_),
                 np.full(s, -1, np.int64), np.zeros((n, 4, 4)), np.zeros(n, np.bool_), np.zeros(agents, np.bool_),
-                np.full(1, -1, np.int64), np.zeros(48))
+                np.full(1, -1, np.int64), np.zeros(s, np.int64), np.zeros(s, np.bool_))
 
 
 # ---- filing -------------------------------------------------------------------------------------
@@ -104,40 +124,53 @@ def _slot(w, tick) -> int:
         w.tick_of[s] = tick
         w.flags[s] = False
         w.slot_flags[s] = False
+        w.lost[s], w.stale[s] = 0, False
     return s
 
 
 @njit(cache=True)
-def _file_sense(tree, hosted, w, s, with_target) -> None:
-    """A tick's encoder (and, at the root, the target), and each hosted node's local transform."""
-    q = w.scratch[0]
+def _from_latest(w, s) -> None:
+    """Slot ``s`` starts with the newest message of every neighbour (realtime)."""
+    w.moment[s], w.hand[s], w.frames[s] = w.moment[LATEST], w.hand[LATEST], w.frames[LATEST]
+    w.target[s], w.ghand[s], w.com[s] = w.target[LATEST], w.ghand[LATEST], w.com[LATEST]
+    w.gamma[s], w.reached[s] = w.gamma[LATEST], w.reached[LATEST]
+    w.flags[s, :, HAVE_UP] = w.flags[LATEST, :, HAVE_UP]
+    w.flags[s, :, HAVE_DOWN] = w.flags[LATEST, :, HAVE_DOWN]
+
+
+@njit(cache=True)
+def _file_sense(tree, hosted, w, f, s, with_target) -> None:
+    """A tick's encoder (and, at the root, the target), and each hosted node's local transform,
+    from the message's values ``f`` (:func:`agents.joint_wire.values`)."""
+    q = f[Q]
     w.q[s] = q
     w.slot_flags[s, HAS_Q] = True
     if with_target:
-        w.sense_target[s] = w.scratch[1:4]
+        w.sense_target[s] = f[TARGET:TARGET + 3]
         w.slot_flags[s, HAS_TARGET] = True
     for k in hosted:
         local_one(tree.axis[k], tree.pre, tree.post, k, tree.sign[k] * q, tree.sign[k], w.t[s], w.dt[s], k)
 
 
 @njit(cache=True)
-def _hear(w, node, at) -> None:
+def _hear(w, f, node, at) -> None:
     """A neighbour's local transform, kept for a bridge (the newest heard, whatever its tick)."""
-    w.last_local[node] = w.scratch[at:at + 16].reshape(4, 4)
+    w.last_local[node] = f[at:at + 16].reshape(4, 4)
     w.heard[node] = True
 
 
 @njit(cache=True)
-def _file_up(w, s, c) -> None:
-    w.moment[s, c] = w.scratch[0:4]
-    w.hand[s, c] = w.scratch[4:8]
+def _file_up(w, f, s, c) -> None:
+    w.moment[s, c] = f[UP_MOMENT:UP_MOMENT + 4]
+    w.hand[s, c] = f[UP_HAND:UP_HAND + 4]
     w.flags[s, c, HAVE_UP] = True
 
 
 @njit(cache=True)
-def _file_down(w, s, p) -> None:
-    w.frames[s, p] = w.scratch[0:16].reshape(4, 4)
-    _copy_glob(w, s, p, w.scratch[32:35], w.scratch[35:38], w.scratch[38:41], w.scratch[41], w.scratch[42] != 0)
+def _file_down(w, f, words, s, p) -> None:
+    w.frames[s, p] = f[DOWN_FRAME:DOWN_FRAME + 16].reshape(4, 4)
+    _copy_glob(w, s, p, f[DOWN_TARGET:DOWN_TARGET + 3], f[DOWN_HAND:DOWN_HAND + 3], f[DOWN_COM:DOWN_COM + 3],
+               f[DOWN_GAMMA], words[DOWN_REACHED] != 0)
     w.flags[s, p, HAVE_DOWN] = True
 
 
@@ -247,9 +280,9 @@ def _act(rule, hosted, w, io, s) -> None:
         g_target += w.grads[s, k, 0]
         g_com += w.grads[s, k, 1]
     first = hosted[0]
-    dq = command_one(rule[_SPEED], rule[_MAX_SPEED], w.gamma[s, first], w.reached[s, first], rule[_ALPHA_TARGET],
-                     g_target, rule[_ALPHA_COM], g_com)
-    write_act(io, w.tick_of[s], dq)
+    dq = 0.0 if w.stale[s] else command_one(rule[_SPEED], rule[_MAX_SPEED], w.gamma[s, first], w.reached[s, first],
+                                            rule[_ALPHA_TARGET], g_target, rule[_ALPHA_COM], g_com)
+    write_act(io, w.tick_of[s], dq, w.lost[s], w.stale[s])
     w.done[0] = w.tick_of[s]
 
 
@@ -280,52 +313,78 @@ def _advance_open(tree, hosted, rule, w, io) -> None:
 
 
 @njit(cache=True)
-def joint_hop(buf, code, node, tree, hosted, rule, w, io) -> int:
-    """One message of kind ``code`` (``SENSE``, or ``UP``/``DOWN`` from ``node``) in ``buf``
-    (bytes), or none (``ADVANCE``: every open tick), for the joint hosting ``hosted`` nodes of
-    ``tree`` (a :class:`~agents.joint_core.TreeCore`) with the rule's floats ``rule`` and its
-    state ``w``: returns how many messages it wrote into ``io``, or -1 if the message was not
-    taken (the state untouched)."""
+def wave_file(code, node, tick, how, tree, hosted, rule, w, io) -> int:
+    """Message ``code`` (``SENSE``, or ``UP``/``DOWN`` from ``node``) of ``tick``, its values in
+    the words, filed for that tick (``how & REALTIME``: an up or down as the newest of its node,
+    a sensing in a tick that starts with the newest of every neighbour, earlier ones given up),
+    the neighbour's local transform kept if ``how & HEAR``, and the tick advanced as far as it
+    allows, for the joint hosting ``hosted`` nodes of ``tree`` (a
+    :class:`~agents.joint_core.TreeCore`) with the rule's floats ``rule`` and its state ``w``:
+    returns how many messages it wrote into ``io``. ``ADVANCE``: no message, every open tick."""
     io.cursor[0], io.cursor[1] = 0, 0
+    f = values(io)
     if code == ADVANCE:
         _advance_open(tree, hosted, rule, w, io)
+    elif code != SENSE and how & HEAR:
+        _hear(w, f, node, UP_LOCAL if code == UP else DOWN_LOCAL)
+    if code == ADVANCE or tick <= w.done[0] and not (how & REALTIME and code != SENSE):
         return io.cursor[0]
-    tick, with_target, taken = read_message(buf, code, node, io, w.scratch)
-    if not taken:
-        return -1
-    if code != SENSE:
-        _hear(w, node, 8 if code == UP else 16)
-    if tick <= w.done[0]:
-        return 0
-    s = _slot(w, tick)
+    s = LATEST if how & REALTIME and code != SENSE else _slot(w, tick)
     if code == SENSE:
-        _file_sense(tree, hosted, w, s, with_target)
+        if how & REALTIME:
+            w.done[0] = tick - 1  # a tick still open is given up: the newest values serve this one
+            _from_latest(w, s)
+        _file_sense(tree, hosted, w, f, s, io.words[WITH_TARGET] >= 0)
     elif code == UP:
-        _file_up(w, s, node)
+        _file_up(w, f, s, node)
     else:
-        _file_down(w, s, node)
-    _advance(tree, hosted, rule, w, io, s)
+        _file_down(w, f, io.words, s, node)
+    if s != LATEST:
+        _advance(tree, hosted, rule, w, io, s)
     return io.cursor[0]
 
 
+@njit(cache=True)
+def wave_mark(tick, lost, stale, w) -> None:
+    """Tick ``tick`` lost ``lost`` messages it needed; ``stale``: a value too old stood in."""
+    if tick > w.done[0]:
+        s = _slot(w, tick)
+        w.lost[s] += lost
+        w.stale[s] |= stale
+
+
+@njit(cache=True)
+def joint_hop(buf, code, node, tree, hosted, rule, w, io) -> int:
+    """:func:`wave_file` of a message's bytes ``buf`` (lockstep, its transform kept); -1 if the
+    message was not taken (the state untouched)."""
+    tick = -1
+    if code != ADVANCE:
+        tick, _, taken = read_message(buf, code, node, io)
+        if not taken:
+            return -1
+    return wave_file(code, node, tick, HEAR, tree, hosted, rule, w, io)
+
+
 class JointWire:
-    """A joint's fast path: its tree, nodes, rule and coefficients, its open ticks, its buffers."""
+    """A joint's waves: its tree, nodes, rule and coefficients, its open ticks, its buffers;
+    ``counts``: its commands carry their tick's lost messages and staleness (lossy links)."""
 
     def __init__(self, run: str, tree: JointTree, hosted: list[int], params: ReachParams,
-                 alpha: tuple[float, float]) -> None:
-        self.tree, self.hosted = tree.core, np.array(hosted, np.int64)
+                 alpha: tuple[float, float], counts: bool = False) -> None:
+        self.tree, self.hosted, self.names = tree.core, np.array(hosted, np.int64), tree.nodes
         self.rule = np.array([params.speed, params.max_speed, params.reached, *alpha], float)
         self.wave = new_wave(len(tree.nodes), len(tree.agents))
-        data, ends = wave_chunks(run)
-        names, name_ends = name_chunks(tree)
         # a call sends at most every open tick's ups, downs and command; numba checks no bounds
         most = SLOTS * (2 * len(hosted) + 1)
         assert most <= MAX_OUT
-        size = data.size + names.size + 8 * (16 + 16 + 9 + 1) + 16  # every fixed part, then the values
-        self.io = Io(data, ends, names, name_ends, np.zeros(most * size, np.uint8), np.zeros(most, np.int64),
-                     np.zeros(most, np.int64), np.zeros(2, np.int64))
+        self.io = new_io(run, tree, most)
+        if counts:
+            self.io.words[LOST_LENGTH] = self.io.words[STALE_LENGTH] = 1
         # every argument but the message and its kind and node is this wire's, of fixed types
-        self._hop = compiled_entry(joint_hop, b"", SENSE, -1, self.tree, self.hosted, self.rule, self.wave, self.io)
+        mine = (self.tree, self.hosted, self.rule, self.wave, self.io)
+        self._hop = compiled_entry(joint_hop, b"", SENSE, -1, *mine)
+        self._file = compiled_entry(wave_file, SENSE, -1, 0, HEAR, *mine)
+        self._mark = compiled_entry(wave_mark, 0, 0, False, self.wave)
 
     def hop(self, payload: bytes, code: int, node: int = -1) -> list[tuple[int, bytes]] | None:
         """The (key code, payload) of each message that ``payload`` (of kind ``code``, from
@@ -335,11 +394,22 @@ class JointWire:
         return self._sent(self._hop(bytes(payload), int(code), int(node), self.tree, self.hosted, self.rule,
                                     self.wave, self.io))
 
+    def file(self, code: int, node: int, tick: int, body: dict, how: int) -> list[tuple[int, bytes]]:
+        """The messages that a message checked by the codec (of kind ``code`` from ``node``, its
+        ``body`` filed for ``tick``, ``how``: :func:`wave_file`) lets the joint send."""
+        PLAN.fill(self.io.words, code, body, self.names)
+        return self._sent(self._file(int(code), int(node), int(tick), how, self.tree, self.hosted, self.rule,
+                                     self.wave, self.io))
+
+    def mark(self, tick: int, lost: int, stale: bool) -> None:
+        """Tick ``tick`` lost ``lost`` messages it needed; ``stale``: a value too old stood in."""
+        self._mark(int(tick), int(lost), bool(stale), self.wave)
+
     def advance(self, dead: set[int]) -> list[tuple[int, bytes]]:
         """The messages every open tick can now send, with the agents ``dead`` judged dead."""
         self.wave.dead[:] = False
         self.wave.dead[list(dead)] = True
-        return self._sent(self._hop(b"", ADVANCE, -1, self.tree, self.hosted, self.rule, self.wave, self.io))
+        return self._sent(self._file(ADVANCE, -1, -1, 0, self.tree, self.hosted, self.rule, self.wave, self.io))
 
     def _sent(self, n: int) -> list[tuple[int, bytes]] | None:
         if n < 0:

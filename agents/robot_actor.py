@@ -24,10 +24,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.messages import INBOX_COLUMNS
-from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
-from agents.robot_wire import RobotWire, owned, store, telemetry_due, telemetry_partner
-from bus import stages
-from bus.actor import DATA, Actor, run_actor
+from agents.robot_rule import (
+    Messages,
+    RobotParams,
+    new_brains,
+    owned,
+    robot_step,
+    store,
+    telemetry_due,
+    telemetry_partner,
+)
+from agents.robot_wire import RobotWire
+from bus.actor import Actor, run_actor
 from bus.codec import Message
 from bus.session import parse_context
 
@@ -79,26 +87,18 @@ class RobotActor(Actor):
         robot_step(self.params, self.brain, np.zeros(1, np.int64), np.zeros(1), NO_MESSAGES, 0)
         self.wire.warm(self.mem)
 
-    def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
-        if kind != DATA or key != self.sense_key or self.unborn or not self._compiled(value, arrived):
-            super()._handle(kind, key, value, arrived)
-
-    def _compiled(self, payload: bytes, arrived: int) -> bool:
-        """The tick by the compiled path, its telemetry included; False if it did not take the
-        message (``arrived``: its arrival time when ``EVOMAS_STAGES`` is on, else 0)."""
-        start = stages.now() if arrived else 0
+    def on_raw(self, key: str, payload: bytes) -> bool:
+        """A sensing message's tick by the compiled path, its telemetry included; False if it
+        did not take the message (another key or layout, or a restarted robot's first tick)."""
+        if key != self.sense_key or self.unborn:
+            return False
         answer = self.wire.tick(payload, self.mem)
         if answer is None:
             return False
         act, telemetry = answer
-        if arrived:
-            self.stages.add("queue", start - arrived)
-            self.stages.add("compiled", stages.now() - start)
         if telemetry:
-            self._put(self.telemetry_key, telemetry)
-        self._put(self.act_key, act)
-        if arrived:
-            self.stages.add("handle", stages.now() - start)
+            self.send_raw(self.telemetry_key, telemetry)
+        self.send_raw(self.act_key, act)
         return True
 
     def _report(self, tick: int, event: int, dst: int, was_waiting_on: int, first: bool) -> None:

@@ -48,6 +48,7 @@ from agents.tables import N_WORDS, STOPPED, Event, Kind
 _BEACON, _PROPOSE, _ACCEPT = Kind.BEACON.value, Kind.PROPOSE.value, Kind.ACCEPT.value
 _ACCEPTED, _CROSSED, _MUTATED, _ABORTED = (e.value for e in (Event.ACCEPTED, Event.CROSSED, Event.MUTATED,
                                                              Event.ABORTED))
+_NO_EVENT = Event.NONE.value
 _MUTATE_P = int(rng.Purpose.MUTATE_P)
 
 
@@ -122,6 +123,56 @@ class Messages(NamedTuple):
         return Messages(*(np.concatenate([mine, extra], axis=axis) for mine, extra in zip(self, more, strict=True)))
 
 
+# One robot's brain (a :class:`Brain` of batch one) lives in one int64 buffer, its twelve arrays
+# views of it: numba's dispatcher types each argument of a call, and twelve arrays cost more
+# to type than the tick's work.
+_CHROM_AT = 2  # ids, seed, then the chromosome's words, the fitness and eight counters
+BRAIN_WORDS = _CHROM_AT + N_WORDS + 1 + 8
+
+
+@njit(cache=True)
+def brain_views(mem) -> Brain:
+    """The :class:`Brain` ``(1,)`` (``chrom (1, N_WORDS)``, the seed uint64, the fitness
+    float64) of views of the buffer ``mem (BRAIN_WORDS,)`` int64."""
+    fit = _CHROM_AT + N_WORDS
+    return Brain(mem[0:1], mem[1:2].view(np.uint64), mem[_CHROM_AT:fit].reshape(1, N_WORDS),
+                 mem[fit:fit + 1].view(np.float64), mem[fit + 1:fit + 2], mem[fit + 2:fit + 3], mem[fit + 3:fit + 4],
+                 mem[fit + 4:fit + 5], mem[fit + 5:fit + 6], mem[fit + 6:fit + 7], mem[fit + 7:fit + 8],
+                 mem[fit + 8:fit + 9])
+
+
+def owned(brain: Brain) -> tuple[np.ndarray, Brain]:
+    """A copy of the batch-of-one ``brain`` in a buffer of its own, for :meth:`agents.robot_wire.RobotWire.tick`,
+    which changes it in place: (the buffer ``(BRAIN_WORDS,)``, the :class:`Brain` of its views)."""
+    mem = np.zeros(BRAIN_WORDS, np.int64)
+    views = brain_views(mem)
+    store(views, brain)
+    return mem, views
+
+
+def store(views: Brain, brain: Brain) -> None:
+    """Copy ``brain``'s values into ``views`` (an :func:`owned` brain)."""
+    for view, value in zip(views, brain, strict=True):
+        view[...] = value
+
+
+@njit(cache=True)
+def telemetry_due(event, was_waiting_on, partner, tick, every) -> bool:
+    """Whether a robot reports the tick just computed: on an event, when a handshake began
+    (it waited on no one and now does: observers may want to know), and every ``every`` ticks."""
+    return event != _NO_EVENT or was_waiting_on < 0 <= partner or tick % every == 0
+
+
+@njit(cache=True)
+def telemetry_partner(event, dst, was_waiting_on, partner) -> int:
+    """The robot this tick's crossover was with (``dst``: the outbox's), else the one it waits on (or -1)."""
+    if event == _ACCEPTED:
+        return dst
+    if event == _CROSSED:
+        return was_waiting_on
+    return partner
+
+
 def new_brains(params: RobotParams, seed, ids: np.ndarray, born=0) -> Brain:
     """Fresh brains for robots ``ids`` of the run(s) ``seed`` (broadcast to ``ids``), started at
     tick ``born`` (a restarted robot's: its chromosome is a fresh draw, eq. 1 starts again)."""
@@ -151,9 +202,9 @@ def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np
     new = [a.reshape((rows,) + a.shape[lead:]).copy() for a in brain]
     box = [a.reshape((rows,) + a.shape[lead:]) for a in inbox]
     active = np.ones(rows, bool) if active is None else active.reshape(rows)
-    action, out, event = _step_rows(*new, np.asarray(state, np.int64).reshape(rows),
-                                    np.asarray(forward, float).reshape(rows), *box,
-                                    rng.lanes(tick, np.int64, shape).reshape(rows), active, *params.core())
+    action, out, event = _step_rows(Brain(*new), np.asarray(state, np.int64).reshape(rows),
+                                    np.asarray(forward, float).reshape(rows), Messages(*box),
+                                    rng.lanes(tick, np.int64, shape).reshape(rows), active, params.core())
     back = (a.reshape(shape + a.shape[1:]) for a in new)
     return Brain(*back), action.reshape(shape), Messages(*(a.reshape(shape + a.shape[1:]) for a in out)), \
         event.reshape(shape)
@@ -165,11 +216,11 @@ def _step_flat(params: RobotParams, brain: Brain, state, forward, inbox: Message
     path (a batch of one, each tick). In a process that shares a core with 30 others every
     object it touches is a cache miss, so it touches as few as it can."""
     n = brain.ids.shape[0]
-    new = [a.copy() for a in brain]
-    action, out, event = _step_rows(*new, np.asarray(state, np.int64), np.asarray(forward, float), *inbox,
+    new = Brain(*(a.copy() for a in brain))
+    action, out, event = _step_rows(new, np.asarray(state, np.int64), np.asarray(forward, float), inbox,
                                     rng.lanes(tick, np.int64, (n,)),
-                                    np.ones(n, bool) if active is None else active, *params.core())
-    return Brain(*new), action, Messages(*out), event
+                                    np.ones(n, bool) if active is None else active, params.core())
+    return new, action, out, event
 
 
 @njit(cache=True)
@@ -197,11 +248,15 @@ def _change(r, chrom, fitness, steps, since, since_cross, child) -> None:
 
 
 @njit(cache=True)
-def _step_rows(ids, seed, chrom, fitness, steps, since, since_cross, since_mutation, partner, timer, crossovers,
-               mutations, state, forward, in_kind, in_src, in_dst, in_fitness, in_chrom, tick, active,
-               refractory, period, evaluation, p_min, k, r_max, timeout, copy):
-    """The rule for rows ``R`` of robots, in place on the brain's (copied) arrays; returns the
-    actions, the outbox (kind, src, dst, fitness, chrom) and the events."""
+def _step_rows(brain, state, forward, inbox, tick, active, rule):
+    """The rule for rows ``R`` of robots, in place on the (copied) arrays of ``brain`` (a
+    :class:`Brain` ``(R,)``), with their ``state``, ``forward``, ``tick`` and ``active`` ``(R,)``,
+    their ``inbox`` (:class:`Messages` ``(R, M)``) and the settings ``rule``
+    (:meth:`RobotParams.core`); returns the actions, the outbox (:class:`Messages` ``(R,)``) and
+    the events."""
+    ids, seed, chrom, fitness, steps, since, since_cross, since_mutation, partner, timer, crossovers, mutations = brain
+    in_kind, in_src, in_dst, in_fitness, in_chrom = inbox
+    refractory, period, evaluation, p_min, k, r_max, timeout, copy = rule
     n = ids.size
     action, event = np.full(n, STOPPED), np.zeros(n, np.int64)
     out_kind, out_src, out_dst = np.zeros(n, np.int64), np.full(n, -1), np.full(n, -1)
@@ -259,4 +314,4 @@ def _step_rows(ids, seed, chrom, fitness, steps, since, since_cross, since_mutat
         event[r] = _ACCEPTED if accepted else _CROSSED if crossed else _MUTATED if mutated else \
             _ABORTED if aborted else 0
         action[r] = chrom[r, state[r]]
-    return action, (out_kind, out_src, out_dst, out_fitness, out_chrom), event
+    return action, Messages(out_kind, out_src, out_dst, out_fitness, out_chrom), event

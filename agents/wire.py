@@ -1,44 +1,45 @@
-"""msgpack's primitives, compiled: the pieces of the messages' fast paths (:mod:`agents.robot_wire`).
+"""The generic compiled reader and writer of messages laid out by a :class:`bus.layout.Plan`.
 
-A message's fixed bytes (its keys, its run, its type, everything but the values) are built once
-in Python (:func:`chunks`); the compiled readers check a buffer against them and read the values
-between, the compiled writers write the values between them. Each reader returns the position
-after what it read, or -1 (a reader given -1 returns -1: a chain of reads fails once, at its
-end); each writer returns the position after what it wrote. A reader's ``buf`` is a uint8
-array or a ``bytes`` (numba reads a message's ``bytes`` in place: ``np.frombuffer`` costs more
-than the robot's whole rule in a process woken from idle). Ints and floats
-are written in the shortest form msgspec writes (:func:`bus.codec.encode`'s encoder), so that a
-fast path's bytes equal the codec's (tests hold them to it: ``tests/agents/test_robot_wire.py``).
+:func:`read` checks a message against its layout, with every check of the codec's reference
+(version, run, type, field order, kinds, bounds, shapes, finite floats, equal columns), and puts
+its values and lengths in the plan's words; :func:`write` writes a message from them, byte for
+byte as :func:`bus.codec.encode` would (ints in msgspec's shortest form). A message in any other
+layout is refused: the caller hands it to the codec, which decides and counts (tests hold the two
+to the same verdict and the same bytes: ``tests/agents/test_wire.py``).
+
+The primitives below return the position after what they read or wrote, a reader -1 if the
+bytes are not what it reads (and -1 given -1: a chain of reads fails once, at its end). A
+reader's ``buf`` is a uint8 array or a ``bytes``: numba reads a message's ``bytes`` in place,
+where ``np.frombuffer`` costs more than the robot's whole rule in a process woken from idle.
 """
 
 from __future__ import annotations
 
-import msgspec
 import numpy as np
 
 from agents.jit import njit
+from bus.checks import INT64
+from bus.layout import (
+    ARRAY,
+    AT,
+    BOOL,
+    COLUMN,
+    DESC,
+    DIMS,
+    FLOAT,
+    FLOATS,
+    HI,
+    KIND,
+    LO,
+    MOST,
+    REQUIRED,
+    ROW,
+    STR,
+    VARIES,
+    WIDTH,
+)
 
-INT64_MAX = (1 << 63) - 1
-
-
-def msgpack_of(*values) -> bytes:
-    return b"".join(msgspec.msgpack.encode(v) for v in values)
-
-
-def fixmap(n: int) -> bytes:
-    """A msgpack fixmap header of ``n`` entries."""
-    return bytes([0x80 | n])
-
-
-def array_head(key: str, dtype: str, dims: int) -> bytes:
-    """An array field's key and the start of its ``[dtype, shape, bytes]``, up to its dims."""
-    return msgpack_of(key) + bytes([0x93]) + msgpack_of(dtype) + bytes([0x90 | dims])
-
-
-def chunks(*parts: bytes) -> tuple[np.ndarray, np.ndarray]:
-    """The parts end to end ``(bytes,)`` uint8 and where each ends ``(parts,)``: two arrays,
-    because numba's dispatcher types a tuple of arrays several times slower than an array."""
-    return np.frombuffer(b"".join(parts), np.uint8), np.cumsum([len(p) for p in parts])
+INT64_MAX = INT64[1]
 
 
 # ---- reading --------------------------------------------------------------------------------
@@ -105,20 +106,6 @@ def read_int(buf, pos) -> tuple[int, int]:
 
 
 @njit(cache=True)
-def as_float(bits) -> float:
-    return np.array([bits], np.uint64).view(np.float64)[0]
-
-
-@njit(cache=True)
-def read_float(buf, pos) -> tuple[float, int]:
-    """(value, position after it) of a finite msgpack float64, else (0, -1)."""
-    if pos < 0 or pos + 9 > len(buf) or buf[pos] != 0xcb:
-        return 0.0, -1
-    x = as_float(big_endian(buf, pos + 1, 8))
-    return (x, pos + 9) if np.isfinite(x) else (0.0, -1)
-
-
-@njit(cache=True)
 def read_bin(buf, pos, size) -> int:
     """Position of the data of a msgpack bin of ``size`` bytes, else -1."""
     if pos < 0 or pos >= len(buf):
@@ -132,47 +119,14 @@ def read_bin(buf, pos, size) -> int:
     return pos + 1 + n if pos + 1 + n + size <= len(buf) else -1
 
 
-@njit(cache=True)
-def read_ints(buf, pos, out, lo, hi) -> bool:
-    """Fill ``out`` with int64 read at ``pos``; False if one lies outside ``lo..hi``."""
-    flat = out.reshape(-1)
-    for i in range(flat.size):
-        v = np.int64(little_endian(buf, pos + 8 * i))
-        if v < lo or v > hi:
-            return False
-        flat[i] = v
-    return True
-
-
-@njit(cache=True)
-def read_floats(buf, pos, out) -> bool:
-    """Fill ``out`` with float64 read at ``pos``; False if one is not finite."""
-    flat = out.reshape(-1)
-    for i in range(flat.size):
-        flat[i] = as_float(little_endian(buf, pos + 8 * i))
-        if not np.isfinite(flat[i]):
-            return False
-    return True
-
-
 # ---- writing --------------------------------------------------------------------------------
 @njit(cache=True)
 def put_bytes(out, pos, data, ends, i) -> int:
-    """Part ``i`` of the fixed bytes ``data, ends`` written at ``pos`` (a loop, not a slice
-    assignment: two array views cost more than the few bytes)."""
-    start = ends[i - 1] if i else 0
-    for j in range(ends[i] - start):
-        out[pos + j] = data[start + j]
-    return pos + ends[i] - start
-
-
-@njit(cache=True)
-def put_little_endian(out, pos, v) -> int:
-    """The int64 ``v`` as its 8 bytes in little-endian order (the machine's, ``ndarray.tobytes``)."""
-    u = np.uint64(v)
-    for k in range(8):
-        out[pos + k] = np.uint8((u >> np.uint64(8 * k)) & np.uint64(0xff))
-    return pos + 8
+    """Part ``i`` of the fixed bytes ``data, ends`` written at ``pos`` (a slice assignment: as
+    fast compiled as a loop, and many times faster interpreted)."""
+    start, end = ends[i - 1] if i else 0, ends[i]
+    out[pos:pos + end - start] = data[start:end]
+    return pos + end - start
 
 
 @njit(cache=True)
@@ -198,15 +152,173 @@ def put_int(out, pos, v) -> int:
 
 
 @njit(cache=True)
-def put_float(out, pos, x) -> int:
-    """``x`` as a msgpack float64 (msgspec writes every Python float so)."""
-    out[pos] = 0xcb
-    return put_big_endian(out, pos + 1, np.array([x]).view(np.uint64)[0], 8)
-
-
-@njit(cache=True)
 def put_bin_header(out, pos, n) -> int:
     """The header of a msgpack bin of ``n`` bytes, in msgspec's shortest form."""
     size = 1 if n <= 0xff else 2 if n <= 0xffff else 4
     out[pos] = 0xc4 if size == 1 else 0xc5 if size == 2 else 0xc6
     return put_big_endian(out, pos + 1, np.uint64(n), size)
+
+
+# ---- messages: reading -------------------------------------------------------------------
+@njit(cache=True)
+def finite(bits) -> bool:
+    """Whether the float64 of ``bits`` (uint64) is finite: its exponent is not all ones."""
+    return (bits >> np.uint64(52)) & np.uint64(0x7ff) != np.uint64(0x7ff)
+
+
+@njit(cache=True)
+def _read_words(buf, pos, raw, at, n, floats, lo, hi) -> int:
+    """Past ``n`` little-endian 8-byte values read at ``pos`` into ``words[at:at + n]``, finite
+    floats or ints inside ``lo..hi``; else -1. Byte by byte: the values are the machine's
+    (``ndarray.tobytes``), and only a bounded int needs its value."""
+    if pos < 0 or pos + 8 * n > len(buf):
+        return -1
+    bounded = not floats and (lo > INT64[0] or hi < INT64[1])
+    for i in range(n):
+        p = pos + 8 * i
+        if floats and buf[p + 7] & 0x7f == 0x7f and buf[p + 6] >= 0xf0:  # an exponent of all ones
+            return -1
+        if bounded and not lo <= np.int64(little_endian(buf, p)) <= hi:
+            return -1
+    for b in range(8 * n):
+        raw[8 * at + b] = buf[pos + b]
+    return pos + 8 * n
+
+
+@njit(cache=True)
+def _read_array(buf, pos, words, raw, r) -> tuple[int, int]:
+    """(rows, position after it) of array field ``r`` (its table row), its values read; else (0, -1)."""
+    rows = 1
+    if words[r + VARIES]:
+        rows, pos = read_int(buf, pos)
+        if pos < 0 or not 0 <= rows <= words[r + MOST]:
+            return 0, -1
+        if words[r + DIMS] == 2:
+            cols, pos = read_int(buf, pos)
+            if pos < 0 or cols != words[r + WIDTH]:
+                return 0, -1
+        pos = read_bin(buf, pos, rows * words[r + WIDTH] * 8)
+    pos = _read_words(buf, pos, raw, words[r + AT], rows * words[r + WIDTH], words[r + FLOATS],
+                      words[r + LO], words[r + HI])
+    return rows, pos
+
+
+@njit(cache=True)
+def _read_string(buf, pos, data, ends, first, n) -> tuple[int, int]:
+    """(index, position after it) of the first of the ``n`` strings from part ``first`` that
+    ``buf`` holds at ``pos``; else (0, -1)."""
+    for i in range(n):
+        after = match(buf, pos, data, ends, first + i)
+        if after >= 0:
+            return i, after
+    return 0, -1
+
+
+@njit(cache=True)
+def _read_value(buf, pos, data, words, raw, ends, r, d) -> tuple[int, int]:
+    """(length, position after it) of the value of field row ``r`` of message ``d``; else (0, -1)."""
+    kind, at = words[r + KIND], words[r + AT]
+    if pos < 0 or pos >= len(buf):
+        return 0, -1
+    if kind == ARRAY:
+        return _read_array(buf, pos, words, raw, r)
+    if kind == STR:
+        return _read_string(buf, pos, data, ends, words[d + 6], len(ends) - words[d + 6])
+    if kind == BOOL:
+        if buf[pos] != 0xc2 and buf[pos] != 0xc3:
+            return 0, -1
+        words[at] = buf[pos] == 0xc3
+        return 1, pos + 1
+    if kind == FLOAT:
+        if pos + 9 > len(buf) or buf[pos] != 0xcb:
+            return 0, -1
+        bits = big_endian(buf, pos + 1, 8)
+        words[at] = np.int64(bits)
+        return 1, pos + 9 if finite(bits) else -1
+    v, pos = read_int(buf, pos)
+    words[at] = v
+    return 1, pos if words[r + LO] <= v <= words[r + HI] else -1
+
+
+@njit(cache=True)
+def read(buf, data, words, message) -> tuple[int, bool]:
+    """(tick, taken) of the message in ``buf`` (bytes or uint8) read as message ``message`` of
+    the plan whose ``words`` and fixed bytes ``data`` these are (:meth:`Plan.build`); its
+    values and lengths are in the words when taken."""
+    d = DESC * message
+    first, n, table, lengths = words[d], words[d + 1], words[d + 2], words[d + 4]
+    ends, raw = words[words[d + 5]:], words.view(np.uint8)
+    tick, pos = read_int(buf, match(buf, 0, data, ends, first))
+    pos = match(buf, pos, data, ends, first + 1)
+    if pos < 0 or pos >= len(buf) or not 0x80 <= buf[pos] <= 0x8f:
+        return tick, False
+    count, pos, present, rows = buf[pos] - 0x80, pos + 1, 0, -1
+    for f in range(n):
+        r = table + ROW * f
+        at = match(buf, pos, data, ends, first + 2 + f)
+        if at < 0:
+            if words[r + REQUIRED]:
+                return tick, False
+            words[lengths + f] = -1
+            continue
+        words[lengths + f], pos = _read_value(buf, at, data, words, raw, ends, r, d)
+        if pos < 0 or words[r + COLUMN] and rows >= 0 and words[lengths + f] != rows:
+            return tick, False
+        if words[r + COLUMN]:
+            rows = words[lengths + f]
+        present += 1
+    return tick, present == count and pos == len(buf)
+
+
+# ---- messages: writing -------------------------------------------------------------------
+@njit(cache=True)
+def _put_array(out, pos, words, raw, r, rows) -> int:
+    """Array field row ``r``'s value of ``rows`` rows: its shape and bin header if its rows
+    vary, then its words."""
+    n = rows * words[r + WIDTH]
+    if words[r + VARIES]:
+        pos = put_int(out, pos, rows)
+        if words[r + DIMS] == 2:
+            pos = put_int(out, pos, words[r + WIDTH])
+        pos = put_bin_header(out, pos, 8 * n)
+    at = 8 * words[r + AT]
+    out[pos:pos + 8 * n] = raw[at:at + 8 * n]
+    return pos + 8 * n
+
+
+@njit(cache=True)
+def _put_value(out, pos, data, words, raw, ends, r, d, length) -> int:
+    kind, at = words[r + KIND], words[r + AT]
+    if kind == ARRAY:
+        return _put_array(out, pos, words, raw, r, length)
+    if kind == STR:
+        return put_bytes(out, pos, data, ends, words[d + 6] + length)
+    if kind == BOOL:
+        out[pos] = 0xc3 if words[at] else 0xc2
+        return pos + 1
+    if kind == FLOAT:  # a float64, big-endian: the machine's bytes reversed
+        out[pos] = 0xcb
+        out[pos + 1:pos + 9] = raw[8 * at:8 * at + 8][::-1]
+        return pos + 9
+    return put_int(out, pos, words[at])
+
+
+@njit(cache=True)
+def write(out, pos, data, words, message, tick) -> int:
+    """Message ``message`` of tick ``tick`` written into ``out`` at ``pos`` from its values and
+    lengths in ``words`` (large enough: :meth:`Plan.most_bytes`); returns the position after it."""
+    d = DESC * message
+    first, n, table, lengths = words[d], words[d + 1], words[d + 2], words[d + 4]
+    ends, raw = words[words[d + 5]:], words.view(np.uint8)
+    pos = put_int(out, put_bytes(out, pos, data, ends, first), tick)
+    pos = put_bytes(out, pos, data, ends, first + 1)
+    count = 0
+    for f in range(n):
+        count += words[lengths + f] >= 0
+    out[pos] = 0x80 | count
+    pos += 1
+    for f in range(n):
+        if words[lengths + f] >= 0:
+            pos = put_bytes(out, pos, data, ends, first + 2 + f)
+            pos = _put_value(out, pos, data, words, raw, ends, table + ROW * f, d, words[lengths + f])
+    return pos

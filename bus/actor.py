@@ -109,6 +109,12 @@ class Actor:
         """Handle one decoded message (synchronously: in the loop's drain, or for an ``inline``
         kind on the thread that received it; never two at once)."""
 
+    def on_raw(self, key: str, payload: bytes) -> bool:
+        """A data message's bytes, before the codec: True if the actor handled them itself (a
+        compiled fast path), and the codec then never sees them; False (the default) to have
+        them decoded and given to :meth:`on_message`."""
+        return False
+
     def on_liveliness(self, name: str, alive: bool) -> None:
         """A watched actor's liveliness token appeared (``alive``) or disappeared."""
 
@@ -161,6 +167,11 @@ class Actor:
         spent = stages.now() - start
         self.stages.add(stage, spent)
         self.stages.io_ns += spent
+
+    def send_raw(self, key: str, payload: bytes) -> None:
+        """Put ``payload``, a message already encoded (by a fast path, byte for byte as the
+        codec would), on ``key``."""
+        self._put(key, payload)
 
     def _put(self, key: str, payload: bytes) -> None:
         """``session.put`` on a declared key expression, not a declared publisher: a
@@ -262,6 +273,8 @@ class Actor:
             return
         if arrived:
             return self._handle_timed(key, value, arrived)
+        if self.on_raw(key, value):
+            return
         msg = self.decode(value, key)
         if msg is not None:
             self._dispatch(key, msg)
@@ -276,6 +289,12 @@ class Actor:
         """:meth:`_handle` of a data message with the stages recorded (``EVOMAS_STAGES``)."""
         start = stages.now()
         self.stages.add("queue", start - arrived)
+        io = self.stages.io_ns
+        if self.on_raw(key, value):
+            handled = stages.now() - start
+            self.stages.add("handle", handled)
+            self.stages.add("compiled", handled - (self.stages.io_ns - io))
+            return
         msg = self.decode(value, key)
         decoded = stages.now()
         self.stages.add("decode", decoded - start)

@@ -11,8 +11,9 @@ microseconds:
 - ``decode``: the strict codec;
 - ``handle``: the actor's ``on_message`` (``rule`` is it without ``encode`` and ``put``);
 - ``encode`` and ``put``: per message sent;
-- ``compiled``: a robot's tick by its compiled path (decoding, rule and encoding in one call,
-  :mod:`agents.robot_wire`), which then has no ``decode``, ``rule`` or ``encode``.
+- ``compiled``: a message taken by the actor's ``on_raw`` (its compiled path: decoding, rule
+  and encoding in one call, :mod:`agents.robot_wire`), without its puts; such a message has no
+  ``decode``, ``rule`` or ``encode``.
 
 At exit it writes ``<folder>/<user>.json``: per stage the count, p50 and p99 (us), and the
 process's ``received`` count.

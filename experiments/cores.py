@@ -38,8 +38,8 @@ SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
                 arena_core.links_core, arena_core.deliver_core, arena_core.tick_core, arena_core.explored_core,
                 joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows, body_core.kinetic_rows,
-                robot_wire.robot_tick, robot_wire.write_senses, robot_wire.brain_views, robot_wire.telemetry_due,
-                robot_wire.telemetry_partner)
+                robot_wire.robot_tick, robot_wire.write_senses, rule.brain_views, rule.telemetry_due,
+                rule.telemetry_partner)
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,6 +47,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CORE_SOURCES = tuple(ROOT / f for f in (
     "agents/jit.py", "agents/rng.py", "agents/tables.py", "agents/geometry.py", "agents/swarm_ops.py",
     "agents/robot_rule.py", "agents/messages.py", "agents/wire.py", "agents/robot_wire.py", "agents/joint_core.py",
+    "bus/checks.py", "bus/layout.py",
     "agents/body_core.py", "agents/joint_wire.py", "agents/joint_wave.py", "world/arena_core.py"))
 STAMP = ROOT / "agents" / "__pycache__" / "cores.sha256"
 
@@ -87,9 +88,9 @@ def _swarm(runs: int, robots: int) -> None:
     mark_explored(st.arena, np.zeros(map_shape(st.arena), bool), world.pos[0], world.solid[0])
     one = new_brains(RobotParams(), 0, np.array([0]))
     robot_step(RobotParams(), one, np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0)
-    robot_wire.RobotWire("warm", RobotParams(), 10).warm(robot_wire.owned(one)[0])
-    robot_wire.telemetry_due(0, -1, -1, 0, 10)  # the codec path's report (a restarted robot's first tick)
-    robot_wire.telemetry_partner(0, -1, -1, -1)
+    robot_wire.RobotWire("warm", RobotParams(), 10).warm(rule.owned(one)[0])
+    rule.telemetry_due(0, -1, -1, 0, 10)  # the codec path's report (a restarted robot's first tick)
+    rule.telemetry_partner(0, -1, -1, -1)
 
 
 def _humanoid() -> None:

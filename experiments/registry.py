@@ -19,7 +19,7 @@ from world.swarm_actor import SwarmWorldSettings
 
 ACTORS: dict[str, tuple[str, type]] = {
     "robot": ("agents.robot_actor", RobotSettings),
-    "joint": ("agents.joint_actor", JointSettings),
+    "joint": ("agents.joint_process", JointSettings),
     "demo": ("agents.echo", NoSettings),
 }
 WORLDS: dict[type, str] = {

@@ -245,7 +245,7 @@ class ClockedWorld(Actor):
         # Unresponsive actors still get their sensing, so that they can catch up.
         names = sorted(self.live)
         for name, payload in self.sense_payloads(self.tick, names):
-            self._put(self.keys.sense(name), payload)
+            self.send_raw(self.keys.sense(name), payload)
         return names
 
     async def _lockstep(self) -> None:

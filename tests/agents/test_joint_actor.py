@@ -4,7 +4,8 @@ it drops. (Its runs over a real router are in tests/experiments/test_humanoid_ac
 import numpy as np
 import pytest
 
-from agents.joint_actor import JointActor, links_within, takes_compiled_path
+from agents.joint_actor import JointActor, links_within
+from agents.joint_process import takes_compiled_path
 from agents.joint_tree import hrp2_tree
 from agents.joint_wave import HAVE_UP
 from bus.actor import DATA
@@ -20,7 +21,7 @@ def joint(agent: str, compiled: bool = False) -> JointActor:
     """A joint actor (no session); by its Python path unless ``compiled``."""
     actor = JointActor(ProcessContext("r", joint_name(agent), Endpoint("unixsock-stream//nowhere"), "pw",
                                       params={"compiled": compiled}))
-    assert (actor.wire is not None) == compiled
+    assert actor.from_bytes == compiled
     return actor
 
 
@@ -60,7 +61,8 @@ def test_a_message_on_another_nodes_key_is_dropped_and_counted(key_of, node):
     actor = joint("LARM_JOINT2")
     key = actor.wave_keys[key_of[0], TREE.nodes.index(key_of[1])]
     actor.on_message(key, up(node))
-    assert actor.decode.dropped["bad node"] == 1 and not actor.ticks and not actor.last_local
+    assert actor.decode.dropped["bad node"] == 1 and not actor.wire.wave.heard.any()
+    assert (actor.wire.wave.tick_of == -1).all()
 
 
 @pytest.mark.timeout(300)
@@ -91,7 +93,8 @@ def test_a_childs_up_is_filed_for_its_tick():
     actor = joint("LARM_JOINT2")
     child = TREE.nodes.index("LARM_JOINT3")
     actor.on_message(actor.wave_keys["joint_up", child], up("LARM_JOINT3", tick=4))
-    assert set(actor.ticks) == {4} and child in actor.ticks[4].ups and not actor.decode.dropped
+    wave = actor.wire.wave
+    assert wave.tick_of[4] == 4 and wave.flags[4, child, HAVE_UP] and wave.heard[child] and not actor.decode.dropped
 
 
 @pytest.mark.parametrize(("params", "compiled"), [

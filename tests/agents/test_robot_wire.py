@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from agents.messages import INBOX_COLUMNS
 from agents.robot_actor import RobotActor
-from agents.robot_rule import Brain, Messages, RobotParams, new_brains, robot_step
-from agents.robot_wire import EMPTY_COLUMNS, RobotWire, owned
+from agents.robot_rule import Brain, Messages, RobotParams, new_brains, owned, robot_step
+from agents.robot_wire import EMPTY_COLUMNS, RobotWire
 from agents.tables import N_WORDS, Event
 from agents.wire import put_int
 from bus.actor import DATA

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agents.messages import INBOX_COLUMNS
-from agents.robot_rule import Messages
-from agents.robot_wire import RobotWire, SenseWire, owned
+from agents.robot_rule import Messages, owned
+from agents.robot_wire import RobotWire, SenseWire
 from agents.tables import N_WORDS, Kind
 from agents.wire import INT64_MAX
 from bus.codec import decode, encode

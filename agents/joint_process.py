@@ -1,0 +1,35 @@
+"""A joint agent's process: decides, before numba is first imported, whether it compiles.
+
+A joint plays its waves from the message bytes, compiled (:mod:`agents.joint_wave`), only when
+asked to (``JointSettings.compiled``, ``--compiled-joints``), under the lockstep clock without link
+faults; any other joint runs the same waves interpreted (``NUMBA_DISABLE_JIT``: such a process
+does not load numba, and 22 of them on two cores start several times faster:
+docs/design/performance.md).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+
+def takes_compiled_path(params: dict) -> bool:
+    """Whether a joint with the settings ``params`` (:class:`agents.joint_actor.JointSettings` as a
+    dict, as its ``--params`` JSON) plays its waves compiled: asked for, lockstep, no link faults."""
+    return bool(params.get("compiled", False) and params.get("clock", "lockstep") == "lockstep"
+                and not params.get("link_loss", 0.0) and not params.get("link_delay", 0))
+
+
+def main(argv: list[str]) -> int:
+    params = json.loads(argv[argv.index("--params") + 1]) if "--params" in argv else {}
+    os.environ.setdefault("NUMBA_DISABLE_JIT", "0" if takes_compiled_path(params) else "1")
+    from agents.joint_actor import JointActor  # only now: its imports load numba, or not
+    from bus.actor import run_actor
+    from bus.session import parse_context
+
+    return run_actor(JointActor, parse_context())
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
