@@ -1,28 +1,14 @@
 """The world's clock (docs/design/clock.md): lockstep or realtime, over any kind of actor.
 
-A :class:`ClockedWorld` is the world process's actor. Each tick it sends every live actor
-of its kind the tick's sensing, collects the actions, and steps its physics:
-
-- ``lockstep`` (default): it waits until every live actor has answered tick t, or until
-  its liveliness token disappears, or until ``deadline_s`` passes (the actor is then set
-  aside as unresponsive until it answers again; given up on at most ``deadline_s / 8``
-  late). Given the seed, the run is deterministic. The tick whose last answer arrives steps
-  and sends the next tick's sensing on the thread that received it (:meth:`ClockedWorld._lockstep`).
-- ``realtime``: it steps every ``period_s`` of wall time with the latest action it has; an
-  action that has not arrived for the tick is counted late, never waited for.
+A :class:`ClockedWorld` is the world process's actor. Each tick it sends every live actor of its
+kind the tick's sensing, collects the actions, and steps its physics, under one of two clocks:
+``lockstep`` (default, :mod:`world.lockstep`: every tick waits for every answer, or a death, or
+a deadline; deterministic given the seed) or ``realtime`` (:mod:`world.realtime`: a tick every
+``period_s`` of wall time with the latest actions). Exact kills and restarts hold the world
+before their ticks (:mod:`world.schedule`).
 
 Subclasses give :meth:`sense`, :meth:`step` and :meth:`finished`; the base counts ticks,
 late actions and deaths.
-
-Exact fault injection: ``ClockSettings.hold`` maps ticks to actor names. Before such a tick the
-world reports itself held and waits; the launcher kills those actors and sends ``resume``;
-the world then waits until their liveliness tokens are gone and runs the tick without them.
-Exact restarts: ``ClockSettings.rejoin`` maps ticks to actor names the same way. Before such a
-tick the world holds, the launcher starts those actors again, and the world waits until their
-tokens are back, tells the subclass (:meth:`ClockedWorld.actor_rejoined`) and runs the tick
-with them. A lockstep run with kills and restarts is therefore as deterministic as one without
-(and equals the batch kernel given the same schedule). ``held_s`` in the summary is the wall
-time the world spent held.
 """
 
 from __future__ import annotations
@@ -38,12 +24,13 @@ from typing import Any
 from bus.actor import Actor
 from bus.codec import Message, encode
 from bus.files import write_atomic
+from world.lockstep import LockstepTicks
+from world.realtime import RealtimeTicks
+from world.schedule import START_TIMEOUT_S, FaultSchedule
 
-START_TIMEOUT_S = 30.0
 BUS_GRACE_S = 0.1  # how long a vanished token waits before it counts as a death (see on_liveliness)
 FAILOVER_GRACE_S = 1.0  # the same with a second router: a client failing over drops its tokens for a moment
 PROGRESS_EVERY = 20  # ticks between progress reports to the launcher (holds report themselves)
-SLOW_TICK_S = 0.25  # a lockstep tick that waits longer for its last answer is an event of the recording
 
 
 CLOCKS = ("lockstep", "realtime")
@@ -80,7 +67,7 @@ class ClockSettings:
             raise ValueError(f"clock {self.mode!r}: expected one of {', '.join(CLOCKS)}")
 
 
-class ClockedWorld(Actor):
+class ClockedWorld(LockstepTicks, RealtimeTicks, FaultSchedule, Actor):
     """Base class of world actors; ``kind`` is the actor kind it drives (``robot``...)."""
 
     kind = "actor"
@@ -107,6 +94,7 @@ class ClockedWorld(Actor):
         self._open = False  # a lockstep tick's sensing is out and its answers are awaited
         self._began = 0.0  # when the open tick began (time.monotonic)
         self._stretch: asyncio.Future | None = None  # done when a stretch of lockstep ticks ends
+        self._deadline: asyncio.TimerHandle | None = None  # the open lockstep tick's deadline
         self._task: asyncio.Task | None = None
         self.started_at = 0.0
         self.wall_s = 0.0
@@ -115,6 +103,10 @@ class ClockedWorld(Actor):
         self.longest_tick_s, self.longest_tick = 0.0, -1  # the slowest tick, holds excluded
         self.slow_ticks = 0  # lockstep ticks that waited more than SLOW_TICK_S (a stopped or lost actor)
         self._resumed = asyncio.Event()
+        self._tokens = asyncio.Event()  # set at every change of a driven actor's token
+        self._all_here = asyncio.Event()  # set once every expected actor is alive
+        if not self.expected:
+            self._all_here.set()
         self.bus_lost_at: int | None = None
         self._dying: set[str] = set()
 
@@ -167,9 +159,12 @@ class ClockedWorld(Actor):
         self._task.add_done_callback(self._task_done)
 
     def on_liveliness(self, name: str, alive: bool) -> None:
+        self._tokens.set()
         if alive:
             self._dying.discard(name)
             self.live.add(name)
+            if set(self.expected) <= self.live:
+                self._all_here.set()
             return
         # Judged a moment later: when the router goes, zenoh drops every token first and
         # forgets the router only after some of those callbacks have run (seen here: 2 of 3
@@ -220,6 +215,7 @@ class ClockedWorld(Actor):
     async def on_stop(self) -> None:
         if self._task is not None:
             self._task.cancel()
+        self._cancel_deadline()
         if self.bus_up():  # the actors' end of the run (one started by hand elsewhere has no other)
             for name in sorted(self.live | set(self.expected)):
                 self.publish(self.keys.control(name), "control", self.tick, command="end")
@@ -227,19 +223,11 @@ class ClockedWorld(Actor):
             write_atomic(Path(self.settings.clock.summary_path), json.dumps(self.summary()))
 
     # ---- the clock ------------------------------------------------------------------------
-    def _answered(self, name: str) -> None:
-        self._pending.discard(name)
-        if not self._pending and self._open:
-            self._open = False
-            self._note_slow(time.monotonic() - self._began, f"the last answer was {name}'s")
-            self._run_ticks()
-
     async def _wait_for_expected(self) -> None:
-        end = time.monotonic() + START_TIMEOUT_S
-        while not set(self.expected) <= self.live:
-            if time.monotonic() > end:
-                raise TimeoutError(f"actors never came alive: {set(self.expected) - self.live}")
-            await asyncio.sleep(0.005)
+        try:
+            await asyncio.wait_for(self._all_here.wait(), START_TIMEOUT_S)
+        except TimeoutError:
+            raise TimeoutError(f"actors never came alive: {set(self.expected) - self.live}") from None
 
     def _publish_sense(self) -> list[str]:
         # Unresponsive actors still get their sensing, so that they can catch up.
@@ -248,53 +236,6 @@ class ClockedWorld(Actor):
             self.send_raw(self.keys.sense(name), payload)
         return names
 
-    async def _lockstep(self) -> None:
-        """Lockstep ticks run where their last answer arrives (:meth:`_run_ticks`, on zenoh's
-        callback thread, under the actor's lock): the event loop only starts each stretch of
-        ticks, holds between stretches and gives up on late answers (:meth:`_deadlines`). Each
-        tick through the loop cost the world a wake-up of its thread and of the clock's task,
-        most of the world's event-loop CPU at 4 robots (docs/design/clock.md)."""
-        deadlines = asyncio.create_task(self._deadlines())
-        deadlines.add_done_callback(self._task_done)
-        try:
-            while self.tick < self.max_ticks and not self.finished(self.tick) and not self.stopping:
-                if self.tick in self.hold or self.tick in self.rejoin:
-                    await self._held()
-                self._stretch = self._loop.create_future()
-                with self._lock:
-                    self._open_tick()
-                    if not self._pending:
-                        self._run_ticks()
-                await self._stretch
-        finally:
-            deadlines.cancel()
-
-    def _open_tick(self) -> None:
-        """Send tick ``self.tick``'s sensing and await every responsive live actor's answer."""
-        self.actions, self._pending = {}, set(self.live - self.unresponsive)
-        self._began, self._open = time.monotonic(), True
-        self._publish_sense()
-
-    def _run_ticks(self) -> None:
-        """The open tick's answers are in, or given up on: step it, then open the next ticks
-        while they need nothing of the loop (a hold, a restart, the end), stepping at once those
-        with no one to wait for; the stretch ends at the first tick that does."""
-        while True:
-            self._open = False
-            self.step(self.tick, self.actions)
-            self._ticked(self._began)
-            if self.tick >= self.max_ticks or self.finished(self.tick) or self.tick in self.hold \
-                    or self.tick in self.rejoin or self.stopping:
-                self._loop.call_soon_threadsafe(self._end_stretch)
-                return
-            self._open_tick()
-            if self._pending:
-                return
-
-    def _end_stretch(self) -> None:
-        if self._stretch is not None and not self._stretch.done():
-            self._stretch.set_result(None)
-
     def _ticked(self, began: float) -> None:
         """Tick ``self.tick``, begun at ``began``, is done: count it and report progress."""
         if time.monotonic() - began > self.longest_tick_s:
@@ -302,69 +243,6 @@ class ClockedWorld(Actor):
         self.tick += 1
         if self.tick % PROGRESS_EVERY == 0 or self.tick + 1 in self.hold or self.tick + 1 in self.rejoin:
             self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks, held=False)
-
-    async def _deadlines(self) -> None:
-        """Give up on an open tick's missing answers ``deadline_s`` after it began: one task for
-        the run, not a timer per tick (each a wake-up of the loop). It looks again when the open
-        tick is due, or every eighth of ``deadline_s`` while none is open, so a tick is given up
-        on at most ``deadline_s / 8`` late."""
-        while True:
-            with self._lock:
-                wait = self._began + self.deadline_s - time.monotonic() if self._open else self.deadline_s / 8
-                if self._open and wait <= 0:
-                    self.late += len(self._pending)
-                    self.unresponsive |= self._pending
-                    self._open = False
-                    self._note_slow(time.monotonic() - self._began, f"gave up on {', '.join(sorted(self._pending))}")
-                    self._run_ticks()
-                    wait = self.deadline_s / 8
-            await asyncio.sleep(wait)
-
-    def _note_slow(self, waited_s: float, why: str) -> None:
-        """A tick that waited long (a stopped actor, messages lost in a failover) goes into the
-        recording's events, so that what a fault did can be seen where it happened."""
-        if waited_s > SLOW_TICK_S:
-            self.slow_ticks += 1
-            self.recorder.text(self.tick, "events", f"tick {self.tick} waited {waited_s:.2f} s: {why}", "WARN")
-
-    async def _realtime(self) -> None:
-        """Realtime ticks, every ``period_s`` of wall time, on the event loop."""
-        while self.tick < self.max_ticks and not self.finished(self.tick):
-            if self.tick in self.hold or self.tick in self.rejoin:
-                await self._held()
-            began = time.monotonic()
-            with self._lock:
-                names = self._publish_sense()
-            await asyncio.sleep(max(0.0, self.started_at + (self.tick + 1) * self.period_s - time.monotonic()))
-            with self._lock:
-                self.late += sum(1 for n in names if n not in self.actions or self.actions[n].tick != self.tick)
-                self.step(self.tick, {n: m for n, m in self.actions.items() if n in self.live})
-                self._ticked(began)
-
-    def on_control(self, command: str) -> None:
-        if command == "resume":  # on zenoh's callback thread: the event is the loop's
-            self._loop.call_soon_threadsafe(self._resumed.set)
-
-    async def _held(self) -> None:
-        """Wait for the launcher's resume, then for the killed actors' tokens to go and the
-        restarted ones' to come back."""
-        began = time.monotonic()
-        self._resumed.clear()
-        self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks, held=True)
-        await asyncio.wait_for(self._resumed.wait(), START_TIMEOUT_S)
-        killed, back = set(self.hold.get(self.tick, ())), set(self.rejoin.get(self.tick, ()))
-        end = time.monotonic() + START_TIMEOUT_S
-        while (killed & self.live or back - self.live) and time.monotonic() < end:
-            for name in sorted(killed & self._dying):  # killed on purpose: no grace to wait
-                self._locked(self._judge, name)
-            await asyncio.sleep(0.001)
-        if back - self.live:
-            raise TimeoutError(f"restarted actors never came back at tick {self.tick}: {sorted(back - self.live)}")
-        with self._lock:
-            for name in sorted(back):
-                self.unresponsive.discard(name)
-                self.actor_rejoined(name)
-        self.held_s += time.monotonic() - began
 
     async def _run(self) -> None:
         await self._wait_for_expected()
