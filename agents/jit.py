@@ -2,7 +2,7 @@
 
 numba's own switch ``NUMBA_DISABLE_JIT=1`` makes ``njit`` return the Python function, but the
 import of numba alone costs a process a noticeable share of its start-up. A joint process sets the switch
-(:mod:`agents.joint_actor`) and runs the node steps at a batch of one; with it set, this
+(:mod:`agents.joint_process`) and runs its waves interpreted, at a batch of one; with it set, this
 module does not import numba at all, so 22 joint processes on two cores start as fast as
 they did before the cores were compiled.
 """

@@ -1,23 +1,26 @@
-"""A joint's lockstep waves, compiled: a message's bytes in, the messages it lets the joint send,
-out, in one call (:class:`JointWire`, the fast path of :class:`agents.joint_actor.JointActor`).
+"""A joint's waves, the one state machine of both its paths (:class:`JointWire`, the waves of
+:class:`agents.joint_actor.JointActor`): what a joint holds for each open tick, what a message
+does to it, and what it lets the joint send.
 
-In situ, with 22 joint processes on two cores, a joint spent more CPU on each wave message
-decoding it and in the actor's bookkeeping than in the node steps themselves
-(docs/design/performance.md). :func:`joint_hop` reads the message
-(:mod:`agents.joint_wire`), files it in its tick's slot of :class:`Wave`, advances that tick as
-far as it can and writes what goes out. It plays the up and down waves of
-:mod:`agents.joint_rule` with the node steps of :mod:`agents.joint_core` (their one
-implementation) in the order the Python path plays them (``JointActor._advance``), and bridges
-over a dead neighbour as it does: a dead child's up from its children's and its last local
-transform, a dead parent's frame from the grandparent's.
+:func:`wave_file` files a message's values (in the words of :mod:`agents.joint_wire`) in its
+tick's slot of :class:`Wave`, advances that tick as far as it can and writes what goes out. It
+plays the up and down waves of :mod:`agents.joint_rule` with the node steps of
+:mod:`agents.joint_core` (their one implementation), and bridges over a dead neighbour: a dead
+child's up from its children's and its last local transform, a dead parent's frame from the
+grandparent's. Under the realtime clock a neighbour's message goes to the slot ``LATEST``, and
+a tick starts from the newest of every neighbour. Lost messages and stale values (lossy links)
+are marked on their ticks (:func:`wave_mark`) by the actor, which decides them.
 
-It serves the lockstep clock without link faults; the realtime clock and lossy or slow links
-take the actor's Python path. A tick still open ``SLOTS`` ticks later is given up, its slot
-reused: the world stopped waiting for it long before.
+A joint started compiled reads each message's bytes into the words and files it in one call
+(:func:`joint_hop`); any other joint runs these functions interpreted, the codec reading and
+writing the bytes. A tick still open ``SLOTS`` ticks later is given up, its slot reused: the
+world stopped waiting for it long before.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -36,7 +39,6 @@ from agents.joint_wire import (
     DOWN_TARGET,
     LOST_LENGTH,
     MAX_OUT,
-    PLAN,
     SENSE,
     STALE_LENGTH,
     TARGET,
@@ -234,7 +236,7 @@ def _try_up(tree, rule, w, io, s, k) -> bool:
     """Node k's up wave step, once its children's ups (and, at the root, the target) are in."""
     ready = True
     for m in range(tree.child_start[k], tree.child_start[k + 1]):
-        ready &= _up_of(tree, w, s, tree.child_index[m])  # every child, as the Python path bridges them all
+        ready &= _up_of(tree, w, s, tree.child_index[m])  # every child: each dead one is bridged
     root = tree.parent[k] < 0
     if not ready or (root and not w.slot_flags[s, HAS_TARGET]):
         return False
@@ -288,7 +290,7 @@ def _act(rule, hosted, w, io, s) -> None:
 
 @njit(cache=True)
 def _advance(tree, hosted, rule, w, io, s) -> None:
-    """Tick of slot ``s`` as far as what it has brought allows (``JointActor._advance``)."""
+    """Tick of slot ``s`` as far as what it has brought allows."""
     if not w.slot_flags[s, HAS_Q] or w.tick_of[s] <= w.done[0]:
         return
     progress = True
@@ -371,20 +373,30 @@ class JointWire:
 
     def __init__(self, run: str, tree: JointTree, hosted: list[int], params: ReachParams,
                  alpha: tuple[float, float], counts: bool = False) -> None:
-        self.tree, self.hosted, self.names = tree.core, np.array(hosted, np.int64), tree.nodes
+        self.tree, self.hosted = tree.core, np.array(hosted, np.int64)
         self.rule = np.array([params.speed, params.max_speed, params.reached, *alpha], float)
         self.wave = new_wave(len(tree.nodes), len(tree.agents))
         # a call sends at most every open tick's ups, downs and command; numba checks no bounds
         most = SLOTS * (2 * len(hosted) + 1)
         assert most <= MAX_OUT
-        self.io = new_io(run, tree, most)
+        self.io, self.values = new_io(run, tree, most)
         if counts:
             self.io.words[LOST_LENGTH] = self.io.words[STALE_LENGTH] = 1
-        # every argument but the message and its kind and node is this wire's, of fixed types
-        mine = (self.tree, self.hosted, self.rule, self.wave, self.io)
-        self._hop = compiled_entry(joint_hop, b"", SENSE, -1, *mine)
-        self._file = compiled_entry(wave_file, SENSE, -1, 0, HEAR, *mine)
-        self._mark = compiled_entry(wave_mark, 0, 0, False, self.wave)
+
+    # Each entry is loaded when first used: a joint from the bytes needs only the first, one
+    # from the codec's messages the second, one with lossy links the third. Every argument but
+    # the message, its kind, node and tick is this wire's, of fixed types.
+    @cached_property
+    def _hop(self) -> Callable:
+        return compiled_entry(joint_hop, b"", SENSE, -1, self.tree, self.hosted, self.rule, self.wave, self.io)
+
+    @cached_property
+    def _file(self) -> Callable:
+        return compiled_entry(wave_file, SENSE, -1, 0, HEAR, self.tree, self.hosted, self.rule, self.wave, self.io)
+
+    @cached_property
+    def _mark(self) -> Callable:
+        return compiled_entry(wave_mark, 0, 0, False, self.wave)
 
     def hop(self, payload: bytes, code: int, node: int = -1) -> list[tuple[int, bytes]] | None:
         """The (key code, payload) of each message that ``payload`` (of kind ``code``, from
@@ -397,7 +409,7 @@ class JointWire:
     def file(self, code: int, node: int, tick: int, body: dict, how: int) -> list[tuple[int, bytes]]:
         """The messages that a message checked by the codec (of kind ``code`` from ``node``, its
         ``body`` filed for ``tick``, ``how``: :func:`wave_file`) lets the joint send."""
-        PLAN.fill(self.io.words, code, body, self.names)
+        self.values.fill(code, body)
         return self._sent(self._file(int(code), int(node), int(tick), how, self.tree, self.hosted, self.rule,
                                      self.wave, self.io))
 
@@ -409,7 +421,7 @@ class JointWire:
         """The messages every open tick can now send, with the agents ``dead`` judged dead."""
         self.wave.dead[:] = False
         self.wave.dead[list(dead)] = True
-        return self._sent(self._file(ADVANCE, -1, -1, 0, self.tree, self.hosted, self.rule, self.wave, self.io))
+        return self._sent(self._hop(b"", ADVANCE, -1, self.tree, self.hosted, self.rule, self.wave, self.io))
 
     def _sent(self, n: int) -> list[tuple[int, bytes]] | None:
         if n < 0:
@@ -418,6 +430,10 @@ class JointWire:
         return [(key, self.io.out[a:b].tobytes())
                 for key, a, b in zip(self.io.out_keys[:n].tolist(), [0, *ends], ends, strict=False)]
 
-    def warm(self) -> None:
-        """Load the compiled code (a call that takes nothing)."""
+    def warm(self, every: bool = False) -> None:
+        """Load the compiled code of the bytes' path (a call that takes nothing), and with
+        ``every`` the other two entries' too (:func:`experiments.cores.prepare_compiled_joints`
+        fills numba's cache with all three)."""
         self.hop(b"", SENSE)
+        if every:
+            _ = self._file, self._mark

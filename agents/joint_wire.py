@@ -21,7 +21,7 @@ from agents.jit import COMPILED, njit
 from agents.joint_tree import JointTree
 from agents.wire import read, write
 from bus.codec import encode
-from bus.layout import Plan
+from bus.layout import Plan, Values
 
 PLAN = Plan([jm.SENSE, jm.UP, jm.DOWN, jm.ACT])
 SENSE, UP, DOWN, ACT = range(4)  # the messages, in the plan's order
@@ -48,17 +48,19 @@ class Io(NamedTuple):
     out_ends: np.ndarray
     out_keys: np.ndarray
     cursor: np.ndarray
-    codec: Any  # a process that compiles nothing: (the run, the node names), for the codec
+    codec: Any  # a process that compiles nothing: (the run, :class:`bus.layout.Values`), for the codec
 
 
-def new_io(run: str, tree: JointTree, most: int) -> Io:
-    """The buffers of a joint of run ``run`` that sends at most ``most`` messages a call."""
+def new_io(run: str, tree: JointTree, most: int) -> tuple[Io, Values]:
+    """The buffers of a joint of run ``run`` that sends at most ``most`` messages a call, and
+    the values in their words as Python reads and writes them."""
     words, data = PLAN.build(run, tree.nodes)
     words[LOST_LENGTH] = words[STALE_LENGTH] = -1  # sent with lossy links only
     size = PLAN.most_bytes(run, tree.nodes)
-    codec = np.zeros(0) if COMPILED else (run, tree.nodes)  # a string costs each compiled call its unboxing
+    values = PLAN.values_of(words, tree.nodes)
+    codec = np.zeros(0) if COMPILED else (run, values)  # a string would cost each compiled call its unboxing
     return Io(data, words, np.zeros(most * size, np.uint8), np.zeros(most, np.int64), np.zeros(most, np.int64),
-              np.zeros(2, np.int64), codec)
+              np.zeros(2, np.int64), codec), values
 
 
 @njit(cache=True)
@@ -100,8 +102,8 @@ def _sent(io, pos, key) -> None:
 def _encoded(io, code, tick, key) -> None:
     """:func:`_written` by the codec, in a process that compiles nothing (the same bytes, tests
     hold them to it; an interpreted writer costs several times the codec)."""
-    run, names = io.codec
-    payload = np.frombuffer(encode(run, tick, PLAN.schemas[code].type, **PLAN.body(io.words, code, names)), np.uint8)
+    run, values = io.codec
+    payload = np.frombuffer(encode(run, tick, PLAN.schemas[code].type, **values.body(code)), np.uint8)
     io.out[io.cursor[1]:io.cursor[1] + payload.size] = payload
     _sent(io, io.cursor[1] + payload.size, key)
 

@@ -35,7 +35,7 @@ from pathlib import Path
 import zenoh
 from spread import medians, rounded
 
-from bus.actor import DATA, Actor, run_actor
+from bus.actor import Actor, run_actor
 from bus.codec import Message, encode
 from bus.config import Endpoint, client_config
 from bus.keys import Keys
@@ -139,10 +139,11 @@ class PingActor(Actor):
 class BoundPong(PongActor):
     """The pong with the codec removed: every ping's bytes are put back as they came."""
 
-    def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
-        if kind != DATA or key != self.keys.act(self.settings.peer):
-            return super()._handle(kind, key, value, arrived)
-        self._put(self.keys.act(self.name), value)
+    def on_raw(self, key: str, payload: bytes) -> bool:
+        if key != self.keys.act(self.settings.peer):
+            return False
+        self.send_raw(self.keys.act(self.name), payload)
+        return True
 
 
 class BoundPing(PingActor):
@@ -152,15 +153,16 @@ class BoundPing(PingActor):
         self.payload = encode(self.ctx.run, 1, "demo_tick", value=1.0)
         await super().on_start()
 
-    def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
-        if kind != DATA or key != self.keys.act(self.settings.peer):
-            return super()._handle(kind, key, value, arrived)
+    def on_raw(self, key: str, payload: bytes) -> bool:
+        if key != self.keys.act(self.settings.peer):
+            return False
         self.reply.set()
+        return True
 
     async def round_trip(self, i: int) -> float:
         self.reply.clear()
         start = time.perf_counter()
-        self._put(self.keys.act(self.name), self.payload)
+        self.send_raw(self.keys.act(self.name), self.payload)
         await self.reply.wait()
         return time.perf_counter() - start
 

@@ -18,7 +18,7 @@ import msgspec
 import numpy as np
 
 from agents import messages  # noqa: F401  (registers robot_act)
-from bus.actor import DATA, Actor, run_actor
+from bus.actor import Actor, run_actor
 from bus.codec import encode
 from bus.session import parse_context
 
@@ -54,10 +54,11 @@ class BoundRobot(Actor):
         self.before, self.after, self.at = answer_parts(self.ctx.run)  # a sensing's head is as long as an act's
         self.subscribe(self.sense_key)
 
-    def _handle(self, kind: int, key: str, value, arrived: int = 0) -> None:
-        if kind != DATA or key != self.sense_key:
-            return super()._handle(kind, key, value, arrived)
-        self._put(self.act_key, self.before + msgspec.msgpack.encode(tick_at(value, self.at)) + self.after)
+    def on_raw(self, key: str, payload: bytes) -> bool:
+        if key != self.sense_key:
+            return False
+        self.send_raw(self.act_key, self.before + msgspec.msgpack.encode(tick_at(payload, self.at)) + self.after)
+        return True
 
 
 if __name__ == "__main__":

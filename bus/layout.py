@@ -96,9 +96,6 @@ class Plan:
             self.lengths.append({name: lengths + i for i, name in enumerate(schema.fields)})
             at, part = lengths + n, part + 2 + n
         self.extra, self.ends, self.parts = at, at + extra, part  # the caller's words, the ends, the strings
-        self._fields = [[(name, _KINDS[spec.kind], spec.dtype, self.at(m, name), self.length(m, name),
-                          bool(spec.shape) and spec.shape[0] < 0) for name, spec in schema.fields.items()]
-                        for m, schema in enumerate(self.schemas)]
 
     def at(self, message: int, name: str) -> int:
         """Where field ``name`` of message ``message`` (its index in the plan) has its values."""
@@ -108,39 +105,9 @@ class Plan:
         """Where field ``name`` of message ``message`` has its length (see the module's docstring)."""
         return self.lengths[message][name]
 
-    def fill(self, words: np.ndarray, message: int, body: dict, strings: Sequence[str] = ()) -> None:
-        """Put the values of ``body``, a body of message ``message`` checked by the codec, into the
-        words as the compiled reader would (a process that compiles nothing reads through the codec)."""
-        for name, kind, dtype, at, length, varies in self._fields[message]:
-            value = body.get(name)
-            if value is None:
-                words[length] = -1
-            elif kind == ARRAY:
-                flat = np.asarray(value, dtype).reshape(-1)
-                words[at:at + flat.size] = flat.view(np.int64)
-                words[length] = len(value) if varies else 1
-            elif kind == STR:
-                words[length] = strings.index(value)
-            else:
-                words[at] = np.float64(value).view(np.int64) if kind == FLOAT else int(value)
-                words[length] = 1
-
-    def body(self, words: np.ndarray, message: int, strings: Sequence[str] = ()) -> dict:
-        """The body of message ``message`` in the words, as the codec encodes it (a process that
-        compiles nothing writes through the codec); its arrays are views of the words."""
-        out = {}
-        for name, kind, dtype, at, length, varies in self._fields[message]:
-            n = words[length]
-            if n < 0:
-                continue
-            if kind == ARRAY:
-                shape = (n, *self.schemas[message].fields[name].shape[1:]) if varies else \
-                    self.schemas[message].fields[name].shape
-                out[name] = words[at:at + math.prod(shape)].view(dtype).reshape(shape)
-            else:
-                out[name] = strings[n] if kind == STR else float(words[at:at + 1].view(np.float64)[0]) \
-                    if kind == FLOAT else bool(words[at]) if kind == BOOL else int(words[at])
-        return out
+    def values_of(self, words: np.ndarray, strings: Sequence[str] = ()) -> Values:
+        """The values in ``words`` (built by :meth:`build`) as Python reads and writes them."""
+        return Values(self, words, strings)
 
     def parts_of(self, run: str, strings: Sequence[str] = ()) -> list[bytes]:
         """Every message's fixed bytes for run ``run``, in order, then each of ``strings``."""
@@ -168,3 +135,46 @@ class Plan:
         """A bound on the size of one message of the plan: every fixed byte, 9 per value word."""
         fixed = sum(len(p) for p in self.parts_of(run, strings))
         return fixed + 9 * (self.extra - DESC * len(self.descs)) + 16 * max(len(s.fields) for s in self.schemas)
+
+
+class Values:
+    """A plan's words as a process that compiles nothing uses them: a message's body, checked by
+    the codec, put in the words as the compiled reader would (:meth:`fill`), and a body taken out
+    of them as the codec encodes it (:meth:`body`), through views of the words made once."""
+
+    def __init__(self, plan: Plan, words: np.ndarray, strings: Sequence[str]) -> None:
+        self.words, self.strings, self.index = words, tuple(strings), {s: i for i, s in enumerate(strings)}
+        self.fields = [[self._field(plan, m, name, spec) for name, spec in schema.fields.items()]
+                       for m, schema in enumerate(plan.schemas)]
+
+    def _field(self, plan: Plan, message: int, name: str, spec: Field) -> tuple:
+        """(name, kind, a view of its values, where its length is, whether its rows vary)."""
+        at, varies = plan.at(message, name), spec.kind == "array" and bool(spec.shape) and spec.shape[0] < 0
+        dtype = np.float64 if spec.kind == "float" or spec.dtype == "float64" and spec.kind == "array" else np.int64
+        shape = ((spec.max_len, *spec.shape[1:]) if varies else spec.shape) if spec.kind == "array" else (1,)
+        view = self.words[at:at + math.prod(shape)].view(dtype).reshape(shape)
+        return name, _KINDS[spec.kind], view, plan.length(message, name), varies
+
+    def fill(self, message: int, body: dict) -> None:
+        words = self.words
+        for name, kind, view, length, varies in self.fields[message]:
+            value = body.get(name)
+            if value is None:
+                words[length] = -1
+            elif kind == STR:
+                words[length] = self.index[value]
+            elif varies:
+                view[:len(value)] = value
+                words[length] = len(value)
+            else:
+                view[...] = value
+                words[length] = 1
+
+    def body(self, message: int) -> dict:
+        out, words = {}, self.words
+        for name, kind, view, length, varies in self.fields[message]:
+            n = words[length]
+            if n >= 0:
+                out[name] = view[:n] if varies else view if kind == ARRAY else self.strings[n] if kind == STR \
+                    else float(view[0]) if kind == FLOAT else bool(view[0]) if kind == BOOL else int(view[0])
+        return out

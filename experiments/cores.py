@@ -152,12 +152,12 @@ def prepare_compiled_joints(progress: bool = True) -> None:
     joint process compiles them. Not part of :func:`warm`: compiling them costs about 50 s, which
     a first run without that option should not pay."""
     prepare(progress)
-    if _in_cache(joint_wave.joint_hop):
+    if all(_in_cache(f) for f in (joint_wave.joint_hop, joint_wave.wave_file, joint_wave.wave_mark)):
         return
     tree = hrp2_tree()
     wire = joint_wave.JointWire("warm", tree, tree.hosted(0), jr.ReachParams(), (1.0, 1.0))
     if not progress:
-        wire.warm()
+        wire.warm(every=True)
         return
     with Console(stderr=True).status("compiling the joints' waves (the first run with --compiled-joints does)"):
-        wire.warm()
+        wire.warm(every=True)

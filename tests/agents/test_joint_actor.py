@@ -18,7 +18,7 @@ TREE = hrp2_tree()
 
 
 def joint(agent: str, compiled: bool = False) -> JointActor:
-    """A joint actor (no session); by its Python path unless ``compiled``."""
+    """A joint actor (no session); its waves from the codec's messages unless ``compiled``."""
     actor = JointActor(ProcessContext("r", joint_name(agent), Endpoint("unixsock-stream//nowhere"), "pw",
                                       params={"compiled": compiled}))
     assert actor.from_bytes == compiled
