@@ -70,7 +70,7 @@ def test_a_run_streams_into_a_viewer_that_then_dies_and_keeps_its_file(tmp_path)
     server = subprocess.Popen([sys.executable, "-m", "rerun_cli", "--serve-grpc", "--port", str(port)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + 60  # a fresh venv's first viewer can take a while to serve
         while evomas("demo", "--ticks", "5", "--no-record", "--no-progress", "--connect-viewer",
                      f"rerun+http://127.0.0.1:{port}/proxy", cwd=tmp_path).returncode != 0:
             assert time.monotonic() < deadline, "the rerun server did not start"
