@@ -32,6 +32,7 @@ from typing import Any
 import zenoh
 
 from bus import (
+    interrupts,
     messages,  # noqa: F401  (registers the bus message types)
     recorder,
 )
@@ -180,6 +181,7 @@ class Launcher:
         return self.routers[0] if self.routers else None
 
     def _popen(self, argv: list[str], name: str, env_extra: dict[str, str]) -> subprocess.Popen:
+        interrupts.check()  # nothing new starts once the command was asked to stop
         log = open(self.run_dir / "logs" / f"{user_of(name)}.log", "ab")
         env = {**os.environ, **env_extra, "PYTHONUNBUFFERED": "1"}
         if name.startswith("router"):
@@ -240,6 +242,7 @@ class Launcher:
     # ---- supervision --------------------------------------------------------------------
     def poll(self) -> list[Event]:
         """Take what the watchers saw, check heartbeats and exits, restart; new events."""
+        interrupts.check()
         new: list[Event] = []
         while True:
             try:

@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from bus import interrupts
 from bus.acl import SUPERVISORS, write_private
 from bus.keys import check_actor_name, check_run_id, user_of
 from experiments import demo, humanoid, landscape, planar, registry, shot, study, swarm, sweep
@@ -136,13 +137,9 @@ def build_parser() -> Parser:
     return parser
 
 
-def _interrupted(signum: int, frame) -> None:
-    raise KeyboardInterrupt
-
-
 def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `evomas inspect ... | head` ends quietly
-    signal.signal(signal.SIGTERM, _interrupted)  # like Ctrl-C: every command cleans up after itself
+    interrupts.install()  # SIGTERM like Ctrl-C: every command cleans up after itself
     parser = build_parser()
     ns = parser.parse_args(argv)
     if getattr(ns, "needs_file", False) and not ns.file.is_file():
@@ -152,6 +149,9 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as err:
         parser.error(str(err))
     except RunFailed as err:
+        sys.stderr.write(f"evomas: {err}\n")
+        return 1
+    except OSError as err:  # a full disk, a folder that cannot be written: what the system said, in one line
         sys.stderr.write(f"evomas: {err}\n")
         return 1
     except KeyboardInterrupt:

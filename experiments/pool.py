@@ -32,6 +32,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from bus import interrupts
+
 _progress = None  # a local worker's progress queue, set by the pool's initializer
 _task = -1  # the task a local worker is running
 
@@ -116,6 +118,7 @@ class Pool:
         results = self._local.imap_unordered(_call_local, [(i, fn, args) for i, args in enumerate(tasks)])
         done = 0
         while done < len(tasks):
+            interrupts.check()
             with contextlib.suppress(multiprocessing.TimeoutError):
                 yield results.next(timeout=0.25)
                 done += 1

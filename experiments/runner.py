@@ -20,6 +20,7 @@ from typing import Any
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from bus.config import Endpoint
+from bus.files import disk_full
 from bus.keys import check_actor_name
 from bus.launcher import ActorSpec, Launcher
 from experiments import cores
@@ -166,15 +167,24 @@ def _note_routers(launcher: Launcher, lost: dict[int, int]) -> None:
         lost.setdefault(i, launcher.tick)
 
 
+DISK_EVERY_S = 0.5
+
+
 def _supervise(launcher: Launcher, schedule: list[Item], show: bool, label: str, exact: bool,
-               exits: dict[str, str], lost: dict[int, int]) -> int:
+               exits: dict[str, str], lost: dict[int, int]) -> int | None:
+    """The world's exit code, once it ended; None if the run's disk filled up first."""
     todo = sorted(schedule, key=lambda k: k.tick)
     scheduled = {k.name for k in schedule if isinstance(k, Kill)}
     resumed: set[int] = set()
     conts: list[tuple[float, str]] = []
+    disk_checked = time.monotonic()
     with _bar(show) as bar:
         task = bar.add_task(label, total=None)
         while launcher.procs["world"].poll() is None:
+            if time.monotonic() - disk_checked > DISK_EVERY_S:
+                disk_checked = time.monotonic()
+                if disk_full(launcher.run_dir):
+                    return None
             _note_exits(launcher, launcher.poll(), scheduled, exits)
             _note_routers(launcher, lost)
             _continue(launcher, conts)
@@ -217,6 +227,8 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     """
     started = time.monotonic()
     run = run or new_run_id(experiment)
+    if full := disk_full(recordings):
+        raise RunFailed(f"{full}: no run was started")
     cores.prepare(progress)  # compiled once here, so that no actor process compiles them
     fd, summary_path = tempfile.mkstemp(prefix=f"{run}-", suffix=".json")
     os.close(fd)
@@ -234,7 +246,7 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
             _wait_started(launcher, run, [world.name, *(a.name for a in actors)])
             exits: dict[str, str] = {}
             code = _supervise(launcher, list(kills), progress, experiment, exact, exits, lost)
-            failure = _infrastructure_fault(launcher, code)
+            failure = _infrastructure_fault(launcher, code) if code is not None else _disk_fault(launcher)
         text = Path(summary_path).read_text()
         if failure:
             kept = f"; the recording so far: {launcher.merged}" if launcher.merged else ""
@@ -273,6 +285,15 @@ class RunFailed(RuntimeError):
 
 def _ended(code: int) -> str:
     return f"signal {-code}" if code < 0 else f"exit code {code}"
+
+
+def _disk_fault(launcher: Launcher) -> str:
+    """A run whose disk filled up: stopped, and its recording's parts removed (a full disk
+    cannot hold their merge)."""
+    launcher.record = False
+    full = disk_full(launcher.run_dir) or f"the disk of {launcher.run_dir} filled up"
+    return f"{full} at cycle {launcher.tick}: the run stopped there and its recording's " \
+        "parts were removed to free the disk"
 
 
 def _infrastructure_fault(launcher: Launcher, world_code: int) -> str | None:

@@ -243,3 +243,28 @@ def test_every_option_has_help_text():
     bare = [f"{path} {'/'.join(a.option_strings) or a.dest}" for path, p in parsers(build_parser())
             for a in p._actions if not a.help and a.dest != "help" and not a.__class__.__name__.startswith("_Sub")]
     assert bare == []
+
+
+LOST_WHILE_LOADING = """
+import os, signal, sys
+from experiments import cli, cores
+loaded = cores.prepare
+class Finalised:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        sum(range(100_000))
+def prepare(progress=True):  # a SIGTERM dropped in a finaliser while the cores load
+    loaded(progress)
+    Finalised()
+cores.prepare = prepare
+sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "200", "--no-record", "--no-progress"]))
+"""
+
+
+def test_a_sigterm_lost_while_the_cores_load_still_stops_the_run_before_it_starts(tmp_path):
+    done = subprocess.run([sys.executable, "-c", LOST_WHILE_LOADING], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=100)
+    assert "Exception ignored" in done.stderr  # CPython dropped the handler's exception
+    assert done.returncode == 130, done.stderr
+    assert done.stderr.strip().splitlines()[-1].startswith("evomas: interrupted")
+    assert not list((tmp_path / "recordings").glob("*/logs")), "a process of the run was started"

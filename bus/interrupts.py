@@ -1,0 +1,38 @@
+"""Ctrl-C and SIGTERM that a process cannot lose.
+
+A Python signal handler runs in the main thread between two bytecodes of whatever runs there,
+a finaliser (``__del__``, a weakref callback) included; an exception raised there is printed as
+"Exception ignored" and dropped. Loading or compiling numba code runs thousands of finalisers,
+so a ``KeyboardInterrupt`` raised by the handler alone was, once in a while, lost: the command
+went on as if nothing had been asked. :func:`install` makes the handler also note the signal;
+:func:`check`, called wherever a command makes progress (before it starts a process, while it
+waits), raises it again if it was lost, so the command stops within one of its waits.
+"""
+
+from __future__ import annotations
+
+import signal
+
+_received: list[int] = []
+
+
+def _interrupted(signum: int, frame: object) -> None:
+    _received.append(signum)
+    raise KeyboardInterrupt
+
+
+def install() -> None:
+    """SIGINT and SIGTERM raise ``KeyboardInterrupt`` in the main thread, and are noted."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _interrupted)
+
+
+def received() -> bool:
+    """Whether SIGINT or SIGTERM came since :func:`install`."""
+    return bool(_received)
+
+
+def check() -> None:
+    """``KeyboardInterrupt`` if SIGINT or SIGTERM came (raised again if its first was lost)."""
+    if _received:
+        raise KeyboardInterrupt
