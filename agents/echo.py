@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 import rerun as rr
 
 from bus.actor import Actor, run_actor
@@ -33,4 +31,4 @@ class EchoActor(Actor):
 
 
 if __name__ == "__main__":
-    sys.exit(run_actor(EchoActor, parse_context()))
+    run_actor(EchoActor, parse_context())

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+from typing import NoReturn
 
 
 def takes_compiled_path(params: dict) -> bool:
@@ -21,15 +22,15 @@ def takes_compiled_path(params: dict) -> bool:
                 and not params.get("link_loss", 0.0) and not params.get("link_delay", 0))
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str]) -> NoReturn:
     params = json.loads(argv[argv.index("--params") + 1]) if "--params" in argv else {}
     os.environ.setdefault("NUMBA_DISABLE_JIT", "0" if takes_compiled_path(params) else "1")
     from agents.joint_actor import JointActor  # only now: its imports load numba, or not
     from bus.actor import run_actor
     from bus.session import parse_context
 
-    return run_actor(JointActor, parse_context())
+    run_actor(JointActor, parse_context())
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv))
+    main(sys.argv)

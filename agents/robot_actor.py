@@ -18,7 +18,6 @@ it; any other message, and the first sensing of a restarted robot, takes the cod
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -126,4 +125,4 @@ class RobotActor(Actor):
                      out_dst=out.dst[0], out_fitness=out.fitness[0], out_chrom=out.chrom[0])
 
 if __name__ == "__main__":
-    sys.exit(run_actor(RobotActor, parse_context()))
+    run_actor(RobotActor, parse_context())

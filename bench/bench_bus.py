@@ -261,5 +261,5 @@ def main() -> None:
 if __name__ == "__main__":
     if "--name" in sys.argv:
         ctx = parse_context()
-        sys.exit(run_actor(ROLES[ctx.params["role"]], ctx))
+        run_actor(ROLES[ctx.params["role"]], ctx)
     main()

@@ -10,18 +10,18 @@ unpack.
 from __future__ import annotations
 
 import os
-import sys
+from typing import NoReturn
 
 
-def main() -> int:
+def main() -> NoReturn:
     os.environ.setdefault("NUMBA_DISABLE_JIT", "1")  # before numba is first imported: the bound computes nothing
     from bound_joint_actor import BoundJoint
 
     from bus.actor import run_actor
     from bus.session import parse_context
 
-    return run_actor(BoundJoint, parse_context())
+    run_actor(BoundJoint, parse_context())
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

@@ -12,8 +12,6 @@ no more than a robot process does, so that the bound's processes start as fast a
 
 from __future__ import annotations
 
-import sys
-
 import msgspec
 import numpy as np
 
@@ -62,4 +60,4 @@ class BoundRobot(Actor):
 
 
 if __name__ == "__main__":
-    sys.exit(run_actor(BoundRobot, parse_context()))
+    run_actor(BoundRobot, parse_context())

@@ -24,6 +24,7 @@ import os
 import re
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -39,7 +40,8 @@ RERUN = str(Path(sys.executable).with_name("rerun"))
 SIGNALS = {"KILL": signal.SIGKILL, "TERM": signal.SIGTERM, "INT": signal.SIGINT, "STOP": signal.SIGSTOP}
 TARGETS = ("launcher", "world", "router", "actor")
 DOCUMENTED = {0, 1, 2, 130}
-LEFT_GRACE_S = 10.0  # how long the run's processes may take to go after the launcher did
+LEFT_GRACE_S = 15.0  # how long the run's processes may take to go after the launcher did: one that was starting
+# then first gives the viewer (5 s) and the bus (CONNECT_TIMEOUT_MS) their time, then stops
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,10 @@ class Run:
     argv: tuple[str, ...]
     record: bool
     faults: tuple[Fault, ...]
+    disk: str = ""  # the recordings folder a tmpfs of this size ("": the machine's disk)
+    viewer_s: float = -1.0  # a rerun viewer the run streams into, killed this long after launch (-1: none)
+    repeat: bool = False  # lockstep with exact faults only: run twice, the same result
+    fresh_cache: bool = False  # an empty numba cache: the CLI compiles the cores while the faults come
 
 
 def draw_run(seed: int) -> Run:
@@ -64,20 +70,58 @@ def draw_run(seed: int) -> Run:
     swarm = rng.random() < 0.7
     record = bool(rng.random() < 0.5)
     clock = "realtime" if rng.random() < 0.3 else "lockstep"
-    if swarm:
-        argv = ["swarm", "--robots", str(int(rng.integers(2, 5))), "--ticks", str(int(rng.integers(300, 3000))),
-                "--seed", str(int(rng.integers(1, 100))), "--clock", clock,
-                "--routers", str(1 if rng.random() < 0.7 else 2)]
-    else:
-        argv = ["humanoid", "reach", "--ticks", str(int(rng.integers(50, 200))), "--clock", clock]
+    argv = _swarm_argv(rng, clock) if swarm else _humanoid_argv(rng, clock)
+    repeat = swarm and clock == "lockstep" and rng.random() < 0.15
+    if repeat:
+        return Run(seed, (*argv, *_exact_faults(rng, argv), "--no-record", "--no-progress"), False, (), repeat=True)
+    disk = str(rng.choice(["200k", "1200k", "2m", "4m"])) if rng.random() < 0.1 else ""
+    viewer_s = round(float(rng.uniform(1, 15)), 2) if rng.random() < 0.1 else -1.0
+    record = record or viewer_s >= 0
     argv += ["--record" if record else "--no-record", "--no-progress"]
-    faults = []
-    for _ in range(int(rng.integers(0, 4))):
-        target = str(rng.choice(TARGETS, p=[0.3, 0.15, 0.15, 0.4]))
-        sig = str(rng.choice(["KILL", "TERM", "INT", "STOP"] if target == "launcher" else ["KILL", "TERM", "STOP"]))
-        faults.append(Fault(round(float(rng.uniform(0, 15)), 2), target, sig,
-                            round(float(rng.uniform(0.1, 3)), 2) if sig == "STOP" else 0.0))
-    return Run(seed, tuple(argv), record, tuple(sorted(faults, key=lambda f: f.at_s)))
+    faults = [_fault(rng) for _ in range(int(rng.integers(0, 4)))]
+    return Run(seed, tuple(argv), record, tuple(sorted(faults, key=lambda f: f.at_s)), disk, viewer_s)
+
+
+def draw_startup(seed: int) -> Run:
+    """A run interrupted once at its start-up: SIGTERM or SIGINT to the launcher 0-15 s after
+    launch, a third of them with an empty numba cache."""
+    rng = np.random.default_rng([seed, 2])
+    argv = _swarm_argv(rng, "lockstep") if rng.random() < 0.7 else _humanoid_argv(rng, "lockstep")
+    fault = Fault(round(float(rng.uniform(0, 15)), 2), "launcher", str(rng.choice(["TERM", "INT"])))
+    return Run(seed, (*argv, "--no-record", "--no-progress"), False, (fault,), fresh_cache=bool(rng.random() < 1 / 3))
+
+
+def _swarm_argv(rng: np.random.Generator, clock: str) -> list[str]:
+    argv = ["swarm", "--robots", str(int(rng.integers(2, 5))), "--ticks", str(int(rng.integers(300, 3000))),
+            "--seed", str(int(rng.integers(1, 100))), "--clock", clock,
+            "--routers", str(1 if rng.random() < 0.7 else 2)]
+    if rng.random() < 0.2:  # lossy and delayed IR links
+        argv += ["--ir-loss", f"{rng.uniform(0.05, 0.5):.2f}", "--ir-delay", str(int(rng.integers(0, 6)))]
+    return argv
+
+
+def _humanoid_argv(rng: np.random.Generator, clock: str) -> list[str]:
+    argv = ["humanoid", "reach", "--ticks", str(int(rng.integers(50, 200))), "--clock", clock]
+    if rng.random() < 0.2:  # lossy and slow wave links
+        argv += ["--link-loss", f"{rng.uniform(0.01, 0.2):.2f}", "--link-delay", str(int(rng.integers(0, 3)))]
+    return argv
+
+
+def _exact_faults(rng: np.random.Generator, argv: list[str]) -> list[str]:
+    """Kills at ticks of the run (and restarts of the killed, half the time): what lockstep
+    makes exact."""
+    robots, ticks = int(argv[argv.index("--robots") + 1]), int(argv[argv.index("--ticks") + 1])
+    out = []
+    for name in rng.choice(robots, size=int(rng.integers(1, robots)), replace=False):
+        out += ["--kill", f"robot/{name}@{int(rng.integers(1, ticks))}"]
+    return out + (["--restart", "on-crash"] if rng.random() < 0.5 else [])
+
+
+def _fault(rng: np.random.Generator) -> Fault:
+    target = str(rng.choice(TARGETS, p=[0.3, 0.15, 0.15, 0.4]))
+    sig = str(rng.choice(["KILL", "TERM", "INT", "STOP"] if target == "launcher" else ["KILL", "TERM", "STOP"]))
+    return Fault(round(float(rng.uniform(0, 15)), 2), target, sig,
+                 round(float(rng.uniform(0.1, 3)), 2) if sig == "STOP" else 0.0)
 
 
 def processes_of(launcher: int) -> dict[int, str]:
@@ -129,18 +173,35 @@ class Outcome:
     stdout: str = ""
     stderr: str = ""
     folder: Path = Path()
+    differs: bool = False  # a run to repeat gave another result the second time
 
 
 def play(run: Run, folder: Path, max_s: float) -> Outcome:
-    """Run ``run`` in ``folder`` with its faults, then wait for it and its processes to end."""
+    """Run ``run`` in ``folder`` with its faults, then wait for it and its processes to end
+    (twice for a run to ``repeat``: the second's summary must be the first's)."""
+    out = _play_once(run, folder, max_s)
+    if run.repeat and out.rc == 0:
+        again = _play_once(run, folder / "again", max_s)
+        out.differs = _result(again.stdout) != _result(out.stdout)
+        out.left += again.left
+    return out
+
+
+def _play_once(run: Run, folder: Path, max_s: float) -> Outcome:
     out = Outcome(run, folder=folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "recordings").mkdir()
     rng = np.random.default_rng([run.seed, 1])
+    viewer, argv = _viewer(run)
     with open(folder / "stdout", "w") as so, open(folder / "stderr", "w") as se:
-        proc = subprocess.Popen([EVOMAS, *run.argv, "--recordings", str(folder / "recordings")], cwd=folder,
-                                stdout=so, stderr=se, stdin=subprocess.DEVNULL, start_new_session=True)
+        proc = subprocess.Popen(_command(run, [*argv, "--recordings", "recordings"]), cwd=folder, stdout=so, stderr=se,
+                                stdin=subprocess.DEVNULL, start_new_session=True, env=_env(run, folder))
     start, pending, resume = time.monotonic(), list(run.faults), []
     while proc.poll() is None and time.monotonic() - start < max_s:
         now = time.monotonic() - start
+        if viewer is not None and now >= run.viewer_s and ("KILL", "viewer") not in out.injected:
+            os.killpg(viewer.pid, signal.SIGKILL)  # the viewer goes away during the run
+            out.injected.append(("KILL", "viewer"))
         for pid, at in [r for r in resume if r[1] <= now]:
             _signal(pid, signal.SIGCONT)
             resume.remove((pid, at))
@@ -161,13 +222,55 @@ def play(run: Run, folder: Path, max_s: float) -> Outcome:
         out.hung = True
         os.killpg(proc.pid, signal.SIGKILL)
     out.rc = proc.wait()
+    if viewer is not None:
+        _signal(-viewer.pid, signal.SIGKILL)
+        viewer.wait()
     out.left = _wait_gone(proc.pid)
     out.stdout, out.stderr = (folder / "stdout").read_text(), (folder / "stderr").read_text()
-    if out.rc == 0 and run.record:
+    if out.rc == 0 and run.record and not run.disk:
         out.unverified = [path.name for path in (folder / "recordings").glob("*.rrd")
                           if subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True,
                                             timeout=120).returncode]
     return out
+
+
+def _command(run: Run, argv: list[str]) -> list[str]:
+    """The CLI's command line; with a small disk, run in a tmpfs of its own (a user and mount
+    namespace: it goes with the run, and the CLI keeps the pid, its faults' target)."""
+    if not run.disk:
+        return [EVOMAS, *argv]
+    return ["unshare", "-rm", "sh", "-c", f"mount -t tmpfs -o size={run.disk} tmpfs recordings && exec "
+            + " ".join([EVOMAS, *argv])]
+
+
+def _env(run: Run, folder: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    if run.fresh_cache:
+        env["NUMBA_CACHE_DIR"] = str(folder / "numba-cache")
+    return env
+
+
+def _viewer(run: Run) -> tuple[subprocess.Popen | None, list[str]]:
+    """A rerun viewer serving on a free port, once it listens, and the run's argv streaming into it."""
+    if run.viewer_s < 0:
+        return None, list(run.argv)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    viewer = subprocess.Popen([RERUN, "--serve-grpc", "--port", str(port)], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, start_new_session=True)
+    end = time.monotonic() + 60
+    while time.monotonic() < end:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                break
+        time.sleep(0.1)
+    return viewer, [*run.argv, "--connect-viewer", f"rerun+http://127.0.0.1:{port}/proxy"]
+
+
+def _result(stdout: str) -> str:
+    """A run's summary without what the wall clock decides (its id, its seconds)."""
+    return re.sub(r"run \S+:|[\d.]+ s\b", "", stdout)
 
 
 def _signal(pid: int, sig: int) -> None:
@@ -205,15 +308,29 @@ def check(out: Outcome) -> list[str]:
     if out.rc == 1 and not (last and last[0].startswith("evomas: ")):
         failed.append("a failure without its one line")
     signalled = {name for sig, name in out.injected if sig != "INT"}
+    argv = out.run.argv
+    signalled |= {argv[i + 1].split("@")[0] for i, flag in enumerate(argv[:-1]) if flag == "--kill"}
     if set(re.findall(r"^\s+(\S+) died at cycle", out.stdout, re.MULTILINE)) - signalled:
         failed.append("a phantom death")
-    if out.rc == 0 and out.run.record and not list((out.folder / "recordings").glob("*.rrd")):
+    if out.rc == 0 and out.run.record and not out.run.disk and not list((out.folder / "recordings").glob("*.rrd")):
         failed.append("no recording")
     if out.unverified:
         failed.append("a recording that does not verify")
-    if list(out.folder.rglob("*.tmp")):
+    if [p for p in out.folder.rglob("*.tmp") if "numba-cache" not in p.parts]:
         failed.append("a temporary file left")
+    if out.differs:
+        failed.append("a rerun differs")
     return failed
+
+
+def conditions_of(run: Run) -> list[str]:
+    """The run's conditions beside its signals: its experiment, clock, links, disk, viewer, cache."""
+    argv = run.argv
+    flags = {"lossy links": "--ir-loss" in argv or "--link-loss" in argv,
+             "two routers": "--routers" in argv and argv[argv.index("--routers") + 1] == "2",
+             f"disk {run.disk}": bool(run.disk), "viewer": run.viewer_s >= 0, "rerun": run.repeat,
+             "empty numba cache": run.fresh_cache, "recorded": run.record}
+    return [argv[0], argv[argv.index("--clock") + 1]] + [name for name, on in flags.items() if on]
 
 
 def main() -> None:
@@ -222,14 +339,16 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="the first run's seed (run i: seed + i)")
     ap.add_argument("--max-s", type=float, default=120.0, help="a run still going after this long is hung")
     ap.add_argument("--keep", action="store_true", help="keep every run's folder (failed ones are always kept)")
+    ap.add_argument("--startup", action="store_true", help="runs interrupted once at start-up (draw_startup)")
     args = ap.parse_args()
-    faults, failures, failed_runs, missed = Counter(), Counter(), {}, 0
+    faults, conditions, failures, failed_runs, missed = Counter(), Counter(), Counter(), {}, 0
     for i in range(args.runs):
-        run = draw_run(args.seed + i)
+        run = (draw_startup if args.startup else draw_run)(args.seed + i)
         folder = Path(tempfile.mkdtemp(prefix=f"soak-{run.seed}-"))
         out = play(run, folder, args.max_s)
         failed = check(out)
         faults.update(f"{sig} {name.split('/')[0]}" for sig, name in out.injected)
+        conditions.update(conditions_of(run))
         missed += out.missed
         failures.update(failed)
         if failed:
@@ -239,8 +358,8 @@ def main() -> None:
             shutil.rmtree(folder, ignore_errors=True)
         print(f"run {i + 1}/{args.runs} seed {run.seed}: rc {out.rc}, {len(out.injected)} faults, "
               f"{'ok' if not failed else ', '.join(failed)}", file=sys.stderr)
-    print(json.dumps({"runs": args.runs, "faults": dict(faults), "missed_faults": missed,
-                      "failures": dict(failures), "failed_runs": failed_runs}))
+    print(json.dumps({"runs": args.runs, "faults": dict(faults), "conditions": dict(conditions),
+                      "missed_faults": missed, "failures": dict(failures), "failed_runs": failed_runs}))
 
 
 if __name__ == "__main__":

@@ -32,6 +32,7 @@ import asyncio
 import logging
 import os
 import signal
+import sys
 import threading
 import time
 from collections import deque
@@ -39,7 +40,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import uvloop
 import zenoh
@@ -329,10 +330,10 @@ class Actor:
         """Stop once the run is over for this process: its parent (the launcher) is gone, or
         no router has been reachable for ``ROUTER_LOST_S`` (an actor started by hand on
         another host has no parent to watch; the world's ``end`` is the usual way out)."""
-        parent, lost_since = self.ctx.parent_pid, None
+        lost_since = None
         while not self.stopping:
-            if parent is not None and os.getppid() != parent:
-                log.warning("parent %d is gone, stopping", parent)
+            if orphaned(self.ctx):
+                log.warning("parent %d is gone, stopping", self.ctx.parent_pid)
                 self.stop()
             if list(self.session.info.routers_zid()):
                 lost_since = None
@@ -384,17 +385,37 @@ class Actor:
             self.session.close()
 
 
-def run_actor(make: type[Actor], ctx: ProcessContext) -> int:
-    """Build the actor of class ``make`` and run it until it stops; returns the process exit
-    code (2, with one line on stderr, for settings that do not fit its kind)."""
+def run_actor(make: type[Actor], ctx: ProcessContext) -> NoReturn:
+    """Build the actor of class ``make``, run it until it stops, and end the process: exit code
+    0, 1 if it failed, 2 (with one line on stderr) for settings that do not fit its kind."""
     logging.basicConfig(level=logging.WARNING, format=f"%(levelname)s {ctx.name}: %(message)s")
     try:
         actor = make(ctx)
     except SettingsError as err:
         log.error("bad settings: %s", err)
-        return 2
+        _end_process(2)
+    if orphaned(ctx):  # the launcher died while this process started: there is no run to join
+        log.warning("parent %d is gone before the start, stopping", ctx.parent_pid)
+        actor.recorder.close()
+        _end_process(0)
     (_serve_profiled if os.environ.get(PROFILE_ENV) else _serve)(actor)
-    return 1 if actor.error is not None else 0
+    _end_process(1 if actor.error is not None else 0)
+
+
+def orphaned(ctx: ProcessContext) -> bool:
+    """Whether the process's parent, the run's launcher, is gone (never, for an actor started
+    by hand, which has none to watch)."""
+    return ctx.parent_pid is not None and os.getppid() != ctx.parent_pid
+
+
+def _end_process(code: int) -> NoReturn:
+    """End the process now, its logs flushed and its recording closed (:meth:`Actor._shutdown`):
+    what would run after this is the libraries' exit hooks, and rerun's, given a viewer that
+    went away, has waited many seconds, long after the run ended."""
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 PROFILE_ENV = "EVOMAS_PROFILE"  # a folder: each actor writes <folder>/<name>.prof (cProfile) when it stops

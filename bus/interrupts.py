@@ -21,6 +21,17 @@ def _interrupted(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+def _noted(signum: int, frame: object) -> None:
+    _received.append(signum)
+
+
+def defer() -> None:
+    """SIGINT and SIGTERM are noted only, for :func:`check` to raise once the command can
+    clean up after itself (while it imports, there is nothing yet to clean up)."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _noted)
+
+
 def install() -> None:
     """SIGINT and SIGTERM raise ``KeyboardInterrupt`` in the main thread, and are noted."""
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -44,6 +44,9 @@ def _rr():
     return rerun
 
 
+_ABANDONED: list = []  # viewers' streams, closed with the process (an actor's ends with ``os._exit``)
+
+
 class Recorder:
     """One process's rerun stream; ``enabled=False`` makes every method a no-op.
 
@@ -96,16 +99,19 @@ class Recorder:
             self.log(tick, entity, _rr().TextLog(message, level=level))
 
     def close(self) -> None:
-        """Flush and write the footer; safe to call twice."""
+        """Flush and write the file's footer, then give the viewer its ``VIEWER_FLUSH_S``;
+        safe to call twice. The file comes first: a process asked to stop has a few seconds
+        before it is killed, and a viewer that went away takes all of them."""
         self._streams = ()
-        if self._live is not None:
-            with contextlib.suppress(Exception):  # a viewer that cannot take it all loses the rest
-                self._live.flush(timeout_sec=self.VIEWER_FLUSH_S)
-            self._live = None
         if self._stream is not None:
             self._stream.flush()
             self._stream.disconnect()
             self._stream = None
+        if self._live is not None:
+            with contextlib.suppress(Exception):  # a viewer that cannot take it all loses the rest
+                self._live.flush(timeout_sec=self.VIEWER_FLUSH_S)
+            _ABANDONED.append(self._live)  # dropped, a stream waits seconds more for a gone viewer
+            self._live = None
 
 
 def _rerun(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:

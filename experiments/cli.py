@@ -145,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(ns, "needs_file", False) and not ns.file.is_file():
         parser.error(f"no such recording: {ns.file}")
     try:
+        interrupts.check()  # one that came while the command was importing
         return ns.func(ns)
     except UsageError as err:
         parser.error(str(err))

@@ -8,7 +8,6 @@ mismatch against t(t+1)/2. It records the answers (one series per actor) and sto
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,4 +51,4 @@ class DemoWorld(ClockedWorld):
 
 
 if __name__ == "__main__":
-    sys.exit(run_actor(DemoWorld, parse_context(name="world")))
+    run_actor(DemoWorld, parse_context(name="world"))

@@ -12,7 +12,6 @@ stops once the hand is within the reach threshold (``until_reached``) or at ``ma
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -160,4 +159,4 @@ class BodyWorld(ClockedWorld):
 
 
 if __name__ == "__main__":
-    sys.exit(run_actor(BodyWorld, parse_context(name="world")))
+    run_actor(BodyWorld, parse_context(name="world"))

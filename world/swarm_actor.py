@@ -14,7 +14,6 @@ is up); otherwise after the tick its token came in.
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -235,4 +234,4 @@ class SwarmWorld(ClockedWorld):
 
 
 if __name__ == "__main__":
-    sys.exit(run_actor(SwarmWorld, parse_context(name="world")))
+    run_actor(SwarmWorld, parse_context(name="world"))

@@ -70,3 +70,23 @@ def test_a_recorded_run_without_its_recording_and_a_temporary_file_fail(tmp_path
     (tmp_path / "recordings" / "r.rrd").write_bytes(b"")
     (tmp_path / "summary.json.tmp").write_text("{")
     assert soak.check(out) == ["a temporary file left"]
+
+
+def test_every_condition_comes_in_200_schedules_and_start_ups_are_interrupted_once():
+    seen = {c for s in range(200) for c in soak.conditions_of(soak.draw_run(s))}
+    assert {"swarm", "humanoid", "lockstep", "realtime", "lossy links", "two routers", "viewer", "rerun",
+            "recorded"} <= seen and any(c.startswith("disk ") for c in seen)
+    starts = [soak.draw_startup(s) for s in range(20)]
+    assert all(len(r.faults) == 1 and r.faults[0].target == "launcher" and r.faults[0].signal in ("TERM", "INT")
+               and 0 <= r.faults[0].at_s <= 15 for r in starts)
+    assert 0 < sum(r.fresh_cache for r in starts) < 20
+
+
+def test_a_rerun_is_exact_faults_only_and_its_kills_are_no_phantoms(tmp_path):
+    rerun = next(r for r in map(soak.draw_run, range(200)) if r.repeat)
+    assert rerun.faults == () and "--kill" in rerun.argv and "lockstep" in rerun.argv
+    killed = rerun.argv[rerun.argv.index("--kill") + 1].split("@")[0]
+    out = replace(clean(tmp_path), run=rerun, stdout=f"  {killed} died at cycle 40\n")
+    assert soak.check(out) == []
+    assert soak.check(replace(out, differs=True)) == ["a rerun differs"]
+    assert soak._result("run swarm-1-a: 300 cycles in 1.2 s\n") == soak._result("run swarm-2-b: 300 cycles in 0.9 s\n")

@@ -10,7 +10,6 @@ to ``out`` as JSON and stops.
 from __future__ import annotations
 
 import json
-import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -60,4 +59,4 @@ class InlineProbe(Actor):
 
 
 if __name__ == "__main__":
-    sys.exit(run_actor(InlineProbe, parse_context()))
+    run_actor(InlineProbe, parse_context())

@@ -36,3 +36,11 @@ def test_no_interrupt_no_raise():
                            "interrupts.check(); print(interrupts.received())"],
                           capture_output=True, text=True, timeout=30)
     assert done.stdout.strip() == "False", done.stderr
+
+
+def test_while_deferred_an_interrupt_is_noted_and_raised_at_the_first_check():
+    script = ("import os, signal\nfrom bus import interrupts\ninterrupts.defer()\n"
+              "os.kill(os.getpid(), signal.SIGTERM)\nprint('noted', interrupts.received())\ninterrupts.install()\n"
+              "try:\n    interrupts.check()\nexcept KeyboardInterrupt:\n    print('stopped')\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=30)
+    assert done.stdout.split("\n")[:2] == ["noted True", "stopped"], done.stderr

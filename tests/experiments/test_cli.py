@@ -218,7 +218,7 @@ def test_an_actor_that_crashes_is_reported_with_its_last_log_line(tmp_path):
         "        if msg.tick == 50:\n"
         "            raise RuntimeError('deliberate crash at tick 50')\n"
         "        super().on_message(key, msg)\n"
-        "sys.exit(run_actor(Crashing, parse_context()))\n")
+        "run_actor(Crashing, parse_context())\n")
     names = ["demo/0", "demo/1"]
     world = ActorSpec("world", "world.demo", DemoWorldSettings(ClockSettings(tuple(names), max_ticks=300)))
     actors = [ActorSpec("demo/0", "agents.echo"), ActorSpec("demo/1", str(script))]
@@ -268,3 +268,31 @@ def test_a_sigterm_lost_while_the_cores_load_still_stops_the_run_before_it_start
     assert done.returncode == 130, done.stderr
     assert done.stderr.strip().splitlines()[-1].startswith("evomas: interrupted")
     assert not list((tmp_path / "recordings").glob("*/logs")), "a process of the run was started"
+
+
+def _catches(pid: int, sig: int) -> bool:
+    """Whether process ``pid`` has a handler for ``sig`` (its SigCgt mask in /proc)."""
+    for line in open(f"/proc/{pid}/status"):
+        if line.startswith("SigCgt:"):
+            return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
+    return False
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_an_interrupt_while_the_command_imports_ends_it_with_its_line_and_130(tmp_path, sig):
+    evomas = os.path.join(os.path.dirname(sys.executable), "evomas")
+    proc = subprocess.Popen([evomas, "swarm", "--robots", "2", "--ticks", "300", "--no-record", "--no-progress"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 30
+        while not _catches(proc.pid, signal.SIGTERM):  # the first moment it holds both (Python holds SIGINT earlier)
+            assert time.monotonic() < deadline and proc.poll() is None, "the command never held the signal"
+            time.sleep(0.001)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 130, err
+        assert err.strip().splitlines() == ["evomas: interrupted; every process of the run was stopped"]
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
