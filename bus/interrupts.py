@@ -11,14 +11,29 @@ waits), raises it again if it was lost, so the command stops within one of its w
 
 from __future__ import annotations
 
+import contextlib
 import signal
+from collections.abc import Iterator
 
 _received: list[int] = []
+_held = [0]  # how deep in :func:`held` blocks the process is
 
 
 def _interrupted(signum: int, frame: object) -> None:
     _received.append(signum)
-    raise KeyboardInterrupt
+    if not _held[0]:
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def held() -> Iterator[None]:
+    """A block that SIGINT and SIGTERM do not cut short, only note: the cleanup after a first
+    one (a second Ctrl-C there would leave half the run's processes going)."""
+    _held[0] += 1
+    try:
+        yield
+    finally:
+        _held[0] -= 1
 
 
 def _noted(signum: int, frame: object) -> None:

@@ -368,7 +368,12 @@ class Launcher:
                 proc.wait()
 
     def close(self, merge: bool = True) -> Path | None:
-        """Stop every process (actors first, router last), merge the recording, clean up."""
+        """Stop every process (actors first, router last), merge the recording, clean up; a
+        second interrupt does not cut it short."""
+        with interrupts.held():
+            return self._close(merge)
+
+    def _close(self, merge: bool) -> Path | None:
         self._stop_all([*self._retired, *self.procs.values()])
         for entity in reversed(self._declared):
             entity.undeclare()

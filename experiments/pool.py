@@ -87,11 +87,12 @@ class Pool:
         return self
 
     def __exit__(self, *exc) -> None:
-        if self._local is not None:
-            self._local.terminate()
-            self._local.join()
-        if self._client is not None:
-            self._client.close()
+        with interrupts.held():  # a second Ctrl-C does not leave workers going
+            if self._local is not None:
+                self._local.terminate()
+                self._local.join()
+            if self._client is not None:
+                self._client.close()
 
     def run(self, fn: Callable, tasks: list[tuple],
             on_progress: Callable[[int, int], None] | None = None) -> Iterator[tuple[int, Any]]:

@@ -44,3 +44,11 @@ def test_while_deferred_an_interrupt_is_noted_and_raised_at_the_first_check():
               "try:\n    interrupts.check()\nexcept KeyboardInterrupt:\n    print('stopped')\n")
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=30)
     assert done.stdout.split("\n")[:2] == ["noted True", "stopped"], done.stderr
+
+
+def test_inside_a_held_block_an_interrupt_is_noted_and_raised_after_it():
+    script = ("import os, signal\nfrom bus import interrupts\ninterrupts.install()\nwith interrupts.held():\n"
+              "    os.kill(os.getpid(), signal.SIGTERM)\n    sum(range(100_000))\n    print('not cut short')\n"
+              "try:\n    interrupts.check()\nexcept KeyboardInterrupt:\n    print('stopped')\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=30)
+    assert done.stdout.split("\n")[:2] == ["not cut short", "stopped"], done.stderr

@@ -296,3 +296,27 @@ def test_an_interrupt_while_the_command_imports_ends_it_with_its_line_and_130(tm
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
+
+
+INTERRUPTED_TWICE = """
+import os, signal, sys
+from bus.launcher import Launcher
+from experiments import cli, runner
+def interrupted(*args, **kwargs):  # the first interrupt, once every process runs
+    raise KeyboardInterrupt
+stop_all = Launcher._stop_all
+def second(self, procs):  # the second, while the launcher stops them
+    os.kill(os.getpid(), signal.SIGTERM)
+    sum(range(100_000))
+    stop_all(self, procs)
+runner._supervise, Launcher._stop_all = interrupted, second
+sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "300", "--no-record", "--no-progress"]))
+"""
+
+
+def test_a_second_interrupt_during_the_cleanup_leaves_no_process_of_the_run(tmp_path):
+    done = subprocess.run([sys.executable, "-c", INTERRUPTED_TWICE], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=100)
+    assert done.returncode == 130, done.stderr
+    assert done.stderr.strip().splitlines()[-1].startswith("evomas: interrupted")
+    assert not list((tmp_path / "recordings").glob("*/")), "the run's folder is left"
