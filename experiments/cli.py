@@ -17,6 +17,7 @@ from pathlib import Path
 from bus import interrupts
 from bus.acl import SUPERVISORS, write_private
 from bus.keys import check_actor_name, check_run_id, user_of
+from bus.launcher import STOP_GRACE_S
 from experiments import demo, humanoid, landscape, planar, registry, shot, study, swarm, sweep
 from experiments.args import Parser, UsageError, argument_type, endpoint
 from experiments.runner import SIGNALS, RunFailed
@@ -73,7 +74,25 @@ def cmd_actor(ns: argparse.Namespace) -> int:
     argv = [sys.executable, "-m", module, "--run", ns.run, "--name", check_actor_name(name),
             "--connect", ns.connect.locator, "--credentials", str(ns.credentials)]
     argv += (["--ca", str(ns.ca)] if ns.ca else []) + (["--params", ns.params] if ns.params else [])
-    return subprocess.call(argv)
+    actor = subprocess.Popen([*argv, "--parent-pid", str(os.getpid())])  # it ends if this process is killed
+    try:
+        return actor.wait()
+    except KeyboardInterrupt:
+        with interrupts.held():
+            _stop(actor)
+        sys.stderr.write(f"evomas: interrupted; {name} stopped and left the run\n")
+        return 130
+
+
+def _stop(actor: subprocess.Popen) -> None:
+    """Ask the actor to stop (it closes its recording and withdraws its token: the run sees it
+    gone at once); killed if it has not within ``STOP_GRACE_S``."""
+    actor.send_signal(signal.SIGTERM)
+    try:
+        actor.wait(STOP_GRACE_S)
+    except subprocess.TimeoutExpired:
+        actor.kill()
+        actor.wait()
 
 
 def cmd_credentials(ns: argparse.Namespace) -> int:

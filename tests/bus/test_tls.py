@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import socket
 import stat
 import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 import zenoh
@@ -106,9 +109,11 @@ def test_credentials_gives_only_the_named_actors_and_never_a_supervisor(tls_bus,
         assert "no actor user" in capsys.readouterr().err
 
 
-def test_an_actor_started_by_hand_over_tls_needs_only_its_credentials_and_the_ca(run_id, recordings, tmp_path):
-    """As on another host: `evomas credentials` gives its one line, the run's ca.pem verifies the
-    router; the actor joins the lockstep world and ends with the run (exit 0, one line)."""
+@contextlib.contextmanager
+def _by_hand(run_id, recordings, tmp_path, max_ticks):
+    """A lockstep demo run over TLS: demo/0 started by the launcher, demo/1 by hand with its own
+    credentials and the CA, as on another host; yields (the launcher, the `evomas actor` process)
+    once every actor is alive."""
     listen = Endpoint.parse(f"tls/127.0.0.1:{free_port()}")
     topology = {"demo/0": [], "demo/1": []}
     with Launcher(run_id, topology, recordings, record=False, listen=listen) as launcher:
@@ -116,7 +121,7 @@ def test_an_actor_started_by_hand_over_tls_needs_only_its_credentials_and_the_ca
         assert cli.main(["credentials", "demo/1", "--run", run_id, "--recordings", str(recordings),
                          "--out", str(own)]) == 0
         launcher.spawn(ActorSpec("world", "world.demo", DemoWorldSettings(ClockSettings(("demo/0", "demo/1"),
-                                                                                          max_ticks=300))))
+                                                                                          max_ticks=max_ticks))))
         launcher.spawn(ActorSpec("demo/0", "agents.echo"))
         env = {k: v for k, v in os.environ.items() if k != PASSWORD_ENV}
         by_hand = subprocess.Popen(
@@ -125,9 +130,46 @@ def test_an_actor_started_by_hand_over_tls_needs_only_its_credentials_and_the_ca
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         try:
             launcher.wait_alive(["world", "demo/0", "demo/1"])
-            assert launcher.wait_exit("world", 60) == 0
-            _, err = by_hand.communicate(timeout=30)
+            yield launcher, by_hand
         finally:
             by_hand.kill()
             by_hand.wait(10)
+
+
+def test_an_actor_started_by_hand_over_tls_needs_only_its_credentials_and_the_ca(run_id, recordings, tmp_path):
+    """As on another host: `evomas credentials` gives its one line, the run's ca.pem verifies the
+    router; the actor joins the lockstep world and ends with the run (exit 0, one line)."""
+    with _by_hand(run_id, recordings, tmp_path, 300) as (launcher, by_hand):
+        assert launcher.wait_exit("world", 60) == 0
+        _, err = by_hand.communicate(timeout=30)
     assert by_hand.returncode == 0 and "the run has ended" in err, err
+
+
+def _actor_of(run_id: str, name: str) -> list[int]:
+    """The pids of the actor process ``name`` of run ``run_id``."""
+    return [int(p.name) for p in Path("/proc").iterdir() if p.name.isdigit() and run_id in _cmdline(p)
+            and f"--name {name} " in _cmdline(p)]
+
+
+def _cmdline(proc: Path) -> str:
+    try:
+        return (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL])
+def test_a_signal_to_an_actor_started_by_hand_ends_it_and_the_run_sees_it_dead(run_id, recordings, tmp_path, sig):
+    with _by_hand(run_id, recordings, tmp_path, 100_000) as (launcher, by_hand):
+        by_hand.send_signal(sig)
+        assert launcher.wait_for(lambda: not launcher.alive.get("demo/1"), 3.0), "the run did not see it go"
+        _, err = by_hand.communicate(timeout=30)
+        deadline = time.monotonic() + 5
+        while _actor_of(run_id, "demo/1") and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _actor_of(run_id, "demo/1"), "the actor's own process is left"
+    if sig == signal.SIGKILL:
+        assert by_hand.returncode == -9
+    else:
+        assert by_hand.returncode == 130
+        assert err.strip().splitlines()[-1] == "evomas: interrupted; demo/1 stopped and left the run"
