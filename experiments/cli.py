@@ -18,7 +18,7 @@ from bus import interrupts
 from bus.acl import SUPERVISORS, write_private
 from bus.keys import check_actor_name, check_run_id, user_of
 from bus.launcher import STOP_GRACE_S
-from experiments import demo, humanoid, landscape, planar, registry, shot, study, swarm, sweep
+from experiments import plugins, registry, shot
 from experiments.args import Parser, UsageError, argument_type, endpoint
 from experiments.runner import SIGNALS, RunFailed
 
@@ -68,7 +68,7 @@ def cmd_kill(ns: argparse.Namespace) -> int:
 def cmd_actor(ns: argparse.Namespace) -> int:
     """Run one actor in the foreground, e.g. on another host, against a running router."""
     name = ns.kind if ns.id is None else f"{ns.kind}/{ns.id}"
-    module = registry.ACTORS[ns.kind][0]
+    module = registry.actors()[ns.kind][0]
     if ns.connect.tls and ns.ca is None:
         raise UsageError(f"--connect {ns.connect.locator} needs the run's CA certificate: --ca FILE")
     argv = [sys.executable, "-m", module, "--run", ns.run, "--name", check_actor_name(name),
@@ -115,13 +115,8 @@ def cmd_credentials(ns: argparse.Namespace) -> int:
 def build_parser() -> Parser:
     parser = Parser(prog="evomas", description="Distributed evolutionary robotics laboratory.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    swarm.add_parser(sub)
-    sweep.add_parser(sub)
-    study.add_parser(sub)
-    landscape.add_parser(sub)
-    humanoid.add_parser(sub)
-    planar.add_parser(sub)
-    demo.add_parser(sub)
+    for experiment in plugins.registered():
+        experiment.commands(sub)
     p = sub.add_parser("replay", help="open a recording in the rerun viewer")
     p.add_argument("file", type=Path, help="a merged recording, recordings/<run>.rrd")
     p.add_argument("--serve-web", action="store_true", help="serve it to a browser instead (no display needed)")
@@ -138,7 +133,7 @@ def build_parser() -> Parser:
     p.add_argument("--recordings", type=Path, default=Path("recordings"), help="folder of the running runs")
     p.set_defaults(func=cmd_kill)
     p = sub.add_parser("actor", help="run one actor against a running router (multi-host)")
-    p.add_argument("kind", choices=sorted(registry.ACTORS), help="the kind of actor")
+    p.add_argument("kind", choices=sorted(registry.actors()), help="the kind of actor")
     p.add_argument("--id", help="its id within the kind, e.g. 7 for robot/7")
     p.add_argument("--run", required=True, type=argument_type(check_run_id), help="the run to join")
     p.add_argument("--connect", required=True, type=endpoint, help="the run's router, tls/HOST:PORT or tcp/HOST:PORT")
@@ -159,7 +154,11 @@ def build_parser() -> Parser:
 def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `evomas inspect ... | head` ends quietly
     interrupts.install()  # SIGTERM like Ctrl-C: every command cleans up after itself
-    parser = build_parser()
+    try:
+        parser = build_parser()
+    except plugins.PluginError as err:
+        sys.stderr.write(f"evomas: error: {err}\n")
+        return 2
     ns = parser.parse_args(argv)
     if getattr(ns, "needs_file", False) and not ns.file.is_file():
         parser.error(f"no such recording: {ns.file}")

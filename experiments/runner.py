@@ -23,7 +23,7 @@ from bus.config import Endpoint
 from bus.files import disk_full
 from bus.keys import check_actor_name
 from bus.launcher import ActorSpec, Launcher
-from experiments import cores
+from experiments import cores, plugins
 
 SIGNALS = {"kill": signal.SIGKILL, "term": signal.SIGTERM, "stop": signal.SIGSTOP}
 ROUTER = "router"
@@ -230,6 +230,9 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     if full := disk_full(recordings):
         raise RunFailed(f"{full}: no run was started")
     cores.prepare(progress)  # compiled once here, so that no actor process compiles them
+    for experiment in plugins.registered():
+        if experiment.warm is not None:
+            experiment.warm()
     fd, summary_path = tempfile.mkstemp(prefix=f"{run}-", suffix=".json")
     os.close(fd)
     clock = world.settings.clock

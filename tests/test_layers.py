@@ -1,4 +1,5 @@
-"""Imports point down the layers: bus < agents' shared base < agents < world < experiments < bench.
+"""Imports point down the layers: bus < agents' shared base < agents < world < experiments <
+evomas (the public API) < bench.
 
 The agents' shared base is what the rules and the world both read (the body's description,
 the geometry, the counter-based draws, the chapter's tables); it imports nothing else of
@@ -12,7 +13,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = {"agents.jit", "agents.rng", "agents.geometry", "agents.body", "agents.body_core", "agents.tables"}
-RANKS = {"bus": 0, "agents": 2, "world": 3, "experiments": 4, "bench": 5}
+RANKS = {"bus": 0, "agents": 2, "world": 3, "experiments": 4, "evomas": 5, "bench": 6}
 
 
 def rank(module: str) -> int | None:

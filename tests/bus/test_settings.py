@@ -24,9 +24,9 @@ class Example:
 
 
 def test_every_registered_kind_survives_the_wire():
-    kinds = [cls() for _, cls in registry.ACTORS.values()]
+    kinds = [cls() for _, cls in registry.actors().values()]
     worlds = [cls(ClockSettings(("robot/0",), hold={5: ("robot/0",)}), **({"slots": 1} if "slots" in
-              cls.__dataclass_fields__ else {})) for cls in registry.WORLDS]
+              cls.__dataclass_fields__ else {})) for cls in registry.worlds()]
     for settings in kinds + worlds:
         assert round_trip(settings) == settings
 
