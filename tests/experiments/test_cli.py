@@ -78,7 +78,11 @@ def test_a_run_streams_into_a_viewer_that_then_dies_and_keeps_its_file(tmp_path)
         run = subprocess.Popen([sys.executable, "-m", "experiments.cli", "demo", "--ticks", "1500", "--no-progress",
                                 "--connect-viewer", f"rerun+http://127.0.0.1:{port}/proxy"], cwd=tmp_path,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(2)
+        deadline = time.monotonic() + 60
+        while not list((tmp_path / "recordings").glob("demo-*/logs")):  # past its check of the viewer
+            assert time.monotonic() < deadline and run.poll() is None, run.stderr.read() if run.poll() else "no run"
+            time.sleep(0.1)
+        time.sleep(1)
     finally:
         os.killpg(server.pid, signal.SIGKILL)  # the viewer dies during the run
         server.wait(10)
