@@ -298,9 +298,14 @@ class Launcher:
         return bool(predicate())
 
     def wait_alive(self, names: Iterable[str], timeout: float = 20.0) -> None:
-        """Block until every named actor's liveliness token is seen; TimeoutError otherwise."""
+        """Block until every named actor's liveliness token is seen; TimeoutError otherwise,
+        :class:`RouterEnded` as soon as every router has ended."""
         names = list(names)
-        if not self.wait_for(lambda: all(self.alive.get(n) for n in names), timeout):
+        alive = self.wait_for(lambda: all(self.alive.get(n) for n in names) or self.router_code() is not None,
+                              timeout)
+        if self.router_code() is not None:
+            raise RouterEnded(f"the router ended ({ended(self.router_code())}) while the run started")
+        if not alive:
             missing = [n for n in names if not self.alive.get(n)]
             raise TimeoutError(f"not alive after {timeout:.0f} s: {', '.join(missing)}"
                                f"\n{self.log_tail(missing[0])}")
@@ -405,6 +410,15 @@ class Launcher:
             shutil.rmtree(self.run_dir)
         if self._sock_dir is not None:
             shutil.rmtree(self._sock_dir, ignore_errors=True)
+
+
+class RouterEnded(RuntimeError):
+    """Every router of the run ended: the bus is gone."""
+
+
+def ended(code: int) -> str:
+    """How a process ended, from its return code: ``signal 9`` or ``exit code 1``."""
+    return f"signal {-code}" if code < 0 else f"exit code {code}"
 
 
 def _readline(proc: subprocess.Popen, timeout: float) -> str:

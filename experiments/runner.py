@@ -22,7 +22,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from bus.config import Endpoint
 from bus.files import disk_full
 from bus.keys import check_actor_name
-from bus.launcher import ActorSpec, Launcher
+from bus.launcher import ActorSpec, Launcher, RouterEnded, ended
 from experiments import cores, plugins
 
 SIGNALS = {"kill": signal.SIGKILL, "term": signal.SIGTERM, "stop": signal.SIGSTOP}
@@ -269,6 +269,8 @@ def _wait_started(launcher: Launcher, run: str, names: list[str]) -> None:
     has ended, if any: its log says why)."""
     try:
         launcher.wait_alive(names, START_S + START_PER_PROCESS_S * len(names))
+    except RouterEnded as err:
+        raise RunFailed(f"run {run}: {err}: no actor was declared dead") from None
     except TimeoutError as err:
         missing = [n for n in names if not launcher.alive.get(n)] or names
         missing = next((n for n in missing if launcher.procs[n].poll() is not None), missing[0])
@@ -286,10 +288,6 @@ class RunFailed(RuntimeError):
         self.summary = summary
 
 
-def _ended(code: int) -> str:
-    return f"signal {-code}" if code < 0 else f"exit code {code}"
-
-
 def _disk_fault(launcher: Launcher) -> str:
     """A run whose disk filled up: stopped, and its recording's parts removed (a full disk
     cannot hold their merge)."""
@@ -304,10 +302,10 @@ def _infrastructure_fault(launcher: Launcher, world_code: int) -> str | None:
     then stops without declaring anyone dead) or the world itself."""
     router = launcher.router_code()
     if router is not None:
-        return f"the router ended ({_ended(router)}) at cycle {launcher.tick}: the bus is gone and the run stopped " \
+        return f"the router ended ({ended(router)}) at cycle {launcher.tick}: the bus is gone and the run stopped " \
                "there; no actor was declared dead"
     if world_code != 0:
         last = launcher.log_tail("world", 1).strip()
-        return f"the world process ended ({_ended(world_code)}) at cycle {launcher.tick}" + \
+        return f"the world process ended ({ended(world_code)}) at cycle {launcher.tick}" + \
             (f"; its last log line: {last}" if last else "")
     return None

@@ -324,3 +324,28 @@ def test_a_second_interrupt_during_the_cleanup_leaves_no_process_of_the_run(tmp_
     assert done.returncode == 130, done.stderr
     assert done.stderr.strip().splitlines()[-1].startswith("evomas: interrupted")
     assert not list((tmp_path / "recordings").glob("*/")), "the run's folder is left"
+
+
+ROUTER_GOES_AT_START = """
+import signal, sys
+from bus.launcher import Launcher
+from experiments import cli
+spawn = Launcher.spawn
+def spawn_then_lose_the_router(self, spec):  # the router goes once the world is started
+    proc = spawn(self, spec)
+    if spec.name == "world":
+        self.kill_router(0, signal.SIGKILL)
+    return proc
+Launcher.spawn = spawn_then_lose_the_router
+sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "300", "--no-record", "--no-progress"]))
+"""
+
+
+def test_a_router_lost_while_the_run_starts_fails_it_at_once_in_one_line(tmp_path):
+    started = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", ROUTER_GOES_AT_START], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=100)
+    assert done.returncode == 1, done.stderr
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("evomas: run swarm-") and "the router ended (signal 9) while the run started" in line
+    assert time.monotonic() - started < 20  # not the start's whole timeout
