@@ -349,3 +349,22 @@ def test_a_router_lost_while_the_run_starts_fails_it_at_once_in_one_line(tmp_pat
     (line,) = done.stderr.strip().splitlines()
     assert line.startswith("evomas: run swarm-") and "the router ended (signal 9) while the run started" in line
     assert time.monotonic() - started < 20  # not the start's whole timeout
+
+
+def test_a_sigterm_as_the_command_ends_is_never_a_death_by_the_signal(tmp_path):
+    """Once the summary is out the command ends at once; before, the interpreter's shutdown
+    took a few hundred ms, and a SIGTERM there ended it by the signal's default action."""
+    evomas = os.path.join(os.path.dirname(sys.executable), "evomas")
+    proc = subprocess.Popen([evomas, "swarm", "--robots", "2", "--ticks", "300", "--no-record", "--no-progress"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        assert proc.stdout.readline().startswith("run swarm-")  # the summary's first line
+        time.sleep(0.15)
+        with contextlib.suppress(ProcessLookupError):
+            proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=60)
+        assert proc.returncode in (0, 130)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
