@@ -124,8 +124,9 @@ def _fault(rng: np.random.Generator) -> Fault:
                  round(float(rng.uniform(0.1, 3)), 2) if sig == "STOP" else 0.0)
 
 
-def processes_of(launcher: int) -> dict[int, str]:
-    """pid -> command line of every process that belongs to the run of the launcher ``launcher``."""
+def processes_of(launcher: int, runs: tuple[str, ...] = ()) -> dict[int, str]:
+    """pid -> command line of every process that belongs to the run of the launcher ``launcher``,
+    or that names one of the run ids ``runs``."""
     found = {}
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit() or int(entry.name) == launcher:
@@ -136,9 +137,20 @@ def processes_of(launcher: int) -> dict[int, str]:
             continue
         words = [w.decode(errors="replace") for w in argv if w]
         if any(a == "--parent-pid" and b == str(launcher) for a, b in zip(words, words[1:], strict=False)) \
-                or ("bus.router" in words and words[-1:] == [str(launcher)]):
+                or ("bus.router" in words and words[-1:] == [str(launcher)]) \
+                or any(run in word for run in runs for word in words):
             found[int(entry.name)] = " ".join(words)
     return found
+
+
+RUN_ID = re.compile(r"\b(?:swarm|humanoid|planar|demo)-\d{8}-\d{6}-[0-9a-f]{4}\b")
+
+
+def run_ids(folder: Path) -> tuple[str, ...]:
+    """The run ids a finished run names in its output or left in its recordings folder."""
+    text = (folder / "stdout").read_text() + (folder / "stderr").read_text()
+    names = [p.name for p in (folder / "recordings").iterdir()] if (folder / "recordings").is_dir() else []
+    return tuple(sorted(set(RUN_ID.findall(text + " " + " ".join(names)))))
 
 
 def name_of(cmdline: str) -> str:
@@ -225,7 +237,7 @@ def _play_once(run: Run, folder: Path, max_s: float) -> Outcome:
     if viewer is not None:
         _signal(-viewer.pid, signal.SIGKILL)
         viewer.wait()
-    out.left = _wait_gone(proc.pid)
+    out.left = _wait_gone(proc.pid, run_ids(folder))
     out.stdout, out.stderr = (folder / "stdout").read_text(), (folder / "stderr").read_text()
     if out.rc == 0 and run.record and not run.disk:
         out.unverified = [path.name for path in (folder / "recordings").glob("*.rrd")
@@ -280,10 +292,10 @@ def _signal(pid: int, sig: int) -> None:
         pass
 
 
-def _wait_gone(launcher: int) -> list[str]:
+def _wait_gone(launcher: int, runs: tuple[str, ...]) -> list[str]:
     """The run's processes still there ``LEFT_GRACE_S`` after its launcher ended (then killed)."""
     end = time.monotonic() + LEFT_GRACE_S
-    while (left := processes_of(launcher)) and time.monotonic() < end:
+    while (left := processes_of(launcher, runs)) and time.monotonic() < end:
         time.sleep(0.1)
     for pid in left:
         _signal(pid, signal.SIGCONT)

@@ -90,3 +90,11 @@ def test_a_rerun_is_exact_faults_only_and_its_kills_are_no_phantoms(tmp_path):
     assert soak.check(out) == []
     assert soak.check(replace(out, differs=True)) == ["a rerun differs"]
     assert soak._result("run swarm-1-a: 300 cycles in 1.2 s\n") == soak._result("run swarm-2-b: 300 cycles in 0.9 s\n")
+
+
+def test_a_runs_ids_come_from_its_output_and_its_recordings_folder(tmp_path):
+    (tmp_path / "stdout").write_text("run swarm-20261222-034610-8254: 300 cycles\n")
+    (tmp_path / "stderr").write_text("evomas: run humanoid-20261222-034216-d8e1: the router ended\n")
+    (tmp_path / "recordings" / "demo-20261222-000000-00ff").mkdir(parents=True)
+    assert soak.run_ids(tmp_path) == ("demo-20261222-000000-00ff", "humanoid-20261222-034216-d8e1",
+                                      "swarm-20261222-034610-8254")
