@@ -43,6 +43,8 @@ def test_a_clean_run_passes(tmp_path):
     assert soak.check(clean(tmp_path)) == []
     assert soak.check(clean(tmp_path, rc=130, injected=[("TERM", "launcher")])) == []
     assert soak.check(clean(tmp_path, rc=-9, injected=[("KILL", "launcher")])) == []
+    assert soak.check(clean(tmp_path, rc=-9, injected=[("STOP", "launcher"), ("KILL", "launcher")])) == []
+    assert soak.check(clean(tmp_path, rc=130, injected=[("STOP", "launcher"), ("TERM", "launcher")])) == []
     assert soak.check(clean(tmp_path, rc=1, stderr="evomas: the world died\n", injected=[("KILL", "world")])) == []
     assert soak.check(clean(tmp_path, stdout="  robot/2 died at cycle 40\n", injected=[("KILL", "robot/2")])) == []
 
@@ -52,6 +54,7 @@ def test_a_clean_run_passes(tmp_path):
     ({"left": ["python -m agents.robot_actor --name robot/1"]}, "left behind"),
     ({"rc": 3}, "undocumented exit code"),
     ({"rc": -15}, "killed by a signal it should handle"),
+    ({"rc": -15, "injected": [("STOP", "launcher")]}, "killed by a signal it should handle"),
     ({"rc": 0, "injected": [("TERM", "launcher")]}, "an interrupt not reported as one"),
     ({"rc": 1, "stderr": "Traceback (most recent call last):\n  ...\nValueError: x\n"},
      "a failure without its one line"),
