@@ -167,16 +167,26 @@ def main(argv: list[str] | None = None) -> int:
         return ns.func(ns)
     except UsageError as err:
         parser.error(str(err))
-    except RunFailed as err:
-        sys.stderr.write(f"evomas: {err}\n")
-        return 1
-    except OSError as err:  # a full disk, a folder that cannot be written: what the system said, in one line
-        sys.stderr.write(f"evomas: {err}\n")
-        return 1
     except KeyboardInterrupt:
-        sys.stderr.write("evomas: interrupted; every process of the run was stopped\n")
-        return 130
+        return _interrupted()
+    except Exception as err:
+        return _failed(err)
     return 1
+
+
+def _failed(err: Exception) -> int:
+    """The exit code and one line of a command that raised ``err``."""
+    if interrupts.received():  # an interrupt dropped inside a library (numba's compiler) can leave it
+        return _interrupted()  # broken, and what it raises then is the interrupt's doing
+    if not isinstance(err, RunFailed | OSError):  # OSError: a full disk, a folder that cannot be written
+        raise err
+    sys.stderr.write(f"evomas: {err}\n")
+    return 1
+
+
+def _interrupted() -> int:
+    sys.stderr.write("evomas: interrupted; every process of the run was stopped\n")
+    return 130
 
 
 if __name__ == "__main__":

@@ -368,3 +368,25 @@ def test_a_sigterm_as_the_command_ends_is_never_a_death_by_the_signal(tmp_path):
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
+
+
+BROKEN_BY_A_LOST_ONE = """
+import os, signal, sys
+from experiments import cli, cores
+class Finalised:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        sum(range(100_000))
+def prepare(progress=True):  # as numba's compiler, left broken by the interrupt it dropped
+    Finalised()
+    raise RuntimeError("no compiled object yet for <Library 'sense_core'>")
+cores.prepare = prepare
+sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "200", "--no-record", "--no-progress"]))
+"""
+
+
+def test_an_error_that_follows_a_lost_interrupt_is_reported_as_the_interrupt(tmp_path):
+    done = subprocess.run([sys.executable, "-c", BROKEN_BY_A_LOST_ONE], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=100)
+    assert done.returncode == 130, done.stderr
+    assert done.stderr.strip().splitlines()[-1] == "evomas: interrupted; every process of the run was stopped"
