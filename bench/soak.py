@@ -87,6 +87,7 @@ def draw_startup(seed: int) -> Run:
     launch, a third of them with an empty numba cache."""
     rng = np.random.default_rng([seed, 2])
     argv = _swarm_argv(rng, "lockstep") if rng.random() < 0.7 else _humanoid_argv(rng, "lockstep")
+    argv[argv.index("--ticks") + 1] = "300000"  # still going at 15 s, so that the signal always lands
     fault = Fault(round(float(rng.uniform(0, 15)), 2), "launcher", str(rng.choice(["TERM", "INT"])))
     return Run(seed, (*argv, "--no-record", "--no-progress"), False, (fault,), fresh_cache=bool(rng.random() < 1 / 3))
 
@@ -230,6 +231,7 @@ def _play_once(run: Run, folder: Path, max_s: float) -> Outcome:
         time.sleep(0.02)
     for pid, _ in resume:
         _signal(pid, signal.SIGCONT)
+    out.missed += len(pending)  # the run had ended before their moment
     if proc.poll() is None:
         out.hung = True
         os.killpg(proc.pid, signal.SIGKILL)
