@@ -104,7 +104,8 @@ def _swarm_argv(rng: np.random.Generator, clock: str) -> list[str]:
 def _humanoid_argv(rng: np.random.Generator, clock: str) -> list[str]:
     argv = ["humanoid", "reach", "--ticks", str(int(rng.integers(50, 200))), "--clock", clock]
     if rng.random() < 0.2:  # lossy and slow wave links
-        argv += ["--link-loss", f"{rng.uniform(0.01, 0.2):.2f}", "--link-delay", str(int(rng.integers(0, 3)))]
+        delay = int(rng.integers(0, 3)) if clock == "lockstep" else 0  # realtime takes the newest anyway
+        argv += ["--link-loss", f"{rng.uniform(0.01, 0.2):.2f}", "--link-delay", str(delay)]
     return argv
 
 

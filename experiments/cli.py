@@ -153,7 +153,7 @@ def build_parser() -> Parser:
 
 def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `evomas inspect ... | head` ends quietly
-    interrupts.install()  # SIGTERM like Ctrl-C: every command cleans up after itself
+    interrupts.defer()  # held while the parser loads the experiments: nothing is started yet
     try:
         parser = build_parser()
     except plugins.PluginError as err:
@@ -162,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     ns = parser.parse_args(argv)
     if getattr(ns, "needs_file", False) and not ns.file.is_file():
         parser.error(f"no such recording: {ns.file}")
+    interrupts.install()  # SIGTERM like Ctrl-C: every command cleans up after itself
     try:
         interrupts.check()  # one that came while the command was importing
         return ns.func(ns)

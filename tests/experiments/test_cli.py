@@ -390,3 +390,23 @@ def test_an_error_that_follows_a_lost_interrupt_is_reported_as_the_interrupt(tmp
                           text=True, timeout=100)
     assert done.returncode == 130, done.stderr
     assert done.stderr.strip().splitlines()[-1] == "evomas: interrupted; every process of the run was stopped"
+
+
+WHILE_THE_PARSER_LOADS = """
+import os, signal, sys
+from experiments import cli, plugins
+found = plugins.registered
+def registered():  # a SIGTERM while the parser loads the experiments
+    os.kill(os.getpid(), signal.SIGTERM)
+    sum(range(100_000))
+    return found()
+plugins.registered = registered
+sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "200", "--no-record", "--no-progress"]))
+"""
+
+
+def test_an_interrupt_while_the_parser_loads_the_experiments_is_130_and_one_line(tmp_path):
+    done = subprocess.run([sys.executable, "-c", WHILE_THE_PARSER_LOADS], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=100)
+    assert done.returncode == 130, done.stderr
+    assert done.stderr.strip().splitlines() == ["evomas: interrupted; every process of the run was stopped"]
