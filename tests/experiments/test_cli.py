@@ -249,6 +249,11 @@ def test_every_option_has_help_text():
     assert bare == []
 
 
+def _script(source: str, cwd) -> subprocess.CompletedProcess:
+    """``python -c source`` in ``cwd``: a CLI run with one of its parts replaced to make a fault."""
+    return subprocess.run([sys.executable, "-c", source], cwd=cwd, capture_output=True, text=True, timeout=100)
+
+
 LOST_WHILE_LOADING = """
 import os, signal, sys
 from experiments import cli, cores
@@ -266,8 +271,7 @@ sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "200", "--no-record", "-
 
 
 def test_a_sigterm_lost_while_the_cores_load_still_stops_the_run_before_it_starts(tmp_path):
-    done = subprocess.run([sys.executable, "-c", LOST_WHILE_LOADING], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=100)
+    done = _script(LOST_WHILE_LOADING, tmp_path)
     assert "Exception ignored" in done.stderr  # CPython dropped the handler's exception
     assert done.returncode == 130, done.stderr
     assert done.stderr.strip().splitlines()[-1].startswith("evomas: interrupted")
@@ -319,8 +323,7 @@ sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "300", "--no-record", "-
 
 
 def test_a_second_interrupt_during_the_cleanup_leaves_no_process_of_the_run(tmp_path):
-    done = subprocess.run([sys.executable, "-c", INTERRUPTED_TWICE], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=100)
+    done = _script(INTERRUPTED_TWICE, tmp_path)
     assert done.returncode == 130, done.stderr
     assert done.stderr.strip().splitlines()[-1].startswith("evomas: interrupted")
     assert not list((tmp_path / "recordings").glob("*/")), "the run's folder is left"
@@ -343,8 +346,7 @@ sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "300", "--no-record", "-
 
 def test_a_router_lost_while_the_run_starts_fails_it_at_once_in_one_line(tmp_path):
     started = time.monotonic()
-    done = subprocess.run([sys.executable, "-c", ROUTER_GOES_AT_START], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=100)
+    done = _script(ROUTER_GOES_AT_START, tmp_path)
     assert done.returncode == 1, done.stderr
     (line,) = done.stderr.strip().splitlines()
     assert line.startswith("evomas: run swarm-") and "the router ended (signal 9) while the run started" in line
@@ -386,8 +388,7 @@ sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "200", "--no-record", "-
 
 
 def test_an_error_that_follows_a_lost_interrupt_is_reported_as_the_interrupt(tmp_path):
-    done = subprocess.run([sys.executable, "-c", BROKEN_BY_A_LOST_ONE], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=100)
+    done = _script(BROKEN_BY_A_LOST_ONE, tmp_path)
     assert done.returncode == 130, done.stderr
     assert done.stderr.strip().splitlines()[-1] == "evomas: interrupted; every process of the run was stopped"
 
@@ -406,7 +407,5 @@ sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "200", "--no-record", "-
 
 
 def test_an_interrupt_while_the_parser_loads_the_experiments_is_130_and_one_line(tmp_path):
-    done = subprocess.run([sys.executable, "-c", WHILE_THE_PARSER_LOADS], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=100)
-    assert done.returncode == 130, done.stderr
-    assert done.stderr.strip().splitlines() == ["evomas: interrupted; every process of the run was stopped"]
+    done = _script(WHILE_THE_PARSER_LOADS, tmp_path)
+    assert (done.returncode, done.stderr.strip()) == (130, "evomas: interrupted; every process of the run was stopped")
