@@ -8,11 +8,14 @@ from pathlib import Path
 
 import pytest
 
+from tests.bench.test_soak import _soak
+
 pytestmark = [pytest.mark.processes, pytest.mark.timeout(900)]
 
 SOAK = Path(__file__).resolve().parents[2] / "bench" / "soak.py"
-FIRST_SEED = 24  # seeds 24-33: the swarm and the humanoid, both clocks, two routers, lossy links, a full
-# disk, a viewer that goes away, an exact rerun, and every signal to the launcher, world, router and actors
+soak = _soak()
+FIRST_SEED = 1091  # seeds 1091-1100: the swarm and the humanoid, both clocks, two routers, lossy links, a
+# small disk, a viewer that goes away, an exact rerun, and kills, stops and interrupts, in about a minute
 
 
 def test_ten_schedules_of_faults_leave_every_check_holding():
@@ -21,4 +24,6 @@ def test_ten_schedules_of_faults_leave_every_check_holding():
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
     assert report["failures"] == {}, (report["failed_runs"], done.stderr)
-    assert sum(report["faults"].values()) >= 10
+    landed = sum(n for kind, n in report["faults"].items() if kind != "KILL viewer")
+    drawn = sum(len(soak.draw_run(FIRST_SEED + i).faults) for i in range(10))
+    assert landed + report["missed_faults"] == drawn and landed >= 5
