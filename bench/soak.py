@@ -313,7 +313,7 @@ def check(out: Outcome) -> list[str]:
         failed.append("left behind")
     told = [s for s, name in out.injected if name == "launcher" and s != "STOP"]  # a STOP is undone
     if out.rc is not None and out.rc < 0:  # ended by a signal: SIGKILL, or one before its handlers were set
-        if not out.hung and not ("KILL" in told or told and told[0] in ("INT", "TERM")):
+        if not out.hung and not ("KILL" in told or told and SIGNALS[told[0]] == -out.rc):
             failed.append("killed by a signal it should handle")
     elif out.rc not in DOCUMENTED:
         failed.append("undocumented exit code")

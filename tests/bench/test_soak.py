@@ -55,6 +55,7 @@ def test_a_clean_run_passes(tmp_path):
     ({"rc": 3}, "undocumented exit code"),
     ({"rc": -15}, "killed by a signal it should handle"),
     ({"rc": -15, "injected": [("STOP", "launcher")]}, "killed by a signal it should handle"),
+    ({"rc": -2, "injected": [("TERM", "launcher")]}, "killed by a signal it should handle"),
     ({"rc": 0, "injected": [("TERM", "launcher")]}, "an interrupt not reported as one"),
     ({"rc": 1, "stderr": "Traceback (most recent call last):\n  ...\nValueError: x\n"},
      "a failure without its one line"),
