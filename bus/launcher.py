@@ -162,7 +162,10 @@ class Launcher:
             self.routers.append(self._popen([sys.executable, "-m", "bus.router", str(spec), str(os.getpid())],
                                             "router" if not i else f"router{i}", {}))
             self._wait_router_ready(self.routers[-1])
-        self._session = self._context("launcher", {}).open_session()
+        try:
+            self._session = self._context("launcher", {}).open_session()
+        except zenoh.ZError as err:  # the router went while the run started
+            raise RouterEnded(f"the launcher could not reach the run's router: {str(err).splitlines()[0]}") from None
         self._declared.append(self._session.liveliness().declare_subscriber(
             self.keys.all_alive(), self._on_token, history=True))
         self._declared.append(self._session.declare_subscriber(

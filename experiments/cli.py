@@ -17,7 +17,7 @@ from pathlib import Path
 from bus import interrupts
 from bus.acl import SUPERVISORS, write_private
 from bus.keys import check_actor_name, check_run_id, user_of
-from bus.launcher import STOP_GRACE_S
+from bus.launcher import STOP_GRACE_S, RouterEnded
 from experiments import plugins, registry, shot
 from experiments.args import Parser, UsageError, argument_type, endpoint
 from experiments.runner import SIGNALS, RunFailed
@@ -179,7 +179,7 @@ def _failed(err: Exception) -> int:
     """The exit code and one line of a command that raised ``err``."""
     if interrupts.received():  # an interrupt dropped inside a library (numba's compiler) can leave it
         return _interrupted()  # broken, and what it raises then is the interrupt's doing
-    if not isinstance(err, RunFailed | OSError):  # OSError: a full disk, a folder that cannot be written
+    if not isinstance(err, RunFailed | RouterEnded | OSError):  # OSError: a full disk, an unwritable folder
         raise err
     sys.stderr.write(f"evomas: {err}\n")
     return 1

@@ -409,3 +409,24 @@ sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "200", "--no-record", "-
 def test_an_interrupt_while_the_parser_loads_the_experiments_is_130_and_one_line(tmp_path):
     done = _script(WHILE_THE_PARSER_LOADS, tmp_path)
     assert (done.returncode, done.stderr.strip()) == (130, "evomas: interrupted; every process of the run was stopped")
+
+
+ROUTER_GOES_BEFORE_THE_LAUNCHER_CONNECTS = """
+import signal, sys
+from bus.launcher import Launcher
+from experiments import cli
+ready = Launcher._wait_router_ready
+def ready_then_gone(self, router):
+    ready(self, router)
+    router.send_signal(signal.SIGKILL)
+    router.wait()
+Launcher._wait_router_ready = ready_then_gone
+sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "300", "--no-record", "--no-progress"]))
+"""
+
+
+def test_a_router_lost_before_the_launcher_connects_is_one_line(tmp_path):
+    done = _script(ROUTER_GOES_BEFORE_THE_LAUNCHER_CONNECTS, tmp_path)
+    assert done.returncode == 1, done.stderr
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("evomas: the launcher could not reach the run's router: "), line
