@@ -230,9 +230,9 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     if full := disk_full(recordings):
         raise RunFailed(f"{full}: no run was started")
     cores.prepare(progress)  # compiled once here, so that no actor process compiles them
-    for experiment in plugins.registered():
-        if experiment.warm is not None:
-            experiment.warm()
+    for plugin in plugins.registered():
+        if plugin.warm is not None:
+            plugin.warm()
     fd, summary_path = tempfile.mkstemp(prefix=f"{run}-", suffix=".json")
     os.close(fd)
     clock = world.settings.clock
