@@ -15,6 +15,7 @@ Every child also watches its parent, so even a SIGKILLed launcher leaves no orph
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import queue
@@ -174,9 +175,16 @@ class Launcher:
             self.keys.progress(), self._on_progress))
 
     def _wait_router_ready(self, router: subprocess.Popen, timeout: float = 10.0) -> None:
+        """Until the router says it is ready; :class:`RouterEnded` in one line if it ended (or
+        never said so) first: a signal may come to it at any moment of its start."""
         line = _readline(router, timeout)
-        if line.strip() != "router ready":
-            raise RuntimeError(f"router did not start: {self.log_tail('router')}")
+        if line.strip() == "router ready":
+            return
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            router.wait(1.0)
+        how = "did not say it was ready" if router.poll() is None else f"ended ({ended(router.returncode)})"
+        tail = self.log_tail("router").strip().splitlines()
+        raise RouterEnded(f"the run's router {how} while it started" + (f": {tail[-1]}" if tail else ""))
 
     @property
     def _router(self) -> subprocess.Popen | None:

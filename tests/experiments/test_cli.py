@@ -430,3 +430,24 @@ def test_a_router_lost_before_the_launcher_connects_is_one_line(tmp_path):
     assert done.returncode == 1, done.stderr
     (line,) = done.stderr.strip().splitlines()
     assert line.startswith("evomas: the launcher could not reach the run's router: "), line
+
+
+ROUTER_GOES_BEFORE_IT_IS_READY = """
+import signal, sys
+from bus import launcher
+from experiments import cli
+read = launcher._readline
+def term_first(proc, timeout):
+    proc.send_signal(signal.SIGTERM)  # as the router starts, before its "ready"
+    proc.wait()
+    return read(proc, timeout)
+launcher._readline = term_first
+sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "300", "--no-record", "--no-progress"]))
+"""
+
+
+def test_a_router_ended_before_it_is_ready_is_one_line(tmp_path):
+    done = _script(ROUTER_GOES_BEFORE_IT_IS_READY, tmp_path)
+    assert done.returncode == 1, done.stderr
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("evomas: the run's router ended (signal 15) while it started"), line
