@@ -84,7 +84,9 @@ def signed(v, n) -> int:
 
 @njit(cache=True)
 def read_int(buf, pos) -> tuple[int, int]:
-    """(value, position after it) of a msgpack int that fits int64, else (0, -1)."""
+    """(value, position after it) of a msgpack int that fits int64 written in its shortest
+    form (as :func:`put_int` and msgspec write it), else (0, -1): a longer form is read by the
+    codec, so that what a fast path takes it writes back byte for byte."""
     if pos < 0 or pos >= len(buf):
         return 0, -1
     b = buf[pos]
@@ -97,11 +99,10 @@ def read_int(buf, pos) -> tuple[int, int]:
         if pos + 1 + n > len(buf):
             return 0, -1
         v = big_endian(buf, pos + 1, n)
-        if b <= 0xcf:  # unsigned
-            if v > np.uint64(INT64_MAX):
-                return 0, -1
-            return np.int64(v), pos + 1 + n
-        return signed(v, n), pos + 1 + n
+        if b <= 0xcf and v > np.uint64(INT64_MAX):
+            return 0, -1
+        x = np.int64(v) if b <= 0xcf else signed(v, n)
+        return (x, pos + 1 + n) if int_head(x)[0] == b else (0, -1)
     return 0, -1
 
 
@@ -137,17 +138,22 @@ def put_big_endian(out, pos, v, n) -> int:
 
 
 @njit(cache=True)
+def int_head(v) -> tuple[int, int]:
+    """(first byte, bytes after it) of ``v`` in msgpack's shortest int form, as msgspec writes it."""
+    if 0 <= v <= 0x7f or -32 <= v < 0:
+        return int(v & 0xff), 0
+    if v > 0:
+        return (0xcc, 1) if v <= 0xff else (0xcd, 2) if v <= 0xffff else (0xce, 4) if v <= 0xffffffff else (0xcf, 8)
+    return (0xd0, 1) if v >= -0x80 else (0xd1, 2) if v >= -0x8000 else (0xd2, 4) if v >= -0x80000000 else (0xd3, 8)
+
+
+@njit(cache=True)
 def put_int(out, pos, v) -> int:
     """``v`` in msgpack's shortest int form, as msgspec writes it."""
-    if 0 <= v <= 0x7f or -32 <= v < 0:
-        out[pos] = np.uint8(v & 0xff)
+    code, n = int_head(v)
+    out[pos] = np.uint8(code)
+    if n == 0:
         return pos + 1
-    if v > 0:
-        n, code = (1, 0xcc) if v <= 0xff else (2, 0xcd) if v <= 0xffff else (4, 0xce) if v <= 0xffffffff else (8, 0xcf)
-    else:
-        n, code = (1, 0xd0) if v >= -0x80 else (2, 0xd1) if v >= -0x8000 else (4, 0xd2) if v >= -0x80000000 \
-            else (8, 0xd3)
-    out[pos] = code
     return put_big_endian(out, pos + 1, np.uint64(v & ((1 << (8 * n)) - 1)) if n < 8 else np.uint64(v), n)
 
 
