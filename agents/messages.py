@@ -6,13 +6,16 @@ last cycle, and the IR messages delivered this tick (M of them, M <= MAX_INBOX).
 stamps its sender from the key, which the router guarantees). ``robot_telemetry`` (robot ->
 observer only): chromosome, fitness and event of the tick, for displays and the stop rule.
 Every table code is range-checked by the codec: a message out of range is dropped and counted.
+A robot may stand still (action ``STOPPED``) and have no genome (telemetry words -1): the
+chapter's rule never does, other rules (:mod:`agents.rule`) may.
 """
 
-from agents.tables import N_WORDS, Action, Event, Kind, State
+from agents.tables import N_WORDS, STOPPED, Action, Event, Kind, State
 from bus.codec import Field, Schema, register
 
 MAX_INBOX = 256
 CHROMOSOME = Field.code(Action, (N_WORDS,))
+GENOME = Field("array", "int64", (N_WORDS,), lo=STOPPED, hi=int(max(Action)))  # a chromosome, or -1 words: none
 INBOX_COLUMNS = ("in_kind", "in_src", "in_dst", "in_fitness", "in_chrom")
 
 SENSE = register(Schema("robot_sense", {
@@ -22,8 +25,8 @@ SENSE = register(Schema("robot_sense", {
     "in_fitness": Field("array", "float64", (-1,), MAX_INBOX),
     "in_chrom": Field.code(Action, (-1, N_WORDS), MAX_INBOX)}, same_length=INBOX_COLUMNS))
 ACT = register(Schema("robot_act", {
-    "action": Field.code(Action), "out_kind": Field.code(Kind), "out_dst": Field("int"),
+    "action": Field("int", lo=STOPPED, hi=int(max(Action))), "out_kind": Field.code(Kind), "out_dst": Field("int"),
     "out_fitness": Field("float"), "out_chrom": CHROMOSOME}))
 TELEMETRY = register(Schema("robot_telemetry", {
-    "chrom": CHROMOSOME, "fitness": Field("float"), "crossovers": Field("int"),
+    "chrom": GENOME, "fitness": Field("float"), "crossovers": Field("int"),
     "mutations": Field("int"), "event": Field.code(Event), "partner": Field("int")}))

@@ -54,6 +54,9 @@ class Purpose(IntEnum):
     LINK_LOSS = 24
 
 
+PLUGIN_PURPOSES = 1000  # a plugin's own purposes are this or more: evomas's stay below it
+
+
 @njit(cache=True, inline="always")
 def _mix(z: np.uint64) -> np.uint64:
     z = (z ^ (z >> _S30)) * _M1

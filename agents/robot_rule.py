@@ -35,6 +35,7 @@ import numpy as np
 
 from agents import rng
 from agents.jit import njit
+from agents.rule import RobotRule
 from agents.swarm_ops import (
     CROSSOVER_MODES,
     crossover_one,
@@ -315,3 +316,7 @@ def _step_rows(brain, state, forward, inbox, tick, active, rule):
             _ABORTED if aborted else 0
         action[r] = chrom[r, state[r]]
     return action, Messages(out_kind, out_src, out_dst, out_fitness, out_chrom), event
+
+
+RULE = RobotRule("chapter", RobotParams, new_brains, robot_step)
+"""The chapter's rule as a :class:`agents.rule.RobotRule` (the batch kernel's default)."""

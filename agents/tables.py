@@ -52,3 +52,5 @@ class Event(IntEnum):
     CROSSED = 2    # its proposal was accepted: it crossed over
     MUTATED = 3
     ABORTED = 4    # its proposal timed out: unchanged
+    ADOPTED = 5    # it took a genome another robot sent (another rule's exchange, e.g. mEDEA's)
+    IDLE = 6       # it has no genome left: it stands still and listens

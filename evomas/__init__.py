@@ -9,16 +9,44 @@
 - :class:`ActorSpec`, :func:`run_experiment`, :class:`RunResult`, :class:`RunFailed`: a run of
   processes on the bus, supervised, recorded, with its faults;
 - :class:`ClockSettings`, :func:`add_run_options`, :func:`clock_settings`: the clock and the
-  options every run command shares (``--clock``, ``--record``, ``--kill`` ...).
+  options every run command shares (``--clock``, ``--record``, ``--kill`` ...);
+- a robot rule of the chapter's arena world (``docs/design/rules.md``): :class:`RobotRule`
+  (its params, brains and pure step), :class:`RuleActor` (its robot process),
+  :class:`RuleProcess` and :func:`add_rule_command` (``evomas NAME`` with every option of
+  ``evomas swarm``), :func:`simulate` and :func:`optimal_share` (the batch kernel), and what a
+  rule reads and writes: :class:`Messages`, :class:`Kind`, :class:`Event`, ``STOPPED``,
+  ``N_WORDS``, ``N_ACTIONS``, :func:`update_fitness` (eq. 1), :func:`is_optimal`, the keyed
+  draws :func:`uniform` and :func:`integers` with purposes from ``PLUGIN_PURPOSES`` up; the
+  chapter's own rule is ``CHAPTER_RULE`` with its settings :class:`RobotParams`, its arena
+  world's settings :class:`SwarmSettings`;
+- :func:`arena_beside`: a recording's views, the arena beside a rule's own (its blueprint);
+- results people look at: :func:`write_csv`, :func:`pyplot` (headless matplotlib) and
+  :func:`replacing` (a file written whole or not at all).
 """
 
+from agents.rng import PLUGIN_PURPOSES, integers, uniform
+from agents.robot_rule import RULE as CHAPTER_RULE
+from agents.robot_rule import Messages, RobotParams
+from agents.rule import RobotRule
+from agents.rule_actor import RuleActor
+from agents.swarm_ops import is_optimal, update_fitness
+from agents.tables import N_ACTIONS, N_WORDS, STOPPED, Event, Kind
 from bus.actor import Actor, run_actor
 from bus.launcher import ActorSpec
 from bus.session import parse_context
 from experiments.args import add_run_options, clock_settings
 from experiments.plugins import GROUP, Experiment, PluginError, registered
 from experiments.runner import RunFailed, RunResult, run_experiment
+from experiments.swarm import RuleProcess, add_rule_command
+from experiments.swarm_kernel import optimal_share, simulate
+from experiments.tables import pyplot, replacing, write_csv
+from world.blueprints import arena_beside
 from world.clock import ClockSettings
+from world.swarm import SwarmSettings
 
-__all__ = ["GROUP", "Actor", "ActorSpec", "ClockSettings", "Experiment", "PluginError", "RunFailed", "RunResult",
-           "add_run_options", "clock_settings", "parse_context", "registered", "run_actor", "run_experiment"]
+__all__ = ["CHAPTER_RULE", "GROUP", "N_ACTIONS", "N_WORDS", "PLUGIN_PURPOSES", "STOPPED", "Actor", "ActorSpec",
+           "ClockSettings", "Event", "Experiment", "Kind", "Messages", "PluginError", "RobotParams", "RobotRule",
+           "RuleActor", "RuleProcess", "RunFailed", "RunResult", "SwarmSettings", "add_rule_command", "arena_beside",
+           "add_run_options", "clock_settings", "integers", "is_optimal", "optimal_share", "parse_context", "pyplot",
+           "registered", "replacing", "run_actor", "run_experiment", "simulate", "uniform", "update_fitness",
+           "write_csv"]

@@ -18,7 +18,7 @@ from bus import interrupts
 from bus.acl import SUPERVISORS, write_private
 from bus.keys import check_actor_name, check_run_id, user_of
 from bus.launcher import STOP_GRACE_S, RouterEnded
-from experiments import plugins, registry, shot
+from experiments import plugins, registry, runfile, shot
 from experiments.args import Parser, UsageError, argument_type, endpoint
 from experiments.runner import SIGNALS, RunFailed
 
@@ -114,9 +114,15 @@ def cmd_credentials(ns: argparse.Namespace) -> int:
 
 def build_parser() -> Parser:
     parser = Parser(prog="evomas", description="Distributed evolutionary robotics laboratory.")
+    parser.set_defaults(resolved="")  # a run's resolved experiment file: main() fills it in
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for experiment in plugins.registered():
         experiment.commands(sub)
+    p = sub.add_parser("run", help="run what an experiment file describes (FILE.toml, experiments/runfile.py); "
+                                   "a recorded run writes its resolved file beside its recording")
+    p.add_argument("file", type=Path, help="the experiment file, e.g. recordings/<run>.toml to repeat a run")
+    p.add_argument("more", nargs=argparse.REMAINDER, help="options after the file's, which win: -- --seed 4")
+    p.set_defaults(needs_file=True)
     p = sub.add_parser("replay", help="open a recording in the rerun viewer")
     p.add_argument("file", type=Path, help="a merged recording, recordings/<run>.rrd")
     p.add_argument("--serve-web", action="store_true", help="serve it to a browser instead (no display needed)")
@@ -159,9 +165,13 @@ def main(argv: list[str] | None = None) -> int:
     except plugins.PluginError as err:
         sys.stderr.write(f"evomas: error: {err}\n")
         return 2
-    ns = parser.parse_args(argv)
+    given = sys.argv[1:] if argv is None else list(argv)
+    ns = parser.parse_args(given)
     if getattr(ns, "needs_file", False) and not ns.file.is_file():
-        parser.error(f"no such recording: {ns.file}")
+        parser.error(f"no such {'file' if ns.command == 'run' else 'recording'}: {ns.file}")
+    if ns.command == "run":
+        ns, given = _from_file(parser, ns)
+    ns.resolved = runfile.resolved(parser, given)
     interrupts.install()  # SIGTERM like Ctrl-C: every command cleans up after itself
     try:
         interrupts.check()  # one that came while the command was importing
@@ -173,6 +183,18 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as err:
         return _failed(err)
     return 1
+
+
+def _from_file(parser: Parser, ns: argparse.Namespace) -> tuple[argparse.Namespace, list[str]]:
+    """The options of ``evomas run FILE [-- MORE]``, parsed, and their command line."""
+    more = ns.more[1:] if ns.more[:1] == ["--"] else ns.more
+    try:
+        given = runfile.words(parser, runfile.read(ns.file)) + more
+    except UsageError as err:
+        parser.error(str(err))
+    if given[0] == "run":
+        parser.error(f"{ns.file}: an experiment file runs a command, not another file")
+    return parser.parse_args(given), given
 
 
 def _failed(err: Exception) -> int:

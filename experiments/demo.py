@@ -30,7 +30,7 @@ def run(ns: argparse.Namespace) -> int:
     with live_viewer(ns) as viewer:
         result = run_experiment("demo", topo, world, actors, recordings=ns.recordings,
                                 record=ns.record, kills=faults.schedule(), progress=ns.progress,
-                                listen=ns.listen, viewer=viewer, routers=ns.routers)
+                                listen=ns.listen, viewer=viewer, routers=ns.routers, settings_file=ns.resolved)
     s = result.summary
     print(f"run {result.run}: {s['ticks']} ticks in {s['wall_s']:.2f} s ({s['clock']}), "
           f"{s['answers']} answers, {s['mismatches']} mismatches, {s['late']} late")

@@ -138,7 +138,7 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
     with live_viewer(ns) as viewer:
         result = run_experiment(experiment, topo, registry.world(world), actors, recordings=ns.recordings,
                                 record=ns.record, kills=faults.schedule(), progress=ns.progress, listen=ns.listen,
-                                viewer=viewer, routers=ns.routers)
+                                viewer=viewer, routers=ns.routers, settings_file=ns.resolved)
     result.faults = faults
     return result
 

@@ -20,7 +20,7 @@ from typing import Any
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from bus.config import Endpoint
-from bus.files import disk_full
+from bus.files import disk_full, write_atomic
 from bus.keys import check_actor_name
 from bus.launcher import ActorSpec, Launcher, RouterEnded, ended
 from experiments import cores, plugins
@@ -82,6 +82,8 @@ class RunResult:
         lines += self.exit_lines()
         if self.recording:
             lines += [f"recording: {self.recording}", f"  replay: evomas replay {self.recording}"]
+            if self.recording.with_suffix(".toml").is_file():
+                lines.append(f"  repeat: evomas run {self.recording.with_suffix('.toml')}")
         return lines
 
 
@@ -215,13 +217,15 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
                    actors: list[ActorSpec], *, recordings: Path = Path("recordings"),
                    record: bool = True, kills: list[Item] = (), progress: bool = True,
                    listen: Endpoint | None = None, run: str | None = None, viewer: str | None = None,
-                   routers: int = 1) -> RunResult:
+                   routers: int = 1, settings_file: str = "") -> RunResult:
     """Start everything, supervise until the world exits, clean up, return the result.
 
     ``kills`` is the schedule of kills, stops, restarts and late starts, fired as the world
     reaches their tick.
     ``viewer``: a rerun gRPC url that the recording processes also stream to (live viewing).
     ``routers``: more than one makes a mesh that the clients fail over in (kill ``router``).
+    ``settings_file``: the run's resolved experiment file (:mod:`experiments.runfile`), written
+    beside its recording (``<run>.toml``) once the recording is merged.
     With the lockstep clock kills and restarts are exact: the world holds before their tick
     until the actor is dead, or back (see :mod:`world.clock`), so the run stays deterministic.
     """
@@ -250,6 +254,8 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
             exits: dict[str, str] = {}
             code = _supervise(launcher, list(kills), progress, experiment, exact, exits, lost)
             failure = _infrastructure_fault(launcher, code) if code is not None else _disk_fault(launcher)
+        if settings_file and launcher.merged:
+            write_atomic(launcher.merged.with_suffix(".toml"), settings_file)
         text = Path(summary_path).read_text()
         if failure:
             kept = f"; the recording so far: {launcher.merged}" if launcher.merged else ""

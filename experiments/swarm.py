@@ -1,4 +1,5 @@
-"""``evomas swarm``: the distributed GA of chapter section 3, one process per robot.
+"""``evomas swarm``: the distributed GA of chapter section 3, one process per robot; and the
+same command for any other robot rule of the arena world (:func:`add_rule_command`).
 
 Defaults: 4 robots (the real experiment), the 4.80 x 3.60 m arena with 8 obstacles, the
 lockstep clock, until every live robot carries an optimum or 300000 cycles (75 minutes of
@@ -9,12 +10,17 @@ the start (``--join`` and ``--spare``), since the router's policy cannot change 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from agents.robot_actor import RobotSettings
+from agents.rule import RobotRule, load_rule
+from agents.rule_actor import rule_settings
 from agents.swarm_ops import as_bits
 from agents.tables import ACTION_NAMES
 from bus.keys import robot_name
@@ -52,7 +58,8 @@ def settings_from(ns: argparse.Namespace) -> SwarmSettings:
                     **dict(ns.arena))
     with usage_errors():
         return overrides.apply(SwarmSettings(arena=arena, arena_seed=ns.arena_seed, dead_mode=ns.dead,
-                                             stop_rule=ns.stop_rule), dict(ns.changes))
+                                             stop_rule=ns.stop_rule),
+                               {path: v for path, v in ns.changes if not path.startswith("rule.")})
 
 
 def _plan(ns: argparse.Namespace) -> tuple[list[str], list[tuple[int, str]]]:
@@ -66,21 +73,64 @@ def _plan(ns: argparse.Namespace) -> tuple[list[str], list[tuple[int, str]]]:
 
 
 @dataclass(frozen=True)
+class RuleProcess:
+    """The robot processes of a rule other than the chapter's: its ``module`` (run as each
+    robot, a :class:`agents.rule_actor.RuleActor`'s ``main``), the rule (``package.module:NAME``
+    of its :class:`agents.rule.RobotRule`, which the world imports too, for its blueprint) and
+    its ``params`` (None: the defaults)."""
+
+    module: str
+    rule: str
+    params: Any = None
+
+    @property
+    def robot_rule(self) -> RobotRule:
+        return load_rule(self.rule)
+
+    def spec(self, name: str, seed: int) -> ActorSpec:
+        kind = self.robot_rule.params
+        return ActorSpec(name, self.module, rule_settings(kind)(seed, kind() if self.params is None else self.params))
+
+
+@dataclass(frozen=True)
 class SwarmRun:
     """The processes of one swarm run: the ACL's topology (one area per robot slot), the world,
-    the robots that start and the robot settings any later joiner gets."""
+    the robots that start, and the spec of robot ``name`` (any later joiner's)."""
 
     topology: dict[str, list[str]]
     world: ActorSpec
     robots: list[ActorSpec]
-    robot: RobotSettings
+    robot: Callable[[str], ActorSpec]
 
 
-def swarm_run(world: SwarmWorldSettings) -> SwarmRun:
-    """The run of ``world``: its clock's actors start, every slot has an area in the ACL."""
-    robot = RobotSettings(world.seed, world.swarm.robot)
+def swarm_run(world: SwarmWorldSettings, rule: RuleProcess | None = None) -> SwarmRun:
+    """The run of ``world``: its clock's actors start, every slot has an area in the ACL; the
+    robots run the chapter's rule, or ``rule``."""
+    if rule is None:
+        robot = partial(registry.actor, settings=RobotSettings(world.seed, world.swarm.robot))
+    else:
+        robot, world = partial(rule.spec, seed=world.seed), replace(world, rule=rule.rule)
     return SwarmRun({robot_name(i): [] for i in range(world.slots)}, registry.world(world),
-                    [registry.actor(n, robot) for n in world.clock.actors], robot)
+                    [robot(n) for n in world.clock.actors], robot)
+
+
+def rule_ref(text: str) -> RuleProcess:
+    """argparse type of ``--rule PACKAGE.MODULE:NAME``: that rule, for the batch kernel (no
+    robot processes)."""
+    try:
+        load_rule(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return RuleProcess("", text)
+
+
+def rule_process(ns: argparse.Namespace) -> RuleProcess | None:
+    """The rule a command runs (None: the chapter's), its params with the ``--set rule.*`` changes."""
+    if ns.rule is None:
+        return None
+    changes = {path.removeprefix("rule."): v for path, v in ns.changes if path.startswith("rule.")}
+    with usage_errors():
+        return replace(ns.rule, params=overrides.apply(ns.rule.robot_rule.params(), changes))
 
 
 def run(ns: argparse.Namespace) -> int:
@@ -88,27 +138,28 @@ def run(ns: argparse.Namespace) -> int:
     slots = len(names) + len(late) + ns.spare
     clock = clock_settings(ns, names, ns.ticks)
     plan = swarm_run(SwarmWorldSettings(clock, slots, ns.seed, settings_from(ns), ns.until_converged,
-                                        str(ns.trace or "")))
+                                        str(ns.trace or "")), rule_process(ns))
     for kill in ns.kill:
         if kill.name not in plan.topology and kill.name != ROUTER:
             raise UsageError(f"--kill names {kill.name}, not a robot of this run")
     with usage_errors():
         policy, faults = from_options(ns, names, ns.ticks, ns.seed, clock)
     robots = supervised(plan.robots, policy, clock)
-    schedule = faults.schedule() + [Spawn(replace(registry.actor(n, plan.robot), restart=robots[0].restart), t)
-                                    for t, n in late]
+    schedule = faults.schedule() + [Spawn(replace(plan.robot(n), restart=robots[0].restart), t) for t, n in late]
     with live_viewer(ns) as viewer:
-        result = run_experiment("swarm", plan.topology, plan.world, robots,
+        result = run_experiment(ns.command, plan.topology, plan.world, robots,
                                 recordings=ns.recordings, record=ns.record, kills=schedule, progress=ns.progress,
-                                listen=ns.listen, viewer=viewer, routers=ns.routers)
+                                listen=ns.listen, viewer=viewer, routers=ns.routers, settings_file=ns.resolved)
     print_summary(result, faults)
     return 0
 
 
 def policy_text(chrom: list[int]) -> str:
+    if min(chrom) < 0:
+        return "no genome"
     bits = "".join(map(str, as_bits(np.array(chrom))))
     words = " ".join(bits[i:i + 4] for i in range(0, 20, 4))
-    return f"{words}  ({', '.join(ACTION_NAMES[a] if a >= 0 else '?' for a in chrom)})"
+    return f"{words}  ({', '.join(ACTION_NAMES[a] for a in chrom)})"
 
 
 def print_summary(result, faults: FaultPlan | None = None) -> None:
@@ -127,7 +178,20 @@ def print_summary(result, faults: FaultPlan | None = None) -> None:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("swarm", help="the distributed GA of chapter section 3, one process per robot")
+    _add_command(sub, "swarm", "the distributed GA of chapter section 3, one process per robot", None)
+
+
+def add_rule_command(sub: argparse._SubParsersAction, name: str, help: str, rule: RuleProcess,
+                     until_converged: bool = False) -> None:
+    """Add ``evomas NAME``: a run of ``rule``'s robot processes in the chapter's arena world,
+    with every option of ``evomas swarm`` (faults, clocks, recording, joins ...), the rule's
+    params settable as ``--set rule.<field>=V``; by default for its whole cycle budget."""
+    _add_command(sub, name, help, rule, until_converged)
+
+
+def _add_command(sub: argparse._SubParsersAction, name: str, help: str, rule: RuleProcess | None,
+                 until_converged: bool = True) -> None:
+    p = sub.add_parser(name, help=help)
     p.add_argument("--robots", type=positive_int, default=4,
                    help='robot processes at the start (default 4, the real experiment)')
     p.add_argument("--seed", type=int, default=1, help="seed of the placement and of every robot's draws")
@@ -138,8 +202,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_stop_rule(p)
     overrides.add_set_option(p)
     p.add_argument("--ticks", type=positive_int, default=300_000, help="cycle budget")
-    p.add_argument("--until-converged", action=argparse.BooleanOptionalAction, default=True,
-                   help='stop once every live robot carries an optimum (default: on)')
+    p.add_argument("--until-converged", action=argparse.BooleanOptionalAction, default=until_converged,
+                   help="stop once every live robot carries an optimum (default: %(default)s)")
     p.add_argument("--period-ms", type=positive_float, default=15.0, help="realtime clock period")
     p.add_argument("--dead", choices=DEAD_MODES, default="obstacle", help="what a dead robot becomes")
     p.add_argument("--join", type=join_spec, action="append", default=[], metavar="COUNT@TICK",
@@ -154,4 +218,4 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="every IR message arrives CYCLES cycles later than the next one (a slow relay)")
     p.add_argument("--trace", type=Path, help="write the trajectories (npz) here")
     add_run_options(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, rule=rule, command=name)

@@ -1,5 +1,6 @@
 """The swarm batch kernel: many runs of many robots in one process, with the same world and
-robot functions as the actors (:func:`world.swarm.world_tick`, :func:`agents.robot_rule.robot_step`).
+robot functions as the actors (:func:`world.swarm.world_tick`, and the rule's step: by default
+the chapter's, :func:`agents.robot_rule.robot_step`, or any :class:`agents.rule.RobotRule`).
 
 Arrays are ``(runs, N)``: runs are padded to the largest group, and a slot without a robot is
 neither solid nor talking. Runs that have converged leave the batch as they finish, so a sweep
@@ -14,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.robot_rule import Brain, Messages, new_brains, robot_step
+from agents.robot_rule import RULE, Messages
+from agents.rule import RobotRule
 from agents.swarm_ops import is_optimal
 from agents.tables import Kind
 from world.arena import make_arena
@@ -54,8 +56,6 @@ class KernelResult:
         """Nothing converged yet, no counts, every chromosome -1."""
         return cls(np.full(runs, -1), np.zeros(runs, np.int64), np.zeros(runs, np.int64), np.full((runs, slots, 5), -1))
 
-
-_COUNTS = ("crossovers", "mutations")
 
 
 def _parts(obj) -> dict[str, Any]:
@@ -111,20 +111,21 @@ class SwarmBatch:
     """
 
     def __init__(self, settings: SwarmSettings, seeds: np.ndarray, counts: np.ndarray, tick: int = 0,
-                 runs: np.ndarray | None = None):
+                 runs: np.ndarray | None = None, rule: RobotRule = RULE, params: Any = None):
         self.settings, self.arena = settings, make_arena(settings.arena, settings.arena_seed)
+        self.rule, self.params = rule, settings.robot if params is None else params
         self.seeds, self.counts = seeds, counts
         self.active = np.arange(len(seeds)) if runs is None else runs
         self.start = np.full(len(seeds), tick)
         self.world, self.obs, self.brain = self._fresh(seeds, counts, int(counts.max()))
         self.carried = np.zeros(self.world.solid.shape, bool)  # (runs, N): :func:`world.swarm.carried`
 
-    def _fresh(self, seeds: np.ndarray, counts: np.ndarray, n: int) -> tuple[SwarmState, Observation, Brain]:
+    def _fresh(self, seeds: np.ndarray, counts: np.ndarray, n: int) -> tuple[SwarmState, Observation, Any]:
         st = self.settings
         present = np.arange(n)[None] < counts[:, None]
         world = initial_state(st.arena, self.arena, seeds, n, present)
         return world, first_observation(st.arena, self.arena, world, seeds), \
-            new_brains(st.robot, seeds[:, None], np.broadcast_to(np.arange(n), present.shape))
+            self.rule.new_brains(self.params, seeds[:, None], np.broadcast_to(np.arange(n), present.shape), 0)
 
     def local(self, tick: int) -> np.ndarray:
         """(runs,) each active run's own tick."""
@@ -133,8 +134,8 @@ class SwarmBatch:
     def step(self, tick: int) -> np.ndarray:
         """One cycle of every active run; returns the robots' event codes ``(runs, N)``."""
         st, local = self.settings, self.local(tick)[:, None]
-        self.brain, action, outbox, event = robot_step(st.robot, self.brain, self.obs.state, self.obs.forward,
-                                                       self.obs.inbox, local, self.world.talking)
+        self.brain, action, outbox, event = self.rule.step(self.params, self.brain, self.obs.state, self.obs.forward,
+                                                           self.obs.inbox, local, self.world.talking)
         self.world, self.obs = world_tick(st.arena, self.arena, self.world, action, outbox, self.seeds, local,
                                           st.dead_mode)
         return event
@@ -146,7 +147,7 @@ class SwarmBatch:
 
     def admit(self, runs: np.ndarray, seeds: np.ndarray, counts: np.ndarray, tick: int) -> None:
         """Runs ``runs`` (original indices) join at global ``tick``, with their own clocks at 0."""
-        self.merge(SwarmBatch(self.settings, seeds, counts, tick, runs))
+        self.merge(SwarmBatch(self.settings, seeds, counts, tick, runs, self.rule, self.params))
 
     def merge(self, other: SwarmBatch) -> None:
         """Take over the runs of ``other`` (same settings), each keeping its clock and state."""
@@ -175,8 +176,8 @@ class SwarmBatch:
                             pad(box.chrom, 0))
         self.world = SwarmState(pad(w.pos, 0.0), pad(w.heading, 0.0), pad(w.solid, False), pad(w.talking, False),
                                 pad(w.last_action, -1), pad(w.jammed, False), pad_box(w.flight))
-        more = new_brains(self.settings.robot, self.seeds[:, None], np.broadcast_to(np.arange(n, m), extra))
-        self.brain = Brain(*(np.concatenate(pair, axis=1) for pair in zip(self.brain, more, strict=True)))
+        more = self.rule.new_brains(self.params, self.seeds[:, None], np.broadcast_to(np.arange(n, m), extra), 0)
+        self.brain = type(self.brain)(*(np.concatenate(pair, axis=1) for pair in zip(self.brain, more, strict=True)))
         self.obs = Observation(pad(self.obs.state, 0), pad(self.obs.forward, 0.0), pad_box(self.obs.inbox))
         self.carried = pad(self.carried, False)
 
@@ -203,15 +204,15 @@ class SwarmBatch:
         r = int(where[0])
         st = self.settings
         self.world = revive(st.arena, self.arena, self.world, r, robot, joiner_seed(int(self.seeds[r]), born - 1))
-        fresh = new_brains(st.robot, self.seeds[r], np.array([robot]), born)
+        fresh = self.rule.new_brains(self.params, self.seeds[r], np.array([robot]), born)
 
         def put(a: np.ndarray, b: np.ndarray) -> np.ndarray:
             a = a.copy()
             a[r, robot] = b[0]
             return a
         # the counts are the slot's record over its lives (the world adds them up the same way)
-        self.brain = Brain(*(mine if name in _COUNTS else put(mine, new)
-                             for name, mine, new in zip(Brain._fields, self.brain, fresh, strict=True)))
+        self.brain = type(self.brain)(*(mine if name in self.rule.counts else put(mine, new)
+                                        for name, mine, new in zip(self.brain._fields, self.brain, fresh, strict=True)))
         self.carried[r, robot] = False
 
     def drop(self, keep: np.ndarray) -> None:
@@ -235,8 +236,9 @@ def _record(out: KernelResult, batch: SwarmBatch, which: np.ndarray, ticks: np.n
     m = batch.brain.chrom.shape[1]
     present = np.arange(m) < batch.counts[which, None]
     out.chrom[runs, :m] = np.where(present[..., None], batch.brain.chrom[which], -1)
-    out.crossovers[runs] = batch.brain.crossovers[which].sum(axis=1)
-    out.mutations[runs] = batch.brain.mutations[which].sum(axis=1)
+    changes, mutations = batch.rule.counters(batch.brain)
+    out.crossovers[runs] = changes[which].sum(axis=1)
+    out.mutations[runs] = mutations[which].sum(axis=1)
 
 
 class RunQueue:
@@ -251,8 +253,9 @@ class RunQueue:
 
     def __init__(self, settings: SwarmSettings, seeds, n_robots, max_ticks: int, width: int | None = None,
                  kills: list[tuple[int, int, int]] = (), out: KernelResult | None = None, index=None,
-                 restarts: list[tuple[int, int, int]] = ()):
+                 restarts: list[tuple[int, int, int]] = (), rule: RobotRule = RULE, params: Any = None):
         self.settings, self.max_ticks, self.kills, self.restarts = settings, max_ticks, list(kills), list(restarts)
+        self.rule, self.params = rule, params
         self.seeds = np.asarray(seeds, dtype=np.uint64)
         self.counts = np.broadcast_to(np.asarray(n_robots), self.seeds.shape)
         r = len(self.seeds)
@@ -261,7 +264,7 @@ class RunQueue:
         self.width = r if width is None else width
         self.queued = min(self.width, r)
         self.batch = SwarmBatch(settings, self.seeds[:self.queued], self.counts[:self.queued],
-                            runs=self.index[:self.queued])
+                                runs=self.index[:self.queued], rule=rule, params=params)
 
     @property
     def waiting(self) -> int:
@@ -322,14 +325,15 @@ class RunQueue:
         if len(self.batch.active):
             self.batch.admit(self.index[runs], self.seeds[runs], self.counts[runs], tick)
         else:
-            self.batch = SwarmBatch(self.settings, self.seeds[runs], self.counts[runs], tick, self.index[runs])
+            self.batch = SwarmBatch(self.settings, self.seeds[runs], self.counts[runs], tick, self.index[runs],
+                                    self.rule, self.params)
         self.queued += k
 
 
 def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bool = False,
              on_tick: Callable[[int, int], None] | None = None,
              kills: list[tuple[int, int, int]] = (), width: int | None = None,
-             restarts: list[tuple[int, int, int]] = ()) -> KernelResult:
+             restarts: list[tuple[int, int, int]] = (), rule: RobotRule = RULE, params: Any = None) -> KernelResult:
     """Run ``len(seeds)`` independent runs, each until every live robot is optimal or for
     ``max_ticks`` of its own cycles.
 
@@ -339,9 +343,11 @@ def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bo
     ``on_tick(tick, runs_left)`` reports progress; ``kills``: (run, robot, tick) deaths,
     before that tick of the run, as in an exact actor run; ``restarts``: (run, robot, tick)
     dead robots restarted before that tick (fresh brains, as a restarted process). With ``trace`` the runs are kept
-    to the budget and run 0's trajectory is kept.
+    to the budget and run 0's trajectory is kept. ``rule`` and its ``params`` (default: the
+    chapter's, with ``settings.robot``): the robots' rule.
     """
-    runs = RunQueue(settings, seeds, n_robots, max_ticks, None if trace else width, kills, restarts=restarts)
+    runs = RunQueue(settings, seeds, n_robots, max_ticks, None if trace else width, kills, restarts=restarts,
+                    rule=rule, params=params)
     path = SwarmTrace()
 
     def keep(b: SwarmBatch, event: np.ndarray) -> None:
@@ -354,3 +360,25 @@ def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bo
             on_tick(tick, runs.left)
     runs.out.trace = path.arrays() if trace else {}
     return runs.out
+
+
+def optimal_share(settings: SwarmSettings, seeds, n_robots, ticks: int, every: int = 100,
+                  rule: RobotRule = RULE, params: Any = None, on_tick: Callable[[int], None] | None = None,
+                  carries: Callable[[np.ndarray], np.ndarray] = is_optimal) -> np.ndarray:
+    """``(ticks // every, runs)`` the share of each run's live robots that carry one of the two
+    optima of table 3 (or whose genome ``carries(chrom (runs, N, 5)) -> (runs, N)`` holds) after
+    cycles ``every, 2 every, ...``: every run stepped for its whole budget (none stops when it
+    converges), with ``rule`` as in :func:`simulate`."""
+    runs = RunQueue(settings, seeds, n_robots, ticks, rule=rule, params=params)
+    share = np.zeros((ticks // every, len(runs.seeds)))
+
+    def look(b: SwarmBatch, event: np.ndarray) -> None:
+        if (tick + 1) % every == 0:
+            live = b.world.talking
+            on = (carries(b.brain.chrom) & live).sum(axis=1)
+            share[(tick + 1) // every - 1, b.active] = on / np.maximum(live.sum(axis=1), 1)
+    for tick in range(ticks):
+        runs.advance(tick, keep_all=True, seen=look)
+        if on_tick is not None:
+            on_tick(tick + 1)
+    return share

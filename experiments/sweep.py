@@ -26,10 +26,12 @@ import time
 from dataclasses import replace
 from itertools import combinations
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from agents.rule import load_rule
 from experiments import cores, overrides, pool
 from experiments.args import (
     add_arena_settings,
@@ -39,6 +41,7 @@ from experiments.args import (
     probability,
     usage_errors,
 )
+from experiments.swarm import RuleProcess, rule_process, rule_ref
 from experiments.swarm_kernel import KernelResult, RunQueue
 from experiments.tables import pyplot, write_csv
 from world.arena import ArenaParams
@@ -81,18 +84,22 @@ def _plan(sizes: list[int], runs: int, seed: int, workers: int) -> list[list[lis
     return [[band[w::workers] for band in bands if band[w::workers]] for w in range(workers)]
 
 
-def simulate_share(settings: SwarmSettings, bands: list[list[tuple[int, int]]], budget: int) -> list[dict]:
+def simulate_share(settings: SwarmSettings, bands: list[list[tuple[int, int]]], budget: int,
+                   rule: str = "", params: Any = None) -> list[dict]:
     """A share of a sweep's runs: one queue per band, all advancing side by side from the first
     tick, so the long-lived small groups do not wait for the large ones; queues are merged as
     they thin out (:func:`merge_cheap`). Rows in the order of ``bands``. A task of
-    :func:`experiments.pool.run_tasks` (it reports how many of its runs are left)."""
+    :func:`experiments.pool.run_tasks` (it reports how many of its runs are left). ``rule``:
+    ``package.module:NAME`` of the robots' :class:`agents.rule.RobotRule` ('': the chapter's),
+    with its ``params``."""
     parent = os.getppid()
+    robots = {"rule": load_rule(rule), "params": params} if rule else {}
     items = [item for band in bands for item in band]
     out = KernelResult.empty(len(items), max(n for n, _ in items))
     first = np.cumsum([0] + [len(band) for band in bands])
     queues = [RunQueue(settings, [i[1] for i in band], [i[0] for i in band], budget,
                        width=max(1, ROBOTS_PER_BATCH // max(i[0] for i in band)), out=out,
-                       index=np.arange(first[k], first[k + 1])) for k, band in enumerate(bands)]
+                       index=np.arange(first[k], first[k + 1]), **robots) for k, band in enumerate(bands)]
     tick = 0
     while queues:
         for q in queues:
@@ -132,13 +139,15 @@ def _row(out: KernelResult, k: int, robots: int, seed: int, budget: int) -> dict
 
 
 def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int, seed: int,
-              progress: bool = True, workers: int = 2, scheduler: str | None = None) -> list[dict]:
+              progress: bool = True, workers: int = 2, scheduler: str | None = None,
+              rule: RuleProcess | None = None) -> list[dict]:
     """One dict per run: robots, seed, cycles (budget if not converged), converged, counts.
 
     Run k of the sweep (sizes in order, ``runs`` each) has seed ``seed + k``; its result does
     not depend on ``workers`` or on where the runs go (``scheduler``: a Dask cluster's address,
     :mod:`experiments.pool`), since each run keeps its own clock in the kernel. The worker
-    processes end with the sweep, also when it is interrupted."""
+    processes end with the sweep, also when it is interrupted. ``rule``: the robots' rule and
+    params (None: the chapter's)."""
     cores.prepare(progress)  # compiled once here, not in every worker
     plan = [share for share in _plan(sizes, runs, seed, workers) if share]
     sizes_of = [sum(len(band) for band in share) for share in plan]
@@ -151,7 +160,8 @@ def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int,
         def moved(share: int, runs_left: int) -> None:
             left[share] = runs_left
             bar.update(task, completed=sum(sizes_of) - sum(left))
-        tasks = [(settings, share, budget) for share in plan]
+        robots = (rule.rule, rule.params) if rule else ("", None)
+        tasks = [(settings, share, budget, *robots) for share in plan]
         for share, share_rows in pool.run_tasks(simulate_share, tasks, scheduler, workers, moved):
             rows += share_rows
             moved(share, 0)
@@ -245,9 +255,11 @@ def run(ns: argparse.Namespace) -> int:
     arena = replace(ArenaParams(n_obstacles=ns.obstacles, ir_loss=ns.ir_loss, ir_delay=ns.ir_delay), **dict(ns.arena))
     with usage_errors():
         settings = overrides.apply(SwarmSettings(arena=arena, arena_seed=ns.arena_seed, stop_rule=ns.stop_rule),
-                                   dict(ns.changes))
+                                   {path: v for path, v in ns.changes if not path.startswith("rule.")})
+        rule = rule_process(ns) if ns.rule else None
         start = time.monotonic()
-        rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed, ns.progress, ns.workers, ns.scheduler)
+        rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed, ns.progress, ns.workers, ns.scheduler,
+                         rule)
     stats = per_size(rows)
     ok, verdict = shape_holds(stats)
     paths = write_outputs(rows, stats, ns.out, verdict, ns.budget, settings.stop_rule)
@@ -278,6 +290,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_arena_settings(p)
     add_stop_rule(p)
     overrides.add_set_option(p)
+    p.add_argument("--rule", type=rule_ref, metavar="PACKAGE.MODULE:NAME",
+                   help="the robots' rule, a RobotRule of an installed package (default: the chapter's GA); "
+                        "its settings as --set rule.<field>=V")
     p.add_argument("--out", type=Path, default=Path("results/sweep"), help='folder of figure4.png and the CSVs')
     add_pool_options(p, "kernel processes, or the tasks the runs are dealt into with --scheduler")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,

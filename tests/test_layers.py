@@ -66,3 +66,21 @@ def test_an_upward_import_is_found(tmp_path):
     (tmp_path / "agents" / "body.py").write_text("from agents.joint_rule import local\n")
     assert upward_imports(tmp_path) == ["bus/mod.py:1 imports world.recorder.Recorder",
                                         "agents/body.py:1 imports agents.joint_rule.local"]
+
+
+def private_imports(root: Path) -> list[str]:
+    """``file:line imports module`` for every import of evomas's insides by a package under
+    ``examples/`` (a plugin of its own: it may import only the public ``evomas``)."""
+    found = []
+    for path in sorted((root / "examples").rglob("*.py")):
+        for line, target in imported(ast.parse(path.read_text(), str(path))):
+            if rank(target) is not None and target.split(".")[0] != "evomas":
+                found.append(f"{path.relative_to(root)}:{line} imports {target}")
+    return found
+
+
+def test_the_example_packages_import_only_the_public_api(tmp_path):
+    assert private_imports(ROOT) == []
+    (tmp_path / "examples" / "mine").mkdir(parents=True)
+    (tmp_path / "examples" / "mine" / "rule.py").write_text("import evomas\nfrom world.swarm import kill\n")
+    assert private_imports(tmp_path) == ["examples/mine/rule.py:2 imports world.swarm.kill"]

@@ -12,24 +12,26 @@ import rerun.blueprint as rrb
 ARENA_MARGIN = 0.1  # m shown around the walls
 
 
-def swarm(width: float, height: float) -> rrb.Blueprint:
+def arena_beside(width: float, height: float, right: list, name: str = "arena") -> rrb.Blueprint:
     """The arena (``width`` x ``height`` m) large on the left, framed on its walls (walls,
-    obstacles, robots coloured by chromosome with their headings, trails and crossover flashes);
-    on the right the normalised fitness R / R_max of every robot with the fraction of optimal
-    robots in one plot, the explored map (figure 3) and the events."""
+    obstacles, robots coloured by chromosome with their headings, trails and crossover flashes),
+    and the views ``right`` stacked on the right (3 : 2 : 3 for three)."""
     bounds = rrb.VisualBounds2D(x_range=[-ARENA_MARGIN, width + ARENA_MARGIN],
                                 y_range=[-ARENA_MARGIN, height + ARENA_MARGIN])
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial2DView(name="arena", origin="/arena", visual_bounds=bounds),
-            rrb.Vertical(
-                rrb.TimeSeriesView(name="fitness R / R_max, fraction optimal", origin="/",
-                                   contents=["/fitness/**", "/fraction_optimal"]),
-                rrb.Spatial2DView(name="explored (white: visited)", origin="/explored"),
-                rrb.TextLogView(name="events", origin="/events"),
-                row_shares=[3, 2, 3]),
-            column_shares=[3, 2]),
-        collapse_panels=True)
+    shares = [3, 2, 3] if len(right) == 3 else None
+    return rrb.Blueprint(rrb.Horizontal(rrb.Spatial2DView(name=name, origin="/arena", visual_bounds=bounds),
+                                        rrb.Vertical(*right, row_shares=shares), column_shares=[3, 2]),
+                         collapse_panels=True)
+
+
+def swarm(width: float, height: float) -> rrb.Blueprint:
+    """:func:`arena_beside` with, on the right, the normalised fitness R / R_max of every robot
+    with the fraction of optimal robots in one plot, the explored map (figure 3) and the events."""
+    return arena_beside(width, height, [
+        rrb.TimeSeriesView(name="fitness R / R_max, fraction optimal", origin="/",
+                           contents=["/fitness/**", "/fraction_optimal"]),
+        rrb.Spatial2DView(name="explored (white: visited)", origin="/explored"),
+        rrb.TextLogView(name="events", origin="/events")])
 
 
 # Where the 3D view looks from (m, the left-sole frame: x forward, y left, z up): the humanoid

@@ -22,6 +22,7 @@ import numpy as np
 from agents import messages  # noqa: F401  (registers the swarm message types)
 from agents.robot_rule import Messages
 from agents.robot_wire import SenseWire
+from agents.rule import load_rule
 from agents.swarm_ops import is_optimal
 from agents.tables import N_WORDS, STOPPED
 from bus.actor import run_actor
@@ -59,6 +60,7 @@ class SwarmWorldSettings:
     swarm: SwarmSettings = field(default_factory=SwarmSettings)
     until_converged: bool = True
     trace_path: str = ""
+    rule: str = ""  # the robots' rule, package.module:NAME ('': the chapter's), for its blueprint
 
 
 class SwarmWorld(ClockedWorld):
@@ -96,7 +98,9 @@ class SwarmWorld(ClockedWorld):
         self._joining: list[str] = []
         self.trace = SwarmTrace()
         self.sense_wire = SenseWire(ctx.run)
-        self.record = SwarmRecording(self.recorder, self.arena_params, self.arena, p.swarm.robot.r_max)
+        rule = load_rule(p.rule) if p.rule else None
+        self.record = SwarmRecording(self.recorder, self.arena_params, self.arena, p.swarm.robot.r_max,
+                                     blueprint=rule.blueprint if rule else None)
 
     @staticmethod
     def slot(name: str) -> int:

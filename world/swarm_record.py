@@ -14,6 +14,8 @@ Every ``map_every`` ticks and at the end: the explored-area map of the chapter's
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -42,15 +44,17 @@ def policy_colour(chrom: np.ndarray) -> tuple[int, int, int]:
 
 class SwarmRecording:
     def __init__(self, recorder: Recorder, params: ArenaParams, arena: Arena, r_max: float, series_every: int = 10,
-                 map_every: int = 500, batch: int = 50, trail: int = 200) -> None:
+                 map_every: int = 500, batch: int = 50, trail: int = 200,
+                 blueprint: Callable[[float, float], Any] | None = None) -> None:
         self.rec, self.params, self.arena, self.r_max = recorder, params, arena, r_max
+        self.make_blueprint = blueprint or blueprints.swarm
         self.series_every, self.map_every, self.batch = series_every, map_every, batch
         self._rows: list[tuple[int, np.ndarray, np.ndarray, list, list]] = []
         self._trail: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=trail // series_every)
 
     def static(self) -> None:
         p = self.params
-        self.rec.blueprint(blueprints.swarm(p.width, p.height))
+        self.rec.blueprint(self.make_blueprint(p.width, p.height))
         walls = [[0, 0], [p.width, 0], [p.width, p.height], [0, p.height], [0, 0]]
         self.rec.log(0, "arena/walls", rr.LineStrips2D([walls], colors=[(200, 200, 200)]), static=True)
         if len(self.arena.radii):
@@ -72,6 +76,10 @@ class SwarmRecording:
                 self.event(tick, f"robot/{i} mutation")
             elif event[i] == Event.ABORTED:
                 self.event(tick, f"robot/{i} handshake aborted", "WARN")
+            elif event[i] == Event.ADOPTED:
+                self.event(tick, f"robot/{i} took a genome it heard")
+            elif event[i] == Event.IDLE:
+                self.event(tick, f"robot/{i} has no genome: it stands still and listens", "WARN")
         if links:
             self.rec.log(tick, "arena/crossovers", rr.LineStrips2D(np.array(links), colors=[(250, 200, 0)]))
 
@@ -91,6 +99,8 @@ class SwarmRecording:
             for i in np.flatnonzero(live):
                 self.rec.log(tick, f"fitness/robot/{i}", rr.Scalars(float(fitness[i] / self.r_max)))
             self.rec.log(tick, "fraction_optimal", rr.Scalars(float(optimal[live].mean()) if live.any() else 0.0))
+            carrying = chrom[live, 0] >= 0
+            self.rec.log(tick, "fraction_with_genome", rr.Scalars(float(carrying.mean()) if live.any() else 0.0))
             self._trails(tick, state.pos[0], solid, live, chrom)
         if tick % self.map_every == 0:
             self.explored_map(tick, explored)

@@ -1,0 +1,63 @@
+"""A robot rule of the arena world, as one value: what the framework needs to run it as robot
+processes, in the batch kernel and in studies.
+
+A rule is pure, over a batch axis, as the chapter's is (:mod:`agents.robot_rule`):
+
+- ``new_brains(params, seed, ids, born) -> brain``: fresh brains of the robots ``ids`` (any
+  batch shape ``B``) of the run(s) ``seed``, born at tick ``born`` (a restarted robot's);
+  ``brain`` is a named tuple of arrays of shape ``B`` (a genome ``(*B, 5)``), with at least
+  ``ids``, ``seed``, ``chrom`` (the genome the robot acts by, table 2 codes, -1 words for none),
+  ``fitness`` (what it measures of itself, reported, not necessarily used) and the two
+  counters named in ``counts``;
+- ``step(params, brain, state, forward, inbox, tick, active) -> (brain', action, outbox, event)``:
+  one sensorimotor cycle. It sees what the arena world gives every robot: the table 1 state
+  ``(B,)``, the encoders' forward distance of the last cycle ``(B,)`` m, and the IR messages
+  delivered this tick (:class:`agents.robot_rule.Messages` ``(*B, M)``); ``tick`` is an int or
+  per robot; ``active (B,)`` (or None: all) the robots whose brains run. It returns the action
+  ``(B,)`` (table 2, or ``STOPPED`` to stand still), one IR message per robot
+  (``Messages (B,)``, kind ``NONE`` for none; the world stamps the sender), and an event code
+  ``(B,)`` (:class:`agents.tables.Event`, ``NONE`` when the genome did not change). Its
+  inputs are never modified.
+
+Every draw of a rule is keyed by (the run's seed, the robot, the tick, a purpose)
+(:mod:`agents.rng`), so a robot process and the kernel draw the same numbers.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class RobotRule:
+    """A robot rule: its ``name``, its frozen ``params`` class (the settings it takes, all
+    defaulted), ``new_brains`` and ``step`` (module docstring), the brain's two ``counts``
+    fields, added up over the run and reported as its summary's genome changes taken from
+    others and mutations, and the ``blueprint(width, height)`` its recordings open on (a
+    ``rerun.blueprint.Blueprint``; None: the chapter's, :func:`world.blueprints.swarm`)."""
+
+    name: str
+    params: type
+    new_brains: Callable[..., Any]
+    step: Callable[..., tuple[Any, Any, Any, Any]]
+    counts: tuple[str, str] = ("crossovers", "mutations")
+    blueprint: Callable[[float, float], Any] | None = None
+
+    def counters(self, brain: Any) -> tuple[Any, Any]:
+        """The brain's two counters (arrays of its batch shape)."""
+        return tuple(getattr(brain, name) for name in self.counts)
+
+
+def load_rule(ref: str) -> RobotRule:
+    """The rule named ``module:NAME``; ValueError in one line if there is none."""
+    module, _, name = ref.partition(":")
+    try:
+        rule = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as err:
+        raise ValueError(f"no robot rule {ref!r}: {err}") from None
+    if not isinstance(rule, RobotRule):
+        raise ValueError(f"{ref!r} is a {type(rule).__name__}, not a RobotRule")
+    return rule
