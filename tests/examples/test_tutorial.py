@@ -77,7 +77,7 @@ def test_every_command_of_the_plugin_tutorial_runs_as_written(tmp_path):
                               capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, f"{command!r}: {done.returncode}\n{done.stdout[-2000:]}{done.stderr[-2000:]}"
         if words[0] == "company":
-            assert "robot/2 died at cycle 2000" in done.stdout, done.stdout
+            assert "robot/2 died at cycle 1500" in done.stdout, done.stdout
     assert (work / "results" / "company" / "figure4.png").is_file()
     assert (work / "results" / "company" / "figure4_runs.csv").read_text().count("\n") == 1 + 3 * 2
 

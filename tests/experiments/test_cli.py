@@ -50,8 +50,8 @@ def test_demo_run_then_inspect(tmp_path):
     done = evomas("demo", "--actors", "3", "--ticks", "120", "--no-progress", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "0 mismatches" in done.stdout and "360 answers" in done.stdout
-    (rrd,) = (tmp_path / "recordings").iterdir()
-    assert rrd.suffix == ".rrd"
+    rrd, resolved = sorted((tmp_path / "recordings").iterdir())
+    assert (rrd.suffix, resolved.name) == (".rrd", rrd.stem + ".toml")  # the run's resolved experiment file
     shown = evomas("inspect", str(rrd), cwd=tmp_path)
     assert shown.returncode == 0
     assert "ticks: 0 .. 119" in shown.stdout
@@ -136,7 +136,7 @@ def test_swarm_survives_a_kill_and_a_join_and_records_them(tmp_path):
     # both exact under lockstep: the world holds for the kill and for the joiner's start-up
     assert "robot/1 died at cycle 800" in done.stdout and "robot/3 joined at cycle 1200" in done.stdout, done.stdout
     assert "2500 cycles" in done.stdout
-    (rrd,) = (tmp_path / "recordings").iterdir()
+    (rrd,) = (tmp_path / "recordings").glob("*.rrd")
     shown = evomas("inspect", str(rrd), cwd=tmp_path).stdout
     for entity in ("/arena/robots", "/arena/trails", "/events", "/fraction_optimal", "/fitness/robot/3", "/explored"):
         assert entity in shown, shown

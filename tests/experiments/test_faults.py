@@ -76,7 +76,7 @@ def test_a_lost_world_ends_the_cli_with_one_line_and_exit_code_1(tmp_path):
     assert out.returncode == 1, out.stderr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "the world process ended (signal 9)" in lines[0], out.stderr
-    assert "Traceback" not in out.stderr and [p.suffix for p in rec.iterdir()] == [".rrd"]
+    assert "Traceback" not in out.stderr and sorted(p.suffix for p in rec.iterdir()) == [".rrd", ".toml"]
 
 
 def test_a_run_fails_over_to_the_second_router_and_nobody_is_declared_dead(tmp_path):
