@@ -9,7 +9,7 @@ import argparse
 from agents.joint_actor import JointSettings
 from agents.robot_actor import RobotSettings
 from bus.actor import NoSettings
-from experiments import demo, humanoid, landscape, planar, study, swarm, sweep
+from experiments import cores, demo, humanoid, landscape, planar, study, swarm, sweep
 from experiments.plugins import Experiment
 from world.demo import DemoWorldSettings
 from world.humanoid_actor import BodyWorldSettings
@@ -27,8 +27,9 @@ def _humanoid_commands(sub: argparse._SubParsersAction) -> None:
 
 
 SWARM = Experiment("swarm", _swarm_commands, actors={"robot": ("agents.robot_actor", RobotSettings)},
-                   worlds={SwarmWorldSettings: "world.swarm_actor"})
+                   worlds={SwarmWorldSettings: "world.swarm_actor"}, warm=cores.warm_swarm, cores=cores.SWARM_CORES)
 HUMANOID = Experiment("humanoid", _humanoid_commands, actors={"joint": ("agents.joint_process", JointSettings)},
-                      worlds={BodyWorldSettings: "world.humanoid_actor"})
+                      worlds={BodyWorldSettings: "world.humanoid_actor"}, warm=cores.warm_humanoid,
+                      cores=cores.HUMANOID_CORES)
 DEMO = Experiment("demo", demo.add_parser, actors={"demo": ("agents.echo", NoSettings)},
                   worlds={DemoWorldSettings: "world.demo"})

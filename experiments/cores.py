@@ -5,7 +5,9 @@ numba compiles each core on its first call and caches the machine code next to t
 core with the argument types that the actors and the kernels pass, so that the first run
 compiles them once, in one process, and every actor process it then spawns loads them
 from the cache instead of compiling them again (a fraction of a second against tens of seconds
-of CPU each).
+of CPU each). Which cores there are, and how to warm them, each registered experiment says
+(:class:`experiments.plugins.Experiment`'s ``cores`` and ``warm``): the chapter's are
+:data:`SWARM_CORES` with :func:`warm_swarm` and :data:`HUMANOID_CORES` with :func:`warm_humanoid`.
 
 numba checks a cached core against its own file only: a constant it reads from another module
 (a draw's ``rng.Purpose``, a table of :mod:`agents.tables`) is frozen into the machine code,
@@ -28,6 +30,7 @@ from agents import joint_rule as jr
 from agents import robot_rule as rule
 from agents.joint_tree import hrp2_tree
 from agents.robot_rule import Messages, RobotParams, new_brains, robot_step
+from experiments import plugins
 from experiments.humanoid_kernel import Humanoid, rollout
 from world import arena_core
 from world.arena import make_arena, map_shape, mark_explored
@@ -35,11 +38,11 @@ from world.swarm import SwarmSettings, first_observation, initial_state, world_t
 
 SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 # The cores that the actors' and kernels' Python code calls (the others are compiled into these).
-ENTRY_POINTS = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core,
-                arena_core.links_core, arena_core.deliver_core, arena_core.tick_core, arena_core.explored_core,
-                joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows, body_core.kinetic_rows,
-                robot_wire.robot_tick, robot_wire.write_senses, rule.brain_views, rule.telemetry_due,
-                rule.telemetry_partner)
+SWARM_CORES = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core, arena_core.links_core,
+               arena_core.deliver_core, arena_core.tick_core, arena_core.explored_core, robot_wire.robot_tick,
+               robot_wire.write_senses, rule.brain_views, rule.telemetry_due, rule.telemetry_partner)
+HUMANOID_CORES = (rng._bits_flat, joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows,
+                  body_core.kinetic_rows)
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,6 +75,12 @@ def drop_stale_cache() -> bool:
     return True
 
 
+def warm_swarm() -> None:
+    """The swarm's cores, at every argument type its actors and kernels pass."""
+    _swarm(1, 4)
+    _swarm(2, 3)
+
+
 def _swarm(runs: int, robots: int) -> None:
     """One cycle of the robot rule and of the swarm world for ``runs`` runs of ``robots``."""
     st = SwarmSettings()
@@ -93,7 +102,7 @@ def _swarm(runs: int, robots: int) -> None:
     rule.telemetry_partner(0, -1, -1, -1)
 
 
-def _humanoid() -> None:
+def warm_humanoid() -> None:
     """Two cycles of the humanoid kernel, and the world process's measures of one body. (A joint
     process runs the node steps interpreted unless asked for its compiled waves:
     :func:`prepare_compiled_joints`.)"""
@@ -103,27 +112,34 @@ def _humanoid() -> None:
     jr.stability_gamma(h.tree, np.zeros((1, 3)))
 
 
-def warm(say: Callable[[str], None] | None = None) -> float:
-    """Load or compile every core; returns the seconds it took. ``say`` gets one line if it
-    compiled (took longer than ``SLOW_S``)."""
+def warm(say: Callable[[str], None] | None = None,
+         experiments: tuple[plugins.Experiment, ...] | None = None) -> float:
+    """Load or compile the cores of ``experiments`` (default: every registered one); returns
+    the seconds it took. ``say`` gets one line if it compiled (took longer than ``SLOW_S``)."""
     start = time.perf_counter()
     drop_stale_cache()
-    _swarm(1, 4)
-    _swarm(2, 3)
-    _humanoid()
+    for experiment in plugins.registered() if experiments is None else experiments:
+        if experiment.warm is not None:
+            experiment.warm()
     took = time.perf_counter() - start
     if say is not None and took > SLOW_S:
         say(f"compiled the rule cores in {took:.1f} s; later runs load them from numba's cache")
     return took
 
 
+def due() -> tuple[plugins.Experiment, ...]:
+    """The registered experiments whose cores are not all in numba's cache, current with their
+    source (numba's own check of the cache index; every one, when a module that compiled code
+    reads has changed). The others' processes load them side by side, and nothing needs
+    compiling first, which saves a launch the loading here."""
+    fresh = STAMP.is_file() and STAMP.read_text() == source_digest()
+    return tuple(e for e in plugins.registered() if e.warm is not None
+                 and not (fresh and all(_in_cache(f) for f in e.cores)))
+
+
 def cached() -> bool:
-    """True when numba's cache holds compiled code for every entry point, current with its
-    source (numba's own check of the cache index). The run's processes then load it side by
-    side and nothing needs compiling first, which saves a launch the loading here."""
-    if not STAMP.is_file() or STAMP.read_text() != source_digest():
-        return False
-    return all(_in_cache(f) for f in ENTRY_POINTS)
+    """True when no experiment's cores are :func:`due`."""
+    return not due()
 
 
 def _in_cache(core: Callable) -> bool:
@@ -134,16 +150,17 @@ def _in_cache(core: Callable) -> bool:
 
 
 def prepare(progress: bool = True) -> None:
-    """:func:`warm` unless :func:`cached`, with a status line on the terminal while it works if
-    ``progress``."""
-    if cached():
+    """:func:`warm` the experiments whose cores are :func:`due`, with a status line on the
+    terminal while it works if ``progress``."""
+    todo = due()
+    if not todo:
         return
     if not progress:
-        warm()
+        warm(experiments=todo)
         return
     console = Console(stderr=True)
     with console.status("loading the compiled rule cores (the first run compiles them)"):
-        warm(console.print)
+        warm(console.print, todo)
 
 
 def prepare_compiled_joints(progress: bool = True) -> None:

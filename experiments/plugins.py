@@ -32,13 +32,15 @@ class Experiment:
     ``robot/3``) to the module run as that process and the settings class it takes; ``worlds``
     maps each world settings class to the module of the world process it drives; ``warm``
     loads (or, the first time, compiles) its numba cores before a run starts processes, so that
-    no process of the run compiles them alone."""
+    no process of the run compiles them alone, and ``cores`` lists the compiled functions its
+    Python code calls (numba dispatchers), whose presence in numba's cache spares that warm-up."""
 
     name: str
     commands: Callable[[argparse._SubParsersAction], None]
     actors: Mapping[str, tuple[str, type]] = field(default_factory=dict)
     worlds: Mapping[type, str] = field(default_factory=dict)
     warm: Callable[[], None] | None = None
+    cores: tuple[Callable, ...] = ()
 
 
 class PluginError(ValueError):

@@ -23,7 +23,7 @@ from bus.config import Endpoint
 from bus.files import disk_full, write_atomic
 from bus.keys import check_actor_name
 from bus.launcher import ActorSpec, Launcher, RouterEnded, ended
-from experiments import cores, plugins
+from experiments import cores
 
 SIGNALS = {"kill": signal.SIGKILL, "term": signal.SIGTERM, "stop": signal.SIGSTOP}
 ROUTER = "router"
@@ -233,10 +233,7 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     run = run or new_run_id(experiment)
     if full := disk_full(recordings):
         raise RunFailed(f"{full}: no run was started")
-    cores.prepare(progress)  # compiled once here, so that no actor process compiles them
-    for plugin in plugins.registered():
-        if plugin.warm is not None:
-            plugin.warm()
+    cores.prepare(progress)  # every experiment's, compiled once here, so that no actor process compiles them
     fd, summary_path = tempfile.mkstemp(prefix=f"{run}-", suffix=".json")
     os.close(fd)
     clock = world.settings.clock

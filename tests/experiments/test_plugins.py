@@ -14,7 +14,15 @@ pytestmark = pytest.mark.timeout(120)
 HELLO = '''
 import argparse
 from dataclasses import dataclass
+from numba import njit
 from evomas import Experiment
+
+@njit(cache=True)
+def square(x):
+    return x * x
+
+def warm():
+    square(2.0)
 
 @dataclass(frozen=True)
 class GreeterSettings:
@@ -30,7 +38,8 @@ def commands(sub):
     p.add_argument("--greeting", default="hello")
     p.set_defaults(func=run)
 
-EXPERIMENT = Experiment("hello", commands, actors={"greeter": ("hello_plugin.greeter", GreeterSettings)})
+EXPERIMENT = Experiment("hello", commands, actors={"greeter": ("hello_plugin.greeter", GreeterSettings)},
+                        warm=warm, cores=(square,))
 NOT_ONE = object()
 '''
 
@@ -65,6 +74,23 @@ def test_an_installed_experiment_adds_its_command_and_its_kind(tmp_path):
     assert (done.returncode, done.stdout) == (0, "hi, world\n"), done.stderr
     helped = _evomas(env, "actor", "--help")
     assert "greeter" in helped.stdout and "robot" in helped.stdout
+
+
+WARMED = """
+from experiments import cores
+from hello_plugin import square
+before = cores._in_cache(square)
+cores.prepare(progress=False)
+print(before, cores._in_cache(square), [e.name for e in cores.due()])
+"""
+
+
+@pytest.mark.processes
+def test_a_run_warms_an_experiments_cores_that_are_not_in_the_cache_and_only_those(tmp_path):
+    env = _installed(tmp_path, "hello = hello_plugin:EXPERIMENT")
+    done = subprocess.run([sys.executable, "-c", WARMED], capture_output=True, text=True, timeout=100, env=env)
+    assert done.stdout.split() == ["False", "True", "[]"], done.stderr
+    assert list((tmp_path / "hello_plugin" / "__pycache__").glob("*square*.nbc"))
 
 
 @pytest.mark.processes
