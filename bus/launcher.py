@@ -384,10 +384,14 @@ class Launcher:
                 proc.wait()
 
     def close(self, merge: bool = True) -> Path | None:
-        """Stop every process (actors first, router last), merge the recording, clean up; a
-        second interrupt does not cut it short."""
+        """Stop every process (actors first, router last), merge the recording, clean up; an
+        interrupt does not cut it short, and one that came meanwhile is raised once it is done
+        (``KeyboardInterrupt``): a Ctrl-C while the recording merges still ends the command as
+        interrupted, with everything stopped and the recording whole."""
         with interrupts.held():
-            return self._close(merge)
+            merged = self._close(merge)
+        interrupts.check()
+        return merged
 
     def _close(self, merge: bool) -> Path | None:
         self._stop_all([*self._retired, *self.procs.values()])

@@ -451,3 +451,24 @@ def test_a_router_ended_before_it_is_ready_is_one_line(tmp_path):
     assert done.returncode == 1, done.stderr
     (line,) = done.stderr.strip().splitlines()
     assert line.startswith("evomas: the run's router ended (signal 15) while it started"), line
+
+
+INTERRUPTED_WHILE_IT_MERGES = """
+import os, signal, sys
+from bus.launcher import Launcher
+from experiments import cli
+close = Launcher._close
+def interrupted_first(self, merge):
+    os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C as the run's end begins: noted, the cleanup goes on
+    return close(self, merge)
+Launcher._close = interrupted_first
+sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "300", "--no-until-converged", "--no-progress"]))
+"""
+
+
+def test_an_interrupt_while_the_run_ends_is_reported_once_the_recording_is_whole(tmp_path):
+    done = _script(INTERRUPTED_WHILE_IT_MERGES, tmp_path)
+    assert done.returncode == 130, done.stderr
+    assert done.stderr.strip().splitlines() == ["evomas: interrupted; every process of the run was stopped"]
+    (rrd,) = (tmp_path / "recordings").glob("*.rrd")  # merged, whole
+    assert [p.suffix for p in (tmp_path / "recordings").iterdir()] == [".rrd"]
