@@ -411,18 +411,22 @@ def test_an_interrupt_while_the_parser_loads_the_experiments_is_130_and_one_line
     assert (done.returncode, done.stderr.strip()) == (130, "evomas: interrupted; every process of the run was stopped")
 
 
-ROUTER_GOES_BEFORE_THE_LAUNCHER_CONNECTS = """
-import signal, sys
-from bus.launcher import Launcher
-from experiments import cli
+def _swarm_with(patch: str, *options: str) -> str:
+    """The source of a short swarm run through the CLI after ``patch`` (code that replaces a
+    part of the launcher to make a fault; ``os``, ``signal``, ``launcher`` and ``Launcher`` are
+    imported for it)."""
+    argv = ["swarm", "--robots", "2", "--ticks", "300", "--no-progress", *options]
+    return (f"import os, signal, sys\nfrom bus import launcher\nfrom bus.launcher import Launcher\n"
+            f"from experiments import cli\n{patch}\nsys.exit(cli.main({argv!r}))\n")
+
+
+ROUTER_GOES_BEFORE_THE_LAUNCHER_CONNECTS = _swarm_with("""
 ready = Launcher._wait_router_ready
 def ready_then_gone(self, router):
     ready(self, router)
     router.send_signal(signal.SIGKILL)
     router.wait()
-Launcher._wait_router_ready = ready_then_gone
-sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "300", "--no-record", "--no-progress"]))
-"""
+Launcher._wait_router_ready = ready_then_gone""", "--no-record")
 
 
 def test_a_router_lost_before_the_launcher_connects_is_one_line(tmp_path):
@@ -432,18 +436,13 @@ def test_a_router_lost_before_the_launcher_connects_is_one_line(tmp_path):
     assert line.startswith("evomas: the launcher could not reach the run's router: "), line
 
 
-ROUTER_GOES_BEFORE_IT_IS_READY = """
-import signal, sys
-from bus import launcher
-from experiments import cli
+ROUTER_GOES_BEFORE_IT_IS_READY = _swarm_with("""
 read = launcher._readline
 def term_first(proc, timeout):
     proc.send_signal(signal.SIGTERM)  # as the router starts, before its "ready"
     proc.wait()
     return read(proc, timeout)
-launcher._readline = term_first
-sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "300", "--no-record", "--no-progress"]))
-"""
+launcher._readline = term_first""", "--no-record")
 
 
 def test_a_router_ended_before_it_is_ready_is_one_line(tmp_path):
@@ -453,17 +452,12 @@ def test_a_router_ended_before_it_is_ready_is_one_line(tmp_path):
     assert line.startswith("evomas: the run's router ended (signal 15) while it started"), line
 
 
-INTERRUPTED_WHILE_IT_MERGES = """
-import os, signal, sys
-from bus.launcher import Launcher
-from experiments import cli
+INTERRUPTED_WHILE_IT_MERGES = _swarm_with("""
 close = Launcher._close
 def interrupted_first(self, merge):
     os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C as the run's end begins: noted, the cleanup goes on
     return close(self, merge)
-Launcher._close = interrupted_first
-sys.exit(cli.main(["swarm", "--robots", "2", "--ticks", "300", "--no-until-converged", "--no-progress"]))
-"""
+Launcher._close = interrupted_first""", "--no-until-converged")
 
 
 def test_an_interrupt_while_the_run_ends_is_reported_once_the_recording_is_whole(tmp_path):
