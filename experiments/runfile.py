@@ -60,7 +60,7 @@ def words(parser: argparse.ArgumentParser, table: dict[str, Any]) -> list[str]:
 def command_parser(parser: argparse.ArgumentParser, command: list[str]) -> argparse.ArgumentParser:
     """The parser of ``command`` (``["humanoid", "reach"]``); :class:`UsageError` if there is none."""
     for i, word in enumerate(command):
-        choices = next((a.choices for a in parser._actions if isinstance(a, argparse._SubParsersAction)), {})
+        choices = _commands(parser)
         if word not in choices:
             raise UsageError(f"no command {' '.join(command[:i + 1])!r} (known: {', '.join(sorted(choices))})")
         parser = choices[word]
@@ -96,7 +96,7 @@ def resolved(parser: argparse.ArgumentParser, given: list[str]) -> str:
     """The resolved file of the command line ``given`` (a command's words, then its options):
     each option of the command, as given or at its default (options whose default is none,
     and the help, are left out)."""
-    command = [w for w in given if not w.startswith("-")][:_depth(parser, given)]
+    command = given[:_depth(parser, given)]
     sub = command_parser(parser, command)
     with _raw(sub):
         ns = parser.parse_args(given)
@@ -115,11 +115,16 @@ def _depth(parser: argparse.ArgumentParser, given: list[str]) -> int:
     """How many of ``given``'s first words name the command (``humanoid reach``: 2)."""
     depth = 0
     for word in given:
-        choices = next((a.choices for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
-        if not choices or word not in choices:
+        choices = _commands(parser)
+        if word not in choices:
             return depth
         parser, depth = choices[word], depth + 1
     return depth
+
+
+def _commands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """``parser``'s subcommands by name (none: empty)."""
+    return next((a.choices for a in parser._actions if isinstance(a, argparse._SubParsersAction)), {})
 
 
 @contextmanager

@@ -429,13 +429,6 @@ def ready_then_gone(self, router):
 Launcher._wait_router_ready = ready_then_gone""", "--no-record")
 
 
-def test_a_router_lost_before_the_launcher_connects_is_one_line(tmp_path):
-    done = _script(ROUTER_GOES_BEFORE_THE_LAUNCHER_CONNECTS, tmp_path)
-    assert done.returncode == 1, done.stderr
-    (line,) = done.stderr.strip().splitlines()
-    assert line.startswith("evomas: the launcher could not reach the run's router: "), line
-
-
 ROUTER_GOES_BEFORE_IT_IS_READY = _swarm_with("""
 read = launcher._readline
 def term_first(proc, timeout):
@@ -445,11 +438,15 @@ def term_first(proc, timeout):
 launcher._readline = term_first""", "--no-record")
 
 
-def test_a_router_ended_before_it_is_ready_is_one_line(tmp_path):
-    done = _script(ROUTER_GOES_BEFORE_IT_IS_READY, tmp_path)
+@pytest.mark.parametrize(("script", "says"), [
+    (ROUTER_GOES_BEFORE_THE_LAUNCHER_CONNECTS, "evomas: the launcher could not reach the run's router: "),
+    (ROUTER_GOES_BEFORE_IT_IS_READY, "evomas: the run's router ended (signal 15) while it started"),
+], ids=["before the launcher connects", "before it is ready"])
+def test_a_router_lost_as_the_run_starts_is_one_line(tmp_path, script, says):
+    done = _script(script, tmp_path)
     assert done.returncode == 1, done.stderr
     (line,) = done.stderr.strip().splitlines()
-    assert line.startswith("evomas: the run's router ended (signal 15) while it started"), line
+    assert line.startswith(says), line
 
 
 INTERRUPTED_WHILE_IT_MERGES = _swarm_with("""
