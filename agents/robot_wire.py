@@ -62,6 +62,8 @@ SENSE_PLAN = Plan([SENSE])  # the world's side
 _WORLD_STATE, _WORLD_FORWARD = SENSE_PLAN.at(0, "state"), SENSE_PLAN.at(0, "forward")
 _WORLD_INBOX = tuple(SENSE_PLAN.at(0, column) for column in INBOX_COLUMNS)
 _WORLD_ROWS = tuple(SENSE_PLAN.length(0, column) for column in INBOX_COLUMNS)
+_WORLD_RAYS, _WORLD_NEIGHBOURS = SENSE_PLAN.at(0, "rays"), SENSE_PLAN.at(0, "neighbours")
+_RAYS_SENT, _NEIGHBOURS_SENT = SENSE_PLAN.length(0, "rays"), SENSE_PLAN.length(0, "neighbours")
 
 @njit(cache=True)
 def _inbox(words, m) -> Messages:
@@ -159,13 +161,15 @@ def _put_kept(words, at, column, i, keep, width) -> None:
 
 
 @njit(cache=True)
-def write_senses(out, ends, words, io, tick, rows, state, forward, inbox) -> int:
+def write_senses(out, ends, words, io, tick, rows, state, forward, inbox, rays, near) -> int:
     """The ``robot_sense`` messages of ``tick`` for the robots ``rows`` ``(R,)``, one after the
     other into ``out`` (uint8, large enough: :meth:`SenseWire.write`), each ending at
-    ``ends[j]``; returns the bytes written. ``state (N,)``, ``forward (N,)`` m and the inbox
+    ``ends[j]``; returns the bytes written. ``state (N,)``, ``forward (N,)`` m, the inbox
     (:class:`Messages` ``(N, M)``, the fitness as its float64's bits, the chromosomes ``(N, M *
-    N_WORDS)``) are the world's observation; a robot's message carries its inbox's entries that
-    are not NONE, in order, as :class:`world.swarm_actor.SwarmWorld` sends them."""
+    N_WORDS)``), ``rays (N, K)`` m as int64 bits and ``near (N,)`` (the robots in IR reach) are
+    the world's observation; a robot's message carries its inbox's entries that are not NONE, in
+    order, as :class:`world.swarm_actor.SwarmWorld` sends them, and the rays and neighbours if the
+    words say they are sent (:class:`SenseWire`)."""
     pos = 0
     for j in range(rows.size):
         i = rows[j]
@@ -180,6 +184,10 @@ def write_senses(out, ends, words, io, tick, rows, state, forward, inbox) -> int
         _put_kept(words, _WORLD_INBOX[2], inbox.dst, i, keep, 1)
         _put_kept(words, _WORLD_INBOX[3], inbox.fitness, i, keep, 1)
         _put_kept(words, _WORLD_INBOX[4], inbox.chrom, i, keep, N_WORDS)
+        if words[_RAYS_SENT] >= 0:
+            words[_RAYS_SENT] = rays.shape[1]
+            _put_words(words, _WORLD_RAYS, rays[i])
+        words[_WORLD_NEIGHBOURS] = near[i]
         pos = write(out, pos, io, words, 0, tick)
         ends[j] = pos
     return pos
@@ -187,21 +195,25 @@ def write_senses(out, ends, words, io, tick, rows, state, forward, inbox) -> int
 
 class SenseWire:
     """The world's fan-out for run ``run``: the sensing's words and fixed bytes, and a buffer
-    that grows to the largest tick seen."""
+    that grows to the largest tick seen; ``observes``: the optional observations sent
+    (:data:`agents.rule.OBSERVATIONS`)."""
 
-    def __init__(self, run: str) -> None:
+    def __init__(self, run: str, observes: tuple[str, ...] = ()) -> None:
         self.words, self.io = SENSE_PLAN.build(run)
+        self.words[_RAYS_SENT] = 0 if "rays" in observes else -1
+        self.words[_NEIGHBOURS_SENT] = 1 if "neighbours" in observes else -1
         self.out, self.ends = np.zeros(0, np.uint8), np.zeros(0, np.int64)
 
     def write(self, tick: int, rows: np.ndarray, state: np.ndarray, forward: np.ndarray,
-              inbox: Messages) -> list[bytes]:
+              inbox: Messages, rays: np.ndarray, near: np.ndarray) -> list[bytes]:
         """The payloads of ``tick``'s sensing for the robots ``rows`` (see :func:`write_senses`)."""
         entries = inbox.kind.shape[1]
-        need = rows.size * (self.io.size + 128 + entries * 8 * (4 + N_WORDS))  # 128: values and headers
+        need = rows.size * (self.io.size + 128 + 8 * (entries * (4 + N_WORDS) + rays.shape[1]))  # 128: values, headers
         if self.out.size < need or self.ends.size < rows.size:
             self.out, self.ends = np.zeros(need, np.uint8), np.zeros(rows.size, np.int64)
         kind, src, dst, fitness, chrom = (np.ascontiguousarray(c) for c in inbox)  # a delayed inbox is a view
         columns = Messages(kind, src, dst, fitness.view(np.int64), chrom.reshape(len(kind), kind.shape[1] * N_WORDS))
-        n = write_senses(self.out, self.ends, self.words, self.io, tick, rows, state, forward, columns)
+        n = write_senses(self.out, self.ends, self.words, self.io, tick, rows, state, forward, columns,
+                         np.ascontiguousarray(rays).view(np.int64), near)
         data, ends = self.out[:n].tobytes(), self.ends[:rows.size].tolist()
         return [data[a:b] for a, b in zip([0, *ends], ends, strict=False)]

@@ -18,6 +18,9 @@ A rule is pure, over a batch axis, as the chapter's is (:mod:`agents.robot_rule`
   (``Messages (B,)``, kind ``NONE`` for none; the world stamps the sender), and an event code
   ``(B,)`` (:class:`agents.tables.Event`, ``NONE`` when the genome did not change). Its
   inputs are never modified.
+- ``observes``: what else the rule sees, by name among :data:`OBSERVATIONS`; each is passed to
+  ``step`` as a keyword argument of that name. The world computes every observation, and sends
+  a robot process only those its rule declares (they are optional fields of ``robot_sense``).
 
 Every draw of a rule is keyed by (the run's seed, the robot, the tick, a purpose)
 (:mod:`agents.rng`), so a robot process and the kernel draw the same numbers.
@@ -30,14 +33,22 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+# What a rule may observe besides the state, the forward distance and the IR messages (the
+# world's :class:`world.swarm.Observation` computes each; ``(B,)`` is the robots' batch shape).
+OBSERVATIONS = {
+    "rays": "(*B, 7) m: the free distance each IR ray reads, at most its range (right to left, noise-free)",
+    "neighbours": "(*B,) int: how many robots are in IR reach (within range and in line of sight)",
+}
+
 
 @dataclass(frozen=True)
 class RobotRule:
     """A robot rule: its ``name``, its frozen ``params`` class (the settings it takes, all
     defaulted), ``new_brains`` and ``step`` (module docstring), the brain's two ``counts``
     fields, added up over the run and reported as its summary's genome changes taken from
-    others and mutations, and the ``blueprint(width, height)`` its recordings open on (a
-    ``rerun.blueprint.Blueprint``; None: the chapter's, :func:`world.blueprints.swarm`)."""
+    others and mutations, the ``blueprint(width, height)`` its recordings open on (a
+    ``rerun.blueprint.Blueprint``; None: the chapter's, :func:`world.blueprints.swarm`), and
+    the observations it takes besides the chapter's (``observes``, names of :data:`OBSERVATIONS`)."""
 
     name: str
     params: type
@@ -45,6 +56,18 @@ class RobotRule:
     step: Callable[..., tuple[Any, Any, Any, Any]]
     counts: tuple[str, str] = ("crossovers", "mutations")
     blueprint: Callable[[float, float], Any] | None = None
+    observes: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        unknown = [name for name in self.observes if name not in OBSERVATIONS]
+        if unknown:
+            raise ValueError(f"rule {self.name!r} observes {', '.join(unknown)}: "
+                             f"a rule may observe {', '.join(OBSERVATIONS)}")
+
+    def observed(self, source: Any) -> dict[str, Any]:
+        """The keyword arguments of ``step``: each observation the rule declares, as the
+        attribute of that name of ``source`` (:class:`world.swarm.Observation`)."""
+        return {name: getattr(source, name) for name in self.observes}
 
     def counters(self, brain: Any) -> tuple[Any, Any]:
         """The brain's two counters (arrays of its batch shape)."""

@@ -12,8 +12,10 @@ A rule's package writes its process in three lines::
 
 Its settings class, :func:`rule_settings` of the rule's params, is made from the rule. The
 actor reads only its own ``sense`` key and writes only its own ``act`` and ``telemetry``
-keys, telemetry before the action, on every event, at its first tick and every
-``telemetry_every`` ticks, so the world knows every robot's genome exactly at every tick. A
+keys, telemetry before the action, on every event or change of its counts, at its first tick
+and every ``telemetry_every`` ticks, so the world knows every robot's genome and counts exactly
+at every tick. The
+rule's step gets, besides the chapter's observation, each one its rule ``observes``. A
 restarted robot (incarnation >= 1) is a fresh brain born at the tick of its first sensing.
 """
 
@@ -71,12 +73,23 @@ class RuleActor(Actor):
         restarted, self.unborn = self.unborn, False
         if restarted:
             self.brain = self._born(msg.tick)
+        counted = [int(c[0]) for c in self.rule.counters(self.brain)]
         self.brain, action, out, event = self.rule.step(self.params, self.brain, np.array([body["state"]]),
-                                                        np.array([body["forward"]]), inbox_of(body), msg.tick)
-        if restarted or event[0] or msg.tick % self.settings.telemetry_every == 0:
+                                                        np.array([body["forward"]]), inbox_of(body), msg.tick,
+                                                        **self._observed(msg))
+        recount = counted != [int(c[0]) for c in self.rule.counters(self.brain)]
+        if restarted or event[0] or recount or msg.tick % self.settings.telemetry_every == 0:
             self._report(msg.tick, int(event[0]))
         self.publish(self.act_key, "robot_act", msg.tick, action=action[0], out_kind=out.kind[0],
                      out_dst=out.dst[0], out_fitness=out.fitness[0], out_chrom=out.chrom[0])
+
+    def _observed(self, msg: Message) -> dict[str, np.ndarray]:
+        """The observations the rule declares, a batch of one each, from the sensing ``msg``."""
+        missing = [name for name in self.rule.observes if name not in msg.body]
+        if missing:
+            raise ValueError(f"the sensing of tick {msg.tick} has no {', '.join(missing)}, which rule "
+                             f"{self.rule.name!r} observes: the world runs another rule")
+        return {name: np.asarray(msg.body[name])[None] for name in self.rule.observes}
 
     def _report(self, tick: int, event: int) -> None:
         b = self.brain

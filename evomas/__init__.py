@@ -14,7 +14,9 @@
   (its params, brains and pure step), :class:`RuleActor` (its robot process),
   :class:`RuleProcess` and :func:`add_rule_command` (``evomas NAME`` with every option of
   ``evomas swarm``), :func:`simulate` and :func:`optimal_share` (the batch kernel), and what a
-  rule reads and writes: :class:`Messages`, :class:`Kind`, :class:`Event`, ``STOPPED``,
+  rule reads and writes: the observations it may declare besides the chapter's
+  (``OBSERVATIONS``), :class:`State`, :class:`Action`, :class:`Messages`, :class:`Kind`,
+  :class:`Event`, ``STOPPED``,
   ``N_WORDS``, ``N_ACTIONS``, :func:`update_fitness` (eq. 1), :func:`is_optimal`, the keyed
   draws :func:`uniform` and :func:`integers` with purposes from ``PLUGIN_PURPOSES`` up; the
   chapter's own rule is ``CHAPTER_RULE`` with its settings :class:`RobotParams`, its arena
@@ -27,10 +29,10 @@
 from agents.rng import PLUGIN_PURPOSES, integers, uniform
 from agents.robot_rule import RULE as CHAPTER_RULE
 from agents.robot_rule import Messages, RobotParams
-from agents.rule import RobotRule
+from agents.rule import OBSERVATIONS, RobotRule
 from agents.rule_actor import RuleActor
 from agents.swarm_ops import is_optimal, update_fitness
-from agents.tables import N_ACTIONS, N_WORDS, STOPPED, Event, Kind
+from agents.tables import N_ACTIONS, N_WORDS, STOPPED, Action, Event, Kind, State
 from bus.actor import Actor, run_actor
 from bus.launcher import ActorSpec
 from bus.session import parse_context
@@ -44,9 +46,10 @@ from world.blueprints import arena_beside
 from world.clock import ClockSettings
 from world.swarm import SwarmSettings
 
-__all__ = ["CHAPTER_RULE", "GROUP", "N_ACTIONS", "N_WORDS", "PLUGIN_PURPOSES", "STOPPED", "Actor", "ActorSpec",
-           "ClockSettings", "Event", "Experiment", "Kind", "Messages", "PluginError", "RobotParams", "RobotRule",
-           "RuleActor", "RuleProcess", "RunFailed", "RunResult", "SwarmSettings", "add_rule_command", "arena_beside",
+__all__ = ["CHAPTER_RULE", "GROUP", "N_ACTIONS", "N_WORDS", "OBSERVATIONS", "PLUGIN_PURPOSES", "STOPPED", "Action",
+           "Actor", "ActorSpec", "ClockSettings", "Event", "Experiment", "Kind", "Messages", "PluginError",
+           "RobotParams", "RobotRule", "RuleActor", "RuleProcess", "RunFailed", "RunResult", "State",
+           "SwarmSettings", "add_rule_command", "arena_beside",
            "add_run_options", "clock_settings", "integers", "is_optimal", "optimal_share", "parse_context", "pyplot",
            "registered", "replacing", "run_actor", "run_experiment", "simulate", "uniform", "update_fitness",
            "write_csv"]

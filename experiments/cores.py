@@ -39,8 +39,9 @@ from world.swarm import SwarmSettings, first_observation, initial_state, world_t
 SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 # The cores that the actors' and kernels' Python code calls (the others are compiled into these).
 SWARM_CORES = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core, arena_core.links_core,
-               arena_core.deliver_core, arena_core.tick_core, arena_core.explored_core, robot_wire.robot_tick,
-               robot_wire.write_senses, rule.brain_views, rule.telemetry_due, rule.telemetry_partner)
+               arena_core.deliver_core, arena_core.tick_core, arena_core.neighbours_core, arena_core.explored_core,
+               robot_wire.robot_tick, robot_wire.write_senses, rule.brain_views, rule.telemetry_due,
+               rule.telemetry_partner)
 HUMANOID_CORES = (rng._bits_flat, joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows,
                   body_core.kinetic_rows)
 
@@ -93,7 +94,8 @@ def _swarm(runs: int, robots: int) -> None:
     _, after = world_tick(st.arena, arena, world, action, outbox, seeds, 0)
     for seen in (obs, after):  # the first observation's inbox, and one of a tick
         robot_wire.SenseWire("warm").write(0, np.arange(robots), seen.state[0], seen.forward[0],
-                                           Messages(*(column[0] for column in seen.inbox)))
+                                           Messages(*(column[0] for column in seen.inbox)), seen.rays[0],
+                                           seen.neighbours[0])
     mark_explored(st.arena, np.zeros(map_shape(st.arena), bool), world.pos[0], world.solid[0])
     one = new_brains(RobotParams(), 0, np.array([0]))
     robot_step(RobotParams(), one, np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0)

@@ -19,7 +19,7 @@ from agents.robot_rule import RULE, Messages
 from agents.rule import RobotRule
 from agents.swarm_ops import is_optimal
 from agents.tables import Kind
-from world.arena import make_arena
+from world.arena import make_arena, ray_caps
 from world.swarm import (
     Observation,
     SwarmSettings,
@@ -113,7 +113,9 @@ class SwarmBatch:
     def __init__(self, settings: SwarmSettings, seeds: np.ndarray, counts: np.ndarray, tick: int = 0,
                  runs: np.ndarray | None = None, rule: RobotRule = RULE, params: Any = None):
         self.settings, self.arena = settings, make_arena(settings.arena, settings.arena_seed)
-        self.rule, self.params = rule, settings.robot if params is None else params
+        self.rule, self.params = rule, params
+        if params is None:  # the rule's defaults; the chapter's are the settings'
+            self.params = settings.robot if rule is RULE else rule.params()
         self.seeds, self.counts = seeds, counts
         self.active = np.arange(len(seeds)) if runs is None else runs
         self.start = np.full(len(seeds), tick)
@@ -134,8 +136,9 @@ class SwarmBatch:
     def step(self, tick: int) -> np.ndarray:
         """One cycle of every active run; returns the robots' event codes ``(runs, N)``."""
         st, local = self.settings, self.local(tick)[:, None]
-        self.brain, action, outbox, event = self.rule.step(self.params, self.brain, self.obs.state, self.obs.forward,
-                                                           self.obs.inbox, local, self.world.talking)
+        obs = self.obs
+        self.brain, action, outbox, event = self.rule.step(self.params, self.brain, obs.state, obs.forward, obs.inbox,
+                                                           local, self.world.talking, **self.rule.observed(obs))
         self.world, self.obs = world_tick(st.arena, self.arena, self.world, action, outbox, self.seeds, local,
                                           st.dead_mode)
         return event
@@ -155,10 +158,8 @@ class SwarmBatch:
         for batch in (self, other):
             if batch.width < m:
                 batch._widen(m)
-        inboxes = _same_size(self.obs.inbox, other.obs.inbox)
         self.world, self.brain = _join(self.world, other.world), _join(self.brain, other.brain)
-        self.obs = Observation(np.concatenate([self.obs.state, other.obs.state]),
-                               np.concatenate([self.obs.forward, other.obs.forward]), _join(*inboxes))
+        self.obs = _join(self.obs, other.obs)
         self.seeds, self.counts = np.concatenate([self.seeds, other.seeds]), np.concatenate([self.counts, other.counts])
         self.active = np.concatenate([self.active, other.active])
         self.start = np.concatenate([self.start, other.start])
@@ -178,7 +179,11 @@ class SwarmBatch:
                                 pad(w.last_action, -1), pad(w.jammed, False), pad_box(w.flight))
         more = self.rule.new_brains(self.params, self.seeds[:, None], np.broadcast_to(np.arange(n, m), extra), 0)
         self.brain = type(self.brain)(*(np.concatenate(pair, axis=1) for pair in zip(self.brain, more, strict=True)))
-        self.obs = Observation(pad(self.obs.state, 0), pad(self.obs.forward, 0.0), pad_box(self.obs.inbox))
+        o = self.obs  # an empty slot as an absent robot's: "no obstacle", every ray free, nobody in reach
+        self.obs = Observation(pad(o.state, 0), pad(o.forward, 0.0), pad_box(o.inbox),
+                               np.concatenate([o.rays, np.broadcast_to(ray_caps(self.settings.arena),
+                                                                       (len(o.rays), m - n, o.rays.shape[2]))], axis=1),
+                               pad(o.neighbours, 0))
         self.carried = pad(self.carried, False)
 
     def converged(self) -> np.ndarray:
@@ -218,7 +223,7 @@ class SwarmBatch:
     def drop(self, keep: np.ndarray) -> None:
         """Keep only the runs ``keep``; cut the slots no remaining run uses."""
         self.brain, self.world = _keep(self.brain, keep), _keep(self.world, keep)
-        self.obs = Observation(self.obs.state[keep], self.obs.forward[keep], _keep(self.obs.inbox, keep))
+        self.obs = _keep(self.obs, keep)
         self.seeds, self.counts, self.active, self.start = (a[keep] for a in (self.seeds, self.counts, self.active,
                                                                                self.start))
         self.carried = self.carried[keep]
@@ -226,7 +231,7 @@ class SwarmBatch:
         if len(self.counts) and m < self.world.solid.shape[1]:
             self.world, self.brain = _slots(self.world, m, (1,)), _slots(self.brain, m, (1,))
             self.carried = self.carried[:, :m]
-            self.obs = Observation(self.obs.state[:, :m], self.obs.forward[:, :m], _slots(self.obs.inbox, m, (1,)))
+            self.obs = _slots(self.obs, m, (1,))
 
 
 def _record(out: KernelResult, batch: SwarmBatch, which: np.ndarray, ticks: np.ndarray | None) -> None:
@@ -344,7 +349,7 @@ def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bo
     before that tick of the run, as in an exact actor run; ``restarts``: (run, robot, tick)
     dead robots restarted before that tick (fresh brains, as a restarted process). With ``trace`` the runs are kept
     to the budget and run 0's trajectory is kept. ``rule`` and its ``params`` (default: the
-    chapter's, with ``settings.robot``): the robots' rule.
+    chapter's, with ``settings.robot``; another rule's default params): the robots' rule.
     """
     runs = RunQueue(settings, seeds, n_robots, max_ticks, None if trace else width, kills, restarts=restarts,
                     rule=rule, params=params)

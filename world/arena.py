@@ -44,7 +44,7 @@ import numpy as np
 
 from agents import rng
 from agents.tables import Action
-from world.arena_core import Geometry, explored_core, links_core, move_core, sense_core, tick_core
+from world.arena_core import Geometry, explored_core, links_core, move_core, neighbours_core, sense_core, tick_core
 
 
 @dataclass(frozen=True)
@@ -254,9 +254,11 @@ def _obstacle_near2(params: ArenaParams, arena: Arena) -> np.ndarray:
 
 
 def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
-          seed=0, ids=0, tick=0, present: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The five-state reading of table 1 for every robot, ``(B, N)`` int64, and the true
-    (noise-free) jammed mask ``(B, N)`` that the next :func:`move` needs.
+          seed=0, ids=0, tick=0, present: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The five-state reading of table 1 for every robot, ``(B, N)`` int64, the true
+    (noise-free) jammed mask ``(B, N)`` that the next :func:`move` needs, and the free distance
+    each ray reads ``(B, N, 7)`` m (``SENSOR_BEARINGS``' order, at most the ray's range; noise-free:
+    the missed echoes and the noise are the table 1 reading's).
 
     Every slot senses the walls and obstacles; solid robots also see each other. ``seed``,
     ``ids`` and ``tick`` broadcast to ``(B, N)``. With ``sense_noise > 0`` a reading is
@@ -287,6 +289,11 @@ def ir_links(params: ArenaParams, arena: Arena, pos: np.ndarray, talking: np.nda
     centre, and the segment between them must not cross an obstacle.
     """
     return Links(*links_core(geometry(params), arena.centers, arena.radii**2, pos, talking))
+
+
+def neighbours(links: Links, runs: int, n: int) -> np.ndarray:
+    """``(runs, n)`` int64: how many robots each one has an IR link with."""
+    return neighbours_core(links.b, links.receiver, runs, n)
 
 
 def map_shape(params: ArenaParams) -> tuple[int, int]:

@@ -104,21 +104,23 @@ def _clear_of_robots(g, pos, prop, solid, i: int) -> bool:
 
 @njit(cache=True)
 def sense_core(g, caps, cos_b, sin_b, centers, radii, obstacle_near2, pos, heading, solid, present, seed, ids, tick):
-    """Table 1 readings ``(B, N)`` and the true contact mask (:func:`world.arena.sense`).
+    """Table 1 readings ``(B, N)``, the true contact mask and the rays' free distances ``(B, N,
+    7)`` m (:func:`world.arena.sense`).
 
     ``caps, cos_b, sin_b (7,)``: each ray's range and bearing; ``obstacle_near2 (K,)``: the
     squared centre distance within which each obstacle is in reach of a ray or a contact.
-    Slots not ``present`` are skipped (they read "no obstacle", unjammed)."""
+    Slots not ``present`` are skipped (they read "no obstacle", unjammed, every ray free)."""
     runs, n = solid.shape
     state, jammed = np.zeros((runs, n), np.int64), np.zeros((runs, n), np.bool_)
-    ranges = np.empty(len(caps))
+    rays = np.empty((runs, n, len(caps)))
     for b in range(runs):
         for i in range(n):
+            ranges = rays[b, i]
+            ranges[:] = caps
             if not present[b, i]:
                 continue
             x, y, h = pos[b, i, 0], pos[b, i, 1], heading[b, i]
             ch, sh = np.cos(h), np.sin(h)
-            ranges[:] = caps
             by_wall = x < g.wall_margin or x > g.width - g.wall_margin or y < g.wall_margin \
                 or y > g.height - g.wall_margin
             jam = _wall_contact(g, x, y, h)
@@ -137,7 +139,7 @@ def sense_core(g, caps, cos_b, sin_b, centers, radii, obstacle_near2, pos, headi
                               g.robot_seen_at, ranges)
             jammed[b, i] = jam
             state[b, i] = _reading(g, caps, ranges, jam, seed[b, i], ids[b, i], tick[b, i])
-    return state, jammed
+    return state, jammed, rays
 
 
 @njit(cache=True)
@@ -287,9 +289,10 @@ def tick_core(g, speed_of, rate_of, caps, cos_b, sin_b, centers, radii, block2, 
     (:func:`sense_core`), and the messages of the outbox ``kind ... chrom (B, N)`` go over the
     links between the moved robots (:func:`links_core`, :func:`deliver_core`). ``seed, tick (B,)``.
 
-    Returns ``pos', heading', last_action', jammed', forward, state`` and the inbox's five
-    arrays. One call, not four: a world of a few robots spent most of its tick in the Python
-    around the four cores."""
+    Returns ``pos', heading', last_action', jammed', forward, state, rays`` (:func:`sense_core`),
+    ``neighbours (B, N)`` (the robots each one has an IR link with) and the inbox's five arrays.
+    One call, not four: a world of a few robots spent most of its tick in the Python around the
+    four cores."""
     runs, n = solid.shape
     act, last = np.empty((runs, n), np.int64), np.empty((runs, n), np.int64)
     present = np.empty((runs, n), np.bool_)
@@ -302,8 +305,19 @@ def tick_core(g, speed_of, rate_of, caps, cos_b, sin_b, centers, radii, block2, 
             present[b, i] = solid[b, i] or talking[b, i]
             keys[b, i], ids[b, i], at[b, i] = seed[b], i, tick[b] + 1
     new_pos, new_heading, forward = move_core(g, speed_of, rate_of, centers, block2, pos, heading, solid, act, jammed)
-    state, new_jammed = sense_core(g, caps, cos_b, sin_b, centers, radii, obstacle_near2, new_pos, new_heading, solid,
-                                   present, keys, ids, at)
+    state, new_jammed, rays = sense_core(g, caps, cos_b, sin_b, centers, radii, obstacle_near2, new_pos, new_heading,
+                                         solid, present, keys, ids, at)
     links = links_core(g, centers, radii2, new_pos, talking)
     inbox = deliver_core(kind, src, dst, fitness, chrom, links[0], links[1], links[2], seed, tick + 1, loss)
-    return new_pos, new_heading, last, new_jammed, forward, state, inbox
+    near = neighbours_core(links[0], links[1], runs, n)
+    return new_pos, new_heading, last, new_jammed, forward, state, rays, near, inbox
+
+
+@njit(cache=True)
+def neighbours_core(b, receiver, runs: int, n: int):
+    """``(B, N)``: how many IR links (:func:`links_core`'s runs ``b`` and ``receiver`` s) each
+    robot receives on."""
+    count = np.zeros((runs, n), np.int64)
+    for k in range(len(b)):
+        count[b[k], receiver[k]] += 1
+    return count

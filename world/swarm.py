@@ -17,7 +17,7 @@ import numpy as np
 from agents import rng
 from agents.robot_rule import Messages, RobotParams
 from agents.tables import STOPPED
-from world.arena import Arena, ArenaParams, Links, place_robots, sense, step_bodies
+from world.arena import Arena, ArenaParams, Links, ir_links, neighbours, place_robots, sense, step_bodies
 from world.arena_core import deliver_core
 from world.trace import Trace
 
@@ -68,11 +68,16 @@ class SwarmState:
 
 @dataclass(frozen=True)
 class Observation:
-    """What each robot gets at a tick: ``state (B, N)``, ``forward (B, N)`` m, ``inbox (B, N, M)``."""
+    """What the world observes for each robot at a tick: what every robot gets, ``state (B, N)``
+    (table 1), ``forward (B, N)`` m and the IR messages ``inbox (B, N, M)``; and what a rule may
+    ask for besides (:data:`agents.rule.OBSERVATIONS`): ``rays (B, N, 7)`` m, each ray's free
+    distance (:func:`world.arena.sense`), and ``neighbours (B, N)``, the robots in IR reach."""
 
     state: np.ndarray
     forward: np.ndarray
     inbox: Messages
+    rays: np.ndarray
+    neighbours: np.ndarray
 
 
 def initial_state(params: ArenaParams, arena: Arena, seeds, n_slots: int, present: np.ndarray) -> SwarmState:
@@ -108,17 +113,19 @@ def _run_keys(seeds, tick, runs: int) -> tuple[np.ndarray, np.ndarray]:
     return tuple(rng.lanes(np.asarray(x, t).reshape(-1), t, (runs,)) for x, t in ((seeds, np.uint64), (tick, np.int64)))
 
 
-def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick) -> tuple[np.ndarray, np.ndarray]:
-    """Table 1 readings and contact masks at ``tick`` (noise keyed by run seed, robot, tick) of
-    every slot with a body or a brain; empty slots read "no obstacle"."""
+def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick) -> tuple[np.ndarray, ...]:
+    """Table 1 readings, contact masks and rays at ``tick`` (noise keyed by run seed, robot,
+    tick) of every slot with a body or a brain; empty slots read "no obstacle"."""
     ids = np.arange(s.pos.shape[1])[None]
     return sense(params, arena, s.pos, s.heading, s.solid, np.asarray(seeds)[:, None], ids, tick, s.solid | s.talking)
 
 
 def first_observation(params: ArenaParams, arena: Arena, s: SwarmState, seeds) -> Observation:
+    """The observation of tick 0: no distance travelled yet, no message sent yet."""
     b, n = s.solid.shape
-    state, _ = sense_all(params, arena, s, seeds, 0)
-    return Observation(state, np.zeros((b, n)), Messages.empty((b, n, 1)))
+    state, _, rays = sense_all(params, arena, s, seeds, 0)
+    links = ir_links(params, arena, s.pos, s.talking)
+    return Observation(state, np.zeros((b, n)), Messages.empty((b, n, 1)), rays, neighbours(links, b, n))
 
 
 def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.ndarray, outbox: Messages,
@@ -130,7 +137,7 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
     (:func:`world.arena.step_bodies`): at a few robots, the Python around four calls cost more
     than their work (a test holds the call equal to the steps composed)."""
     seed, at = _run_keys(seeds, tick, s.solid.shape[0])
-    pos, heading, last, jammed, forward, state, box = step_bodies(
+    pos, heading, last, jammed, forward, state, rays, neighbours, box = step_bodies(
         params, arena, s.pos, s.heading, s.solid, s.talking, s.last_action, s.jammed, np.asarray(actions, np.int64),
         dead_mode == "broken", outbox, seed, at, params.ir_loss)
     s = SwarmState(pos, heading, s.solid, s.talking, last, jammed, s.flight)
@@ -138,7 +145,7 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
     if params.ir_delay:
         inbox, flight = delayed(s.flight, inbox)
         s = replace(s, flight=flight)
-    return s, Observation(state, forward, inbox)
+    return s, Observation(state, forward, inbox, rays, neighbours)
 
 
 def delayed(flight: Messages, sent: Messages) -> tuple[Messages, Messages]:

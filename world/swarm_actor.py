@@ -97,8 +97,8 @@ class SwarmWorld(ClockedWorld):
         self.restarted: list[tuple[int, str]] = []
         self._joining: list[str] = []
         self.trace = SwarmTrace()
-        self.sense_wire = SenseWire(ctx.run)
         rule = load_rule(p.rule) if p.rule else None
+        self.sense_wire = SenseWire(ctx.run, rule.observes if rule else ())
         self.record = SwarmRecording(self.recorder, self.arena_params, self.arena, p.swarm.robot.r_max,
                                      blueprint=rule.blueprint if rule else None)
 
@@ -163,12 +163,14 @@ class SwarmWorld(ClockedWorld):
             self.record.event(self.tick, f"{name} died; it becomes {self.dead_mode}", "WARN")
 
     def sense_payloads(self, tick: int, names: list[str]) -> list[tuple[str, bytes]]:
-        """Each robot's ``robot_sense`` of the tick (its state, forward distance and delivered IR
-        messages), all written in one compiled call (:class:`agents.robot_wire.SenseWire`:
-        through the codec, the fan-out was a third of this process's event loop at 32 robots)."""
+        """Each robot's ``robot_sense`` of the tick (its state, forward distance, delivered IR
+        messages and what else its rule observes), all written in one compiled call
+        (:class:`agents.robot_wire.SenseWire`: through the codec, the fan-out was a third of this
+        process's event loop at 32 robots)."""
         obs = self.obs
         payloads = self.sense_wire.write(tick, np.array([self.slot(n) for n in names], np.int64), obs.state[0],
-                                         obs.forward[0], Messages(*(column[0] for column in obs.inbox)))
+                                         obs.forward[0], Messages(*(column[0] for column in obs.inbox)), obs.rays[0],
+                                         obs.neighbours[0])
         self.event[:] = 0
         return list(zip(names, payloads, strict=True))
 

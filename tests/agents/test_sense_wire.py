@@ -19,18 +19,20 @@ RUN = "run-9"
 
 
 def by_the_codec(tick: int, rows: np.ndarray, state: np.ndarray, forward: np.ndarray, inbox: Messages,
-                 run: str = RUN) -> list[bytes]:
+                 rays: np.ndarray, near: np.ndarray, run: str = RUN, observes: tuple[str, ...] = ()) -> list[bytes]:
     """Each robot's sensing as the world sent it through the codec: its inbox's entries that are
-    not NONE, in order."""
+    not NONE, in order, and the observations ``observes``."""
     out = []
     for i in rows:
         got = np.flatnonzero(inbox.kind[i] != Kind.NONE)
         columns = {name: column[i][got] for name, column in zip(INBOX_COLUMNS, inbox, strict=True)}
-        out.append(encode(run, tick, "robot_sense", state=int(state[i]), forward=float(forward[i]), **columns))
+        extra = {name: value for name, value in (("rays", rays[i]), ("neighbours", int(near[i]))) if name in observes}
+        out.append(encode(run, tick, "robot_sense", state=int(state[i]), forward=float(forward[i]), **columns,
+                          **extra))
     return out
 
 
-def observation(draw, robots: int, entries: int) -> tuple[np.ndarray, np.ndarray, Messages]:
+def observation(draw, robots: int, entries: int) -> tuple[np.ndarray, np.ndarray, Messages, np.ndarray, np.ndarray]:
     """A world's observation of ``robots`` slots with an inbox of ``entries`` columns, drawn."""
     ints = st.integers(-INT64_MAX - 1, INT64_MAX)
     state = np.array(draw(st.lists(st.integers(0, 4), min_size=robots, max_size=robots)), np.int64)
@@ -46,7 +48,9 @@ def observation(draw, robots: int, entries: int) -> tuple[np.ndarray, np.ndarray
     src, dst = column(ints, np.int64).reshape(shape), column(ints, np.int64).reshape(shape)
     fitness = column(st.floats(allow_nan=False, allow_infinity=False), float).reshape(shape)
     chrom = column(st.integers(0, 3), np.int64, size * N_WORDS).reshape(*shape, N_WORDS)
-    return state, forward, Messages(kind, src, dst, fitness, chrom)
+    rays = column(st.floats(allow_nan=False, allow_infinity=False), float, robots * 7).reshape(robots, 7)
+    near = column(st.integers(0, INT64_MAX), np.int64, robots)
+    return state, forward, Messages(kind, src, dst, fitness, chrom), rays, near
 
 
 @st.composite
@@ -58,9 +62,9 @@ def ticks_of_the_world(draw):
 
 
 @settings(max_examples=200, deadline=None)
-@given(world=ticks_of_the_world())
-def test_the_compiled_fan_out_writes_what_the_codec_writes(world):
-    assert SenseWire(RUN).write(*world) == by_the_codec(*world)
+@given(world=ticks_of_the_world(), observes=st.sampled_from([(), ("rays",), ("neighbours",), ("rays", "neighbours")]))
+def test_the_compiled_fan_out_writes_what_the_codec_writes(world, observes):
+    assert SenseWire(RUN, observes).write(*world) == by_the_codec(*world, observes=observes)
 
 
 def test_one_wire_writes_ticks_of_any_size_and_bins_of_every_header():
@@ -71,7 +75,8 @@ def test_one_wire_writes_ticks_of_any_size_and_bins_of_every_header():
         kind = rng.integers(0, 4, (robots, entries))
         inbox = Messages(kind, rng.integers(-5, 50, kind.shape), rng.integers(-5, 50, kind.shape),
                          rng.random(kind.shape), rng.integers(0, 4, (*kind.shape, N_WORDS)))
-        world = (12_345, np.arange(robots), rng.integers(0, 5, robots), rng.normal(0, 0.01, robots), inbox)
+        world = (12_345, np.arange(robots), rng.integers(0, 5, robots), rng.normal(0, 0.01, robots), inbox,
+                 rng.random((robots, 7)), rng.integers(0, 9, robots))
         assert wire.write(*world) == by_the_codec(*world, run="r" * 64)
 
 
@@ -79,6 +84,7 @@ def test_a_robot_takes_what_the_world_writes_by_its_compiled_path():
     kind = np.array([[0, 2, 0, 1], [0, 0, 0, 0]])
     inbox = Messages(kind, np.array([[0, 1, 0, 3]] * 2), np.array([[-1, 0, -1, -1]] * 2), np.full((2, 4), 0.25),
                      np.ones((2, 4, N_WORDS), np.int64))
-    for payload in SenseWire(RUN).write(7, np.array([0, 1]), np.array([1, 2]), np.array([0.004, 0.0]), inbox):
+    for payload in SenseWire(RUN).write(7, np.array([0, 1]), np.array([1, 2]), np.array([0.004, 0.0]), inbox,
+                                        np.full((2, 7), 0.1), np.array([2, 0])):
         assert RobotWire(RUN, PARAMS, 10).tick(payload, owned(brain_of(0, 1, (5, 5, 5), -1, 0))[0]) is not None
         assert decode(payload, RUN).tick == 7

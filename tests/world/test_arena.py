@@ -22,7 +22,7 @@ def state_of(arena, x, y, heading, others=()):
     pos = np.array([[[x, y], *others]], float)
     head = np.zeros((1, len(pos[0])))
     head[0, 0] = heading
-    state, _ = A.sense(P, arena, pos, head, np.ones((1, len(pos[0])), bool))
+    state, _, _ = A.sense(P, arena, pos, head, np.ones((1, len(pos[0])), bool))
     return state[0, 0]
 
 
@@ -59,7 +59,7 @@ def test_another_robot_is_an_obstacle():
 
 def test_a_robot_pressed_against_a_wall_is_jammed_and_stays_put():
     pos, head, solid = one(P.width - P.robot_radius - 0.001, 1.8, 0.2)
-    state, jammed = A.sense(P, EMPTY, pos, head, solid)
+    state, jammed, _ = A.sense(P, EMPTY, pos, head, solid)
     assert state[0, 0] == State.JAMMED and jammed[0, 0]
     for action in (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT):
         new_pos, new_head, fwd = A.move(P, EMPTY, pos, head, solid, np.array([[action]]), jammed)
@@ -106,10 +106,13 @@ def composed_tick(params, arena, s, actions, outbox, seeds, tick, dead_mode):
     pos, heading, forward = A.move(params, arena, s.pos, s.heading, s.solid, np.where(s.talking, actions, silent),
                                    s.jammed)
     ids = np.arange(s.pos.shape[1])[None]
-    state, jammed = A.sense(params, arena, pos, heading, s.solid, np.asarray(seeds)[:, None], ids, tick + 1,
-                            s.solid | s.talking)
-    inbox = deliver(outbox, A.ir_links(params, arena, pos, s.talking), params.ir_loss, seeds, tick + 1)
-    return (pos, heading, np.where(s.talking, actions, s.last_action), jammed), (state, forward, *inbox)
+    state, jammed, rays = A.sense(params, arena, pos, heading, s.solid, np.asarray(seeds)[:, None], ids, tick + 1,
+                                  s.solid | s.talking)
+    links = A.ir_links(params, arena, pos, s.talking)
+    inbox = deliver(outbox, links, params.ir_loss, seeds, tick + 1)
+    near = np.zeros(s.solid.shape, np.int64)
+    np.add.at(near, (links.b, links.receiver), 1)
+    return (pos, heading, np.where(s.talking, actions, s.last_action), jammed), (state, forward, rays, near, *inbox)
 
 
 @pytest.mark.parametrize("dead_mode", ["obstacle", "broken", "removed"])
@@ -130,7 +133,7 @@ def test_the_one_call_tick_equals_its_parts_composed(dead_mode):
         body, seen = composed_tick(params, arena, s, actions, box, seeds, tick + t, dead_mode)
         s, obs = world_tick(params, arena, s, actions, box, seeds, tick + t, dead_mode)
         for want, got in zip((*body, *seen), (s.pos, s.heading, s.last_action, s.jammed, obs.state, obs.forward,
-                                              *obs.inbox), strict=True):
+                                              obs.rays, obs.neighbours, *obs.inbox), strict=True):
             np.testing.assert_array_equal(got, want)
 
 
@@ -187,8 +190,8 @@ def test_sensor_noise_is_keyed_and_bounded():
     noisy = A.ArenaParams(sense_noise=0.5)
     pos = np.stack([np.linspace(0.3, 4.5, 200), np.full(200, 1.8)], -1)[None]
     head, solid = np.zeros((1, 200)), np.zeros((1, 200), bool)
-    a, _ = A.sense(noisy, EMPTY, pos, head, solid, 1, np.arange(200), 7)
-    b, _ = A.sense(noisy, EMPTY, pos, head, solid, 1, np.arange(200), 7)
+    a, _, _ = A.sense(noisy, EMPTY, pos, head, solid, 1, np.arange(200), 7)
+    b, _, _ = A.sense(noisy, EMPTY, pos, head, solid, 1, np.arange(200), 7)
     np.testing.assert_array_equal(a, b)
     assert 0.2 < (a != State.NO_OBSTACLE).mean() < 0.6 and a.max() <= State.JAMMED
 
@@ -198,11 +201,12 @@ def test_missed_echoes_read_no_obstacle_but_contact_still_jams():
     n = 4000
     ahead = np.stack([np.full(n, 2.0), np.full(n, 1.8)], -1)[None]
     arena = A.Arena(np.array([[2.0 + P.robot_radius + 0.1 + 0.05, 1.8]]), np.array([0.1]))
-    state, _ = A.sense(lossy, arena, ahead, np.zeros((1, n)), np.zeros((1, n), bool), 3, np.arange(n), 0)
+    state, _, _ = A.sense(lossy, arena, ahead, np.zeros((1, n)), np.zeros((1, n), bool), 3, np.arange(n), 0)
     assert set(np.unique(state)) == {State.NO_OBSTACLE, State.FRONT_OBSTACLE}
     assert (state == State.NO_OBSTACLE).mean() == pytest.approx(0.6, abs=0.03)
     touching = np.array([[[P.width - P.robot_radius - 0.001, 1.8]]])
-    jam, _ = A.sense(lossy, A.Arena(np.zeros((0, 2)), np.zeros(0)), touching, np.zeros((1, 1)), np.ones((1, 1), bool))
+    jam, _, _ = A.sense(lossy, A.Arena(np.zeros((0, 2)), np.zeros(0)), touching, np.zeros((1, 1)),
+                        np.ones((1, 1), bool))
     assert jam[0, 0] == State.JAMMED
 
 

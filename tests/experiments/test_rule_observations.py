@@ -1,0 +1,66 @@
+"""A rule's declared observations (rays, robots in reach): checked at declaration, computed by
+the world, given to the rule's step in the kernel and, as optional fields of the sensing, in
+lockstep robot processes that equal the kernel with a kill."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.rule import RobotRule
+from bus.keys import robot_name
+from experiments.runner import Kill, run_experiment
+from experiments.swarm import RuleProcess, swarm_run
+from experiments.swarm_kernel import SwarmBatch, simulate
+from tests.experiments.steer_rule import STEER, SteerParams, new_brains, steer_step
+from world.arena import ArenaParams
+from world.clock import ClockSettings
+from world.swarm import SwarmSettings
+from world.swarm_actor import SwarmWorldSettings
+
+ROOT = Path(__file__).resolve().parents[2]
+SMALL = SwarmSettings(ArenaParams(width=1.2, height=1.2, n_obstacles=2), arena_seed=3)
+
+
+def test_a_rule_may_observe_only_what_the_world_computes():
+    with pytest.raises(ValueError, match="observes light: a rule may observe rays, neighbours"):
+        RobotRule("blind", SteerParams, new_brains, steer_step, observes=("rays", "light"))
+
+
+def test_the_kernel_gives_the_step_the_rays_and_the_robots_in_reach():
+    """Two runs of 6 and 3 robots in one batch: the rays within their range, nobody in reach of
+    an empty slot, and the brains count exactly the neighbours each step was given."""
+    batch = SwarmBatch(SMALL, np.array([4, 5]), np.array([6, 3]), rule=STEER, params=SteerParams())
+    given = 0
+    for tick in range(400):
+        rays, near = batch.obs.rays, batch.obs.neighbours
+        assert rays.shape == (2, 6, 7) and near.shape == (2, 6)
+        assert (rays <= 0.1 + 1e-12).all() and (rays > -0.02).all()
+        assert (near[1, 3:] == 0).all() and (near.max(axis=1) <= [5, 2]).all()
+        given += int(near.sum())
+        batch.step(tick)
+    assert given > 0 and batch.brain.heard.sum() == given
+    assert batch.brain.turns.sum() > 0
+
+
+@pytest.mark.processes
+@pytest.mark.timeout(120)
+def test_lockstep_robots_of_a_rule_that_observes_rays_equal_the_kernel_with_a_kill(tmp_path, monkeypatch):
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    seed, ticks, when = 2, 600, 250
+    names = tuple(robot_name(i) for i in range(4))
+    plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=ticks), 4, seed, SMALL, False,
+                                        str(tmp_path / "trace.npz")),
+                     RuleProcess("tests.experiments.steer_rule", "tests.experiments.steer_rule:STEER"))
+    result = run_experiment("steer", plan.topology, plan.world, plan.robots, recordings=tmp_path / "rec",
+                            progress=False, kills=[Kill("robot/1", when)])
+    actors = np.load(tmp_path / "trace.npz")
+    kernel = simulate(SMALL, [seed], 4, ticks, trace=True, kills=[(0, 1, when)], rule=STEER)
+    assert result.summary["dead"] == [[when, "robot/1"]]
+    for part in ("pos", "heading", "chrom", "event"):
+        np.testing.assert_array_equal(actors[part], np.array(kernel.trace[part]), err_msg=part)
+    assert result.summary["crossovers"] == kernel.crossovers[0] > 0  # the robots in reach, added up
+    assert result.summary["mutations"] == kernel.mutations[0] > 0  # the cycles spent turning away
