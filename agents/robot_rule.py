@@ -64,8 +64,8 @@ class RobotParams:
     k: float = 2.0                  # steepness of the mutation probability in the fitness
     r_max: float = 0.0045           # m per cycle at full speed: 0.3 m/s x 15 ms
     handshake_timeout: int = 4      # cycles a proposer waits for the accept
-    crossover_mode: str = "uniform"  # or "copy" (whole-chromosome ablation)
-    init: str = "random"            # or "forward"
+    crossover_mode: str = "uniform"  # "uniform" (eq. 2), or "copy" (the whole chromosome: an ablation)
+    init: str = "random"            # the first chromosomes: "random", or "forward" (every word forward)
 
     def __post_init__(self) -> None:
         if self.crossover_mode not in CROSSOVER_MODES:

@@ -76,11 +76,17 @@ class RobotRule:
 
 def load_rule(ref: str) -> RobotRule:
     """The rule named ``module:NAME``; ValueError in one line if there is none."""
+    return load_named(ref, RobotRule, "robot rule")
+
+
+def load_named(ref: str, kind: type, what: str) -> Any:
+    """The ``kind`` named ``module:NAME`` (a package's rule, fitness ...); ValueError in one
+    line, calling it a ``what``, if there is none."""
     module, _, name = ref.partition(":")
     try:
-        rule = getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError) as err:
-        raise ValueError(f"no robot rule {ref!r}: {err}") from None
-    if not isinstance(rule, RobotRule):
-        raise ValueError(f"{ref!r} is a {type(rule).__name__}, not a RobotRule")
-    return rule
+        found = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError, ValueError) as err:  # ValueError: an empty module name
+        raise ValueError(f"no {what} {ref!r}: {err}") from None
+    if not isinstance(found, kind):
+        raise ValueError(f"{ref!r} is a {type(found).__name__}, not a {kind.__name__}")
+    return found

@@ -22,6 +22,8 @@
   chapter's own rule is ``CHAPTER_RULE`` with its settings :class:`RobotParams`, its arena
   world's settings :class:`SwarmSettings`;
 - :func:`arena_beside`: a recording's views, the arena beside a rule's own (its blueprint);
+- :class:`ReachFitness`: a fitness of the humanoid's reaching (``evomas humanoid evolve
+  --fitness package.module:NAME``), a pure measure of the reaches' :class:`ReachTotals`;
 - results people look at: :func:`write_csv`, :func:`pyplot` (headless matplotlib) and
   :func:`replacing` (a file written whole or not at all).
 """
@@ -44,12 +46,13 @@ from experiments.swarm_kernel import optimal_share, simulate
 from experiments.tables import pyplot, replacing, write_csv
 from world.blueprints import arena_beside
 from world.clock import ClockSettings
+from world.fitness import ReachFitness
+from world.reach import Totals as ReachTotals
 from world.swarm import SwarmSettings
 
 __all__ = ["CHAPTER_RULE", "GROUP", "N_ACTIONS", "N_WORDS", "OBSERVATIONS", "PLUGIN_PURPOSES", "STOPPED", "Action",
            "Actor", "ActorSpec", "ClockSettings", "Event", "Experiment", "Kind", "Messages", "PluginError",
-           "RobotParams", "RobotRule", "RuleActor", "RuleProcess", "RunFailed", "RunResult", "State",
-           "SwarmSettings", "add_rule_command", "arena_beside",
-           "add_run_options", "clock_settings", "integers", "is_optimal", "optimal_share", "parse_context", "pyplot",
-           "registered", "replacing", "run_actor", "run_experiment", "simulate", "uniform", "update_fitness",
-           "write_csv"]
+           "ReachFitness", "ReachTotals", "RobotParams", "RobotRule", "RuleActor", "RuleProcess", "RunFailed",
+           "RunResult", "State", "SwarmSettings", "add_rule_command", "add_run_options", "arena_beside",
+           "clock_settings", "integers", "is_optimal", "optimal_share", "parse_context", "pyplot", "registered",
+           "replacing", "run_actor", "run_experiment", "simulate", "uniform", "update_fitness", "write_csv"]

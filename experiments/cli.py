@@ -117,7 +117,10 @@ def build_parser() -> Parser:
     parser.set_defaults(resolved="")  # a run's resolved experiment file: main() fills it in
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for experiment in plugins.registered():
-        experiment.commands(sub)
+        try:
+            experiment.commands(sub)
+        except (ValueError, argparse.ArgumentError) as err:  # an option it adds clashes with one there is
+            raise plugins.PluginError(f"the experiment {experiment.name!r} cannot add its commands: {err}") from None
     p = sub.add_parser("run", help="run what an experiment file describes (FILE.toml, experiments/runfile.py); "
                                    "a recorded run writes its resolved file beside its recording")
     p.add_argument("file", type=Path, help="the experiment file, e.g. recordings/<run>.toml to repeat a run")

@@ -2,15 +2,9 @@
 
 Each generation evaluates every individual on every target with the batch kernel (B = n x
 targets rollouts from half-sitting, up to ``--cycles`` of 5 ms), split over ``--workers``
-processes. Fitnesses are minimised, per target, then averaged over the targets:
-
-- ``time``: cycles until the hand is within the threshold;
-- ``distance``: the hand's path length (m);
-- ``energy``: eq. 7, the kinetic energy of every link summed over the motion's cycles (J);
-
-plus penalties, in the fitness's own unit: a target not reached within the budget adds
-``PENALTY[fitness] * (1 + final distance / 0.1 m)``; a COM projection that left the footprint
-(the robot falls) adds ``PENALTY[fitness]`` once more. The 18 targets (the chapter's figure
+processes. Fitnesses (:mod:`world.fitness`: the chapter's ``time``, ``distance`` and
+``energy``, or a package's ``module:NAME``) are minimised, per target, penalties included,
+then averaged over the targets. The 18 targets (the chapter's figure
 11 gives no coordinates) are a 3 x 2 x 3 grid in front of the left shoulder: x 0.25/0.35/0.45,
 y 0.15/0.35, z 0.7/0.9/1.1 m (left-sole frame); ``--targets random7`` draws 7 in the box they
 span. Defaults: 40 individuals and 50 generations (the project's budget: 40 x 18 x 500 cycles a
@@ -31,10 +25,8 @@ from agents import ga_ops, rng
 from agents.joint_tree import JointTree
 from experiments.humanoid_kernel import Humanoid, Rollout, rollout
 from experiments.pool import Pool
-from world.reach import Totals
+from world.fitness import fitness_named
 
-FITNESSES = ("time", "distance", "energy")
-PENALTY = {"time": 500.0, "distance": 2.0, "energy": 500.0}
 GRID = np.array(list(itertools.product([0.25, 0.35, 0.45], [0.15, 0.35], [0.7, 0.9, 1.1])))
 
 
@@ -66,25 +58,18 @@ class Scores:
     rollout: Rollout
 
 
-def per_target(kind: str, out: Totals, budget: int) -> np.ndarray:
-    """(B,) the minimised fitness of each rollout, penalties included."""
-    raw = {"time": np.where(out.reached_at >= 0, out.reached_at, budget).astype(float),
-           "distance": out.path, "energy": out.energy}[kind]
-    missed = out.reached_at < 0
-    return raw + PENALTY[kind] * (missed * (1 + out.distance / 0.1) + (out.margin < 0))
-
-
 def evaluate(h: Humanoid, population: np.ndarray, points: np.ndarray, kind: str, budget: int,
              held: np.ndarray | None = None) -> Scores:
-    """Every individual of ``population (n, 44)`` on every target of ``points (T, 3)``; ``held
-    (A,)`` marks locked actuators (the same in every rollout)."""
+    """Every individual of ``population (n, 44)`` on every target of ``points (T, 3)`` by the
+    fitness named ``kind`` (:func:`world.fitness.fitness_named`: a name travels to a worker
+    process, a function may not); ``held (A,)`` marks locked actuators (the same in every rollout)."""
     n, t = len(population), len(points)
     a = len(h.tree.agents)
     alpha_target = np.repeat(population[:, :a], t, axis=0)
     alpha_com = np.repeat(population[:, a:], t, axis=0)
     out = rollout(h, h.start(n * t), np.tile(points, (n, 1)), alpha_target, alpha_com, budget,
                   held=None if held is None else np.broadcast_to(held, (n * t, a)))
-    f = per_target(kind, out.totals, budget).reshape(n, t)
+    f = fitness_named(kind).of(out.totals, budget).reshape(n, t)
     return Scores(f.mean(axis=1), (out.totals.reached_at >= 0).reshape(n, t).mean(axis=1), out)
 
 
@@ -110,11 +95,12 @@ TARGET_SETS = ("grid18", "random7")
 
 @dataclass(frozen=True)
 class EvolveSettings:
-    """One evolution: the ``fitness`` to minimise, ``population`` individuals over
-    ``generations``, each rollout ``cycles`` long, on the ``targets`` set; the share of the
-    population mutated, the ``elite`` kept unchanged, the seed of every draw, the evaluation
-    ``workers`` (tasks per generation; on the Dask cluster at ``scheduler`` if one is given) and
-    the actuators locked while evolving (comma-separated joint names).
+    """One evolution: the ``fitness`` to minimise (a name of :func:`world.fitness.fitness_named`),
+    ``population`` individuals over ``generations``, each rollout ``cycles`` long, on the
+    ``targets`` set; the share of the population mutated, the ``elite`` kept unchanged, the
+    seed of every draw, the evaluation ``workers`` (tasks per generation; on the Dask cluster
+    at ``scheduler`` if one is given) and the actuators locked while evolving (comma-separated
+    joint names).
     Defaults are the chapter's where it gives them (no elitism) and the project's budget."""
 
     fitness: str = "time"
@@ -130,9 +116,9 @@ class EvolveSettings:
     scheduler: str = ""
 
     def __post_init__(self) -> None:
-        if self.fitness not in FITNESSES or self.targets not in TARGET_SETS:
-            raise ValueError(f"fitness {self.fitness!r} / targets {self.targets!r}: expected one of "
-                             f"{', '.join(FITNESSES)} / {', '.join(TARGET_SETS)}")
+        fitness_named(self.fitness)
+        if self.targets not in TARGET_SETS:
+            raise ValueError(f"targets {self.targets!r}: expected one of {', '.join(TARGET_SETS)}")
         if min(self.population, self.generations, self.cycles, self.workers) < 1:
             raise ValueError("--population, --generations, --cycles and --workers must be positive")
         if not 0 <= self.elite < self.population:

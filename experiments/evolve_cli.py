@@ -1,10 +1,11 @@
 """The ``evomas humanoid evolve`` command: progress bar, figure 12 (CSV and PNG), best coefficients.
 
-Writes ``<out>/evolve_<fitness>.csv`` (per generation: mean, best, the best's share of targets
-reached), ``<out>/evolve_<fitness>.png`` (average and best fitness per generation, like the
-chapter's figure 12) and ``<out>/best_<fitness>.json``, a coefficients file that ``evomas
-humanoid reach --params`` and the joint actors load. The same seed gives the same evolution
-(counter-based draws; the split over worker processes does not change any number).
+Writes, ``<fitness>`` being the fitness's name, ``<out>/evolve_<fitness>.csv`` (per
+generation: mean, best, the best's share of targets reached), ``<out>/evolve_<fitness>.png``
+(average and best fitness per generation, like the chapter's figure 12) and
+``<out>/best_<fitness>.json``, a coefficients file that ``evomas humanoid reach --params`` and
+the joint actors load. The same seed gives the same evolution (counter-based draws; the split
+over worker processes does not change any number).
 """
 
 from __future__ import annotations
@@ -18,9 +19,10 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from agents.coefficients import Coefficients
 from experiments.args import add_scheduler, positive_int, usage_errors
-from experiments.evolve import FITNESSES, TARGET_SETS, EvolveSettings, evolve
+from experiments.evolve import TARGET_SETS, EvolveSettings, evolve
 from experiments.humanoid_kernel import Humanoid
 from experiments.tables import pyplot, write_csv
+from world.fitness import CHAPTER, fitness_named
 
 
 def settings_from(ns: argparse.Namespace) -> EvolveSettings:
@@ -30,6 +32,15 @@ def settings_from(ns: argparse.Namespace) -> EvolveSettings:
                               ns.seed, ns.workers, ns.fail or "", ns.scheduler or "")
 
 
+def fitness_ref(text: str) -> str:
+    """argparse type of ``--fitness``: a name :func:`world.fitness.fitness_named` knows."""
+    try:
+        fitness_named(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text
+
+
 def draw(history: list[dict], fitness: str, path: Path) -> Path:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -37,7 +48,7 @@ def draw(history: list[dict], fitness: str, path: Path) -> Path:
     ax.plot(gens, [r["mean"] for r in history], "o-", label="population average")
     ax.plot(gens, [r["best"] for r in history], "s-", label="best individual")
     ax.set_xlabel("generation")
-    ax.set_ylabel(f"fitness ({fitness}, minimised, penalties included)")
+    ax.set_ylabel(f"fitness ({fitness}, {fitness_named(fitness).unit}, minimised, penalties included)")
     ax.set_title(f"Evolution of the fitness ({fitness}), chapter figure 12")
     ax.legend()
     fig.tight_layout()
@@ -64,9 +75,10 @@ def run(ns: argparse.Namespace) -> int:
     info = {"fitness": ns.fitness, "failed": ns.fail or "", "seed": ns.seed, "population": ns.population,
             "generations": ns.generations, "best_fitness": best_f, "targets": ns.targets}
     a = len(agents)
-    coeffs = Coefficients(agents, best[:a], best[a:], info).save(ns.out / f"best_{ns.fitness}.json")
-    paths = [write_csv(ns.out / f"evolve_{ns.fitness}.csv", history),
-             draw(history, ns.fitness, ns.out / f"evolve_{ns.fitness}.png"), coeffs]
+    name = fitness_named(ns.fitness).name
+    coeffs = Coefficients(agents, best[:a], best[a:], info).save(ns.out / f"best_{name}.json")
+    paths = [write_csv(ns.out / f"evolve_{name}.csv", history),
+             draw(history, ns.fitness, ns.out / f"evolve_{name}.png"), coeffs]
     first, last = history[0], history[-1]
     wall = time.monotonic() - start
     print(f"fitness {ns.fitness}: best {first['best']:.1f} -> {last['best']:.1f} (best ever {best_f:.1f}), "
@@ -79,8 +91,9 @@ def run(ns: argparse.Namespace) -> int:
 
 def add_parser(verbs: argparse._SubParsersAction) -> None:
     e = verbs.add_parser("evolve", help="evolve the 44 coefficients (figure 12)")
-    e.add_argument("--fitness", choices=FITNESSES, default="time",
-                   help='what is minimised: cycles to reach, hand path or eq. 7 energy')
+    e.add_argument("--fitness", type=fitness_ref, default="time", metavar="|".join(CHAPTER) + "|MODULE:NAME",
+                   help="what is minimised: cycles to reach, hand path or eq. 7 energy, or a package's "
+                        "evomas.ReachFitness")
     e.add_argument("--population", type=positive_int, default=40, help='individuals per generation')
     e.add_argument("--generations", type=positive_int, default=50, help='generations to evolve')
     e.add_argument("--cycles", type=positive_int, default=500, help="step budget per target")

@@ -23,9 +23,10 @@ import numpy as np
 from agents import rng
 from agents.coefficients import Coefficients, load
 from experiments.args import positive_int, usage_errors
-from experiments.evolve import FITNESSES, TARGET_SETS, failed_mask, per_target, targets
+from experiments.evolve import TARGET_SETS, failed_mask, targets
 from experiments.humanoid_kernel import Humanoid, rollout
 from experiments.tables import pyplot, write_csv
+from world.fitness import CHAPTER
 
 
 def coefficient_sets(files: list[Path], agents: tuple[str, ...]) -> dict[str, Coefficients]:
@@ -80,7 +81,7 @@ def compare(h: Humanoid, sets: dict[str, Coefficients], points: np.ndarray, budg
                      "path_m": float(m.path.mean()), "energy_J": float(m.energy.mean()),
                      "com_excursion_m": float(m.excursion.max()), "com_margin_m": float(m.margin.min()),
                      "jerk": float(jerk(out.hand, h.dt).mean()),
-                     **{f"F_{kind}": float(per_target(kind, m, budget).mean()) for kind in FITNESSES}})
+                     **{f"F_{f.name}": float(f.of(m, budget).mean()) for f in CHAPTER.values()}})
     return rows
 
 

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from agents.robot_actor import RobotSettings
+from agents.robot_rule import RobotParams
 from agents.rule import RobotRule, load_rule
 from agents.rule_actor import rule_settings
 from agents.swarm_ops import as_bits
@@ -59,7 +60,12 @@ def settings_from(ns: argparse.Namespace) -> SwarmSettings:
     with usage_errors():
         return overrides.apply(SwarmSettings(arena=arena, arena_seed=ns.arena_seed, dead_mode=ns.dead,
                                              stop_rule=ns.stop_rule),
-                               {path: v for path, v in ns.changes if not path.startswith("rule.")})
+                               {path: v for path, v in _changes(ns) if not path.startswith("rule.")})
+
+
+def _changes(ns: argparse.Namespace) -> list[tuple[str, Any]]:
+    """The settings' changes: the options made from the settings classes, then ``--set``'s."""
+    return overrides.field_changes(ns, ns.field_options)
 
 
 def _plan(ns: argparse.Namespace) -> tuple[list[str], list[tuple[int, str]]]:
@@ -125,10 +131,11 @@ def rule_ref(text: str) -> RuleProcess:
 
 
 def rule_process(ns: argparse.Namespace) -> RuleProcess | None:
-    """The rule a command runs (None: the chapter's), its params with the ``--set rule.*`` changes."""
+    """The rule a command runs (None: the chapter's), its params as its options and ``--set
+    rule.*`` changed them."""
     if ns.rule is None:
         return None
-    changes = {path.removeprefix("rule."): v for path, v in ns.changes if path.startswith("rule.")}
+    changes = {path.removeprefix("rule."): v for path, v in _changes(ns) if path.startswith("rule.")}
     with usage_errors():
         return replace(ns.rule, params=overrides.apply(ns.rule.robot_rule.params(), changes))
 
@@ -184,8 +191,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def add_rule_command(sub: argparse._SubParsersAction, name: str, help: str, rule: RuleProcess,
                      until_converged: bool = False) -> None:
     """Add ``evomas NAME``: a run of ``rule``'s robot processes in the chapter's arena world,
-    with every option of ``evomas swarm`` (faults, clocks, recording, joins ...), the rule's
-    params settable as ``--set rule.<field>=V``; by default for its whole cycle budget."""
+    with every option of ``evomas swarm`` (faults, clocks, recording, joins ...) and one option
+    per field of the rule's params, with the help its source gives each field
+    (:func:`experiments.overrides.add_field_options`; ``--set rule.<field>=V`` too); by
+    default for its whole cycle budget. ValueError if a field's option is one of those."""
     _add_command(sub, name, help, rule, until_converged)
 
 
@@ -218,4 +227,7 @@ def _add_command(sub: argparse._SubParsersAction, name: str, help: str, rule: Ru
                    help="every IR message arrives CYCLES cycles later than the next one (a slow relay)")
     p.add_argument("--trace", type=Path, help="write the trajectories (npz) here")
     add_run_options(p)
-    p.set_defaults(func=run, rule=rule, command=name)
+    params, path = (rule.robot_rule.params, "rule") if rule else (RobotParams, "robot")
+    made = overrides.add_field_options(p, params, path, f"the robots' rule ({params.__name__}; "
+                                                        f"--set {path}.<field>=V too)")
+    p.set_defaults(func=run, rule=rule, command=name, field_options=made)

@@ -297,4 +297,4 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_pool_options(p, "kernel processes, or the tasks the runs are dealt into with --scheduler")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help='show a progress bar (default: on)')
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, field_options=())  # the rule is named at parse time: its settings by --set

@@ -129,7 +129,7 @@ def test_lockstep_medea_robots_equal_the_kernel_with_a_kill(tmp_path, monkeypatc
 def test_evomas_run_of_medea_toml_runs_eight_robots_with_a_kill_and_chaos(tmp_path):
     evomas = [sys.executable, "-m", "experiments.cli"]
     done = subprocess.run([*evomas, "run", str(PACKAGE / "medea.toml"), "--", "--ticks", "600", "--kill", "robot/3@300",
-                           "--chaos", "kill=6e-4,until=550", "--restart", "on-crash", "--set", "rule.lifetime=200",
+                           "--chaos", "kill=6e-4,until=550", "--restart", "on-crash", "--lifetime", "200",
                            "--recordings", str(tmp_path / "rec"), "--no-progress"],
                           env=_installed(tmp_path), capture_output=True, text=True, timeout=150, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
@@ -138,7 +138,7 @@ def test_evomas_run_of_medea_toml_runs_eight_robots_with_a_kill_and_chaos(tmp_pa
     assert done.stdout.count(" died at cycle ") >= 2, done.stdout  # the chaos killed others too
     assert len(list((tmp_path / "rec").glob("medea-*.rrd"))) == 1
     (resolved,) = (tmp_path / "rec").glob("medea-*.toml")
-    assert 'set = ["rule.lifetime=2000", "rule.mutation=0.05", "rule.lifetime=200"]' in resolved.read_text()
-    bad = subprocess.run([*evomas, "medea", "--set", "rule.lifetime=0"], env=_installed(tmp_path / "again"),
+    assert "\nlifetime = 200\nmutation = 0.05\n" in resolved.read_text()
+    bad = subprocess.run([*evomas, "medea", "--lifetime", "0"], env=_installed(tmp_path / "again"),
                          capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1, bad.stderr

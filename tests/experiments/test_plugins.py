@@ -15,7 +15,7 @@ HELLO = '''
 import argparse
 from dataclasses import dataclass
 from numba import njit
-from evomas import Experiment
+from evomas import Experiment, RobotRule, RuleProcess, add_rule_command
 
 @njit(cache=True)
 def square(x):
@@ -41,6 +41,16 @@ def commands(sub):
 EXPERIMENT = Experiment("hello", commands, actors={"greeter": ("hello_plugin.greeter", GreeterSettings)},
                         warm=warm, cores=(square,))
 NOT_ONE = object()
+
+
+@dataclass(frozen=True)
+class ClashParams:
+    seed: int = 0  # a rule's field whose option every rule command has
+
+
+CLASH_RULE = RobotRule("clash", ClashParams, None, None)
+CLASH = Experiment("clash", lambda sub: add_rule_command(sub, "clash", "clashes",
+                                                         RuleProcess("hello_plugin", "hello_plugin:CLASH_RULE")))
 '''
 
 
@@ -98,6 +108,7 @@ def test_a_run_warms_an_experiments_cores_that_are_not_in_the_cache_and_only_tho
     ("hello = hello_plugin:NOT_ONE", "is a object, not an evomas Experiment"),
     ("hello = hello_plugin:MISSING", "does not load"),
     ("swarm2 = experiments.chapter:SWARM", "both bring 'robot'"),
+    ("clash = hello_plugin:CLASH", "cannot add its commands: ClashParams.seed would be --seed"),
 ])
 def test_a_broken_experiment_is_one_line_and_exit_2(tmp_path, entry, says):
     done = _evomas(_installed(tmp_path, entry), "swarm", "--help")

@@ -34,11 +34,10 @@ _ADOPTED, _IDLE = evomas.Event.ADOPTED.value, evomas.Event.IDLE.value
 
 @dataclass(frozen=True)
 class MedeaParams:
-    """``lifetime`` cycles per generation; ``mutation``: each word's probability of changing to
-    another action when a genome is taken."""
+    """mEDEA's two settings (the lifetime study of the package's README chose them)."""
 
-    lifetime: int = 2000
-    mutation: float = 0.05
+    lifetime: int = 2000  # cycles per generation: a genome is taken at the end of each
+    mutation: float = 0.05  # each word's probability of changing to another action when a genome is taken
 
     def __post_init__(self) -> None:
         if self.lifetime < 1 or not 0.0 <= self.mutation <= 1.0:
