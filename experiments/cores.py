@@ -12,12 +12,16 @@ of CPU each). Which cores there are, and how to warm them, each registered exper
 numba checks a cached core against its own file only: a constant it reads from another module
 (a draw's ``rng.Purpose``, a table of :mod:`agents.tables`) is frozen into the machine code,
 and a change to it would go unseen. :func:`drop_stale_cache` therefore keeps a digest of every
-module that compiled code reads and empties the cores' caches when it changes.
+module that compiled code reads (:func:`core_sources`, found from the cores by their imports)
+and empties the cores' caches when it changes.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib.util
+import re
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -46,29 +50,59 @@ HUMANOID_CORES = (rng._bits_flat, joint_core.body_cycle_rows, joint_core.gamma_o
                   body_core.kinetic_rows)
 
 
+JOINT_WAVE_CORES = (joint_wave.joint_hop, joint_wave.wave_file, joint_wave.wave_mark)  # --compiled-joints
 ROOT = Path(__file__).resolve().parents[1]
-# Every module with compiled code, or with constants that compiled code reads.
-CORE_SOURCES = tuple(ROOT / f for f in (
-    "agents/jit.py", "agents/rng.py", "agents/tables.py", "agents/geometry.py", "agents/swarm_ops.py",
-    "agents/robot_rule.py", "agents/messages.py", "agents/wire.py", "agents/robot_wire.py", "agents/joint_core.py",
-    "bus/checks.py", "bus/layout.py",
-    "agents/body_core.py", "agents/joint_wire.py", "agents/joint_wave.py", "world/arena_core.py"))
+COMPILED_PACKAGES = ("agents", "bus", "world")  # where compiled code and the constants it reads live
 STAMP = ROOT / "agents" / "__pycache__" / "cores.sha256"
 
 
+@functools.cache
+def core_sources() -> tuple[Path, ...]:
+    """Every module with compiled code or constants that compiled code reads: the modules of
+    the registered experiments' cores and of the joints' compiled waves, and every module of
+    :data:`COMPILED_PACKAGES` they import, through each other (a plugin's own modules numba
+    checks itself), sorted."""
+    seeds = [core.py_func.__module__ for e in plugins.registered() for core in e.cores] \
+        + [core.py_func.__module__ for core in JOINT_WAVE_CORES]
+    found, todo = set(), [m for m in seeds if m.split(".")[0] in COMPILED_PACKAGES]
+    while todo:
+        module = todo.pop()
+        if module not in found:
+            found.add(module)
+            todo += _project_imports(module)
+    return tuple(sorted(Path(importlib.util.find_spec(m).origin) for m in found))
+
+
+_FROM = re.compile(r"^[ \t]*from ([\w.]+) import (\([^)]*\)|[^\n]*)", re.M)
+_IMPORT = re.compile(r"^[ \t]*import ([\w., \t]+)", re.M)
+
+
+def _project_imports(module: str) -> list[str]:
+    """The modules of :data:`COMPILED_PACKAGES` that ``module`` imports (``from a import b``
+    counts ``a.b`` when that is a module). Read by two patterns, not parsed: parsing the
+    modules cost a run's start several times more."""
+    text = Path(importlib.util.find_spec(module).origin).read_text()
+    names = [n.split()[0] for m in _IMPORT.finditer(text) for n in m.group(1).split(",") if n.strip()]
+    for m in _FROM.finditer(text):
+        package, listed = m.group(1), re.sub(r"#[^\n]*", "", m.group(2)).strip("() \n")
+        names += [package] + [f"{package}.{n.split()[0]}" for n in listed.split(",") if n.strip()
+                              and (ROOT / package.replace(".", "/") / f"{n.split()[0]}.py").is_file()]
+    return [n for n in names if n.split(".")[0] in COMPILED_PACKAGES]
+
+
 def source_digest() -> str:
-    """A digest of every module that compiled code reads (:data:`CORE_SOURCES`): what a result
+    """A digest of every module that compiled code reads (:func:`core_sources`): what a result
     of the cores depends on besides its inputs."""
-    return hashlib.sha256(b"".join(path.read_bytes() for path in CORE_SOURCES)).hexdigest()
+    return hashlib.sha256(b"".join(path.read_bytes() for path in core_sources())).hexdigest()
 
 
 def drop_stale_cache() -> bool:
-    """Empty numba's caches of the core modules if any of :data:`CORE_SOURCES` changed since
+    """Empty numba's caches of the core modules if any of :func:`core_sources` changed since
     they were filled (True then); the next call of each core compiles it afresh."""
     digest = source_digest()
     if STAMP.is_file() and STAMP.read_text() == digest:
         return False
-    for folder in {path.parent / "__pycache__" for path in CORE_SOURCES}:
+    for folder in {path.parent / "__pycache__" for path in core_sources()}:
         for cached_file in [*folder.glob("*.nbi"), *folder.glob("*.nbc")]:
             cached_file.unlink(missing_ok=True)
     STAMP.parent.mkdir(exist_ok=True)
@@ -171,7 +205,7 @@ def prepare_compiled_joints(progress: bool = True) -> None:
     joint process compiles them. Not part of :func:`warm`: compiling them costs about 50 s, which
     a first run without that option should not pay."""
     prepare(progress)
-    if all(_in_cache(f) for f in (joint_wave.joint_hop, joint_wave.wave_file, joint_wave.wave_mark)):
+    if all(_in_cache(f) for f in JOINT_WAVE_CORES):
         return
     tree = hrp2_tree()
     wire = joint_wave.JointWire("warm", tree, tree.hosted(0), jr.ReachParams(), (1.0, 1.0))

@@ -15,7 +15,7 @@ def test_a_changed_constant_in_another_module_empties_the_cores_cache(tmp_path, 
     other.write_text("PURPOSE = 15\n")
     cache = tmp_path / "__pycache__"
     cache.mkdir()
-    monkeypatch.setattr(cores, "CORE_SOURCES", (source, other))
+    monkeypatch.setattr(cores, "core_sources", lambda: (source, other))
     monkeypatch.setattr(cores, "STAMP", cache / "cores.sha256")
     assert cores.drop_stale_cache()  # no stamp yet: nothing is known to be current
     (cache / "core.f-1.py311.nbi").write_text("index")
@@ -23,3 +23,11 @@ def test_a_changed_constant_in_another_module_empties_the_cores_cache(tmp_path, 
     assert not cores.drop_stale_cache() and len(list(cache.glob("*.nb*"))) == 2
     other.write_text("PURPOSE = 20\n")  # numba would not see this: core.py did not change
     assert cores.drop_stale_cache() and not list(cache.glob("*.nb*"))
+
+
+def test_the_modules_compiled_code_reads_are_found_from_the_registered_cores():
+    found = {str(p.relative_to(cores.ROOT)) for p in cores.core_sources()}
+    assert {"agents/rng.py", "agents/tables.py", "agents/robot_rule.py", "agents/wire.py", "bus/layout.py",
+            "bus/checks.py", "agents/messages.py", "world/arena_core.py", "agents/joint_wave.py",
+            "agents/joint_wire.py", "agents/body_core.py", "agents/geometry.py"} <= found
+    assert not any(f.startswith(("experiments/", "evomas/")) for f in found)
