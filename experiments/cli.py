@@ -68,7 +68,7 @@ def cmd_kill(ns: argparse.Namespace) -> int:
 def cmd_actor(ns: argparse.Namespace) -> int:
     """Run one actor in the foreground, e.g. on another host, against a running router."""
     name = ns.kind if ns.id is None else f"{ns.kind}/{ns.id}"
-    module = registry.actors()[ns.kind][0]
+    module = ns.module or registry.actors()[ns.kind][0]
     if ns.connect.tls and ns.ca is None:
         raise UsageError(f"--connect {ns.connect.locator} needs the run's CA certificate: --ca FILE")
     argv = [sys.executable, "-m", module, "--run", ns.run, "--name", check_actor_name(name),
@@ -150,6 +150,8 @@ def build_parser() -> Parser:
     p.add_argument("--ca", type=Path, help="the run's CA certificate, recordings/<run>/tls/ca.pem (tls/ endpoints)")
     p.add_argument("--params", help="its settings as JSON, as the launcher gives the actors it starts "
                                     "(default: the kind's defaults)")
+    p.add_argument("--module", help="the module to run instead of the kind's: a robot of another rule than the "
+                                    "chapter's is its package's robot process, e.g. medea.robot")
     p.set_defaults(func=cmd_actor)
     p = sub.add_parser("credentials", help="the passwords of some actors of a running run, for another host")
     p.add_argument("names", nargs="+", help="the actors, e.g. robot/2 robot/3")

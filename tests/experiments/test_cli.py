@@ -463,3 +463,24 @@ def test_an_interrupt_while_the_run_ends_is_reported_once_the_recording_is_whole
     assert done.stderr.strip().splitlines() == ["evomas: interrupted; every process of the run was stopped"]
     (rrd,) = (tmp_path / "recordings").glob("*.rrd")  # merged, whole
     assert [p.suffix for p in (tmp_path / "recordings").iterdir()] == [".rrd"]
+
+
+def test_a_hand_started_actor_runs_the_module_it_is_given(monkeypatch):
+    """``evomas actor robot --module medea.robot``: a robot of a rule's run, started by hand."""
+    from experiments import cli
+
+    started = []
+
+    class Started:
+        def __init__(self, argv):
+            started.append(argv)
+
+        def wait(self):
+            return 0
+
+    monkeypatch.setattr(cli.subprocess, "Popen", Started)
+    common = ["--run", "medea-1", "--connect", "tcp/h:1", "--credentials", "c"]
+    assert cli.main(["actor", "robot", "--id", "3", *common, "--module", "medea.robot"]) == 0
+    assert cli.main(["actor", "robot", "--id", "3", *common]) == 0
+    assert [argv[1:6] for argv in started] == [["-m", "medea.robot", "--run", "medea-1", "--name"],
+                                               ["-m", "agents.robot_actor", "--run", "medea-1", "--name"]]
