@@ -18,6 +18,10 @@ A rule is pure, over a batch axis, as the chapter's is (:mod:`agents.robot_rule`
   (``Messages (B,)``, kind ``NONE`` for none; the world stamps the sender), and an event code
   ``(B,)`` (:class:`agents.tables.Event`, ``NONE`` when the genome did not change). Its
   inputs are never modified.
+- ``goal(chrom) -> (...)``: whether genomes ``(..., 5)`` are what the stop rule waits for
+  every live robot to carry (under the settings' reading, :data:`world.swarm.STOP_RULES`);
+  the chapter's two optima by default. A genome, not a fitness: the world knows every
+  robot's genome at every tick, exactly, from its telemetry.
 - ``observes``: what else the rule sees, by name among :data:`OBSERVATIONS`; each is passed to
   ``step`` as a keyword argument of that name. The world computes every observation, and sends
   a robot process only those its rule declares (they are optional fields of ``robot_sense``).
@@ -32,6 +36,10 @@ import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
+
+from agents.swarm_ops import is_optimal
 
 # What a rule may observe besides the state, the forward distance and the IR messages (the
 # world's :class:`world.swarm.Observation` computes each; ``(B,)`` is the robots' batch shape).
@@ -48,7 +56,8 @@ class RobotRule:
     fields, added up over the run and reported as its summary's genome changes taken from
     others and mutations, the ``blueprint(width, height)`` its recordings open on (a
     ``rerun.blueprint.Blueprint``; None: the chapter's, :func:`world.blueprints.swarm`), and
-    the observations it takes besides the chapter's (``observes``, names of :data:`OBSERVATIONS`)."""
+    the observations it takes besides the chapter's (``observes``, names of :data:`OBSERVATIONS`)
+    and the genomes its stop rule waits for (``goal``, module docstring)."""
 
     name: str
     params: type
@@ -57,6 +66,7 @@ class RobotRule:
     counts: tuple[str, str] = ("crossovers", "mutations")
     blueprint: Callable[[float, float], Any] | None = None
     observes: tuple[str, ...] = ()
+    goal: Callable[[np.ndarray], np.ndarray] = is_optimal
 
     def __post_init__(self) -> None:
         unknown = [name for name in self.observes if name not in OBSERVATIONS]

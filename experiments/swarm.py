@@ -169,12 +169,20 @@ def policy_text(chrom: list[int]) -> str:
     return f"{words}  ({', '.join(ACTION_NAMES[a] for a in chrom)})"
 
 
+def counts_text(summary: dict) -> str:
+    """The run's two counts, named as its rule names them (the chapter's: crossover changes
+    and mutations)."""
+    names = summary.get("counted", ["crossovers", "mutations"])
+    words = [("crossover changes" if n == "crossovers" else n.replace("_", " ")) for n in names]
+    return f"{summary['crossovers']} {words[0]}, {summary['mutations']} {words[1]}"
+
+
 def print_summary(result, faults: FaultPlan | None = None) -> None:
     s = result.summary
     conv = s["converged_at"]
     print(f"run {result.run}: {s['ticks']} cycles ({s['clock']}) in {s['wall_s']:.1f} s, "
           f"{'converged after ' + str(conv) + ' cycles' if conv else 'not converged'}; "
-          f"{s['crossovers']} crossover changes, {s['mutations']} mutations, {s['late']} late actions, "
+          f"{counts_text(s)}, {s['late']} late actions, "
           f"explored {100 * s['explored_fraction']:.0f} % of the arena")
     for name, chrom in sorted(s["policies"].items(), key=lambda kv: int(kv[0].split("/")[1])):
         mark = "optimal" if s["optimal"].get(name) else ("dead" if name not in s["optimal"] else "")

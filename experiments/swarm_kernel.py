@@ -190,7 +190,7 @@ class SwarmBatch:
         """(runs,) the stop rule (:func:`world.swarm.converged`, under the settings' reading)
         holds after this tick; call once per tick, after :meth:`step` (it updates who has
         carried an optimum)."""
-        optimal = is_optimal(self.brain.chrom)
+        optimal = self.rule.goal(self.brain.chrom)
         self.carried = carried(self.carried, optimal, self.world.talking)
         return converged(stop_mask(self.settings.stop_rule, optimal, self.carried), self.world.talking)
 
@@ -371,7 +371,8 @@ def optimal_share(settings: SwarmSettings, seeds, n_robots, ticks: int, every: i
                   rule: RobotRule = RULE, params: Any = None, on_tick: Callable[[int], None] | None = None,
                   carries: Callable[[np.ndarray], np.ndarray] = is_optimal) -> np.ndarray:
     """``(ticks // every, runs)`` the share of each run's live robots that carry one of the two
-    optima of table 3 (or whose genome ``carries(chrom (runs, N, 5)) -> (runs, N)`` holds) after
+    optima of table 3 (or whose genome ``carries(chrom (runs, N, 5)) -> (runs, N)`` holds: the
+    same measure for every rule, whatever its own goal) after
     cycles ``every, 2 every, ...``: every run stepped for its whole budget (none stops when it
     converges), with ``rule`` as in :func:`simulate`."""
     runs = RunQueue(settings, seeds, n_robots, ticks, rule=rule, params=params)

@@ -1,12 +1,13 @@
 """The swarm world process: arena physics, sensing, the IR medium, observer, recorder, clock.
 
 It is the only process that knows where the robots are. Each tick it sends every live robot
-its sensing (state, encoders, delivered IR messages), collects the actions, and calls
-:func:`world.swarm.world_tick`, the same function the batch kernel calls. It observes the
-robots' telemetry (never shown to other robots) for the stop rule "every live robot carries
-one of the two optimal chromosomes" and for the recording. A robot whose liveliness token
-disappears becomes what ``dead_mode`` says; a robot whose token appears in a free slot is
-placed at a free spot and joins; a dead robot whose token comes back (a restarted process)
+its sensing (state, encoders, delivered IR messages, what else the robots' rule observes),
+collects the actions, and calls :func:`world.swarm.world_tick`, the same function the batch
+kernel calls. It observes the robots' telemetry (never shown to other robots) for the stop
+rule "every live robot carries one of the two optimal chromosomes" (or the goal of the
+robots' rule) and for the recording. A robot whose liveliness token disappears becomes what
+``dead_mode`` says; a robot whose token appears in a free slot is placed at a free spot and
+joins; a dead robot whose token comes back (a restarted process)
 lives again where its body stands (:func:`world.swarm.revive`). Under a lockstep schedule
 (``ClockSettings.rejoin``) both happen exactly at their tick (the world holds until the process
 is up); otherwise after the tick its token came in.
@@ -20,10 +21,9 @@ from typing import Any
 import numpy as np
 
 from agents import messages  # noqa: F401  (registers the swarm message types)
-from agents.robot_rule import Messages
+from agents.robot_rule import RULE, Messages
 from agents.robot_wire import SenseWire
 from agents.rule import load_rule
-from agents.swarm_ops import is_optimal
 from agents.tables import N_WORDS, STOPPED
 from bus.actor import run_actor
 from bus.codec import Message
@@ -60,7 +60,7 @@ class SwarmWorldSettings:
     swarm: SwarmSettings = field(default_factory=SwarmSettings)
     until_converged: bool = True
     trace_path: str = ""
-    rule: str = ""  # the robots' rule, package.module:NAME ('': the chapter's), for its blueprint
+    rule: str = ""  # the robots' rule, package.module:NAME ('': the chapter's): its blueprint, observations, goal
 
 
 class SwarmWorld(ClockedWorld):
@@ -97,10 +97,10 @@ class SwarmWorld(ClockedWorld):
         self.restarted: list[tuple[int, str]] = []
         self._joining: list[str] = []
         self.trace = SwarmTrace()
-        rule = load_rule(p.rule) if p.rule else None
-        self.sense_wire = SenseWire(ctx.run, rule.observes if rule else ())
+        self.rule = load_rule(p.rule) if p.rule else RULE
+        self.sense_wire = SenseWire(ctx.run, self.rule.observes)
         self.record = SwarmRecording(self.recorder, self.arena_params, self.arena, p.swarm.robot.r_max,
-                                     blueprint=rule.blueprint if rule else None)
+                                     blueprint=self.rule.blueprint)
 
     @staticmethod
     def slot(name: str) -> int:
@@ -121,7 +121,7 @@ class SwarmWorld(ClockedWorld):
         if i >= self.n_slots or not self.state.talking[0, i]:
             return
         self.chrom[i] = msg.body["chrom"]
-        self.optimal[i] = is_optimal(self.chrom[i])  # here, not every tick: chromosomes change seldom
+        self.optimal[i] = self.rule.goal(self.chrom[i])  # here, not every tick: chromosomes change seldom
         self.fitness[i] = msg.body["fitness"]
         self.counts[i] = msg.body["crossovers"], msg.body["mutations"]
         if msg.tick == self.tick:
@@ -233,7 +233,8 @@ class SwarmWorld(ClockedWorld):
         counts = self.counts + self.past
         return {**super().summary(), "converged_at": self.converged_at, "crossovers": int(counts[:, 0].sum()),
                 "mutations": int(counts[:, 1].sum()), "policies": policies,
-                "optimal": {robot_name(i): bool(is_optimal(self.chrom[i])) for i in np.flatnonzero(live)},
+                "optimal": {robot_name(i): bool(self.optimal[i]) for i in np.flatnonzero(live)},
+                "counted": list(self.rule.counts),
                 "changes": {robot_name(i): counts[i].tolist() for i in np.flatnonzero(self.state.solid[0] | live)},
                 "dead": self.dead, "joined": self.joined, "restarted": self.restarted,
                 "explored_fraction": float(self.explored.mean())}

@@ -1,6 +1,8 @@
-"""A rule that steers by its rays and counts the robots in IR reach, with no genome: the rule of
-the tests of a rule's declared observations, run as robot processes
-(``python -m tests.experiments.steer_rule``) and in the kernel."""
+"""A rule that steers by its rays and counts the robots in IR reach: the rule of the tests of a
+rule's declared observations and goal, run as robot processes
+(``python -m tests.experiments.steer_rule``) and in the kernel. A robot has no genome until it
+first has a robot in reach; it then carries "always forward" (event ``ADOPTED``), and its
+goal is to carry one."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import evomas
 
 _FORWARD, _RIGHT, _LEFT, _BACK = (a.value for a in evomas.Action)
 _BEACON, _NONE, _JAMMED = evomas.Kind.BEACON.value, evomas.Kind.NONE.value, evomas.State.JAMMED.value
+_ADOPTED = evomas.Event.ADOPTED.value
 
 
 @dataclass(frozen=True)
@@ -49,15 +52,22 @@ def steer_step(params: SteerParams, brain: Brain, state, forward, inbox, tick, a
     action = np.where(blocked, np.where(left >= right, _LEFT, _RIGHT), _FORWARD)
     action = np.where(np.asarray(state) == _JAMMED, _BACK, action)
     near = np.where(live, neighbours, 0)
-    after = brain._replace(fitness=near.astype(float), heard=brain.heard + near, turns=brain.turns + blocked)
     talk = live & (near > 0)
+    met = talk & (brain.chrom[..., 0] < 0)
+    after = brain._replace(fitness=near.astype(float), heard=brain.heard + near, turns=brain.turns + blocked,
+                           chrom=np.where(met[..., None], _FORWARD, brain.chrom))
     out = evomas.Messages(np.where(talk, _BEACON, _NONE), np.where(talk, brain.ids, -1), np.full(live.shape, -1),
                           after.fitness.copy(), np.zeros(live.shape + (evomas.N_WORDS,), np.int64))
-    return after, action, out, np.zeros(live.shape, np.int64)
+    return after, action, out, np.where(met, _ADOPTED, 0)
+
+
+def has_met(chrom: np.ndarray) -> np.ndarray:
+    """The goal: a genome, taken at the first meeting."""
+    return chrom[..., 0] >= 0
 
 
 STEER = evomas.RobotRule("steer", SteerParams, new_brains, steer_step, counts=("heard", "turns"),
-                         observes=("rays", "neighbours"))
+                         observes=("rays", "neighbours"), goal=has_met)
 
 
 class SteerRobot(evomas.RuleActor):

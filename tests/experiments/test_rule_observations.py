@@ -1,16 +1,20 @@
-"""A rule's declared observations (rays, robots in reach): checked at declaration, computed by
-the world, given to the rule's step in the kernel and, as optional fields of the sensing, in
-lockstep robot processes that equal the kernel with a kill."""
+"""A rule's declared observations (rays, robots in reach) and goal: checked at declaration,
+computed by the world, given to the rule's step in the kernel and, as optional fields of the
+sensing, in lockstep robot processes that equal the kernel with a kill; the stop rule waits for
+the rule's goal."""
 
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from agents.rule import RobotRule
+from agents.swarm_ops import is_optimal
+from agents.tables import Event
 from bus.keys import robot_name
 from experiments.runner import Kill, run_experiment
 from experiments.swarm import RuleProcess, swarm_run
@@ -46,6 +50,22 @@ def test_the_kernel_gives_the_step_the_rays_and_the_robots_in_reach():
     assert batch.brain.turns.sum() > 0
 
 
+def test_the_stop_rule_waits_for_every_live_robot_to_carry_the_rules_goal():
+    """Converged at the first tick after which every robot has met another (its goal), not at
+    the chapter's optima, which it never carries."""
+    seeds, counts = np.array([7, 9]), np.array([5, 5])
+    batch, met_at = SwarmBatch(SMALL, seeds, counts, rule=STEER), np.full(2, -1)
+    for tick in range(3000):
+        batch.step(tick)
+        done = (batch.brain.chrom[..., 0] >= 0).all(axis=1)
+        met_at = np.where((met_at < 0) & done, tick + 1, met_at)
+        if (met_at > 0).all():
+            break
+    assert (met_at > 1).all(), met_at
+    np.testing.assert_array_equal(simulate(SMALL, seeds, 5, 3000, rule=STEER).converged, met_at)
+    assert (simulate(SMALL, seeds, 5, 600, rule=replace(STEER, goal=is_optimal)).converged == -1).all()
+
+
 @pytest.mark.processes
 @pytest.mark.timeout(120)
 def test_lockstep_robots_of_a_rule_that_observes_rays_equal_the_kernel_with_a_kill(tmp_path, monkeypatch):
@@ -64,3 +84,6 @@ def test_lockstep_robots_of_a_rule_that_observes_rays_equal_the_kernel_with_a_ki
         np.testing.assert_array_equal(actors[part], np.array(kernel.trace[part]), err_msg=part)
     assert result.summary["crossovers"] == kernel.crossovers[0] > 0  # the robots in reach, added up
     assert result.summary["mutations"] == kernel.mutations[0] > 0  # the cycles spent turning away
+    live = [i for i in range(4) if i != 1]
+    assert result.summary["optimal"] == {robot_name(i): bool(STEER.goal(kernel.chrom[0, i])) for i in live}
+    assert (np.array(kernel.trace["event"]) == Event.ADOPTED).any()
