@@ -1,6 +1,7 @@
 """``evomas study``: parameter studies of the swarm, each point a figure 4 sweep.
 
-A study names settings (:mod:`experiments.overrides` paths) and their values, draws its points
+A study names settings (:mod:`experiments.overrides` paths; with ``--rule``, the rule's as
+``rule.<field>``) and their values, draws its points
 as a grid, a seeded random sample or a Latin hypercube, and runs at each point the batch
 kernel's sweep over the chosen group sizes (:func:`experiments.sweep.simulate_share`): the
 same seeds at every point, so points differ only by their settings.
@@ -36,9 +37,11 @@ from typing import Any
 import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from agents.rule import load_rule
 from bus.settings import to_params
 from experiments import cores, overrides, pool
 from experiments.args import add_pool_options, positive_int, usage_errors
+from experiments.swarm import rule_process, rule_ref
 from experiments.sweep import _plan, simulate_share, size_range
 from experiments.tables import pyplot, write_csv, write_json
 from world.swarm import SwarmSettings
@@ -110,18 +113,36 @@ def sampling(text: str) -> tuple[str, int]:
 
 @dataclass(frozen=True)
 class Plan:
-    """What every point of a study shares: group sizes, runs per size, budget, first seed."""
+    """What every point of a study shares: group sizes, runs per size, budget, first seed, and
+    the robots' ``rule`` (``package.module:NAME`` of an :class:`agents.rule.RobotRule`; '': the
+    chapter's), whose params a point may change as ``rule.<field>``."""
 
     sizes: tuple[int, ...]
     runs: int
     budget: int
     seed: int
+    rule: str = ""
 
-    def key(self, settings: SwarmSettings) -> str:
-        """The hash that names a point's file: everything its runs depend on."""
+    def key(self, settings: SwarmSettings, params: Any = None) -> str:
+        """The hash that names a point's file: everything its runs depend on (``params``: the
+        rule's, with a rule)."""
         spec = {"settings": to_params(settings), "sizes": list(self.sizes), "runs": self.runs,
                 "budget": self.budget, "seed": self.seed}
+        if self.rule:
+            spec |= {"rule": self.rule, "params": to_params(params)}
         return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:20]
+
+    def point(self, base: SwarmSettings, params: Any, changes: dict[str, Any]) -> tuple[SwarmSettings, Any, dict]:
+        """(the settings, the rule's params, the changes typed) of a point: ``rule.<field>``
+        changes go to the rule's params, the others to the swarm's settings."""
+        mine = {path.removeprefix("rule."): v for path, v in changes.items() if path.startswith("rule.")}
+        if mine and not self.rule:
+            raise ValueError(f"rule.{next(iter(mine))}: a setting of a rule, and the study has none (--rule)")
+        settings = overrides.apply(base, {path: v for path, v in changes.items() if not path.startswith("rule.")})
+        params = overrides.apply(params, mine) if mine else params
+        typed = {path: overrides.current(params, path[5:]) if path.startswith("rule.") else
+                 overrides.current(settings, path) for path in changes}
+        return settings, params, typed
 
 
 def stored(folder: Path, key: str) -> dict | None:
@@ -132,18 +153,21 @@ def stored(folder: Path, key: str) -> dict | None:
 
 def run_study(base: SwarmSettings, points: list[dict[str, Any]], plan: Plan, folder: Path, chunks: int = 1,
               workers: int = 2, scheduler: str | None = None, progress: bool = True,
-              where: pool.Pool | None = None) -> tuple[list[dict], int]:
+              where: pool.Pool | None = None, params: Any = None) -> tuple[list[dict], int]:
     """Run the points not yet stored under ``folder``; returns every point of the study as stored
-    (``key``, ``changes`` typed, ``settings``, ``rows``: one dict per run) and how many ran now.
+    (``key``, ``changes`` typed, ``settings``, with a rule its ``params``, ``rows``: one dict per
+    run) and how many ran now. ``params``: the rule's at every point before its changes
+    (default: the rule's defaults).
 
     Each point's runs are dealt into ``chunks`` tasks (:func:`experiments.sweep._plan`), sent to
     local workers or a Dask cluster (:mod:`experiments.pool`; ``where``: a pool already open);
     results do not depend on either."""
+    if plan.rule and params is None:
+        params = load_rule(plan.rule).params()
     resolved = []
     for changes in points:
-        settings = overrides.apply(base, changes)
-        typed = {path: overrides.current(settings, path) for path in changes}
-        resolved.append((plan.key(settings), typed, settings))
+        settings, mine, typed = plan.point(base, params, changes)
+        resolved.append((plan.key(settings, mine), typed, (settings, mine)))
     todo = list({key: (key, typed, s) for key, typed, s in resolved if stored(folder, key) is None}.values())
     if todo:
         cores.prepare(progress)
@@ -159,13 +183,13 @@ def run_study(base: SwarmSettings, points: list[dict[str, Any]], plan: Plan, fol
     return done, len(todo)
 
 
-def _run_points(todo: list[tuple[str, dict, SwarmSettings]], plan: Plan, folder: Path, chunks: int,
+def _run_points(todo: list[tuple[str, dict, tuple[SwarmSettings, Any]]], plan: Plan, folder: Path, chunks: int,
                 tasks_pool: pool.Pool, progress: bool) -> None:
     tasks, owner = [], []
-    for key, _, settings in todo:
+    for key, _, (settings, params) in todo:
         for share in _plan(list(plan.sizes), plan.runs, plan.seed, chunks):
             if share:
-                tasks.append((settings, share, plan.budget))
+                tasks.append((settings, share, plan.budget, plan.rule, params))
                 owner.append(key)
     size = [sum(len(band) for band in task[1]) for task in tasks]
     left, pending = list(size), {key: owner.count(key) for key, _, _ in todo}
@@ -184,11 +208,11 @@ def _run_points(todo: list[tuple[str, dict, SwarmSettings]], plan: Plan, folder:
             pending[key] -= 1
             moved(task, 0)
             if not pending[key]:
-                settings = next(s for k, _, s in todo if k == key)
+                settings, params = next(s for k, _, s in todo if k == key)
+                mine = {"params": to_params(params)} if plan.rule else {}
                 write_json(folder / "points" / f"{key}.json",
-                                  {"key": key, "settings": to_params(settings), "plan": plan.__dict__,
-                                   "cores": cores.source_digest(),
-                                   "rows": sorted(rows.pop(key), key=lambda r: r["seed"])})
+                           {"key": key, "settings": to_params(settings), **mine, "plan": plan.__dict__,
+                            "cores": cores.source_digest(), "rows": sorted(rows.pop(key), key=lambda r: r["seed"])})
                 bar.update(job, points=len(todo) - len(rows))
 
 
@@ -258,14 +282,15 @@ def draw(per_point: list[dict], axes: list[Axis], judge_from: int, path: Path) -
 def run(ns: argparse.Namespace) -> int:
     with usage_errors():
         axes = [Axis.parse(text) for text in ns.axes]
-        base = overrides.apply(SwarmSettings(), dict(ns.changes))
+        base = overrides.apply(SwarmSettings(), {p: v for p, v in ns.changes if not p.startswith("rule.")})
         how, count = ns.sample
         points = sample(axes, how, count, ns.sample_seed)
-        plan = Plan(tuple(ns.robots), ns.runs, ns.budget, ns.seed)
+        rule = rule_process(ns) if ns.rule else None
+        plan = Plan(tuple(ns.robots), ns.runs, ns.budget, ns.seed, rule.rule if rule else "")
         start = time.monotonic()
         done, ran = run_study(base, points, plan, ns.out, ns.chunks or (1 if len(points) >= ns.workers
                                                                          else ns.workers),
-                              ns.workers, ns.scheduler, ns.progress)
+                              ns.workers, ns.scheduler, ns.progress, params=rule.params if rule else None)
     runs, per_point, per_size = summaries(done, ns.judge_from)
     paths = [write_csv(ns.out / "study_runs.csv", runs), write_csv(ns.out / "study.csv", per_point),
              write_csv(ns.out / "study_sizes.csv", per_size), draw(per_point, axes, ns.judge_from,
@@ -284,6 +309,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="a setting and its values: robot.p_min=1e-4,1e-3 (listed) or robot.p_min=1e-5..1e-2:log "
                         "(a range, for random and lhs samples); repeatable")
     overrides.add_set_option(p)
+    p.add_argument("--rule", type=rule_ref, metavar="PACKAGE.MODULE:NAME",
+                   help="the robots' rule, a RobotRule of an installed package (default: the chapter's GA); "
+                        "its settings vary as rule.<field>=VALUES, are set as --set rule.<field>=V")
     p.add_argument("--sample", type=sampling, default=("grid", 0), metavar="grid|random:N|lhs:N",
                    help="every combination of the listed values, or N points drawn at random or as a Latin "
                         "hypercube (default grid)")
@@ -302,4 +330,4 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_pool_options(p, "local kernel processes (with --scheduler, --chunks sets the tasks per point)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help="show a progress bar (default: on)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, field_options=())  # the rule is named at parse time: its settings by --set

@@ -82,3 +82,26 @@ def test_an_interrupted_study_resumes_with_the_points_it_lacks(tmp_path):
     assert ran == 1 and again == done
     assert all(f.stat().st_mtime_ns == t for f, t in kept.items() if f != lost)
     assert study.run_study(SwarmSettings(), points, plan, tmp_path, progress=False)[1] == 0
+
+
+def test_a_rules_setting_in_a_study_without_a_rule_is_refused():
+    with pytest.raises(ValueError, match=r"rule.near: a setting of a rule, and the study has none \(--rule\)"):
+        study.Plan((2,), 1, 100, 0).point(SwarmSettings(), None, {"rule.near": "0.1"})
+
+
+@pytest.mark.processes
+def test_a_study_varies_a_rules_settings_and_keeps_them_with_its_points(tmp_path):
+    from experiments.swarm_kernel import simulate
+    from tests.experiments.steer_rule import STEER, SteerParams
+    from tests.experiments.test_rule_observations import SMALL
+
+    points = study.sample([study.Axis.parse("rule.near=0.02,0.08")], "grid", 0, 0)
+    plan = study.Plan((3,), 2, 1500, 7, "tests.experiments.steer_rule:STEER")
+    done, ran = study.run_study(SMALL, points, plan, tmp_path, workers=1, progress=False)
+    assert ran == 2 and [p["changes"] for p in done] == [{"rule.near": 0.02}, {"rule.near": 0.08}]
+    assert [p["params"] for p in done] == [{"near": 0.02}, {"near": 0.08}]
+    for point, near in zip(done, (0.02, 0.08), strict=True):
+        alone = simulate(SMALL, [7, 8], 3, 1500, rule=STEER, params=SteerParams(near)).converged
+        assert [r["cycles"] if r["converged"] else -1 for r in point["rows"]] == alone.tolist()
+    assert plan.key(SMALL, SteerParams(0.02)) != plan.key(SMALL, SteerParams(0.08)) != study.Plan(
+        (3,), 2, 1500, 7).key(SMALL)
