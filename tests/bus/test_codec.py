@@ -27,7 +27,7 @@ def sample_body(schema: Schema) -> dict:
             if f.hi is not None:  # a table's codes: keep inside the range
                 body[name] = body[name] % (f.hi - f.lo + 1) + f.lo
         else:
-            body[name] = values[f.kind] if f.lo is None else f.hi
+            body[name] = values[f.kind] if f.lo is None else f.lo if f.hi is None else f.hi
     return body
 
 
