@@ -27,13 +27,23 @@ def as_bits(chrom: np.ndarray) -> np.ndarray:
     return np.eye(N_ACTIONS, dtype=np.int8)[chrom].reshape(*chrom.shape[:-1], N_WORDS * N_ACTIONS)
 
 
+def _optima() -> np.ndarray:
+    """(2, 5) the two optima of section 3.5, one action index per sensory state."""
+    optima = np.zeros((2, N_WORDS), np.int64)
+    states = [State.NO_OBSTACLE, State.LEFT_OBSTACLE, State.RIGHT_OBSTACLE, State.FRONT_OBSTACLE, State.JAMMED]
+    for optimum, front in zip(optima, (Action.TURN_RIGHT, Action.TURN_LEFT), strict=True):
+        actions = [Action.FORWARD, Action.TURN_RIGHT, Action.TURN_LEFT, front, Action.BACKWARD]
+        optimum[[s.value for s in states]] = [a.value for a in actions]
+    return optima
+
+
+OPTIMA = _optima()
+
+
 def is_optimal(chrom: np.ndarray) -> np.ndarray:
-    """(B,) True for the two optima of section 3.5: F, right, left, left-or-right, backward."""
-    word = chrom[..., State.NO_OBSTACLE.value], chrom[..., State.LEFT_OBSTACLE.value], \
-        chrom[..., State.RIGHT_OBSTACLE.value], chrom[..., State.FRONT_OBSTACLE.value], chrom[..., State.JAMMED.value]
-    right, left = Action.TURN_RIGHT.value, Action.TURN_LEFT.value
-    return ((word[0] == Action.FORWARD.value) & (word[1] == right) & (word[2] == left)
-            & ((word[3] == right) | (word[3] == left)) & (word[4] == Action.BACKWARD.value))
+    """(B,) True for the two optima of section 3.5 (:data:`OPTIMA`): F, right, left,
+    left-or-right, backward. One comparison against both: the kernel asks it every cycle."""
+    return (chrom[..., None, :] == OPTIMA).all(-1).any(-1)
 
 
 def initial_chromosomes(seed, ids: np.ndarray, mode: str = "random", born=0) -> np.ndarray:

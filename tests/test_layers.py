@@ -3,12 +3,17 @@ evomas (the public API) < bench.
 
 The agents' shared base is what the rules and the world both read (the body's description,
 the geometry, the counter-based draws, the chapter's tables); it imports nothing else of
-``agents``. Walked with ``ast``, so a test that adds nothing to the dependencies.
+``agents``. Walked with ``ast``, so a test that adds nothing to the dependencies. Message
+bytes are read and written by hand in one place, the wire (:data:`WIRE`); everything else
+goes through it or the codec.
 """
 
 from __future__ import annotations
 
 import ast
+import io
+import re
+import tokenize
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -84,3 +89,26 @@ def test_the_example_packages_import_only_the_public_api(tmp_path):
     (tmp_path / "examples" / "mine").mkdir(parents=True)
     (tmp_path / "examples" / "mine" / "rule.py").write_text("import evomas\nfrom world.swarm import kill\n")
     assert private_imports(tmp_path) == ["examples/mine/rule.py:2 imports world.swarm.kill"]
+
+
+WIRE = {"agents/wire.py", "bus/layout.py"}  # the one by-hand reader, writer and layout of messages
+# bench's bound robot reads a tick by hand on purpose: a bound does the least a robot can
+PROJECT = [top for top in RANKS if top != "bench"]
+
+
+def msgpack_codes(source: str) -> list[int]:
+    """Lines of ``source`` that write a byte of msgpack's type codes (0x80-0xff) as a hex
+    literal: how code that reads or writes message bytes by hand shows itself."""
+    code = re.compile(r"0[xX][89a-fA-F][0-9a-fA-F]")
+    tokens = tokenize.generate_tokens(io.StringIO(source).readline)
+    return [t.start[0] for t in tokens if t.type == tokenize.NUMBER and code.fullmatch(t.string)]
+
+
+def test_a_byte_code_is_seen():
+    assert msgpack_codes("ok = buf[pos] == 0xcb\nseed = 0x9E3779B97F4A7C15\n") == [1]
+
+
+def test_only_the_wire_reads_or_writes_message_bytes_by_hand():
+    found = [f"{path.relative_to(ROOT)}:{line}" for top in PROJECT for path in sorted((ROOT / top).rglob("*.py"))
+             if str(path.relative_to(ROOT)) not in WIRE for line in msgpack_codes(path.read_text())]
+    assert found == []

@@ -12,7 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from medea.rule import MEDEA, MedeaParams, medea_step, new_brains
 
+from agents.robot_rule import Messages
+from agents.tables import STOPPED, Event, Kind
 from bus.keys import robot_name
 from bus.recorder import summarise
 from experiments.runner import Kill, run_experiment
@@ -24,12 +27,7 @@ from world.clock import ClockSettings
 from world.swarm import SwarmSettings
 from world.swarm_actor import SwarmWorldSettings
 
-PACKAGE = Path(__file__).resolve().parents[2] / "examples" / "medea"
-sys.path.insert(0, str(PACKAGE))
-from medea.rule import MEDEA, MedeaParams, medea_step, new_brains  # noqa: E402
-
-from agents.robot_rule import Messages  # noqa: E402
-from agents.tables import STOPPED, Event, Kind  # noqa: E402
+PACKAGE = Path(__file__).resolve().parents[2] / "examples" / "medea"  # on the path: conftest.py
 
 pytestmark = pytest.mark.timeout(180)
 SMALL = SwarmSettings(ArenaParams(width=1.2, height=1.2, n_obstacles=1))
