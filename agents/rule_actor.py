@@ -14,9 +14,8 @@ Its settings class, :func:`rule_settings` of the rule's params, is made from the
 actor reads only its own ``sense`` key and writes only its own ``act`` and ``telemetry``
 keys, telemetry before the action, on every event or change of its counts, at its first tick
 and every ``telemetry_every`` ticks, so the world knows every robot's genome and counts exactly
-at every tick. The
-rule's step gets, besides the chapter's observation, each one its rule ``observes``. A
-restarted robot (incarnation >= 1) is a fresh brain born at the tick of its first sensing.
+at every tick. The rule's step gets, besides the chapter's observation, each one its rule
+``observes``. A restarted robot (incarnation >= 1) is a fresh brain born at the tick of its first sensing.
 """
 
 from __future__ import annotations

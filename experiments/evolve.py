@@ -2,13 +2,13 @@
 
 Each generation evaluates every individual on every target with the batch kernel (B = n x
 targets rollouts from half-sitting, up to ``--cycles`` of 5 ms), split over ``--workers``
-processes. Fitnesses (:mod:`world.fitness`: the chapter's ``time``, ``distance`` and
-``energy``, or a package's ``module:NAME``) are minimised, per target, penalties included,
-then averaged over the targets. The 18 targets (the chapter's figure
-11 gives no coordinates) are a 3 x 2 x 3 grid in front of the left shoulder: x 0.25/0.35/0.45,
-y 0.15/0.35, z 0.7/0.9/1.1 m (left-sole frame); ``--targets random7`` draws 7 in the box they
-span. Defaults: 40 individuals and 50 generations (the project's budget: 40 x 18 x 500 cycles a
-generation), 10 % mutation, no elitism (as the chapter).
+processes. Fitnesses (:mod:`world.fitness`: the chapter's ``time``, ``distance`` and ``energy``,
+or a package's ``module:NAME``) are minimised, per target, penalties included, then averaged
+over the targets. The 18 targets (the chapter's figure 11 gives no coordinates) are a 3 x 2 x 3
+grid in front of the left shoulder: x 0.25/0.35/0.45, y 0.15/0.35, z 0.7/0.9/1.1 m (left-sole
+frame); ``--targets random7`` draws 7 in the box they span. Defaults: 40 individuals and 50
+generations (the project's budget: 40 x 18 x 500 cycles a generation), 10 % mutation, no elitism
+(as the chapter).
 """
 
 from __future__ import annotations

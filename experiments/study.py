@@ -1,10 +1,10 @@
 """``evomas study``: parameter studies of the swarm, each point a figure 4 sweep.
 
 A study names settings (:mod:`experiments.overrides` paths; with ``--rule``, the rule's as
-``rule.<field>``) and their values, draws its points
-as a grid, a seeded random sample or a Latin hypercube, and runs at each point the batch
-kernel's sweep over the chosen group sizes (:func:`experiments.sweep.simulate_share`): the
-same seeds at every point, so points differ only by their settings.
+``rule.<field>``) and their values, draws its points as a grid, a seeded random sample or a
+Latin hypercube, and runs at each point the batch kernel's sweep over the chosen group sizes
+(:func:`experiments.sweep.simulate_share`): the same seeds at every point, so points differ
+only by their settings.
 
 Each point is stored on its own, when all its runs are done, as ``points/<key>.json`` under the
 study's folder: ``key`` is a hash of everything that decides its runs (the full settings, sizes,

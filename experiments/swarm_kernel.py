@@ -372,9 +372,9 @@ def optimal_share(settings: SwarmSettings, seeds, n_robots, ticks: int, every: i
                   carries: Callable[[np.ndarray], np.ndarray] = is_optimal) -> np.ndarray:
     """``(ticks // every, runs)`` the share of each run's live robots that carry one of the two
     optima of table 3 (or whose genome ``carries(chrom (runs, N, 5)) -> (runs, N)`` holds: the
-    same measure for every rule, whatever its own goal) after
-    cycles ``every, 2 every, ...``: every run stepped for its whole budget (none stops when it
-    converges), with ``rule`` as in :func:`simulate`."""
+    same measure for every rule, whatever its own goal) after cycles ``every, 2 every, ...``:
+    every run stepped for its whole budget (none stops when it converges), with ``rule`` as in
+    :func:`simulate`."""
     runs = RunQueue(settings, seeds, n_robots, ticks, rule=rule, params=params)
     share = np.zeros((ticks // every, len(runs.seeds)))
 

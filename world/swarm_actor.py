@@ -1,16 +1,16 @@
 """The swarm world process: arena physics, sensing, the IR medium, observer, recorder, clock.
 
-It is the only process that knows where the robots are. Each tick it sends every live robot
-its sensing (state, encoders, delivered IR messages, what else the robots' rule observes),
-collects the actions, and calls :func:`world.swarm.world_tick`, the same function the batch
-kernel calls. It observes the robots' telemetry (never shown to other robots) for the stop
-rule "every live robot carries one of the two optimal chromosomes" (or the goal of the
-robots' rule) and for the recording. A robot whose liveliness token disappears becomes what
-``dead_mode`` says; a robot whose token appears in a free slot is placed at a free spot and
-joins; a dead robot whose token comes back (a restarted process)
-lives again where its body stands (:func:`world.swarm.revive`). Under a lockstep schedule
-(``ClockSettings.rejoin``) both happen exactly at their tick (the world holds until the process
-is up); otherwise after the tick its token came in.
+It is the only process that knows where the robots are. Each tick it sends every live robot its
+sensing (state, encoders, delivered IR messages, what else the robots' rule observes), collects
+the actions, and calls :func:`world.swarm.world_tick`, the same function the batch kernel
+calls. It observes the robots' telemetry (never shown to other robots) for the stop rule "every
+live robot carries one of the two optimal chromosomes" (or the goal of the robots' rule) and
+for the recording. A robot whose liveliness token disappears becomes what ``dead_mode`` says; a
+robot whose token appears in a free slot is placed at a free spot and joins; a dead robot whose
+token comes back (a restarted process) lives again where its body stands
+(:func:`world.swarm.revive`). Under a lockstep schedule (``ClockSettings.rejoin``) both happen
+exactly at their tick (the world holds until the process is up); otherwise after the tick its
+token came in.
 """
 
 from __future__ import annotations
