@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 
-from agents import body_core, joint_core, joint_wave, rng, robot_wire
+from agents import body_core, joint_core, joint_wave, rng, robot_wire, swarm_ops
 from agents import joint_rule as jr
 from agents import robot_rule as rule
 from agents.joint_tree import hrp2_tree
@@ -45,7 +45,7 @@ SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 SWARM_CORES = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core, arena_core.links_core,
                arena_core.deliver_core, arena_core.tick_core, arena_core.neighbours_core, arena_core.explored_core,
                robot_wire.robot_tick, robot_wire.write_senses, rule.brain_views, rule.telemetry_due,
-               rule.telemetry_partner)
+               rule.telemetry_partner, swarm_ops.update_fitness)
 HUMANOID_CORES = (rng._bits_flat, joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows,
                   body_core.kinetic_rows)
 
@@ -136,6 +136,7 @@ def _swarm(runs: int, robots: int) -> None:
     robot_wire.RobotWire("warm", RobotParams(), 10).warm(rule.owned(one)[0])
     rule.telemetry_due(0, -1, -1, 0, 10)  # the codec path's report (a restarted robot's first tick)
     rule.telemetry_partner(0, -1, -1, -1)
+    swarm_ops.update_fitness(np.zeros(robots), np.zeros(robots, np.int64), np.zeros(robots))  # a rule may call it
 
 
 def warm_humanoid() -> None:

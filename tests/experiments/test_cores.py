@@ -1,12 +1,22 @@
 """The compiled cores' warm-up: after it, numba's cache holds every entry point."""
 
-from experiments import cores
+from numba.core.registry import CPUDispatcher
+
+import evomas
+from experiments import cores, plugins
 
 
 def test_after_the_warm_up_every_entry_point_is_in_the_cache():
     cores.warm()  # the session did it already; a second one loads from the cache
     assert cores.cached()
     assert cores.warm() < 5.0  # nothing left to compile (a cold compile takes about 14 s; 0.2-0.6 s cached)
+
+
+def test_every_compiled_function_of_the_public_api_is_a_registered_core():
+    # else a package's rule that calls it compiles it in each of its robot processes at once
+    registered = [core for experiment in plugins.registered() for core in experiment.cores]
+    compiled = [name for name in evomas.__all__ if isinstance(getattr(evomas, name), CPUDispatcher)]
+    assert compiled and [n for n in compiled if not any(getattr(evomas, n) is core for core in registered)] == []
 
 
 def test_a_changed_constant_in_another_module_empties_the_cores_cache(tmp_path, monkeypatch):
