@@ -18,9 +18,9 @@ Measured in one run, on this machine:
   physics in the target); ``realtime_factor_4`` (``_N`` with ``--robots N``);
 - ``--bound``: the same swarm with ``bound_robot.BoundRobot`` robots (rule and strict codec
   removed: ``bound_*``), and ``bound_echo_world_cpu_ms_per_tick``, a world with no physics
-  (``world.demo``) ticking 4 echo actors: what the world's clock and messages cost alone;
+  (``evomas.world.demo_world``) ticking 4 echo actors: what the world's clock and messages cost alone;
 - with ``EVOMAS_STAGES`` on, a second run of the same swarm: per process kind the p50/p99 of
-  each stage of a message's path (:mod:`bus.stages`) and ``deliveries_per_tick``.
+  each stage of a message's path (:mod:`evomas.bus.stages`) and ``deliveries_per_tick``.
 
 Usage: ``python bench/bench_actors.py [--ticks 3000] [--repeat 3]``; the last line is JSON
 (medians of ``--repeat``).
@@ -43,17 +43,17 @@ from pathlib import Path
 import zenoh
 from spread import medians, merged, rounded
 
-from bus import stages
-from bus.config import Endpoint, client_config
-from bus.keys import Keys, robot_name
-from bus.launcher import ActorSpec, Launcher
-from experiments import cores
-from experiments.runner import START_PER_PROCESS_S, START_S
-from experiments.swarm import swarm_run
-from world.clock import ClockSettings
-from world.demo import DemoWorldSettings
-from world.swarm import SwarmSettings
-from world.swarm_actor import SwarmWorldSettings
+from evomas.bus import stages
+from evomas.bus.keys import Keys, robot_name
+from evomas.bus.launcher import ActorSpec, Launcher
+from evomas.bus.routing.config import Endpoint, client_config
+from evomas.experiments import cores
+from evomas.experiments.runner import START_PER_PROCESS_S, START_S
+from evomas.experiments.swarm.swarm_cli import swarm_run
+from evomas.world.clock import ClockSettings
+from evomas.world.demo_world import DemoWorldSettings
+from evomas.world.swarm.swarm_actor import SwarmWorldSettings
+from evomas.world.swarm.swarm_world import SwarmSettings
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 CYCLE_S = 0.015
@@ -185,12 +185,13 @@ def swarm(ticks: int, warm: int, stage_dir: str = "", bound: bool = False, robot
 
 
 def echo_world(ticks: int, warm: int, robots: int = ROBOTS) -> dict:
-    """The world's bound: a lockstep world with no physics (``world.demo``) and ``robots`` echo
+    """The world's bound: a lockstep world with no physics (``evomas.world.demo_world``) and ``robots`` echo
     actors, its CPU per tick over the timed window (the clock, the fan-out and the answers alone)."""
     names = tuple(f"demo/{i}" for i in range(robots))
-    world = ActorSpec("world", "world.demo", DemoWorldSettings(ClockSettings(names, max_ticks=warm + ticks + 100)))
+    clock = ClockSettings(names, max_ticks=warm + ticks + 100)
+    world = ActorSpec("world", "evomas.world.demo_world", DemoWorldSettings(clock))
     with Launcher(f"bench-{uuid.uuid4().hex[:6]}", {n: [] for n in names}, record=False) as launcher:
-        for spec in (world, *(ActorSpec(n, "agents.echo") for n in names)):
+        for spec in (world, *(ActorSpec(n, "evomas.agents.echo") for n in names)):
             launcher.spawn(spec)
         launcher.wait_alive(["world", *names], START_S + START_PER_PROCESS_S * len(names))
         launcher.wait_for(lambda: launcher.tick >= warm, 120, 0.001)

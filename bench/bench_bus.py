@@ -35,12 +35,12 @@ from pathlib import Path
 import zenoh
 from spread import medians, rounded
 
-from bus.actor import Actor, run_actor
-from bus.codec import Message, encode
-from bus.config import Endpoint, client_config
-from bus.keys import Keys
-from bus.launcher import ActorSpec, Launcher
-from bus.session import parse_context
+from evomas.bus.actor import Actor, run_actor
+from evomas.bus.codec import Message, encode
+from evomas.bus.keys import Keys
+from evomas.bus.launcher import ActorSpec, Launcher
+from evomas.bus.routing.config import Endpoint, client_config
+from evomas.bus.session import parse_context
 
 PING, PONG = "bench/ping", "bench/pong"
 BOUND_PING, BOUND_PONG = "bench/bping", "bench/bpong"

@@ -13,10 +13,10 @@ import json
 import statistics
 import time
 
-from agents import ga_ops
-from experiments.evolve import evaluate_parallel, targets
-from experiments.humanoid_kernel import Humanoid
-from experiments.pool import Pool
+from evomas.agents import ga_ops
+from evomas.experiments.humanoid.evolve import evaluate_parallel, targets
+from evomas.experiments.humanoid.humanoid_kernel import Humanoid
+from evomas.experiments.pool import Pool
 
 
 def generation_s(pool, workers: int, seed: int, population: int, cycles: int) -> float:

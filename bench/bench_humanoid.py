@@ -5,7 +5,7 @@
 - ``launch_s_22``: seconds from that run's start to its first tick (23 processes started, every
   joint alive).
 - ``compiled_cycles_per_s``, ``launch_s_22_compiled``: the same with ``--compiled-joints`` (the
-  joints' compiled waves, :mod:`agents.joint_wave`), run right after.
+  joints' compiled waves, :mod:`evomas.agents.humanoid.joint_wave`), run right after.
 - ``hop_us``: the actor layer's one-way hop, measured in the same run: half the tick time of
   a lockstep world with one echo actor (two hops per tick). ``hop_bound_cycles_per_s`` =
   1 / (hop x wave depth), the depth being encoder + up wave + down wave + command;
@@ -37,22 +37,22 @@ import numpy as np
 from bench_actors import answered, bare
 from spread import medians, rounded
 
-from agents import joint_rule as jr
-from agents.coefficients import Coefficients
-from agents.joint_actor import JointSettings
-from agents.joint_rule import ReachParams
-from agents.joint_tree import BodySpec, hrp2_tree, wave_depth
-from bus import stages
-from bus.keys import joint_name
-from bus.launcher import ActorSpec, Launcher
-from experiments import registry
-from experiments.cli import build_parser
-from experiments.humanoid import body_world, run_body, topology
-from experiments.humanoid_kernel import Humanoid, rollout
-from experiments.runner import run_experiment
-from world.clock import ClockSettings
-from world.demo import DemoWorldSettings
-from world.reach import TargetPath, integrate
+from evomas.agents.humanoid import joint_rule as jr
+from evomas.agents.humanoid.coefficients import Coefficients
+from evomas.agents.humanoid.joint_actor import JointSettings
+from evomas.agents.humanoid.joint_rule import ReachParams
+from evomas.agents.humanoid.joint_tree import BodySpec, hrp2_tree, wave_depth
+from evomas.bus import stages
+from evomas.bus.keys import joint_name
+from evomas.bus.launcher import ActorSpec, Launcher
+from evomas.experiments import registry
+from evomas.experiments.cli import build_parser
+from evomas.experiments.humanoid.humanoid_cli import body_world, run_body, topology
+from evomas.experiments.humanoid.humanoid_kernel import Humanoid, rollout
+from evomas.experiments.runner import run_experiment
+from evomas.world.clock import ClockSettings
+from evomas.world.demo_world import DemoWorldSettings
+from evomas.world.humanoid.reach import TargetPath, integrate
 
 UNREACHABLE = "1.5,0.25,0.9"
 BOUND_JOINT = str(Path(__file__).with_name("bound_joint.py"))
@@ -144,7 +144,7 @@ def kernel_us(batch: int, cycles: int) -> float:
 
 def agent_cycle(cycles: int) -> dict[str, float]:
     """The body cycle node by node at batch one, each phase timed (ms per cycle), the node steps
-    compiled (a joint process runs them interpreted: ``agents.joint_actor``); the first cycle,
+    compiled (a joint process runs them interpreted: ``evomas.agents.humanoid.joint_actor``); the first cycle,
     which loads them, is not timed."""
     h = Humanoid()
     tree, p = h.tree, h.params

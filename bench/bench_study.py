@@ -27,8 +27,9 @@ import threading
 import time
 from pathlib import Path
 
-from experiments import cores, pool, study
-from world.swarm import SwarmSettings
+from evomas.experiments import cores, pool
+from evomas.experiments.swarm import study
+from evomas.world.swarm.swarm_world import SwarmSettings
 
 
 def _kill_when(folder: Path, count: int, worker, at: list[int]) -> None:

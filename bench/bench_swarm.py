@@ -8,7 +8,7 @@
   robots replaced by ``bound_robot.BoundRobot`` (each sensing message answered at once with
   "forward", no rule, no strict codec): what the actor layer allows at best on this machine.
   ``bound_echo_realtime_factor_32``: the world's physics removed as well, the demo world
-  (``world.demo``) ticking 32 echo actors in lockstep: the clock, the fan-out and the answers
+  (``evomas.world.demo_world``) ticking 32 echo actors in lockstep: the clock, the fan-out and the answers
   alone, the bound of ``realtime_factor_32`` with every rule removed.
 - ``launch_s_4``: seconds from the run's start to the world's first tick with 4 robots
   (processes started, compiled cores loaded from the cache, every actor alive).
@@ -39,16 +39,17 @@ import numpy as np
 from bench_actors import BOUND_ROBOT, answered
 from spread import Repeats, rounded
 
-from bus.keys import robot_name
-from bus.launcher import ActorSpec
-from experiments import demo, registry
-from experiments.runner import RunResult, run_experiment
-from experiments.swarm import swarm_run
-from experiments.swarm_kernel import SwarmBatch
-from world.clock import ClockSettings
-from world.demo import DemoWorldSettings
-from world.swarm import SwarmSettings
-from world.swarm_actor import SwarmWorldSettings
+from evomas.bus.keys import robot_name
+from evomas.bus.launcher import ActorSpec
+from evomas.experiments import demo_cli as demo
+from evomas.experiments import registry
+from evomas.experiments.runner import RunResult, run_experiment
+from evomas.experiments.swarm.swarm_cli import swarm_run
+from evomas.experiments.swarm.swarm_kernel import SwarmBatch
+from evomas.world.clock import ClockSettings
+from evomas.world.demo_world import DemoWorldSettings
+from evomas.world.swarm.swarm_actor import SwarmWorldSettings
+from evomas.world.swarm.swarm_world import SwarmSettings
 
 SETTINGS = SwarmSettings()
 CYCLE_S = 0.015

@@ -17,8 +17,8 @@ def main() -> NoReturn:
     os.environ.setdefault("NUMBA_DISABLE_JIT", "1")  # before numba is first imported: the bound computes nothing
     from bound_joint_actor import BoundJoint
 
-    from bus.actor import run_actor
-    from bus.session import parse_context
+    from evomas.bus.actor import run_actor
+    from evomas.bus.session import parse_context
 
     run_actor(BoundJoint, parse_context())
 

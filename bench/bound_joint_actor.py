@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import msgpack
 import numpy as np
 
-from agents.joint_actor import JointActor
+from evomas.agents.humanoid.joint_actor import JointActor
 
 _MATRIX, _POINT, _VECTOR = np.zeros((4, 4)), np.zeros(3), np.zeros(4)
 

@@ -3,9 +3,9 @@ layer costs (``bench/bench_actors.py --bound``, ``bench/bench_swarm.py --bound``
 
 Each sensing message is answered at once with "forward" and no IR message, because the world
 takes an action only for the tick it is at. Only the tick is read: the int that follows the
-message's fixed head (the version, the run, the key "tick": as :func:`bus.codec.encode` writes
+message's fixed head (the version, the run, the key "tick": as :func:`evomas.bus.codec.encode` writes
 them); the answer is a ready-made ``robot_act`` message with that tick put in. The robot's own
-compiled path (:mod:`agents.robot_wire`) reads and writes the same bytes with every check and
+compiled path (:mod:`evomas.agents.swarm.robot_wire`) reads and writes the same bytes with every check and
 the rule besides, so this is what remains of a robot's tick without them. The module imports
 no more than a robot process does, so that the bound's processes start as fast as the robots'.
 """
@@ -15,10 +15,10 @@ from __future__ import annotations
 import msgspec
 import numpy as np
 
-from agents import messages  # noqa: F401  (registers robot_act)
-from bus.actor import Actor, run_actor
-from bus.codec import encode
-from bus.session import parse_context
+from evomas.agents.swarm import robot_messages  # noqa: F401  (registers robot_act)
+from evomas.bus.actor import Actor, run_actor
+from evomas.bus.codec import encode
+from evomas.bus.session import parse_context
 
 INT_BYTES = {0xcc: 1, 0xcd: 2, 0xce: 4, 0xcf: 8}  # msgpack's unsigned ints after their first byte
 

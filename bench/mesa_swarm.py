@@ -1,6 +1,6 @@
 """A Mesa baseline for ``bench_swarm.py``: what a Python user would pick instead of evomas.
 
-The same arena (walls and obstacles of :func:`world.arena.make_arena`), the same robots (13
+The same arena (walls and obstacles of :func:`evomas.world.swarm.arena.make_arena`), the same robots (13
 cm discs, 4.5 mm a cycle, turning at the same rate) and starting poses, stepped with Mesa's
 own ``ContinuousSpace`` and its scheduler (``model.agents.shuffle_do``), with the simplest
 obstacle avoidance: go forward unless the next place is blocked by a wall, an obstacle or
@@ -17,7 +17,7 @@ import mesa
 import numpy as np
 from mesa.space import ContinuousSpace
 
-from world.arena import ArenaParams, make_arena, place_robots
+from evomas.world.swarm.arena import ArenaParams, make_arena, place_robots
 
 
 class Avoider(mesa.Agent):

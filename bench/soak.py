@@ -139,7 +139,7 @@ def processes_of(launcher: int, runs: tuple[str, ...] = ()) -> dict[int, str]:
             continue
         words = [w.decode(errors="replace") for w in argv if w]
         if any(a == "--parent-pid" and b == str(launcher) for a, b in zip(words, words[1:], strict=False)) \
-                or ("bus.router" in words and words[-1:] == [str(launcher)]) \
+                or ("evomas.bus.routing.router" in words and words[-1:] == [str(launcher)]) \
                 or any(run in word for run in runs for word in words):
             found[int(entry.name)] = " ".join(words)
     return found

@@ -26,33 +26,98 @@
   --fitness package.module:NAME``), a pure measure of the reaches' :class:`ReachTotals`;
 - results people look at: :func:`write_csv`, :func:`pyplot` (headless matplotlib) and
   :func:`replacing` (a file written whole or not at all).
+
+Each name is imported from its module when it is first used (module ``__getattr__``), so that
+``import evomas`` loads none of the layers, neither numba's compiled cores nor rerun: a
+process forked from a warm parent, or a notebook, pays only for what it uses.
 """
 
-from agents.rng import PLUGIN_PURPOSES, integers, uniform
-from agents.robot_rule import RULE as CHAPTER_RULE
-from agents.robot_rule import Messages, RobotParams
-from agents.rule import OBSERVATIONS, RobotRule
-from agents.rule_actor import RuleActor
-from agents.swarm_ops import is_optimal, update_fitness
-from agents.tables import N_ACTIONS, N_WORDS, STOPPED, Action, Event, Kind, State
-from bus.actor import Actor, run_actor
-from bus.launcher import ActorSpec
-from bus.session import parse_context
-from experiments.args import add_run_options, clock_settings
-from experiments.plugins import GROUP, Experiment, PluginError, registered
-from experiments.runner import RunFailed, RunResult, run_experiment
-from experiments.swarm import RuleProcess, add_rule_command
-from experiments.swarm_kernel import optimal_share, simulate
-from experiments.tables import pyplot, replacing, write_csv
-from world.blueprints import arena_beside
-from world.clock import ClockSettings
-from world.fitness import ReachFitness
-from world.reach import Totals as ReachTotals
-from world.swarm import SwarmSettings
+from __future__ import annotations
 
-__all__ = ["CHAPTER_RULE", "GROUP", "N_ACTIONS", "N_WORDS", "OBSERVATIONS", "PLUGIN_PURPOSES", "STOPPED", "Action",
-           "Actor", "ActorSpec", "ClockSettings", "Event", "Experiment", "Kind", "Messages", "PluginError",
-           "ReachFitness", "ReachTotals", "RobotParams", "RobotRule", "RuleActor", "RuleProcess", "RunFailed",
-           "RunResult", "State", "SwarmSettings", "add_rule_command", "add_run_options", "arena_beside",
-           "clock_settings", "integers", "is_optimal", "optimal_share", "parse_context", "pyplot", "registered",
-           "replacing", "run_actor", "run_experiment", "simulate", "uniform", "update_fitness", "write_csv"]
+import importlib
+from typing import TYPE_CHECKING, Any
+
+# public name -> (its module, its name there)
+_PUBLIC: dict[str, tuple[str, str]] = {
+    "Action": ("evomas.agents.swarm.tables", "Action"),
+    "Actor": ("evomas.bus.actor", "Actor"),
+    "ActorSpec": ("evomas.bus.launcher", "ActorSpec"),
+    "CHAPTER_RULE": ("evomas.agents.swarm.robot_rule", "RULE"),
+    "ClockSettings": ("evomas.world.clock", "ClockSettings"),
+    "Event": ("evomas.agents.swarm.tables", "Event"),
+    "Experiment": ("evomas.experiments.plugins", "Experiment"),
+    "GROUP": ("evomas.experiments.plugins", "GROUP"),
+    "Kind": ("evomas.agents.swarm.tables", "Kind"),
+    "Messages": ("evomas.agents.swarm.robot_rule", "Messages"),
+    "N_ACTIONS": ("evomas.agents.swarm.tables", "N_ACTIONS"),
+    "N_WORDS": ("evomas.agents.swarm.tables", "N_WORDS"),
+    "OBSERVATIONS": ("evomas.agents.swarm.rule", "OBSERVATIONS"),
+    "PLUGIN_PURPOSES": ("evomas.agents.rng", "PLUGIN_PURPOSES"),
+    "PluginError": ("evomas.experiments.plugins", "PluginError"),
+    "ReachFitness": ("evomas.world.humanoid.fitness", "ReachFitness"),
+    "ReachTotals": ("evomas.world.humanoid.reach", "Totals"),
+    "RobotParams": ("evomas.agents.swarm.robot_rule", "RobotParams"),
+    "RobotRule": ("evomas.agents.swarm.rule", "RobotRule"),
+    "RuleActor": ("evomas.agents.swarm.rule_actor", "RuleActor"),
+    "RuleProcess": ("evomas.experiments.swarm.swarm_cli", "RuleProcess"),
+    "RunFailed": ("evomas.experiments.runner", "RunFailed"),
+    "RunResult": ("evomas.experiments.runner", "RunResult"),
+    "STOPPED": ("evomas.agents.swarm.tables", "STOPPED"),
+    "State": ("evomas.agents.swarm.tables", "State"),
+    "SwarmSettings": ("evomas.world.swarm.swarm_world", "SwarmSettings"),
+    "add_rule_command": ("evomas.experiments.swarm.swarm_cli", "add_rule_command"),
+    "add_run_options": ("evomas.experiments.args", "add_run_options"),
+    "arena_beside": ("evomas.world.blueprints", "arena_beside"),
+    "clock_settings": ("evomas.experiments.args", "clock_settings"),
+    "integers": ("evomas.agents.rng", "integers"),
+    "is_optimal": ("evomas.agents.swarm.swarm_ops", "is_optimal"),
+    "optimal_share": ("evomas.experiments.swarm.swarm_kernel", "optimal_share"),
+    "parse_context": ("evomas.bus.session", "parse_context"),
+    "pyplot": ("evomas.experiments.outputs", "pyplot"),
+    "registered": ("evomas.experiments.plugins", "registered"),
+    "replacing": ("evomas.experiments.outputs", "replacing"),
+    "run_actor": ("evomas.bus.actor", "run_actor"),
+    "run_experiment": ("evomas.experiments.runner", "run_experiment"),
+    "simulate": ("evomas.experiments.swarm.swarm_kernel", "simulate"),
+    "uniform": ("evomas.agents.rng", "uniform"),
+    "update_fitness": ("evomas.agents.swarm.swarm_ops", "update_fitness"),
+    "write_csv": ("evomas.experiments.outputs", "write_csv"),
+}
+__all__ = sorted(_PUBLIC)
+
+if TYPE_CHECKING:
+    from evomas.agents.rng import PLUGIN_PURPOSES, integers, uniform
+    from evomas.agents.swarm.robot_rule import RULE as CHAPTER_RULE
+    from evomas.agents.swarm.robot_rule import Messages, RobotParams
+    from evomas.agents.swarm.rule import OBSERVATIONS, RobotRule
+    from evomas.agents.swarm.rule_actor import RuleActor
+    from evomas.agents.swarm.swarm_ops import is_optimal, update_fitness
+    from evomas.agents.swarm.tables import N_ACTIONS, N_WORDS, STOPPED, Action, Event, Kind, State
+    from evomas.bus.actor import Actor, run_actor
+    from evomas.bus.launcher import ActorSpec
+    from evomas.bus.session import parse_context
+    from evomas.experiments.args import add_run_options, clock_settings
+    from evomas.experiments.outputs import pyplot, replacing, write_csv
+    from evomas.experiments.plugins import GROUP, Experiment, PluginError, registered
+    from evomas.experiments.runner import RunFailed, RunResult, run_experiment
+    from evomas.experiments.swarm.swarm_cli import RuleProcess, add_rule_command
+    from evomas.experiments.swarm.swarm_kernel import optimal_share, simulate
+    from evomas.world.blueprints import arena_beside
+    from evomas.world.clock import ClockSettings
+    from evomas.world.humanoid.fitness import ReachFitness
+    from evomas.world.humanoid.reach import Totals as ReachTotals
+    from evomas.world.swarm.swarm_world import SwarmSettings
+
+
+def __getattr__(name: str) -> Any:
+    """The public name ``name``, imported from its module on first use and kept."""
+    if name not in _PUBLIC:
+        raise AttributeError(f"module 'evomas' has no attribute {name!r}")
+    module, attribute = _PUBLIC[name]
+    value = getattr(importlib.import_module(module), attribute)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return list(__all__)

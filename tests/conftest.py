@@ -7,7 +7,7 @@ import uuid
 
 import pytest
 
-from experiments import cores
+from evomas.experiments import cores
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -129,7 +129,7 @@ def _run(command: str, cwd: Path) -> None:
 @pytest.mark.processes
 @pytest.mark.timeout(1500)
 def test_every_command_of_the_tutorial_runs_as_written(tmp_path):
-    from experiments.shot import rasteriser_found
+    from evomas.experiments.shot import rasteriser_found
 
     for command in tutorial_commands():
         if shlex.split(command)[1] == "shot" and not rasteriser_found():

@@ -1,11 +1,16 @@
-"""Imports point down the layers: bus < agents' shared base < agents < world < experiments <
-evomas (the public API) < bench.
+"""The layout holds its rules (``docs/design/layout.md``), walked with ``ast``, no network:
+
+- imports point down the layers: evomas.bus < the agents' shared base < evomas.agents <
+  evomas.world < evomas.experiments < evomas (the public API) < bench;
+- no import cycle between modules (every import counts, also one inside a function);
+- no folder holds more than :data:`MAX_MODULES` modules, no two modules share a name, and the
+  tests mirror the packages;
+- the example packages import only the public ``evomas``;
+- message bytes are read and written by hand in one place, the wire (:data:`WIRE`).
 
 The agents' shared base is what the rules and the world both read (the body's description,
 the geometry, the counter-based draws, the chapter's tables); it imports nothing else of
-``agents``. Walked with ``ast``, so a test that adds nothing to the dependencies. Message
-bytes are read and written by hand in one place, the wire (:data:`WIRE`); everything else
-goes through it or the codec.
+``evomas.agents``.
 """
 
 from __future__ import annotations
@@ -17,16 +22,21 @@ import tokenize
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-BASE = {"agents.jit", "agents.rng", "agents.geometry", "agents.body", "agents.body_core", "agents.tables"}
-RANKS = {"bus": 0, "agents": 2, "world": 3, "experiments": 4, "evomas": 5, "bench": 6}
+BASE = {"evomas.agents.jit", "evomas.agents.rng", "evomas.agents.humanoid.geometry", "evomas.agents.humanoid.body",
+        "evomas.agents.humanoid.body_core", "evomas.agents.swarm.tables"}
+RANKS = {"evomas.bus": 0, "evomas.agents": 2, "evomas.world": 3, "evomas.experiments": 4, "evomas": 5, "bench": 6}
+FOLDERS = ("evomas", "bench")  # the project's code, as a reader finds it in the repository
+MAX_MODULES = 16  # "about fifteen" modules a folder, its __init__ not counted
 
 
 def rank(module: str) -> int | None:
     """The layer of a dotted module name of this project (None: not ours)."""
-    top = module.split(".")[0]
-    if top not in RANKS:
-        return None
-    return 1 if any(module == b or module.startswith(b + ".") for b in BASE) else RANKS[top]
+    if any(module == b or module.startswith(b + ".") for b in BASE):
+        return 1
+    for layer, number in RANKS.items():  # the longest prefix first: evomas.bus before evomas
+        if module == layer or module.startswith(layer + "."):
+            return number
+    return None
 
 
 def module_of(path: Path, root: Path) -> str:
@@ -36,7 +46,7 @@ def module_of(path: Path, root: Path) -> str:
 
 def imported(tree: ast.AST) -> list[tuple[int, str]]:
     """(line, module) of every import of the tree; ``from a import b`` counts ``a.b`` too, so
-    that ``from agents import body`` is seen as the base module it is."""
+    that ``from evomas.agents import rng`` is seen as the module it is."""
     out = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -46,16 +56,19 @@ def imported(tree: ast.AST) -> list[tuple[int, str]]:
     return out
 
 
+def sources(root: Path) -> list[Path]:
+    return sorted(p for top in FOLDERS if (root / top).is_dir() for p in (root / top).rglob("*.py"))
+
+
 def upward_imports(root: Path) -> list[str]:
     """``file:line imports module`` for every import of a higher layer than the file's own."""
     found = []
-    for top in RANKS:
-        for path in sorted((root / top).rglob("*.py")):
-            mine = module_of(path, root)
-            for line, target in imported(ast.parse(path.read_text(), str(path))):
-                theirs = rank(target)
-                if theirs is not None and theirs > rank(mine):
-                    found.append(f"{path.relative_to(root)}:{line} imports {target}")
+    for path in sources(root):
+        mine = rank(module_of(path, root))
+        for line, target in imported(ast.parse(path.read_text(), str(path))):
+            theirs = rank(target)
+            if mine is not None and theirs is not None and theirs > mine:
+                found.append(f"{path.relative_to(root)}:{line} imports {target}")
     return found
 
 
@@ -64,13 +77,91 @@ def test_no_import_points_up():
 
 
 def test_an_upward_import_is_found(tmp_path):
-    for pkg, text in (("bus", "from world.recorder import Recorder\n"), ("agents", "from agents import body\n"),
-                      ("world", ""), ("experiments", ""), ("bench", "")):
-        (tmp_path / pkg).mkdir()
-        (tmp_path / pkg / "mod.py").write_text(text)
-    (tmp_path / "agents" / "body.py").write_text("from agents.joint_rule import local\n")
-    assert upward_imports(tmp_path) == ["bus/mod.py:1 imports world.recorder.Recorder",
-                                        "agents/body.py:1 imports agents.joint_rule.local"]
+    for folder, text in (("evomas/bus", "from evomas.world.clock import ClockSettings\n"),
+                         ("evomas/agents/humanoid", "from evomas.agents.humanoid.joint_rule import local\n")):
+        (tmp_path / folder).mkdir(parents=True)
+        (tmp_path / folder / ("mod.py" if folder.endswith("bus") else "body.py")).write_text(text)
+    assert upward_imports(tmp_path) == [
+        "evomas/agents/humanoid/body.py:1 imports evomas.agents.humanoid.joint_rule.local",
+        "evomas/bus/mod.py:1 imports evomas.world.clock.ClockSettings"]
+
+
+def import_graph(root: Path) -> dict[str, set[str]]:
+    """module -> the project's modules it imports (a name imported from a module counts as
+    that module; a package's own ``__init__`` as the package)."""
+    modules = {module_of(p, root) for p in sources(root)}
+    graph = {}
+    for path in sources(root):
+        targets = set()
+        for _, name in imported(ast.parse(path.read_text(), str(path))):
+            while name and name not in modules:
+                name = name.rpartition(".")[0]
+            if name:
+                targets.add(name)
+        graph[module_of(path, root)] = targets - {module_of(path, root)}
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import cycles of ``graph``: each strongly connected part of more than one module,
+    sorted (Tarjan's algorithm)."""
+    index, low, stack, on, found = {}, {}, [], set(), []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            part = []
+            while not part or part[-1] != v:
+                part.append(stack.pop())
+                on.discard(part[-1])
+            if len(part) > 1:
+                found.append(sorted(part))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(found)
+
+
+def test_no_import_cycle():
+    assert cycles(import_graph(ROOT)) == []
+
+
+def test_a_cycle_is_found(tmp_path):
+    (tmp_path / "evomas" / "agents").mkdir(parents=True)
+    (tmp_path / "evomas" / "agents" / "a.py").write_text("def f():\n    from evomas.agents.b import g\n")
+    (tmp_path / "evomas" / "agents" / "b.py").write_text("from evomas.agents import a\n")
+    (tmp_path / "evomas" / "agents" / "c.py").write_text("from evomas.agents import a\n")
+    assert cycles(import_graph(tmp_path)) == [["evomas.agents.a", "evomas.agents.b"]]
+
+
+def test_no_folder_holds_more_than_about_fifteen_modules():
+    sizes = {str(d.relative_to(ROOT)): len([p for p in d.glob("*.py") if p.name != "__init__.py"])
+             for top in FOLDERS for d in [ROOT / top, *(ROOT / top).rglob("*")] if d.is_dir()}
+    assert {d: n for d, n in sizes.items() if n > MAX_MODULES} == {}
+
+
+def test_no_two_modules_share_a_name():
+    names: dict[str, list[str]] = {}
+    for path in (ROOT / "evomas").rglob("*.py"):
+        if path.name != "__init__.py":
+            names.setdefault(path.stem, []).append(str(path.relative_to(ROOT)))
+    assert {n: sorted(p) for n, p in names.items() if len(p) > 1} == {}
+
+
+def test_the_tests_mirror_the_packages():
+    packages = {d.relative_to(ROOT / "evomas") for d in (ROOT / "evomas").rglob("*") if (d / "__init__.py").is_file()}
+    mirrored = {d.relative_to(ROOT / "tests") for d in (ROOT / "tests").rglob("*")
+                if d.is_dir() and d.name != "__pycache__" and d.parts[len(ROOT.parts) + 1] not in ("bench", "examples")}
+    assert mirrored - packages == set()
 
 
 def private_imports(root: Path) -> list[str]:
@@ -79,7 +170,7 @@ def private_imports(root: Path) -> list[str]:
     found = []
     for path in sorted((root / "examples").rglob("*.py")):
         for line, target in imported(ast.parse(path.read_text(), str(path))):
-            if rank(target) is not None and target.split(".")[0] != "evomas":
+            if rank(target) is not None and target.split(".")[:1] == ["evomas"] and target.count(".") > 1:
                 found.append(f"{path.relative_to(root)}:{line} imports {target}")
     return found
 
@@ -87,13 +178,12 @@ def private_imports(root: Path) -> list[str]:
 def test_the_example_packages_import_only_the_public_api(tmp_path):
     assert private_imports(ROOT) == []
     (tmp_path / "examples" / "mine").mkdir(parents=True)
-    (tmp_path / "examples" / "mine" / "rule.py").write_text("import evomas\nfrom world.swarm import kill\n")
-    assert private_imports(tmp_path) == ["examples/mine/rule.py:2 imports world.swarm.kill"]
+    (tmp_path / "examples" / "mine" / "rule.py").write_text(
+        "import evomas\nfrom evomas import RobotRule\nfrom evomas.world.swarm.swarm_world import kill\n")
+    assert private_imports(tmp_path) == ["examples/mine/rule.py:3 imports evomas.world.swarm.swarm_world.kill"]
 
 
-WIRE = {"agents/wire.py", "bus/layout.py"}  # the one by-hand reader, writer and layout of messages
-# bench's bound robot reads a tick by hand on purpose: a bound does the least a robot can
-PROJECT = [top for top in RANKS if top != "bench"]
+WIRE = {"evomas/agents/wire.py", "evomas/bus/layout.py"}  # the one by-hand reader, writer and layout of messages
 
 
 def msgpack_codes(source: str) -> list[int]:
@@ -109,6 +199,7 @@ def test_a_byte_code_is_seen():
 
 
 def test_only_the_wire_reads_or_writes_message_bytes_by_hand():
-    found = [f"{path.relative_to(ROOT)}:{line}" for top in PROJECT for path in sorted((ROOT / top).rglob("*.py"))
+    # bench's bound robot reads a tick by hand on purpose: a bound does the least a robot can
+    found = [f"{path.relative_to(ROOT)}:{line}" for path in sorted((ROOT / "evomas").rglob("*.py"))
              if str(path.relative_to(ROOT)) not in WIRE for line in msgpack_codes(path.read_text())]
     assert found == []

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from agents import ga_ops
+from evomas.agents import ga_ops
 
 
 def test_initial_population_is_seeded_bounded_and_spread():

@@ -1,4 +1,4 @@
-"""``agents.jit.compiled_entry``: the compiled code called without numba's dispatcher."""
+"""``evomas.agents.jit.compiled_entry``: the compiled code called without numba's dispatcher."""
 
 import os
 import subprocess
@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from agents.jit import compiled_entry, njit
+from evomas.agents.jit import compiled_entry, njit
 
 
 @njit(cache=False)
@@ -30,7 +30,7 @@ def test_the_entry_computes_what_the_dispatcher_does():
 
 @pytest.mark.processes
 def test_without_the_jit_the_entry_is_the_function_itself():
-    code = ("from agents.jit import compiled_entry, njit\n"
+    code = ("from evomas.agents.jit import compiled_entry, njit\n"
             "f = njit(lambda x: x + 1)\n"
             "assert compiled_entry(f, 1) is f and f(1) == 2\n")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60, env={**os.environ, "NUMBA_DISABLE_JIT": "1"})

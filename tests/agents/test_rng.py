@@ -1,6 +1,6 @@
 """The counter-based draws' purposes: one counter value each."""
 
-from agents.rng import Purpose
+from evomas.agents.rng import Purpose
 
 
 def test_every_purpose_has_a_counter_of_its_own():

@@ -1,5 +1,5 @@
-"""The generic compiled reader and writer (:mod:`agents.wire`) of the layouts that follow from the
-schemas (:mod:`bus.layout`), against the codec: on hypothesis-generated messages, valid and
+"""The generic compiled reader and writer (:mod:`evomas.agents.wire`) of the layouts that follow from the
+schemas (:mod:`evomas.bus.layout`), against the codec: on hypothesis-generated messages, valid and
 malformed, the fast path takes only what the codec's reference accepts, reads the same values
 and writes the same bytes; a field added to a copy of a real schema is carried by all three.
 No network."""
@@ -11,11 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents import joint_messages as jm
-from agents import messages as rm
-from agents.wire import read, write
-from bus.codec import DecodeError, Field, decode_checked, encode
-from bus.layout import Plan
+from evomas.agents.humanoid import joint_messages as jm
+from evomas.agents.swarm import robot_messages as rm
+from evomas.agents.wire import read, write
+from evomas.bus.codec import DecodeError, Field, decode_checked, encode
+from evomas.bus.layout import Plan
 
 RUN = "run-3"
 NODES = ("waist", "chest", "leg_l1")
@@ -131,8 +131,8 @@ def test_a_field_added_to_a_schema_is_carried_by_the_codec_the_checks_and_the_fa
     columns = {"in_kind": np.array([1]), "in_src": np.array([4]), "in_dst": np.array([-1]),
                "in_fitness": np.array([0.25]), "in_chrom": np.arange(5)[None] % 4}
     try:
-        from bus.codec import SCHEMAS as REGISTRY
-        from bus.codec import register
+        from evomas.bus.codec import SCHEMAS as REGISTRY
+        from evomas.bus.codec import register
 
         register(schema)
         payload = encode(RUN, 9, schema.type, state=2, forward=0.5, **columns, light=0.75, seen=np.array([3, 0]))

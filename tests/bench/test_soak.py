@@ -51,7 +51,7 @@ def test_a_clean_run_passes(tmp_path):
 
 @pytest.mark.parametrize(("changes", "failure"), [
     ({"hung": True, "rc": -9}, "hung"),
-    ({"left": ["python -m agents.robot_actor --name robot/1"]}, "left behind"),
+    ({"left": ["python -m evomas.agents.swarm.robot_actor --name robot/1"]}, "left behind"),
     ({"rc": 3}, "undocumented exit code"),
     ({"rc": -15}, "killed by a signal it should handle"),
     ({"rc": -15, "injected": [("STOP", "launcher")]}, "killed by a signal it should handle"),

@@ -3,7 +3,7 @@
 It subscribes to its ``sense`` key twice, so that each message is delivered by two of
 zenoh-python's callback threads; each handling sleeps a millisecond (which lets another
 thread run if nothing held it off). The first message also sets a timer through
-:meth:`bus.actor.Actor.later`. Once ``expect`` messages have been handled it writes what it saw
+:meth:`evomas.bus.actor.Actor.later`. Once ``expect`` messages have been handled it writes what it saw
 to ``out`` as JSON and stops.
 """
 
@@ -15,9 +15,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from bus.actor import Actor, run_actor
-from bus.codec import Message
-from bus.session import parse_context
+from evomas.bus.actor import Actor, run_actor
+from evomas.bus.codec import Message
+from evomas.bus.session import parse_context
 
 
 @dataclass(frozen=True)

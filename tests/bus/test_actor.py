@@ -7,10 +7,10 @@ import pytest
 import uvloop
 import zenoh
 
-from bus import actor
-from bus.codec import encode
-from bus.config import client_config
-from bus.launcher import ActorSpec, Launcher
+from evomas.bus import actor
+from evomas.bus.codec import encode
+from evomas.bus.launcher import ActorSpec, Launcher
+from evomas.bus.routing.config import client_config
 from tests.bus.inline_probe import ProbeSettings
 
 

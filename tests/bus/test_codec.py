@@ -6,11 +6,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from evomas.agents.humanoid import joint_messages  # noqa: F401
+from evomas.agents.swarm import robot_messages  # noqa: F401
+from evomas.bus import codec
+
 # the actors' own message types too: the fast path and the reference are compared on every schema on the wire
-from agents import joint_messages, messages  # noqa: F401
-from bus import codec
-from bus import messages as bus_messages  # noqa: F401
-from bus.codec import MAX_BYTES, SCHEMAS, DecodeError, Decoder, Field, Schema, decode, encode, register
+from evomas.bus import messages as bus_messages  # noqa: F401
+from evomas.bus.codec import MAX_BYTES, SCHEMAS, DecodeError, Decoder, Field, Schema, decode, encode, register
 
 ARRAY = register(Schema("test_array", {"pose": Field("array", "float64", (3,)),
                                        "ids": Field("array", "int64", (-1,), max_len=8),

@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from bus import files
+from evomas.bus import files
 
 
 def test_a_write_that_fails_leaves_neither_half_a_file_nor_its_temporary(tmp_path, monkeypatch):

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-HEAD = "import os, signal\nfrom bus import interrupts\n"
+HEAD = "import os, signal\nfrom evomas.bus import interrupts\n"
 CHECK = "try:\n    interrupts.check()\nexcept KeyboardInterrupt:\n    print('stopped')\n"
 LOSE_ONE = """interrupts.install()
 class Finalised:

@@ -1,6 +1,6 @@
 import pytest
 
-from bus.keys import Keys, check_actor_name, check_run_id, user_of
+from evomas.bus.keys import Keys, check_actor_name, check_run_id, user_of
 
 
 def test_keys_live_under_the_run_prefix():

@@ -8,16 +8,16 @@ import time
 
 import pytest
 
-from bus.actor import ROUTER_LOST_S
-from bus.config import ONE_THREAD_RUNTIME, RUNTIME_ENV
-from bus.keys import user_of
-from bus.launcher import ActorSpec, Launcher
-from bus.recorder import summarise
-from bus.session import PASSWORD_ENV
-from bus.supervision import RestartPolicy
+from evomas.bus.actor import ROUTER_LOST_S
+from evomas.bus.keys import user_of
+from evomas.bus.launcher import ActorSpec, Launcher
+from evomas.bus.recorder import summarise
+from evomas.bus.routing.config import ONE_THREAD_RUNTIME, RUNTIME_ENV
+from evomas.bus.session import PASSWORD_ENV
+from evomas.bus.supervision import RestartPolicy
+from evomas.world.clock import ClockSettings
+from evomas.world.demo_world import DemoWorldSettings
 from tests.conftest import process_gone
-from world.clock import ClockSettings
-from world.demo import DemoWorldSettings
 
 pytestmark = [pytest.mark.processes, pytest.mark.timeout(90)]
 TOPOLOGY = {"demo/0": [], "demo/1": []}
@@ -32,7 +32,7 @@ def first_event(launcher, name, kinds, timeout):
 
 def test_sigkilled_actor_is_reported_dead_within_100ms(run_id, recordings):
     with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
-        launcher.spawn(ActorSpec("demo/0", "agents.echo"))
+        launcher.spawn(ActorSpec("demo/0", "evomas.agents.echo"))
         launcher.wait_alive(["demo/0"])
         killed_at = time.monotonic()
         launcher.kill("demo/0")
@@ -43,8 +43,8 @@ def test_sigkilled_actor_is_reported_dead_within_100ms(run_id, recordings):
 
 def test_frozen_actor_is_reported_within_1_5s(run_id, recordings):
     with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
-        launcher.spawn(ActorSpec("demo/0", "agents.echo"))
-        launcher.spawn(ActorSpec("demo/1", "agents.echo"))
+        launcher.spawn(ActorSpec("demo/0", "evomas.agents.echo"))
+        launcher.spawn(ActorSpec("demo/1", "evomas.agents.echo"))
         launcher.wait_alive(["demo/0", "demo/1"])
         time.sleep(0.3)  # heartbeats flowing
         frozen_at = time.monotonic()
@@ -62,7 +62,7 @@ def test_dead_actor_is_restarted_until_its_intensity_is_spent(run_id, recordings
     """on-crash, at most 1 restart in 60 s: the first kill is restarted as incarnation 1, the
     second is not (OTP's restart intensity), and the first process is reaped at close."""
     with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
-        launcher.spawn(ActorSpec("demo/0", "agents.echo", restart=RestartPolicy("on-crash", 1, 60)))
+        launcher.spawn(ActorSpec("demo/0", "evomas.agents.echo", restart=RestartPolicy("on-crash", 1, 60)))
         launcher.wait_alive(["demo/0"])
         old = launcher.pid("demo/0")
         launcher.kill("demo/0")
@@ -78,9 +78,10 @@ def test_dead_actor_is_restarted_until_its_intensity_is_spent(run_id, recordings
 
 
 def run_demo(launcher, ticks):
-    launcher.spawn(ActorSpec("world", "world.demo", DemoWorldSettings(ClockSettings(tuple(TOPOLOGY), max_ticks=ticks))))
+    clock = ClockSettings(tuple(TOPOLOGY), max_ticks=ticks)
+    launcher.spawn(ActorSpec("world", "evomas.world.demo_world", DemoWorldSettings(clock)))
     for name in TOPOLOGY:
-        launcher.spawn(ActorSpec(name, "agents.echo"))
+        launcher.spawn(ActorSpec(name, "evomas.agents.echo"))
     launcher.wait_alive(["world", *TOPOLOGY])
 
 
@@ -117,7 +118,7 @@ def test_exception_inside_the_run_still_cleans_up(run_id, recordings):
 
 
 def test_sigint_to_the_cli_stops_every_process(recordings):
-    cmd = [sys.executable, "-m", "experiments.cli", "demo", "--ticks", "1000000", "--no-progress",
+    cmd = [sys.executable, "-m", "evomas.experiments.cli", "demo", "--ticks", "1000000", "--no-progress",
            "--recordings", str(recordings)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -160,11 +161,11 @@ def test_an_actor_drops_bad_messages_logs_each_reason_once_and_keeps_working(run
     import msgpack
     import zenoh
 
-    from bus.codec import encode
-    from bus.config import client_config
+    from evomas.bus.codec import encode
+    from evomas.bus.routing.config import client_config
 
     with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
-        launcher.spawn(ActorSpec("demo/0", "agents.echo"))
+        launcher.spawn(ActorSpec("demo/0", "evomas.agents.echo"))
         launcher.wait_alive(["demo/0"])
         keys, answers = launcher.keys, threading.Event()
         with zenoh.open(client_config(launcher.endpoint, "world", launcher.passwords["world"])) as world:
@@ -186,7 +187,8 @@ def test_an_actor_drops_bad_messages_logs_each_reason_once_and_keeps_working(run
 def start_by_hand(launcher, run_id, name):
     """An actor started as on another host: no parent pid, its password in the environment."""
     return subprocess.Popen(
-        [sys.executable, "-m", "agents.echo", "--run", run_id, "--name", name, "--connect", launcher.endpoint.locator],
+        [sys.executable, "-m", "evomas.agents.echo", "--run", run_id, "--name", name,
+         "--connect", launcher.endpoint.locator],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, PASSWORD_ENV: launcher.passwords[user_of(name)]})
 
@@ -210,8 +212,8 @@ def test_an_actor_started_by_hand_ends_with_the_run(run_id, recordings, ending):
         # the world waits for both: a hand-started actor that joins after the world's end is told
         # by nobody and ends only when the router goes (ROUTER_LOST_S), a slow start here under load
         clock = ClockSettings(("demo/0", "demo/1"), max_ticks=ticks)
-        launcher.spawn(ActorSpec("world", "world.demo", DemoWorldSettings(clock)))
-        launcher.spawn(ActorSpec("demo/0", "agents.echo"))
+        launcher.spawn(ActorSpec("world", "evomas.world.demo_world", DemoWorldSettings(clock)))
+        launcher.spawn(ActorSpec("demo/0", "evomas.agents.echo"))
         by_hand = start_by_hand(launcher, run_id, "demo/1")
         try:
             launcher.wait_alive(["world", "demo/0", "demo/1"])
@@ -231,7 +233,7 @@ def test_the_router_runs_zenohs_own_threads_whatever_the_launchers_environment(r
     monkeypatch.setenv(RUNTIME_ENV, ONE_THREAD_RUNTIME)
     with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
         environ = open(f"/proc/{launcher.pid('router')}/environ", "rb").read().split(b"\0")
-        spawned = launcher.spawn(ActorSpec("demo/0", "agents.echo"))
+        spawned = launcher.spawn(ActorSpec("demo/0", "evomas.agents.echo"))
         actor_environ = open(f"/proc/{spawned.pid}/environ", "rb").read().split(b"\0")
     assert not any(item.startswith(RUNTIME_ENV.encode() + b"=") for item in environ)
     assert f"{RUNTIME_ENV}={ONE_THREAD_RUNTIME}".encode() in actor_environ  # the actors keep theirs

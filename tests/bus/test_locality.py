@@ -7,8 +7,8 @@ import time
 import pytest
 import zenoh
 
-from bus.config import client_config
-from bus.launcher import Launcher
+from evomas.bus.launcher import Launcher
+from evomas.bus.routing.config import client_config
 
 pytestmark = [pytest.mark.processes, pytest.mark.timeout(60)]
 

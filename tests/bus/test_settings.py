@@ -8,10 +8,10 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from bus.settings import SettingsError, from_params, round_trip, to_params
-from experiments import registry
-from world.arena import ArenaParams
-from world.clock import ClockSettings
+from evomas.bus.settings import SettingsError, from_params, round_trip, to_params
+from evomas.experiments import registry
+from evomas.world.clock import ClockSettings
+from evomas.world.swarm.arena import ArenaParams
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ def test_a_bad_setting_is_refused_with_its_path(params, message):
 
 @pytest.mark.processes
 def test_a_hand_started_actor_with_a_misspelt_setting_exits_2_in_one_line(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "agents.robot_actor", "--run", "r1", "--name", "robot/1",
+    out = subprocess.run([sys.executable, "-m", "evomas.agents.swarm.robot_actor", "--run", "r1", "--name", "robot/1",
                           "--connect", f"unixsock-stream/{tmp_path}/none.sock", "--params", '{"sed": 3}'],
                          capture_output=True, text=True, timeout=60, env={"EVOMAS_PASSWORD": "x", "PATH": ""})
     assert out.returncode == 2
@@ -60,7 +60,7 @@ def test_a_hand_started_actor_with_a_misspelt_setting_exits_2_in_one_line(tmp_pa
 
 
 def test_the_launcher_refuses_settings_that_would_not_come_back_equal():
-    from bus.launcher import ActorSpec
+    from evomas.bus.launcher import ActorSpec
 
     with pytest.raises(SettingsError, match="does not survive the wire"):
-        ActorSpec("world", "world.demo", Example(["a"]))  # a list where the type says tuple
+        ActorSpec("world", "evomas.world.demo_world", Example(["a"]))  # a list where the type says tuple

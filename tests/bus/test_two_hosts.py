@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments import cli
-from experiments.swarm_kernel import simulate
+from evomas.experiments import cli
+from evomas.experiments.swarm.swarm_kernel import simulate
 from tests.bus.two_hosts_world import SEED
-from tests.experiments.test_swarm_actors import SETTINGS, swarm_specs
+from tests.experiments.swarm.test_swarm_actors import SETTINGS, swarm_specs
 
 ROOT = Path(__file__).resolve().parents[2]
 ADDRESS_A, ADDRESS_B, PORT = "10.77.0.1", "10.77.0.2", 7447
@@ -112,7 +112,7 @@ def run_across(hosts, tmp_path: Path, ticks: int, cut_after_s: float | None = No
     # the whole run, however long a busy machine makes it (a 6 s capture once held under 5 kB of it)
     sniffer = in_ns(b, sys.executable, "-c", SNIFF, veth_b, str(tmp_path / "wire.bin"), "200")
     settings = {spec.name: json.dumps(spec.params) for spec in swarm_specs(3, SEED, ticks)[2]}
-    remote = [in_ns(b, sys.executable, "-m", "experiments.cli", "actor", "robot", "--id", str(i), "--run", run,
+    remote = [in_ns(b, sys.executable, "-m", "evomas.experiments.cli", "actor", "robot", "--id", str(i), "--run", run,
                     "--connect", f"tls/{ADDRESS_A}:{PORT}", "--credentials", str(cred), "--ca", str(ca),
                     "--params", settings[f"robot/{i}"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
               for i in (1, 2)]

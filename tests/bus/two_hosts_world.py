@@ -8,9 +8,9 @@ import json
 import sys
 from pathlib import Path
 
-from bus.config import Endpoint
-from experiments.runner import run_experiment
-from tests.experiments.test_swarm_actors import swarm_specs
+from evomas.bus.routing.config import Endpoint
+from evomas.experiments.runner import run_experiment
+from tests.experiments.swarm.test_swarm_actors import swarm_specs
 
 SEED = 13
 

@@ -14,18 +14,18 @@ import numpy as np
 import pytest
 from medea.rule import MEDEA, MedeaParams, medea_step, new_brains
 
-from agents.robot_rule import Messages
-from agents.tables import STOPPED, Event, Kind
-from bus.keys import robot_name
-from bus.recorder import summarise
-from experiments.runner import Kill, run_experiment
-from experiments.swarm import RuleProcess, swarm_run
-from experiments.swarm_kernel import simulate
+from evomas.agents.swarm.robot_rule import Messages
+from evomas.agents.swarm.tables import STOPPED, Event, Kind
+from evomas.bus.keys import robot_name
+from evomas.bus.recorder import summarise
+from evomas.experiments.runner import Kill, run_experiment
+from evomas.experiments.swarm.swarm_cli import RuleProcess, swarm_run
+from evomas.experiments.swarm.swarm_kernel import simulate
+from evomas.world.clock import ClockSettings
+from evomas.world.swarm.arena import ArenaParams
+from evomas.world.swarm.swarm_actor import SwarmWorldSettings
+from evomas.world.swarm.swarm_world import SwarmSettings
 from tests.examples.installed import installed
-from world.arena import ArenaParams
-from world.clock import ClockSettings
-from world.swarm import SwarmSettings
-from world.swarm_actor import SwarmWorldSettings
 
 PACKAGE = Path(__file__).resolve().parents[2] / "examples" / "medea"  # on the path: conftest.py
 
@@ -125,7 +125,7 @@ def test_lockstep_medea_robots_equal_the_kernel_with_a_kill(tmp_path, monkeypatc
 
 @pytest.mark.processes
 def test_evomas_run_of_medea_toml_runs_eight_robots_with_a_kill_and_chaos(tmp_path):
-    evomas = [sys.executable, "-m", "experiments.cli"]
+    evomas = [sys.executable, "-m", "evomas.experiments.cli"]
     done = subprocess.run([*evomas, "run", str(PACKAGE / "medea.toml"), "--", "--ticks", "600", "--kill", "robot/3@300",
                            "--chaos", "kill=6e-4,until=550", "--restart", "on-crash", "--lifetime", "200",
                            "--recordings", str(tmp_path / "rec"), "--no-progress"],

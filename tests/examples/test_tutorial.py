@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.swarm_kernel import simulate
+from evomas.experiments.swarm.swarm_kernel import simulate
+from evomas.world.swarm.swarm_world import SwarmSettings
 from tests.examples.installed import installed
-from world.swarm import SwarmSettings
 
 PAGE = Path(__file__).resolve().parents[2] / "docs" / "tutorial-plugin.md"
 
@@ -73,8 +73,8 @@ def test_every_command_of_the_plugin_tutorial_runs_as_written(tmp_path):
     for command in commands():
         words = [w for part in shlex.split(command)[1:]
                  for w in (sorted(str(p) for p in work.glob(part)) if "*" in part else [part])]
-        done = subprocess.run([sys.executable, "-m", "experiments.cli", *words, *_quiet(words)], cwd=work, env=env,
-                              capture_output=True, text=True, timeout=300)
+        done = subprocess.run([sys.executable, "-m", "evomas.experiments.cli", *words, *_quiet(words)], cwd=work,
+                              env=env, capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, f"{command!r}: {done.returncode}\n{done.stdout[-2000:]}{done.stderr[-2000:]}"
         if words[0] == "company":
             assert "robot/2 died at cycle 1500" in done.stdout, done.stdout

@@ -15,7 +15,7 @@ pytestmark = [pytest.mark.processes, pytest.mark.timeout(120)]
 
 
 def evomas(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "experiments.cli", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "evomas.experiments.cli", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=100)
 
 
@@ -75,9 +75,9 @@ def test_a_run_streams_into_a_viewer_that_then_dies_and_keeps_its_file(tmp_path)
                      f"rerun+http://127.0.0.1:{port}/proxy", cwd=tmp_path).returncode != 0:
             assert time.monotonic() < deadline, "the rerun server did not start"
             time.sleep(0.3)
-        run = subprocess.Popen([sys.executable, "-m", "experiments.cli", "demo", "--ticks", "1500", "--no-progress",
-                                "--connect-viewer", f"rerun+http://127.0.0.1:{port}/proxy"], cwd=tmp_path,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        run = subprocess.Popen([sys.executable, "-m", "evomas.experiments.cli", "demo", "--ticks", "1500",
+                                "--no-progress", "--connect-viewer", f"rerun+http://127.0.0.1:{port}/proxy"],
+                               cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 60
         while not list((tmp_path / "recordings").glob("demo-*/logs")):  # past its check of the viewer
             assert time.monotonic() < deadline and run.poll() is None, run.stderr.read() if run.poll() else "no run"
@@ -141,8 +141,8 @@ def test_swarm_survives_a_kill_and_a_join_and_records_them(tmp_path):
     for entity in ("/arena/robots", "/arena/trails", "/events", "/fraction_optimal", "/fitness/robot/3", "/explored"):
         assert entity in shown, shown
     assert "views: arena (2D); fitness R / R_max, fraction optimal (TimeSeries)" in shown, shown
-    replay = subprocess.run([sys.executable, "-m", "experiments.cli", "replay", str(rrd)], cwd=tmp_path, timeout=60,
-                            capture_output=True, text=True, env={k: v for k, v in os.environ.items()
+    replay = subprocess.run([sys.executable, "-m", "evomas.experiments.cli", "replay", str(rrd)], cwd=tmp_path,
+                            timeout=60, capture_output=True, text=True, env={k: v for k, v in os.environ.items()
                                                                  if k not in ("DISPLAY", "WAYLAND_DISPLAY")})
     assert replay.returncode == 1 and len(replay.stderr.strip().splitlines()) == 1, replay.stderr
     assert "no display" in replay.stderr and "--serve-web" in replay.stderr and "evomas shot" in replay.stderr
@@ -154,7 +154,7 @@ def assert_served_to_a_browser(rrd, tmp_path) -> None:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "replay", "--serve-web", "--web-port",
+    proc = subprocess.Popen([sys.executable, "-m", "evomas.experiments.cli", "replay", "--serve-web", "--web-port",
                              str(port), str(rrd)], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                             text=True, start_new_session=True)
     try:
@@ -183,7 +183,7 @@ def test_sweep_writes_figure4_csv_and_png(tmp_path):
 
 def test_a_terminated_sweep_leaves_no_worker_behind(tmp_path):
     """SIGTERM acts like Ctrl-C: the sweep stops its worker processes and writes nothing."""
-    proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "sweep", "--robots", "8-9", "--runs", "4",
+    proc = subprocess.Popen([sys.executable, "-m", "evomas.experiments.cli", "sweep", "--robots", "8-9", "--runs", "4",
                              "--budget", "200000", "--no-progress", "--out", str(tmp_path / "out")],
                             cwd=tmp_path, start_new_session=True, stderr=subprocess.PIPE, text=True)
     try:
@@ -206,17 +206,17 @@ def test_a_terminated_sweep_leaves_no_worker_behind(tmp_path):
 
 
 def test_an_actor_that_crashes_is_reported_with_its_last_log_line(tmp_path):
-    from bus.launcher import ActorSpec
-    from experiments.runner import run_experiment
-    from world.clock import ClockSettings
-    from world.demo import DemoWorldSettings
+    from evomas.bus.launcher import ActorSpec
+    from evomas.experiments.runner import run_experiment
+    from evomas.world.clock import ClockSettings
+    from evomas.world.demo_world import DemoWorldSettings
 
     script = tmp_path / "crashing_echo.py"
     script.write_text(
         "import sys\n"
-        "from agents.echo import EchoActor\n"
-        "from bus.actor import run_actor\n"
-        "from bus.session import parse_context\n"
+        "from evomas.agents.echo import EchoActor\n"
+        "from evomas.bus.actor import run_actor\n"
+        "from evomas.bus.session import parse_context\n"
         "class Crashing(EchoActor):\n"
         "    def on_message(self, key, msg):\n"
         "        if msg.tick == 50:\n"
@@ -224,8 +224,8 @@ def test_an_actor_that_crashes_is_reported_with_its_last_log_line(tmp_path):
         "        super().on_message(key, msg)\n"
         "run_actor(Crashing, parse_context())\n")
     names = ["demo/0", "demo/1"]
-    world = ActorSpec("world", "world.demo", DemoWorldSettings(ClockSettings(tuple(names), max_ticks=300)))
-    actors = [ActorSpec("demo/0", "agents.echo"), ActorSpec("demo/1", str(script))]
+    world = ActorSpec("world", "evomas.world.demo_world", DemoWorldSettings(ClockSettings(tuple(names), max_ticks=300)))
+    actors = [ActorSpec("demo/0", "evomas.agents.echo"), ActorSpec("demo/1", str(script))]
     result = run_experiment("demo", {n: [] for n in names}, world, actors, recordings=tmp_path / "rec",
                             record=False, progress=False)
     assert result.summary["ticks"] == 300 and list(result.exits) == ["demo/1"]
@@ -242,7 +242,7 @@ def parsers(parser, path="evomas"):
 
 
 def test_every_option_has_help_text():
-    from experiments.cli import build_parser
+    from evomas.experiments.cli import build_parser
 
     bare = [f"{path} {'/'.join(a.option_strings) or a.dest}" for path, p in parsers(build_parser())
             for a in p._actions if not a.help and a.dest != "help" and not a.__class__.__name__.startswith("_Sub")]
@@ -256,7 +256,7 @@ def _script(source: str, cwd) -> subprocess.CompletedProcess:
 
 LOST_WHILE_LOADING = """
 import os, signal, sys
-from experiments import cli, cores
+from evomas.experiments import cli, cores
 loaded = cores.prepare
 class Finalised:
     def __del__(self):
@@ -308,8 +308,8 @@ def test_an_interrupt_while_the_command_imports_ends_it_with_its_line_and_130(tm
 
 INTERRUPTED_TWICE = """
 import os, signal, sys
-from bus.launcher import Launcher
-from experiments import cli, runner
+from evomas.bus.launcher import Launcher
+from evomas.experiments import cli, runner
 def interrupted(*args, **kwargs):  # the first interrupt, once every process runs
     raise KeyboardInterrupt
 stop_all = Launcher._stop_all
@@ -331,8 +331,8 @@ def test_a_second_interrupt_during_the_cleanup_leaves_no_process_of_the_run(tmp_
 
 ROUTER_GOES_AT_START = """
 import signal, sys
-from bus.launcher import Launcher
-from experiments import cli
+from evomas.bus.launcher import Launcher
+from evomas.experiments import cli
 spawn = Launcher.spawn
 def spawn_then_lose_the_router(self, spec):  # the router goes once the world is started
     proc = spawn(self, spec)
@@ -374,7 +374,7 @@ def test_a_sigterm_as_the_command_ends_is_never_a_death_by_the_signal(tmp_path):
 
 BROKEN_BY_A_LOST_ONE = """
 import os, signal, sys
-from experiments import cli, cores
+from evomas.experiments import cli, cores
 class Finalised:
     def __del__(self):
         os.kill(os.getpid(), signal.SIGTERM)
@@ -395,7 +395,7 @@ def test_an_error_that_follows_a_lost_interrupt_is_reported_as_the_interrupt(tmp
 
 WHILE_THE_PARSER_LOADS = """
 import os, signal, sys
-from experiments import cli, plugins
+from evomas.experiments import cli, plugins
 found = plugins.registered
 def registered():  # a SIGTERM while the parser loads the experiments
     os.kill(os.getpid(), signal.SIGTERM)
@@ -416,8 +416,8 @@ def _swarm_with(patch: str, *options: str) -> str:
     part of the launcher to make a fault; ``os``, ``signal``, ``launcher`` and ``Launcher`` are
     imported for it)."""
     argv = ["swarm", "--robots", "2", "--ticks", "300", "--no-progress", *options]
-    return (f"import os, signal, sys\nfrom bus import launcher\nfrom bus.launcher import Launcher\n"
-            f"from experiments import cli\n{patch}\nsys.exit(cli.main({argv!r}))\n")
+    return (f"import os, signal, sys\nfrom evomas.bus import launcher\nfrom evomas.bus.launcher import Launcher\n"
+            f"from evomas.experiments import cli\n{patch}\nsys.exit(cli.main({argv!r}))\n")
 
 
 ROUTER_GOES_BEFORE_THE_LAUNCHER_CONNECTS = _swarm_with("""
@@ -467,7 +467,7 @@ def test_an_interrupt_while_the_run_ends_is_reported_once_the_recording_is_whole
 
 def test_a_hand_started_actor_runs_the_module_it_is_given(monkeypatch):
     """``evomas actor robot --module medea.robot``: a robot of a rule's run, started by hand."""
-    from experiments import cli
+    from evomas.experiments import cli
 
     started = []
 
@@ -483,4 +483,4 @@ def test_a_hand_started_actor_runs_the_module_it_is_given(monkeypatch):
     assert cli.main(["actor", "robot", "--id", "3", *common, "--module", "medea.robot"]) == 0
     assert cli.main(["actor", "robot", "--id", "3", *common]) == 0
     assert [argv[1:6] for argv in started] == [["-m", "medea.robot", "--run", "medea-1", "--name"],
-                                               ["-m", "agents.robot_actor", "--run", "medea-1", "--name"]]
+                                               ["-m", "evomas.agents.swarm.robot_actor", "--run", "medea-1", "--name"]]

@@ -9,8 +9,9 @@ import time
 import numpy as np
 import pytest
 
-from experiments import pool, study
-from world.swarm import SwarmSettings
+from evomas.experiments import pool
+from evomas.experiments.swarm import study
+from evomas.world.swarm.swarm_world import SwarmSettings
 
 pytestmark = [pytest.mark.processes, pytest.mark.timeout(300)]
 POINTS = study.sample([study.Axis.parse("robot.k=1,2,3"), study.Axis.parse("robot.refractory=150,300")], "grid", 0,
@@ -52,8 +53,8 @@ def test_a_scheduler_that_does_not_answer_is_one_line(monkeypatch):
 def test_a_landscape_and_an_evolution_on_the_cluster_equal_the_local_ones(tmp_path):
     from dataclasses import replace
 
-    from experiments.evolve import EvolveSettings, evolve
-    from experiments.landscape import landscape_rows, near_optima
+    from evomas.experiments.humanoid.evolve import EvolveSettings, evolve
+    from evomas.experiments.swarm.landscape import landscape_rows, near_optima
 
     small = EvolveSettings(population=6, generations=2, cycles=60, targets="random7", workers=2)
     chroms, seeds = near_optima()[:6], np.arange(2)
@@ -76,7 +77,7 @@ def test_a_landscape_and_an_evolution_on_the_cluster_equal_the_local_ones(tmp_pa
 ], ids=["study", "sweep", "landscape", "evolve"])
 def test_every_command_with_a_scheduler_that_does_not_answer_exits_2_in_one_line(tmp_path, monkeypatch, capsys,
                                                                                  command):
-    from experiments import cli
+    from evomas.experiments import cli
 
     monkeypatch.setenv("EVOMAS_SCHEDULER_TIMEOUT_S", "1")
     handlers = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGPIPE)}  # cli.main sets both

@@ -3,7 +3,7 @@
 from numba.core.registry import CPUDispatcher
 
 import evomas
-from experiments import cores, plugins
+from evomas.experiments import cores, plugins
 
 
 def test_after_the_warm_up_every_entry_point_is_in_the_cache():
@@ -37,7 +37,9 @@ def test_a_changed_constant_in_another_module_empties_the_cores_cache(tmp_path, 
 
 def test_the_modules_compiled_code_reads_are_found_from_the_registered_cores():
     found = {str(p.relative_to(cores.ROOT)) for p in cores.core_sources()}
-    assert {"agents/rng.py", "agents/tables.py", "agents/robot_rule.py", "agents/wire.py", "bus/layout.py",
-            "bus/checks.py", "agents/messages.py", "world/arena_core.py", "agents/joint_wave.py",
-            "agents/joint_wire.py", "agents/body_core.py", "agents/geometry.py"} <= found
-    assert not any(f.startswith(("experiments/", "evomas/")) for f in found)
+    assert {"evomas/agents/rng.py", "evomas/agents/swarm/tables.py", "evomas/agents/swarm/robot_rule.py",
+            "evomas/agents/wire.py", "evomas/bus/layout.py", "evomas/bus/checks.py",
+            "evomas/agents/swarm/robot_messages.py", "evomas/world/swarm/arena_core.py",
+            "evomas/agents/humanoid/joint_wave.py", "evomas/agents/humanoid/joint_wire.py",
+            "evomas/agents/humanoid/body_core.py", "evomas/agents/humanoid/geometry.py"} <= found
+    assert not any(f.startswith("evomas/experiments/") or f == "evomas/__init__.py" for f in found)

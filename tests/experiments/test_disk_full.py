@@ -13,7 +13,7 @@ pytestmark = [pytest.mark.processes, pytest.mark.timeout(180)]
 def _in_tmpfs(tmp_path, size: str, *args: str) -> tuple[subprocess.CompletedProcess, list[str]]:
     """``evomas ARGS`` with ``recordings/`` a tmpfs of ``size``; (the run, what it left there)."""
     (tmp_path / "recordings").mkdir()
-    script = (f"mount -t tmpfs -o size={size} tmpfs recordings && {sys.executable} -m experiments.cli "
+    script = (f"mount -t tmpfs -o size={size} tmpfs recordings && {sys.executable} -m evomas.experiments.cli "
               f"{' '.join(args)} --recordings recordings; rc=$?; find recordings -mindepth 1; exit $rc")
     done = subprocess.run(["unshare", "-rm", "sh", "-c", script], cwd=tmp_path, capture_output=True, text=True,
                           timeout=150)

@@ -12,17 +12,18 @@ import time
 
 import pytest
 
-from bus.keys import robot_name
-from experiments.runner import RunFailed, run_experiment
-from experiments.swarm import swarm_run
-from world.clock import FAILOVER_GRACE_S, ClockSettings
-from world.swarm_actor import SwarmWorldSettings
+from evomas.bus.keys import robot_name
+from evomas.experiments.runner import RunFailed, run_experiment
+from evomas.experiments.swarm.swarm_cli import swarm_run
+from evomas.world.clock import FAILOVER_GRACE_S, ClockSettings
+from evomas.world.swarm.swarm_actor import SwarmWorldSettings
 
 pytestmark = [pytest.mark.processes, pytest.mark.timeout(180)]
 
 
 def router_pid(recordings) -> int | None:
-    found = subprocess.run(["pgrep", "-f", f"bus.router {recordings}"], capture_output=True, text=True).stdout.split()
+    pattern = f"evomas.bus.routing.router {recordings}"
+    found = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True).stdout.split()
     return int(found[0]) if found else None
 
 
@@ -71,7 +72,8 @@ def test_a_lost_world_ends_the_cli_with_one_line_and_exit_code_1(tmp_path):
         return json.loads(pids[0].read_text()).get("world") if pids else None
     killer = kill_when(world_pid, rec)
     argv = ["swarm", "--robots", "2", "--no-progress", "--no-until-converged", "--recordings", str(rec)]
-    out = subprocess.run([sys.executable, "-m", "experiments.cli", *argv], capture_output=True, text=True, timeout=120)
+    out = subprocess.run([sys.executable, "-m", "evomas.experiments.cli", *argv], capture_output=True, text=True,
+                         timeout=120)
     killer.join(10)
     assert out.returncode == 1, out.stderr
     lines = out.stderr.strip().splitlines()
@@ -84,8 +86,8 @@ def test_a_run_fails_over_to_the_second_router_and_nobody_is_declared_dead(tmp_p
     clients fail over; tokens dropped for a moment are not deaths (grace_s), and the run
     completes every tick. Messages in flight at the kill are lost, so a tick may wait up to
     the world's deadline (measured: about 2 s) before it goes on."""
-    from experiments.runner import Kill
-    from tests.experiments.test_swarm_actors import swarm_specs
+    from evomas.experiments.runner import Kill
+    from tests.experiments.swarm.test_swarm_actors import swarm_specs
 
     ticks = 1500
     topology, world, robots = swarm_specs(3, 5, ticks, grace_s=FAILOVER_GRACE_S)
@@ -101,8 +103,8 @@ def test_a_run_fails_over_to_the_second_router_and_nobody_is_declared_dead(tmp_p
 def test_an_actor_that_never_comes_alive_fails_the_run_in_one_line(tmp_path, monkeypatch):
     """A process that dies at start (here: no such module) is named with its last log line,
     after the start timeout (shortened here), not as a traceback."""
-    import experiments.runner as runner
-    from bus.launcher import ActorSpec
+    import evomas.experiments.runner as runner
+    from evomas.bus.launcher import ActorSpec
 
     monkeypatch.setattr(runner, "START_S", 4.0)
     plan = three_robots()

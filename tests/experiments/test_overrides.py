@@ -5,8 +5,8 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from experiments import overrides
-from world.swarm import SwarmSettings
+from evomas.experiments import overrides
+from evomas.world.swarm.swarm_world import SwarmSettings
 
 
 def test_a_nested_setting_is_set_with_its_fields_type():

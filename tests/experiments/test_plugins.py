@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from experiments import plugins, registry
+from evomas.experiments import plugins, registry
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -67,14 +67,14 @@ def _installed(tmp_path, entry: str) -> dict[str, str]:
 
 
 def _evomas(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "experiments.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "evomas.experiments.cli", *args], capture_output=True, text=True,
                           timeout=60, env=env)
 
 
 def test_the_chapters_experiments_are_registered_by_their_entry_points():
     assert {e.name for e in plugins.registered()} >= {"swarm", "humanoid", "demo"}
     assert {"robot", "joint", "demo"} <= set(registry.actors())
-    assert registry.actor("robot/3").module == "agents.robot_actor"
+    assert registry.actor("robot/3").module == "evomas.agents.swarm.robot_actor"
 
 
 @pytest.mark.processes
@@ -87,7 +87,7 @@ def test_an_installed_experiment_adds_its_command_and_its_kind(tmp_path):
 
 
 WARMED = """
-from experiments import cores
+from evomas.experiments import cores
 from hello_plugin import square
 before = cores._in_cache(square)
 cores.prepare(progress=False)
@@ -107,7 +107,7 @@ def test_a_run_warms_an_experiments_cores_that_are_not_in_the_cache_and_only_tho
 @pytest.mark.parametrize(("entry", "says"), [
     ("hello = hello_plugin:NOT_ONE", "is a object, not an evomas Experiment"),
     ("hello = hello_plugin:MISSING", "does not load"),
-    ("swarm2 = experiments.chapter:SWARM", "both bring 'robot'"),
+    ("swarm2 = evomas.experiments.chapter:SWARM", "both bring 'robot'"),
     ("clash = hello_plugin:CLASH", "cannot add its commands: ClashParams.seed would be --seed"),
 ])
 def test_a_broken_experiment_is_one_line_and_exit_2(tmp_path, entry, says):

@@ -10,9 +10,9 @@ import sys
 import numpy as np
 import pytest
 
-from experiments import runfile
-from experiments.args import UsageError
-from experiments.cli import build_parser
+from evomas.experiments import runfile
+from evomas.experiments.args import UsageError
+from evomas.experiments.cli import build_parser
 
 PARSER = build_parser()
 RUNS = [
@@ -77,7 +77,7 @@ def test_evomas_run_of_a_recorded_runs_resolved_file_repeats_it(tmp_path):
                                          'progress = false\n')
 
     def run(*words: str) -> str:
-        done = subprocess.run([sys.executable, "-m", "experiments.cli", "run", *words], cwd=tmp_path,
+        done = subprocess.run([sys.executable, "-m", "evomas.experiments.cli", "run", *words], cwd=tmp_path,
                               capture_output=True, text=True, timeout=150)
         assert done.returncode == 0, done.stderr
         return done.stdout

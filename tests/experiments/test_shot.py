@@ -8,11 +8,11 @@ import io
 import numpy as np
 import pytest
 
-from experiments import cli
-from experiments.shot import headless_viewer, rasteriser_found, shot
-from experiments.tables import pyplot
-from world.arena import ArenaParams
-from world.blueprints import ARENA_MARGIN
+from evomas.experiments import cli
+from evomas.experiments.outputs import pyplot
+from evomas.experiments.shot import headless_viewer, rasteriser_found, shot
+from evomas.world.blueprints import ARENA_MARGIN
+from evomas.world.swarm.arena import ArenaParams
 
 pytestmark = [pytest.mark.processes, pytest.mark.timeout(300),
               pytest.mark.skipif(not rasteriser_found(), reason="no Vulkan driver for the headless viewer "

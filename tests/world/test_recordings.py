@@ -3,10 +3,10 @@
 import numpy as np
 from rerun.chunk import RrdReader
 
-from bus.recorder import Recorder, summarise
-from world.humanoid_record import HELD_COLOUR, JOINT_COLOUR, BodyRecording
-from world.reach import planar_measure
-from world.swarm_record import DEAD_COLOUR, NEAR_COLOURS, OPTIMUM_COLOURS, policy_colour
+from evomas.bus.recorder import Recorder, summarise
+from evomas.world.humanoid.humanoid_record import HELD_COLOUR, JOINT_COLOUR, BodyRecording
+from evomas.world.humanoid.reach import planar_measure
+from evomas.world.swarm.swarm_record import DEAD_COLOUR, NEAR_COLOURS, OPTIMUM_COLOURS, policy_colour
 
 
 def test_policy_colours_tell_the_two_optima_and_the_distance_to_them_apart():

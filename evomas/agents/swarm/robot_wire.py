@@ -1,0 +1,220 @@
+"""The robot's tick on the wire, compiled: its sensing message's bytes in, its action's (and
+its telemetry's) bytes out.
+
+The robot actor's fast path (:class:`evomas.agents.swarm.robot_actor.RobotActor`). Through the codec and the
+rule, a robot's tick touches dozens of Python objects, and in a process that shares two cores
+with thirty others every one of them is a cache miss (docs/design/codec.md).
+:meth:`RobotWire.tick` makes the tick one compiled call that touches a few buffers:
+
+- it reads a ``robot_sense`` message laid out exactly as :func:`evomas.bus.codec.encode` writes it,
+  with every check of the codec's reference, by the generic reader of :mod:`evomas.bus.layout`,
+  :mod:`evomas.agents.wire`
+  (the layout and the named positions of the values follow from :mod:`evomas.agents.swarm.robot_messages`' schemas);
+- it runs the rule, :func:`evomas.agents.swarm.robot_rule._step_rows` (its one implementation), on the
+  actor's brain in place (the actor owns it);
+- it writes the ``robot_act`` message and, when it is due, the ``robot_telemetry`` message,
+  byte for byte as :func:`evomas.bus.codec.encode` would (through the codec, the telemetry of about one
+  tick in nine cost more than the rest of the tick).
+
+The world's side of the same messages, :class:`SenseWire`, writes every robot's sensing of a
+tick in one compiled call, byte for byte as :func:`evomas.bus.codec.encode` would (through the codec,
+the fan-out was a third of the world's event loop at 32 robots, most of it the inbox arrays).
+
+The reader accepts only what the reference accepts. Any other layout (another key order, a
+float32, an int where a float is expected), and anything the reference refuses, is not taken:
+the actor then hands the message to the codec, which decides, counts and logs as for any
+message. Tests hold the two paths to the same verdict and the same outputs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from evomas.agents.jit import compiled_entry, njit
+from evomas.agents.swarm.robot_messages import ACT, INBOX_COLUMNS, SENSE, TELEMETRY
+from evomas.agents.swarm.robot_rule import (
+    BRAIN_WORDS,
+    Messages,
+    RobotParams,
+    _step_rows,
+    brain_views,
+    telemetry_due,
+    telemetry_partner,
+)
+from evomas.agents.swarm.tables import N_WORDS, Kind
+from evomas.agents.wire import read, write
+from evomas.bus.codec import MAX_BYTES, encode
+from evomas.bus.layout import Plan
+
+_NONE = Kind.NONE.value
+EMPTY_COLUMNS = dict(zip(INBOX_COLUMNS, (a[0] for a in Messages.empty((1, 0))), strict=True))  # no IR message
+
+# The robot's messages and, after them, its rule's constants (six ints, three floats' bits) and
+# where its output starts among its bytes: every position below is a constant of the compiled code.
+_RULE_INTS, _RULE_FLOATS = 6, 3
+PLAN = Plan([SENSE, ACT, TELEMETRY], extra=_RULE_INTS + _RULE_FLOATS + 1)
+_S, _A, _T = range(3)
+_RULE, _OUT = PLAN.extra, PLAN.extra + _RULE_INTS + _RULE_FLOATS
+_STATE, _FORWARD, _ROWS = PLAN.at(_S, "state"), PLAN.at(_S, "forward"), PLAN.length(_S, "in_kind")
+_INBOX = tuple(PLAN.at(_S, column) for column in INBOX_COLUMNS)
+_ACTION, _OUT_KIND, _OUT_DST, _OUT_FITNESS, _OUT_CHROM = (PLAN.at(_A, f) for f in ACT.fields)
+_CHROM, _FITNESS, _CROSSOVERS, _MUTATIONS, _EVENT, _PARTNER = (PLAN.at(_T, f) for f in TELEMETRY.fields)
+SENSE_PLAN = Plan([SENSE])  # the world's side
+_WORLD_STATE, _WORLD_FORWARD = SENSE_PLAN.at(0, "state"), SENSE_PLAN.at(0, "forward")
+_WORLD_INBOX = tuple(SENSE_PLAN.at(0, column) for column in INBOX_COLUMNS)
+_WORLD_ROWS = tuple(SENSE_PLAN.length(0, column) for column in INBOX_COLUMNS)
+_WORLD_RAYS, _WORLD_NEIGHBOURS = SENSE_PLAN.at(0, "rays"), SENSE_PLAN.at(0, "neighbours")
+_RAYS_SENT, _NEIGHBOURS_SENT = SENSE_PLAN.length(0, "rays"), SENSE_PLAN.length(0, "neighbours")
+
+@njit(cache=True)
+def _inbox(words, m) -> Messages:
+    """The sensing's inbox ``(1, m)``, views of its values in the words."""
+    kind, src, dst, fitness, chrom = _INBOX
+    return Messages(words[kind:kind + m].reshape(1, m), words[src:src + m].reshape(1, m),
+                    words[dst:dst + m].reshape(1, m), words[fitness:fitness + m].view(np.float64).reshape(1, m),
+                    words[chrom:chrom + m * N_WORDS].reshape(1, m, N_WORDS))
+
+
+@njit(cache=True)
+def _rule(words):
+    """The rule's settings (:meth:`RobotParams.core`) from the words."""
+    ints, floats = words[_RULE:_RULE + _RULE_INTS], words[_RULE + _RULE_INTS:_OUT].view(np.float64)
+    return ints[0], ints[1], ints[2], floats[0], floats[1], floats[2], ints[3], ints[4] != 0
+
+
+@njit(cache=True)
+def _put_words(words, at, values) -> None:
+    for i in range(values.size):
+        words[at + i] = values[i]
+
+
+@njit(cache=True)
+def robot_tick(buf, mem, words, io) -> tuple[int, int]:
+    """One robot's tick: the ``robot_sense`` message ``buf`` (bytes) read, the rule applied to
+    the brain ``mem`` (:func:`owned`: in place), its ``robot_act`` message written at the start of
+    the output and, when due (:func:`telemetry_due`), its ``robot_telemetry`` message after it,
+    with the robot's ``words`` and bytes ``io`` (:class:`RobotWire`). Four arguments: numba's
+    dispatcher types each, which costs most in a process woken from idle
+    (:meth:`RobotWire.tick` calls the compiled code without the dispatcher, but still unboxes
+    each). Returns (the act's length, or -1 if the message was not taken and the brain is
+    untouched; the telemetry's length, 0 if none is due)."""
+    tick, ok = read(buf, io, words, _S)
+    if not ok:
+        return -1, 0
+    brain, rule = brain_views(mem), _rule(words)
+    was_waiting_on = brain.partner[0]
+    action, box, event = _step_rows(brain, np.full(1, words[_STATE]), words[_FORWARD:_FORWARD + 1].view(np.float64),
+                                    _inbox(words, words[_ROWS]), np.full(1, tick), np.ones(1, np.bool_), rule)
+    words[_ACTION], words[_OUT_KIND], words[_OUT_DST] = action[0], box.kind[0], box.dst[0]
+    words[_OUT_FITNESS:_OUT_FITNESS + 1].view(np.float64)[0] = box.fitness[0]
+    _put_words(words, _OUT_CHROM, box.chrom[0])
+    out = io[words[_OUT]:]
+    n = write(out, 0, io, words, _A, tick)
+    if not telemetry_due(event[0], was_waiting_on, brain.partner[0], tick, words[_RULE + 5]):
+        return n, 0
+    _put_words(words, _CHROM, brain.chrom[0])
+    words[_FITNESS:_FITNESS + 1].view(np.float64)[0] = brain.fitness[0]
+    words[_CROSSOVERS], words[_MUTATIONS], words[_EVENT] = brain.crossovers[0], brain.mutations[0], event[0]
+    words[_PARTNER] = telemetry_partner(event[0], box.dst[0], was_waiting_on, brain.partner[0])
+    return n, write(out, n, io, words, _T, tick) - n
+
+
+class RobotWire:
+    """A robot's fast path for run ``run``: its words (the layouts, the rule's settings) and bytes
+    (the messages' fixed bytes, then the output)."""
+
+    def __init__(self, run: str, params: RobotParams, telemetry_every: int) -> None:
+        refractory, period, evaluation, p_min, k, r_max, timeout, copy = params.core()
+        most = PLAN.most_bytes(run)
+        self.words, self.io = PLAN.build(run, out_bytes=2 * most)
+        self.words[_RULE:_OUT] = np.concatenate([
+            np.array([refractory, period, evaluation, timeout, copy, telemetry_every], np.int64),
+            np.array([p_min, k, r_max]).view(np.int64)])
+        self.words[_OUT] = fixed = self.io.size - 2 * most
+        self.out = self.io[fixed:]
+        self.run = run
+        self._tick = compiled_entry(robot_tick, b"", np.zeros(BRAIN_WORDS, np.int64), self.words, self.io)
+
+    def tick(self, payload: bytes, mem: np.ndarray) -> tuple[bytes, bytes] | None:
+        """(the ``robot_act`` payload, the ``robot_telemetry`` payload or ``b""`` if none is
+        due) of the sensing ``payload``, the rule applied to the brain ``mem`` (:func:`owned`) in
+        place; None, with the brain untouched, if the message is not one this path takes."""
+        if len(payload) > MAX_BYTES:
+            return None
+        n, told = self._tick(bytes(payload), mem, self.words, self.io)  # of the types it was compiled for
+        if n < 0:
+            return None
+        return self.out[:n].tobytes(), self.out[n:n + told].tobytes() if told else b""
+
+    def warm(self, mem: np.ndarray) -> None:
+        """Load the compiled code: one tick of an empty sensing on a copy of the brain ``mem``."""
+        self.tick(encode(self.run, 0, SENSE.type, state=0, forward=0.0, **EMPTY_COLUMNS), mem.copy())
+
+
+@njit(cache=True)
+def _put_kept(words, at, column, i, keep, width) -> None:
+    """The entries of row ``i`` of ``column (N, M * width)`` int64 where ``keep (M,)``, in order."""
+    for j in range(keep.size):
+        if keep[j]:
+            for w in range(j * width, (j + 1) * width):
+                words[at] = column[i, w]
+                at += 1
+
+
+@njit(cache=True)
+def write_senses(out, ends, words, io, tick, rows, state, forward, inbox, rays, near) -> int:
+    """The ``robot_sense`` messages of ``tick`` for the robots ``rows`` ``(R,)``, one after the
+    other into ``out`` (uint8, large enough: :meth:`SenseWire.write`), each ending at
+    ``ends[j]``; returns the bytes written. ``state (N,)``, ``forward (N,)`` m, the inbox
+    (:class:`Messages` ``(N, M)``, the fitness as its float64's bits, the chromosomes ``(N, M *
+    N_WORDS)``), ``rays (N, K)`` m as int64 bits and ``near (N,)`` (the robots in IR reach) are
+    the world's observation; a robot's message carries its inbox's entries that are not NONE, in
+    order, as :class:`evomas.world.swarm.swarm_actor.SwarmWorld` sends them, and the rays and neighbours if the
+    words say they are sent (:class:`SenseWire`)."""
+    pos = 0
+    for j in range(rows.size):
+        i = rows[j]
+        keep = inbox.kind[i] != _NONE
+        m = np.count_nonzero(keep)
+        for at in _WORLD_ROWS:
+            words[at] = m
+        words[_WORLD_STATE] = state[i]
+        words[_WORLD_FORWARD:_WORLD_FORWARD + 1].view(np.float64)[0] = forward[i]
+        _put_kept(words, _WORLD_INBOX[0], inbox.kind, i, keep, 1)
+        _put_kept(words, _WORLD_INBOX[1], inbox.src, i, keep, 1)
+        _put_kept(words, _WORLD_INBOX[2], inbox.dst, i, keep, 1)
+        _put_kept(words, _WORLD_INBOX[3], inbox.fitness, i, keep, 1)
+        _put_kept(words, _WORLD_INBOX[4], inbox.chrom, i, keep, N_WORDS)
+        if words[_RAYS_SENT] >= 0:
+            words[_RAYS_SENT] = rays.shape[1]
+            _put_words(words, _WORLD_RAYS, rays[i])
+        words[_WORLD_NEIGHBOURS] = near[i]
+        pos = write(out, pos, io, words, 0, tick)
+        ends[j] = pos
+    return pos
+
+
+class SenseWire:
+    """The world's fan-out for run ``run``: the sensing's words and fixed bytes, and a buffer
+    that grows to the largest tick seen; ``observes``: the optional observations sent
+    (:data:`evomas.agents.swarm.rule.OBSERVATIONS`)."""
+
+    def __init__(self, run: str, observes: tuple[str, ...] = ()) -> None:
+        self.words, self.io = SENSE_PLAN.build(run)
+        self.words[_RAYS_SENT] = 0 if "rays" in observes else -1
+        self.words[_NEIGHBOURS_SENT] = 1 if "neighbours" in observes else -1
+        self.out, self.ends = np.zeros(0, np.uint8), np.zeros(0, np.int64)
+
+    def write(self, tick: int, rows: np.ndarray, state: np.ndarray, forward: np.ndarray,
+              inbox: Messages, rays: np.ndarray, near: np.ndarray) -> list[bytes]:
+        """The payloads of ``tick``'s sensing for the robots ``rows`` (see :func:`write_senses`)."""
+        entries = inbox.kind.shape[1]
+        need = rows.size * (self.io.size + 128 + 8 * (entries * (4 + N_WORDS) + rays.shape[1]))  # 128: values, headers
+        if self.out.size < need or self.ends.size < rows.size:
+            self.out, self.ends = np.zeros(need, np.uint8), np.zeros(rows.size, np.int64)
+        kind, src, dst, fitness, chrom = (np.ascontiguousarray(c) for c in inbox)  # a delayed inbox is a view
+        columns = Messages(kind, src, dst, fitness.view(np.int64), chrom.reshape(len(kind), kind.shape[1] * N_WORDS))
+        n = write_senses(self.out, self.ends, self.words, self.io, tick, rows, state, forward, columns,
+                         np.ascontiguousarray(rays).view(np.int64), near)
+        data, ends = self.out[:n].tobytes(), self.ends[:rows.size].tolist()
+        return [data[a:b] for a, b in zip([0, *ends], ends, strict=False)]

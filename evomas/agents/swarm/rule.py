@@ -1,0 +1,102 @@
+"""A robot rule of the arena world, as one value: what the framework needs to run it as robot
+processes, in the batch kernel and in studies.
+
+A rule is pure, over a batch axis, as the chapter's is (:mod:`evomas.agents.swarm.robot_rule`):
+
+- ``new_brains(params, seed, ids, born) -> brain``: fresh brains of the robots ``ids`` (any
+  batch shape ``B``) of the run(s) ``seed``, born at tick ``born`` (a restarted robot's);
+  ``brain`` is a named tuple of arrays of shape ``B`` (a genome ``(*B, 5)``), with at least
+  ``ids``, ``seed``, ``chrom`` (the genome the robot acts by, table 2 codes, -1 words for none),
+  ``fitness`` (what it measures of itself, reported, not necessarily used) and the two
+  counters named in ``counts``;
+- ``step(params, brain, state, forward, inbox, tick, active) -> (brain', action, outbox, event)``:
+  one sensorimotor cycle. It sees what the arena world gives every robot: the table 1 state
+  ``(B,)``, the encoders' forward distance of the last cycle ``(B,)`` m, and the IR messages
+  delivered this tick (:class:`evomas.agents.swarm.robot_rule.Messages` ``(*B, M)``); ``tick`` is an int or
+  per robot; ``active (B,)`` (or None: all) the robots whose brains run. It returns the action
+  ``(B,)`` (table 2, or ``STOPPED`` to stand still), one IR message per robot
+  (``Messages (B,)``, kind ``NONE`` for none; the world stamps the sender), and an event code
+  ``(B,)`` (:class:`evomas.agents.swarm.tables.Event`, ``NONE`` when the genome did not change). Its
+  inputs are never modified.
+- ``goal(chrom) -> (...)``: whether genomes ``(..., 5)`` are what the stop rule waits for
+  every live robot to carry (under the settings' reading, :data:`evomas.world.swarm.swarm_world.STOP_RULES`);
+  the chapter's two optima by default. A genome, not a fitness: the world knows every
+  robot's genome at every tick, exactly, from its telemetry.
+- ``observes``: what else the rule sees, by name among :data:`OBSERVATIONS`; each is passed to
+  ``step`` as a keyword argument of that name. The world computes every observation, and sends
+  a robot process only those its rule declares (they are optional fields of ``robot_sense``).
+
+Every draw of a rule is keyed by (the run's seed, the robot, the tick, a purpose)
+(:mod:`evomas.agents.rng`), so a robot process and the kernel draw the same numbers.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from evomas.agents.swarm.swarm_ops import is_optimal
+
+# What a rule may observe besides the state, the forward distance and the IR messages (the
+# world's :class:`evomas.world.swarm.swarm_world.Observation` computes each; ``(B,)`` is the robots' batch shape).
+OBSERVATIONS = {
+    "rays": "(*B, 7) m: the free distance each IR ray reads, at most its range (right to left, noise-free)",
+    "neighbours": "(*B,) int: how many robots are in IR reach (within range and in line of sight)",
+}
+
+
+@dataclass(frozen=True)
+class RobotRule:
+    """A robot rule: its ``name``, its frozen ``params`` class (the settings it takes, all
+    defaulted), ``new_brains`` and ``step`` (module docstring), the brain's two ``counts``
+    fields, added up over the run and reported as its summary's genome changes taken from
+    others and mutations, the ``blueprint(width, height)`` its recordings open on (a
+    ``rerun.blueprint.Blueprint``; None: the chapter's, :func:`evomas.world.blueprints.swarm`), and
+    the observations it takes besides the chapter's (``observes``, names of :data:`OBSERVATIONS`)
+    and the genomes its stop rule waits for (``goal``, module docstring)."""
+
+    name: str
+    params: type
+    new_brains: Callable[..., Any]
+    step: Callable[..., tuple[Any, Any, Any, Any]]
+    counts: tuple[str, str] = ("crossovers", "mutations")
+    blueprint: Callable[[float, float], Any] | None = None
+    observes: tuple[str, ...] = ()
+    goal: Callable[[np.ndarray], np.ndarray] = is_optimal
+
+    def __post_init__(self) -> None:
+        unknown = [name for name in self.observes if name not in OBSERVATIONS]
+        if unknown:
+            raise ValueError(f"rule {self.name!r} observes {', '.join(unknown)}: "
+                             f"a rule may observe {', '.join(OBSERVATIONS)}")
+
+    def observed(self, source: Any) -> dict[str, Any]:
+        """The keyword arguments of ``step``: each observation the rule declares, as the
+        attribute of that name of ``source`` (:class:`evomas.world.swarm.swarm_world.Observation`)."""
+        return {name: getattr(source, name) for name in self.observes}
+
+    def counters(self, brain: Any) -> tuple[Any, Any]:
+        """The brain's two counters (arrays of its batch shape)."""
+        return tuple(getattr(brain, name) for name in self.counts)
+
+
+def load_rule(ref: str) -> RobotRule:
+    """The rule named ``module:NAME``; ValueError in one line if there is none."""
+    return load_named(ref, RobotRule, "robot rule")
+
+
+def load_named(ref: str, kind: type, what: str) -> Any:
+    """The ``kind`` named ``module:NAME`` (a package's rule, fitness ...); ValueError in one
+    line, calling it a ``what``, if there is none."""
+    module, _, name = ref.partition(":")
+    try:
+        found = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError, ValueError) as err:  # ValueError: an empty module name
+        raise ValueError(f"no {what} {ref!r}: {err}") from None
+    if not isinstance(found, kind):
+        raise ValueError(f"{ref!r} is a {type(found).__name__}, not a {kind.__name__}")
+    return found

@@ -1,0 +1,323 @@
+"""The swarm arena's physics and sensing, compiled: one robot at a time, over a batch axis.
+
+Arrays are ``(B, N)`` (runs, robot slots) as in :mod:`evomas.world.swarm.arena`, which documents the
+model and wraps these loops. The geometry arrives as a :class:`Geometry` tuple whose squared
+limits are computed once in Python, so every comparison is the same float operation the
+numpy model made (the compiled cores reproduce its results bit for bit, a test holds that).
+Robot pairs are found by a plain loop over the other robots of the run: at the chapter's
+group sizes (up to 30) that is cheaper in compiled code than any spatial index.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from evomas.agents import rng
+from evomas.agents.jit import njit
+from evomas.agents.swarm.tables import STOPPED, State
+
+_NO, _LEFT, _RIGHT, _FRONT, _JAMMED = (s.value for s in State)
+_MISS, _NOISE, _NOISY_STATE, _IR_LOSS = (int(p) for p in (rng.Purpose.SENSE_MISS, rng.Purpose.SENSE_NOISE,
+                                                          rng.Purpose.SENSE_STATE, rng.Purpose.IR_LOSS))
+N_STATES = len(State)
+
+
+class Geometry(NamedTuple):
+    """The arena's constants in SI units, squared limits in m^2 (see :func:`evomas.world.swarm.arena.geometry`)."""
+
+    width: float
+    height: float
+    radius: float            # robot radius
+    dt: float
+    jam_gap: float
+    jam_cone: float          # cos(jam_half_angle)
+    wall_margin: float       # robot radius + the longest ray: nearer a wall, the rays see it
+    touch2: float            # (2 r)^2: two robots overlap below it
+    collide2: float          # collision radius^2: pairs that can touch within a cycle
+    robot_near2: float       # (2 r + robot range)^2: another robot within sensing range
+    robot_seen_at: float     # robot_sense_range
+    ir2: float               # ir_range^2
+    miss_rate: float
+    sense_noise: float
+
+
+@njit(cache=True, inline="always")
+def _d2(ax: float, ay: float, bx: float, by: float) -> float:
+    dx, dy = ax - bx, ay - by
+    return dx * dx + dy * dy
+
+
+@njit(cache=True)
+def move_core(g, speed_of, rate_of, centers, block2, pos, heading, solid, action, jammed):
+    """Differential-drive motion with collisions (:func:`evomas.world.swarm.arena.move`); ``speed_of`` m/s
+    and ``rate_of`` rad/s (5,) per table 2 action (the last entry: STOPPED), ``block2 (K,)``
+    the squared centre distance at which a robot touches each obstacle."""
+    runs, n = solid.shape
+    new_pos, new_heading, forward = pos.copy(), heading.copy(), np.zeros((runs, n))
+    prop = np.empty((n, 2))
+    for b in range(runs):
+        for i in range(n):
+            dist = speed_of[action[b, i]] * g.dt
+            if dist != 0:  # pos + 0 * cos(h) is pos: the trigonometry only for robots that translate
+                prop[i, 0] = pos[b, i, 0] + dist * np.cos(heading[b, i])
+                prop[i, 1] = pos[b, i, 1] + dist * np.sin(heading[b, i])
+            else:
+                prop[i, 0], prop[i, 1] = pos[b, i, 0], pos[b, i, 1]
+        for i in range(n):
+            moved = solid[b, i] and speed_of[action[b, i]] != 0 and _free(g, centers, block2, prop[i, 0], prop[i, 1]) \
+                and _clear_of_robots(g, pos[b], prop, solid[b], i)
+            turned = rate_of[action[b, i]] if not jammed[b, i] or moved else 0.0
+            h = heading[b, i] + turned * g.dt  # one cycle turns far less than a full turn: one wrap suffices
+            new_heading[b, i] = h - 2 * np.pi if h > np.pi else h + 2 * np.pi if h < -np.pi else h
+            if moved:
+                new_pos[b, i] = prop[i]
+                forward[b, i] = speed_of[action[b, i]] * g.dt
+    return new_pos, new_heading, forward
+
+
+@njit(cache=True)
+def _free(g, centers, block2, x: float, y: float) -> bool:
+    """The disc at (x, y) is inside the walls and clear of every obstacle."""
+    r = g.radius
+    if not (x >= r and x <= g.width - r and y >= r and y <= g.height - r):
+        return False
+    for k in range(len(block2)):
+        if _d2(x, y, centers[k, 0], centers[k, 1]) < block2[k]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _clear_of_robots(g, pos, prop, solid, i: int) -> bool:
+    """Robot i's proposed disc overlaps no other solid robot's old or proposed disc (only
+    pairs within the collision radius can meet in a cycle)."""
+    for j in range(len(solid)):
+        if j == i or not solid[j] or _d2(pos[i, 0], pos[i, 1], pos[j, 0], pos[j, 1]) > g.collide2:
+            continue
+        if _d2(prop[i, 0], prop[i, 1], pos[j, 0], pos[j, 1]) < g.touch2 \
+                or _d2(prop[i, 0], prop[i, 1], prop[j, 0], prop[j, 1]) < g.touch2:
+            return False
+    return True
+
+
+@njit(cache=True)
+def sense_core(g, caps, cos_b, sin_b, centers, radii, obstacle_near2, pos, heading, solid, present, seed, ids, tick):
+    """Table 1 readings ``(B, N)``, the true contact mask and the rays' free distances ``(B, N,
+    7)`` m (:func:`evomas.world.swarm.arena.sense`).
+
+    ``caps, cos_b, sin_b (7,)``: each ray's range and bearing; ``obstacle_near2 (K,)``: the
+    squared centre distance within which each obstacle is in reach of a ray or a contact.
+    Slots not ``present`` are skipped (they read "no obstacle", unjammed, every ray free)."""
+    runs, n = solid.shape
+    state, jammed = np.zeros((runs, n), np.int64), np.zeros((runs, n), np.bool_)
+    rays = np.empty((runs, n, len(caps)))
+    for b in range(runs):
+        for i in range(n):
+            ranges = rays[b, i]
+            ranges[:] = caps
+            if not present[b, i]:
+                continue
+            x, y, h = pos[b, i, 0], pos[b, i, 1], heading[b, i]
+            ch, sh = np.cos(h), np.sin(h)
+            by_wall = x < g.wall_margin or x > g.width - g.wall_margin or y < g.wall_margin \
+                or y > g.height - g.wall_margin
+            jam = _wall_contact(g, x, y, h)
+            if by_wall:
+                _see_walls(g, caps, cos_b, sin_b, x, y, ch, sh, ranges)
+            for k in range(len(radii)):
+                if _d2(x, y, centers[k, 0], centers[k, 1]) < obstacle_near2[k]:
+                    jam |= _contact(g, x, y, ch, sh, centers[k, 0], centers[k, 1], radii[k])
+                    _see_disc(g, caps, cos_b, sin_b, x, y, ch, sh, centers[k, 0], centers[k, 1], radii[k], np.inf,
+                              ranges)
+            for j in range(n):
+                if j != i and solid[b, i] and solid[b, j] and \
+                        _d2(x, y, pos[b, j, 0], pos[b, j, 1]) < g.robot_near2:
+                    jam |= _contact(g, x, y, ch, sh, pos[b, j, 0], pos[b, j, 1], g.radius)
+                    _see_disc(g, caps, cos_b, sin_b, x, y, ch, sh, pos[b, j, 0], pos[b, j, 1], g.radius,
+                              g.robot_seen_at, ranges)
+            jammed[b, i] = jam
+            state[b, i] = _reading(g, caps, ranges, jam, seed[b, i], ids[b, i], tick[b, i])
+    return state, jammed, rays
+
+
+@njit(cache=True)
+def _wall_contact(g, x: float, y: float, h: float) -> bool:
+    """A wall touches the robot (gap below ``jam_gap``) within the jam cone of its heading."""
+    r = g.radius
+    gaps = (x - r, g.width - x - r, y - r, g.height - y - r)
+    directions = (np.pi, 0.0, -np.pi / 2, np.pi / 2)
+    jam = False
+    for k in range(4):
+        jam |= gaps[k] < g.jam_gap and np.cos(directions[k] - h) > g.jam_cone
+    return jam
+
+
+@njit(cache=True)
+def _contact(g, x: float, y: float, ch: float, sh: float, cx: float, cy: float, cr: float) -> bool:
+    """The disc (cx, cy, cr) touches the robot within the jam cone of its heading."""
+    rx, ry = cx - x, cy - y
+    dist = np.sqrt(rx * rx + ry * ry)
+    return dist - cr - g.radius < g.jam_gap and rx * ch + ry * sh > g.jam_cone * dist
+
+
+@njit(cache=True)
+def _see_walls(g, caps, cos_b, sin_b, x: float, y: float, ch: float, sh: float, ranges) -> None:
+    """Shorten each ray ``ranges (7,)`` to the free distance from the robot's edge to a wall."""
+    for s in range(len(caps)):
+        ux, uy = ch * cos_b[s] - sh * sin_b[s], sh * cos_b[s] + ch * sin_b[s]
+        tx = (g.width - x) / ux if ux > 0 else -x / ux if ux < 0 else np.inf
+        ty = (g.height - y) / uy if uy > 0 else -y / uy if uy < 0 else np.inf
+        ranges[s] = min(min(ranges[s], min(tx, ty) - g.radius), caps[s])
+
+
+@njit(cache=True)
+def _see_disc(g, caps, cos_b, sin_b, x, y, ch, sh, cx, cy, cr, seen_at, ranges) -> None:
+    """Shorten each ray to the disc (cx, cy, cr) where it hits it, if that is within
+    ``seen_at`` and the ray's range."""
+    wx, wy = cx - x, cy - y
+    for s in range(len(caps)):
+        ux, uy = ch * cos_b[s] - sh * sin_b[s], sh * cos_b[s] + ch * sin_b[s]
+        proj = wx * ux + wy * uy
+        disc = proj * proj - (wx * wx + wy * wy - cr * cr)
+        t = proj - np.sqrt(max(disc, 0.0)) if disc >= 0 and proj > 0 else np.inf
+        gap = t - g.radius
+        ranges[s] = min(ranges[s], gap if gap < min(seen_at, caps[s]) else caps[s])
+
+
+@njit(cache=True)
+def _reading(g, caps, ranges, jam: bool, seed, rid, tick) -> int:
+    """Table 1 from the rays (front: a front ray, or both sides), then the missed echoes and
+    the sense noise, keyed by (seed, robot, tick)."""
+    left = ranges[5] < caps[5] or ranges[6] < caps[6]
+    right = ranges[0] < caps[0] or ranges[1] < caps[1]
+    front = ranges[2] < caps[2] or ranges[3] < caps[3] or ranges[4] < caps[4]
+    state = _LEFT if left else _RIGHT if right else _NO
+    if front or (left and right):
+        state = _FRONT
+    if jam:
+        state = _JAMMED
+    if g.miss_rate > 0 and not jam and rng.draw_uniform(seed, rid, tick, _MISS, 0) < g.miss_rate:
+        state = _NO
+    if g.sense_noise > 0 and rng.draw_uniform(seed, rid, tick, _NOISE, 0) < g.sense_noise:
+        state = rng.draw_integer(N_STATES, seed, rid, tick, _NOISY_STATE, 0)
+    return state
+
+
+@njit(cache=True)
+def links_core(g, centers, radii2, pos, talking):
+    """IR links ``(b, receiver, sender)`` (:func:`evomas.world.swarm.arena.ir_links`): each unordered pair
+    of talking robots within ``ir_range`` and in line of sight, listed i -> j, then j -> i."""
+    runs, n = talking.shape
+    found = []
+    for b in range(runs):
+        for i in range(n):
+            for j in range(i + 1, n):
+                if talking[b, i] and talking[b, j] and _d2(pos[b, i, 0], pos[b, i, 1], pos[b, j, 0], pos[b, j, 1]) \
+                        <= g.ir2 and _in_sight(centers, radii2, pos[b, i], pos[b, j]):
+                    found.append((b, i, j))
+    links = np.empty((3, 2 * len(found)), np.int64)
+    for k, (b, i, j) in enumerate(found):
+        links[0, k], links[1, k], links[2, k] = b, i, j
+        links[0, k + len(found)], links[1, k + len(found)], links[2, k + len(found)] = b, j, i
+    return links
+
+
+@njit(cache=True)
+def _in_sight(centers, radii2, a, c) -> bool:
+    """The segment a -> c crosses no obstacle circle."""
+    abx, aby = c[0] - a[0], c[1] - a[1]
+    for k in range(len(radii2)):
+        cx, cy = centers[k, 0] - a[0], centers[k, 1] - a[1]
+        t = min(max((cx * abx + cy * aby) / max(abx * abx + aby * aby, 1e-18), 0.0), 1.0)
+        ex, ey = t * abx - cx, t * aby - cy
+        if not ex * ex + ey * ey > radii2[k]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def deliver_core(kind, src, dst, fitness, chrom, b, receiver, sender, seed, tick, loss: float):
+    """Inbox ``(B, N, M)`` of the messages sent over the links, in link order per receiver
+    (:func:`evomas.world.swarm.swarm_world.deliver`); with ``loss`` > 0 each message is lost with that probability,
+    the draw keyed by (run ``seed (B,)``, receiver, ``tick (B,)``, sender)."""
+    runs, n = kind.shape
+    sent = np.zeros(len(b), np.bool_)
+    for k in range(len(b)):
+        sent[k] = kind[b[k], sender[k]] != 0 and (
+            loss == 0 or rng.draw_uniform(seed[b[k]], receiver[k], tick[b[k]], _IR_LOSS, sender[k]) >= loss)
+    count = np.zeros((runs, n), np.int64)
+    for k in range(len(b)):
+        count[b[k], receiver[k]] += sent[k]
+    m = max(1, count.max()) if count.size else 1
+    box = (np.zeros((runs, n, m), np.int64), np.full((runs, n, m), -1), np.full((runs, n, m), -1),
+           np.zeros((runs, n, m)), np.zeros((runs, n, m, chrom.shape[-1]), np.int64))
+    count[:] = 0
+    for k in range(len(b)):
+        run, r, s = b[k], receiver[k], sender[k]
+        if sent[k]:
+            slot = count[run, r]
+            box[0][run, r, slot], box[1][run, r, slot], box[2][run, r, slot] = kind[run, s], src[run, s], dst[run, s]
+            box[3][run, r, slot] = fitness[run, s]
+            box[4][run, r, slot] = chrom[run, s]
+            count[run, r] += 1
+    return box
+
+
+@njit(cache=True)
+def explored_core(explored, pos, present, cell: float):
+    """A copy of the ``(rows, cols)`` map with the cell under each present robot of
+    ``pos (N, 2)`` set (:func:`evomas.world.swarm.arena.mark_explored`; cells clipped to the map)."""
+    out = explored.copy()
+    rows, cols = out.shape
+    for i in range(len(pos)):
+        if present[i]:
+            col = min(max(int(pos[i, 0] / cell), 0), cols - 1)
+            row = min(max(int(pos[i, 1] / cell), 0), rows - 1)
+            out[row, col] = True
+    return out
+
+
+@njit(cache=True)
+def tick_core(g, speed_of, rate_of, caps, cos_b, sin_b, centers, radii, block2, obstacle_near2, radii2, pos, heading,
+              solid, talking, last_action, jammed, actions, keep_last: bool, kind, src, dst, fitness, chrom, seed, tick,
+              loss: float):
+    """One tick of the swarm world in one call (:func:`evomas.world.swarm.swarm_world.world_tick`): the bodies
+    execute their actions (a talking robot its own, a silent solid one its last if
+    ``keep_last``, else none), move (:func:`move_core`), sense at ``tick + 1``
+    (:func:`sense_core`), and the messages of the outbox ``kind ... chrom (B, N)`` go over the
+    links between the moved robots (:func:`links_core`, :func:`deliver_core`). ``seed, tick (B,)``.
+
+    Returns ``pos', heading', last_action', jammed', forward, state, rays`` (:func:`sense_core`),
+    ``neighbours (B, N)`` (the robots each one has an IR link with) and the inbox's five arrays.
+    One call, not four: a world of a few robots spent most of its tick in the Python around the
+    four cores."""
+    runs, n = solid.shape
+    act, last = np.empty((runs, n), np.int64), np.empty((runs, n), np.int64)
+    present = np.empty((runs, n), np.bool_)
+    keys, ids, at = np.empty((runs, n), np.uint64), np.empty((runs, n), np.int64), np.empty((runs, n), np.int64)
+    for b in range(runs):
+        for i in range(n):
+            silent = last_action[b, i] if solid[b, i] and keep_last else STOPPED
+            act[b, i] = actions[b, i] if talking[b, i] else silent
+            last[b, i] = actions[b, i] if talking[b, i] else last_action[b, i]
+            present[b, i] = solid[b, i] or talking[b, i]
+            keys[b, i], ids[b, i], at[b, i] = seed[b], i, tick[b] + 1
+    new_pos, new_heading, forward = move_core(g, speed_of, rate_of, centers, block2, pos, heading, solid, act, jammed)
+    state, new_jammed, rays = sense_core(g, caps, cos_b, sin_b, centers, radii, obstacle_near2, new_pos, new_heading,
+                                         solid, present, keys, ids, at)
+    links = links_core(g, centers, radii2, new_pos, talking)
+    inbox = deliver_core(kind, src, dst, fitness, chrom, links[0], links[1], links[2], seed, tick + 1, loss)
+    near = neighbours_core(links[0], links[1], runs, n)
+    return new_pos, new_heading, last, new_jammed, forward, state, rays, near, inbox
+
+
+@njit(cache=True)
+def neighbours_core(b, receiver, runs: int, n: int):
+    """``(B, N)``: how many IR links (:func:`links_core`'s runs ``b`` and ``receiver`` s) each
+    robot receives on."""
+    count = np.zeros((runs, n), np.int64)
+    for k in range(len(b)):
+        count[b[k], receiver[k]] += 1
+    return count
