@@ -46,7 +46,10 @@ import uvloop
 import zenoh
 import zenoh.ext
 
-from evomas.bus import stages
+from evomas.bus import (
+    messages,  # noqa: F401  (registers the bus message types)
+    stages,
+)
 from evomas.bus.codec import Decoder, Message, encode
 from evomas.bus.keys import Keys
 from evomas.bus.recorder import Recorder

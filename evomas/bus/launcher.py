@@ -32,7 +32,11 @@ from typing import Any
 
 import zenoh
 
-from evomas.bus import interrupts, recorder
+from evomas.bus import (
+    interrupts,
+    messages,  # noqa: F401  (registers the bus message types)
+    recorder,
+)
 from evomas.bus.codec import Decoder, encode
 from evomas.bus.files import write_atomic
 from evomas.bus.keys import Keys, user_of

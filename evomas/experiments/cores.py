@@ -69,8 +69,8 @@ def core_sources() -> tuple[Path, ...]:
     the registered experiments' cores and of the joints' compiled waves, and every module of
     :data:`COMPILED_PACKAGES` they import, through each other (a plugin's own modules numba
     checks itself), sorted."""
-    seeds = [core.py_func.__module__ for e in plugins.registered() for core in e.cores] \
-        + [core.py_func.__module__ for core in JOINT_WAVE_CORES]
+    seeds = [core.__module__ for e in plugins.registered() for core in e.cores] \
+        + [core.__module__ for core in JOINT_WAVE_CORES]
     found, todo = set(), [m for m in seeds if _compiled(m)]
     while todo:
         module = todo.pop()
