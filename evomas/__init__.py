@@ -1,6 +1,5 @@
 """evomas's public API: what a package of its own needs to add an experiment (see
-``docs/design/plugins.md``), under one name, so that it imports nothing as generic as
-``agents`` or ``world``.
+``docs/design/plugins.md``), in one namespace, so that it needs none of the layers' modules.
 
 - :class:`Experiment`: what an experiment brings (its commands, process kinds, worlds and
   compiled cores), registered under the entry-point group ``evomas.experiments``;

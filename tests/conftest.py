@@ -20,8 +20,8 @@ def compiled_cores() -> None:
 @pytest.fixture(scope="session")
 def compiled_joints() -> None:
     """The joints' compiled waves (``--compiled-joints``), compiled or loaded once for the tests
-    that use them: about 55 s the first time on this machine and up to twice that when it is
-    busy, so those tests allow 300 s (a failure seen at the suite's default 120 s, busy)."""
+    that use them: compiling them the first time takes longer than the suite's default timeout
+    on a busy machine, so those tests allow 300 s."""
     cores.prepare_compiled_joints(progress=False)
 
 

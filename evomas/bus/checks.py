@@ -17,7 +17,7 @@ import numpy as np
 
 ARRAY_DTYPES = frozenset({"float64", "float32", "int64", "int32", "int8", "uint8", "uint64", "bool"})
 INT64 = (-(1 << 63), (1 << 63) - 1)
-SMALL = 64  # arrays up to this many elements are checked in Python (measured here: faster up to about 64)
+SMALL = 64  # arrays up to this many elements are checked in Python, which is faster for them than numpy
 
 
 class DecodeError(ValueError):

@@ -4,8 +4,8 @@ numba compiles each core on its first call and caches the machine code next to t
 (``__pycache__``), keyed by the source and the argument types. :func:`warm` calls every
 core with the argument types that the actors and the kernels pass, so that the first run
 compiles them once, in one process, and every actor process it then spawns loads them
-from the cache instead of compiling them again (a fraction of a second against tens of seconds
-of CPU each). Which cores there are, and how to warm them, each registered experiment says
+from the cache instead of compiling them again (loading costs a small part of compiling:
+``docs/benchmarks.md``). Which cores there are, and how to warm them, each registered experiment says
 (:class:`evomas.experiments.plugins.Experiment`'s ``cores`` and ``warm``): the chapter's are
 :data:`SWARM_CORES` with :func:`warm_swarm` and :data:`HUMANOID_CORES` with :func:`warm_humanoid`.
 
@@ -210,8 +210,8 @@ def prepare(progress: bool = True) -> None:
 def prepare_compiled_joints(progress: bool = True) -> None:
     """:func:`prepare`, then the joints' compiled waves (``--compiled-joints``,
     :mod:`evomas.agents.humanoid.joint_wave`) unless numba's cache holds them: compiled here, once, so that no
-    joint process compiles them. Not part of :func:`warm`: compiling them costs about 50 s, which
-    a first run without that option should not pay."""
+    joint process compiles them. Not part of :func:`warm`: compiling them costs more than all the
+    other cores together, which a first run without that option should not pay."""
     prepare(progress)
     if all(_in_cache(f) for f in JOINT_WAVE_CORES):
         return

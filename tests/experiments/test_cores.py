@@ -9,7 +9,7 @@ from evomas.experiments import cores, plugins
 def test_after_the_warm_up_every_entry_point_is_in_the_cache():
     cores.warm()  # the session did it already; a second one loads from the cache
     assert cores.cached()
-    assert cores.warm() < 5.0  # nothing left to compile (a cold compile takes about 14 s; 0.2-0.6 s cached)
+    assert cores.warm() < 5.0  # nothing left to compile: loading is far below a compile
 
 
 def test_every_compiled_function_of_the_public_api_is_a_registered_core():

@@ -85,7 +85,7 @@ def test_a_run_fails_over_to_the_second_router_and_nobody_is_declared_dead(tmp_p
     """Two routers in a mesh, every client knowing both: SIGKILL the first mid-run and the
     clients fail over; tokens dropped for a moment are not deaths (grace_s), and the run
     completes every tick. Messages in flight at the kill are lost, so a tick may wait up to
-    the world's deadline (measured: about 2 s) before it goes on."""
+    the world's deadline before it goes on."""
     from evomas.experiments.runner import Kill
     from tests.experiments.swarm.test_swarm_actors import swarm_specs
 
