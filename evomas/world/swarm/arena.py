@@ -45,6 +45,8 @@ import numpy as np
 from evomas.agents import rng
 from evomas.agents.swarm.tables import Action
 from evomas.world.swarm.arena_core import (
+    ArenaArrays,
+    Bodies,
     Geometry,
     explored_core,
     links_core,
@@ -245,39 +247,35 @@ def move(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray
     Returns ``pos'``, ``heading'`` and the encoders' forward distance of the cycle ``(B, N)``
     in metres (negative when going backward, 0 when blocked or turning).
     """
+    return move_core(arena_arrays(params, arena), pos, heading, solid, np.asarray(action, np.int64), jammed)
+
+
+def arena_arrays(params: ArenaParams, arena: Arena) -> ArenaArrays:
+    """The compiled cores' view of one arena: the geometry, the actions' velocities, the rays,
+    and each obstacle's squared limits (m^2) as the model defines them."""
     speed_of, rate_of = _velocities(params)
-    return move_core(geometry(params), speed_of, rate_of, arena.centers, _block2(params, arena),
-                     pos, heading, solid, np.asarray(action, np.int64), jammed)
-
-
-def _block2(params: ArenaParams, arena: Arena) -> np.ndarray:
-    """(K,) m^2: the squared centre distance at which a robot touches each obstacle."""
-    return (arena.radii + params.robot_radius) ** 2
-
-
-def _obstacle_near2(params: ArenaParams, arena: Arena) -> np.ndarray:
-    """(K,) m^2: the squared centre distance within which each obstacle is in reach of a ray
-    or a contact."""
-    return (arena.radii + params.robot_radius + max(params.sense_range, params.side_range)) ** 2
+    reach = params.robot_radius + max(params.sense_range, params.side_range)
+    return ArenaArrays(geometry(params), speed_of, rate_of, ray_caps(params), _COS_BEARINGS, _SIN_BEARINGS,
+                       arena.centers, arena.radii, (arena.radii + params.robot_radius) ** 2,
+                       (arena.radii + reach) ** 2, arena.radii**2)
 
 
 def sense(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
-          seed=0, ids=0, tick=0, present: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+          keys: tuple = (0, 0, 0), present: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The five-state reading of table 1 for every robot, ``(B, N)`` int64, the true
     (noise-free) jammed mask ``(B, N)`` that the next :func:`move` needs, and the free distance
     each ray reads ``(B, N, 7)`` m (``SENSOR_BEARINGS``' order, at most the ray's range; noise-free:
     the missed echoes and the noise are the table 1 reading's).
 
-    Every slot senses the walls and obstacles; solid robots also see each other. ``seed``,
-    ``ids`` and ``tick`` broadcast to ``(B, N)``. With ``sense_noise > 0`` a reading is
+    Every slot senses the walls and obstacles; solid robots also see each other. ``keys``:
+    (seed, ids, tick), each broadcast to ``(B, N)``. With ``sense_noise > 0`` a reading is
     replaced by a uniformly random state with that probability, the draw keyed by (seed,
     robot id, tick); a missed echo (``miss_rate``) reads "no obstacle" unless jammed.
     ``present (B, N)``: the slots to sense (default all); the others read "no obstacle".
     """
-    keys = (rng.lanes(x, t, solid.shape) for x, t in ((seed, np.uint64), (ids, np.int64), (tick, np.int64)))
+    lanes = (rng.lanes(x, t, solid.shape) for x, t in zip(keys, (np.uint64, np.int64, np.int64), strict=True))
     present = np.ones(solid.shape, bool) if present is None else present
-    return sense_core(geometry(params), ray_caps(params), _COS_BEARINGS, _SIN_BEARINGS, arena.centers, arena.radii,
-                      _obstacle_near2(params, arena), pos, heading, solid, present, *keys)
+    return sense_core(arena_arrays(params, arena), pos, heading, solid, present, *lanes)
 
 
 @dataclass(frozen=True)
@@ -296,7 +294,7 @@ def ir_links(params: ArenaParams, arena: Arena, pos: np.ndarray, talking: np.nda
     Both robots must be talking (alive brains), distinct, within ``ir_range`` centre to
     centre, and the segment between them must not cross an obstacle.
     """
-    return Links(*links_core(geometry(params), arena.centers, arena.radii**2, pos, talking))
+    return Links(*links_core(arena_arrays(params, arena), pos, talking))
 
 
 def neighbours(links: Links, runs: int, n: int) -> np.ndarray:
@@ -314,13 +312,11 @@ def mark_explored(params: ArenaParams, explored: np.ndarray, pos: np.ndarray, pr
     return explored_core(explored, pos, present, float(params.map_cell))
 
 
-def step_bodies(params: ArenaParams, arena: Arena, pos: np.ndarray, heading: np.ndarray, solid: np.ndarray,
-                talking: np.ndarray, last_action: np.ndarray, jammed: np.ndarray, actions: np.ndarray,
-                keep_last: bool, outbox: tuple, seed: np.ndarray, tick: np.ndarray, loss: float) -> tuple:
+def step_bodies(params: ArenaParams, arena: Arena, bodies: Bodies, actions: np.ndarray, keep_last: bool,
+                outbox: tuple, seed: np.ndarray, tick: np.ndarray) -> tuple:
     """:func:`move`, :func:`sense` at ``tick + 1`` and :func:`ir_links`, then the outbox's
-    messages delivered over the links, in one compiled call (:func:`evomas.world.swarm.arena_core.tick_core`,
-    which documents the arguments and the result); ``seed, tick (B,)``."""
-    speed_of, rate_of = _velocities(params)
-    return tick_core(geometry(params), speed_of, rate_of, ray_caps(params), _COS_BEARINGS, _SIN_BEARINGS, arena.centers,
-                     arena.radii, _block2(params, arena), _obstacle_near2(params, arena), arena.radii**2, pos, heading,
-                     solid, talking, last_action, jammed, actions, keep_last, *outbox, seed, tick, float(loss))
+    messages delivered over the links (each lost with probability ``ir_loss``), in one compiled
+    call (:func:`evomas.world.swarm.arena_core.tick_core`, which documents the arguments and the
+    result); ``seed, tick (B,)``."""
+    return tick_core(arena_arrays(params, arena), bodies, actions, keep_last, outbox, seed, tick,
+                     float(params.ir_loss))

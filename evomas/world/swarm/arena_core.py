@@ -43,6 +43,39 @@ class Geometry(NamedTuple):
     sense_noise: float
 
 
+class ArenaArrays(NamedTuple):
+    """Everything a core needs of one arena (see :func:`evomas.world.swarm.arena.arena_arrays`):
+    the :class:`Geometry`, per table 2 action (the last entry: STOPPED) ``speed_of`` m/s and
+    ``rate_of`` rad/s (5,), each ray's range and bearing ``caps, cos_b, sin_b (7,)``, the
+    obstacles ``centers (K, 2)`` and ``radii (K,)`` m, and per obstacle the squared centre
+    distances (m^2, ``(K,)``) at which a robot touches it (``block2``) and within which a ray or
+    a contact reaches it (``obstacle_near2``), and ``radii2``, its squared radius."""
+
+    g: Geometry
+    speed_of: np.ndarray
+    rate_of: np.ndarray
+    caps: np.ndarray
+    cos_b: np.ndarray
+    sin_b: np.ndarray
+    centers: np.ndarray
+    radii: np.ndarray
+    block2: np.ndarray
+    obstacle_near2: np.ndarray
+    radii2: np.ndarray
+
+
+class Bodies(NamedTuple):
+    """The robots' bodies of a batch: ``pos (B, N, 2)`` m, ``heading (B, N)`` rad, and the
+    masks and per-robot values ``(B, N)`` of :class:`evomas.world.swarm.swarm_world.SwarmState`."""
+
+    pos: np.ndarray
+    heading: np.ndarray
+    solid: np.ndarray
+    talking: np.ndarray
+    last_action: np.ndarray
+    jammed: np.ndarray
+
+
 @njit(cache=True, inline="always")
 def _d2(ax: float, ay: float, bx: float, by: float) -> float:
     dx, dy = ax - bx, ay - by
@@ -50,10 +83,10 @@ def _d2(ax: float, ay: float, bx: float, by: float) -> float:
 
 
 @njit(cache=True)
-def move_core(g, speed_of, rate_of, centers, block2, pos, heading, solid, action, jammed):
-    """Differential-drive motion with collisions (:func:`evomas.world.swarm.arena.move`); ``speed_of`` m/s
-    and ``rate_of`` rad/s (5,) per table 2 action (the last entry: STOPPED), ``block2 (K,)``
-    the squared centre distance at which a robot touches each obstacle."""
+def move_core(a, pos, heading, solid, action, jammed):
+    """Differential-drive motion with collisions (:func:`evomas.world.swarm.arena.move`) in the
+    arena ``a`` (:class:`ArenaArrays`)."""
+    g, speed_of, rate_of = a.g, a.speed_of, a.rate_of
     runs, n = solid.shape
     new_pos, new_heading, forward = pos.copy(), heading.copy(), np.zeros((runs, n))
     prop = np.empty((n, 2))
@@ -66,7 +99,7 @@ def move_core(g, speed_of, rate_of, centers, block2, pos, heading, solid, action
             else:
                 prop[i, 0], prop[i, 1] = pos[b, i, 0], pos[b, i, 1]
         for i in range(n):
-            moved = solid[b, i] and speed_of[action[b, i]] != 0 and _free(g, centers, block2, prop[i, 0], prop[i, 1]) \
+            moved = solid[b, i] and speed_of[action[b, i]] != 0 and _free(a, prop[i, 0], prop[i, 1]) \
                 and _clear_of_robots(g, pos[b], prop, solid[b], i)
             turned = rate_of[action[b, i]] if not jammed[b, i] or moved else 0.0
             h = heading[b, i] + turned * g.dt  # one cycle turns far less than a full turn: one wrap suffices
@@ -78,13 +111,13 @@ def move_core(g, speed_of, rate_of, centers, block2, pos, heading, solid, action
 
 
 @njit(cache=True)
-def _free(g, centers, block2, x: float, y: float) -> bool:
+def _free(a, x: float, y: float) -> bool:
     """The disc at (x, y) is inside the walls and clear of every obstacle."""
-    r = g.radius
+    g, r = a.g, a.g.radius
     if not (x >= r and x <= g.width - r and y >= r and y <= g.height - r):
         return False
-    for k in range(len(block2)):
-        if _d2(x, y, centers[k, 0], centers[k, 1]) < block2[k]:
+    for k in range(len(a.block2)):
+        if _d2(x, y, a.centers[k, 0], a.centers[k, 1]) < a.block2[k]:
             return False
     return True
 
@@ -103,43 +136,44 @@ def _clear_of_robots(g, pos, prop, solid, i: int) -> bool:
 
 
 @njit(cache=True)
-def sense_core(g, caps, cos_b, sin_b, centers, radii, obstacle_near2, pos, heading, solid, present, seed, ids, tick):
+def sense_core(a, pos, heading, solid, present, seed, ids, tick):
     """Table 1 readings ``(B, N)``, the true contact mask and the rays' free distances ``(B, N,
-    7)`` m (:func:`evomas.world.swarm.arena.sense`).
-
-    ``caps, cos_b, sin_b (7,)``: each ray's range and bearing; ``obstacle_near2 (K,)``: the
-    squared centre distance within which each obstacle is in reach of a ray or a contact.
-    Slots not ``present`` are skipped (they read "no obstacle", unjammed, every ray free)."""
+    7)`` m (:func:`evomas.world.swarm.arena.sense`) in the arena ``a`` (:class:`ArenaArrays`),
+    the draws keyed by ``seed, ids, tick (B, N)``. Slots not ``present`` are skipped (they read
+    "no obstacle", unjammed, every ray free)."""
     runs, n = solid.shape
     state, jammed = np.zeros((runs, n), np.int64), np.zeros((runs, n), np.bool_)
-    rays = np.empty((runs, n, len(caps)))
+    rays = np.empty((runs, n, len(a.caps)))
     for b in range(runs):
         for i in range(n):
             ranges = rays[b, i]
-            ranges[:] = caps
-            if not present[b, i]:
-                continue
-            x, y, h = pos[b, i, 0], pos[b, i, 1], heading[b, i]
-            ch, sh = np.cos(h), np.sin(h)
-            by_wall = x < g.wall_margin or x > g.width - g.wall_margin or y < g.wall_margin \
-                or y > g.height - g.wall_margin
-            jam = _wall_contact(g, x, y, h)
-            if by_wall:
-                _see_walls(g, caps, cos_b, sin_b, x, y, ch, sh, ranges)
-            for k in range(len(radii)):
-                if _d2(x, y, centers[k, 0], centers[k, 1]) < obstacle_near2[k]:
-                    jam |= _contact(g, x, y, ch, sh, centers[k, 0], centers[k, 1], radii[k])
-                    _see_disc(g, caps, cos_b, sin_b, x, y, ch, sh, centers[k, 0], centers[k, 1], radii[k], np.inf,
-                              ranges)
-            for j in range(n):
-                if j != i and solid[b, i] and solid[b, j] and \
-                        _d2(x, y, pos[b, j, 0], pos[b, j, 1]) < g.robot_near2:
-                    jam |= _contact(g, x, y, ch, sh, pos[b, j, 0], pos[b, j, 1], g.radius)
-                    _see_disc(g, caps, cos_b, sin_b, x, y, ch, sh, pos[b, j, 0], pos[b, j, 1], g.radius,
-                              g.robot_seen_at, ranges)
-            jammed[b, i] = jam
-            state[b, i] = _reading(g, caps, ranges, jam, seed[b, i], ids[b, i], tick[b, i])
+            ranges[:] = a.caps
+            if present[b, i]:
+                jammed[b, i] = _sense_one(a, pos[b], heading[b, i], solid[b], i, ranges)
+                state[b, i] = _reading(a, ranges, jammed[b, i], seed[b, i], ids[b, i], tick[b, i])
     return state, jammed, rays
+
+
+@njit(cache=True)
+def _sense_one(a, pos, h: float, solid, i: int, ranges) -> bool:
+    """Robot i's rays ``ranges (7,)`` shortened to what they hit (walls, obstacles, and, when
+    it is solid, the other solid robots of ``pos (N, 2)``); returns whether it is jammed."""
+    g, x, y = a.g, pos[i, 0], pos[i, 1]
+    me = (x, y, np.cos(h), np.sin(h))
+    jam = _wall_contact(g, x, y, h)
+    if x < g.wall_margin or x > g.width - g.wall_margin or y < g.wall_margin or y > g.height - g.wall_margin:
+        _see_walls(a, me, ranges)
+    for k in range(len(a.radii)):
+        if _d2(x, y, a.centers[k, 0], a.centers[k, 1]) < a.obstacle_near2[k]:
+            disc = (a.centers[k, 0], a.centers[k, 1], a.radii[k])
+            jam |= _contact(g, me, disc)
+            _see_disc(a, me, disc, np.inf, ranges)
+    for j in range(len(solid)):
+        if j != i and solid[i] and solid[j] and _d2(x, y, pos[j, 0], pos[j, 1]) < g.robot_near2:
+            disc = (pos[j, 0], pos[j, 1], g.radius)
+            jam |= _contact(g, me, disc)
+            _see_disc(a, me, disc, g.robot_seen_at, ranges)
+    return jam
 
 
 @njit(cache=True)
@@ -155,16 +189,21 @@ def _wall_contact(g, x: float, y: float, h: float) -> bool:
 
 
 @njit(cache=True)
-def _contact(g, x: float, y: float, ch: float, sh: float, cx: float, cy: float, cr: float) -> bool:
-    """The disc (cx, cy, cr) touches the robot within the jam cone of its heading."""
+def _contact(g, me, disc) -> bool:
+    """The disc ``(cx, cy, cr)`` touches the robot ``me = (x, y, cos h, sin h)`` within the jam
+    cone of its heading."""
+    (x, y, ch, sh), (cx, cy, cr) = me, disc
     rx, ry = cx - x, cy - y
     dist = np.sqrt(rx * rx + ry * ry)
     return dist - cr - g.radius < g.jam_gap and rx * ch + ry * sh > g.jam_cone * dist
 
 
 @njit(cache=True)
-def _see_walls(g, caps, cos_b, sin_b, x: float, y: float, ch: float, sh: float, ranges) -> None:
-    """Shorten each ray ``ranges (7,)`` to the free distance from the robot's edge to a wall."""
+def _see_walls(a, me, ranges) -> None:
+    """Shorten each ray ``ranges (7,)`` of the robot ``me = (x, y, cos h, sin h)`` to the free
+    distance from its edge to a wall."""
+    g, caps, cos_b, sin_b = a.g, a.caps, a.cos_b, a.sin_b
+    x, y, ch, sh = me
     for s in range(len(caps)):
         ux, uy = ch * cos_b[s] - sh * sin_b[s], sh * cos_b[s] + ch * sin_b[s]
         tx = (g.width - x) / ux if ux > 0 else -x / ux if ux < 0 else np.inf
@@ -173,9 +212,11 @@ def _see_walls(g, caps, cos_b, sin_b, x: float, y: float, ch: float, sh: float, 
 
 
 @njit(cache=True)
-def _see_disc(g, caps, cos_b, sin_b, x, y, ch, sh, cx, cy, cr, seen_at, ranges) -> None:
-    """Shorten each ray to the disc (cx, cy, cr) where it hits it, if that is within
-    ``seen_at`` and the ray's range."""
+def _see_disc(a, me, disc, seen_at: float, ranges) -> None:
+    """Shorten each ray of the robot ``me = (x, y, cos h, sin h)`` to the disc ``(cx, cy, cr)``
+    where it hits it, if that is within ``seen_at`` and the ray's range."""
+    g, caps, cos_b, sin_b = a.g, a.caps, a.cos_b, a.sin_b
+    (x, y, ch, sh), (cx, cy, cr) = me, disc
     wx, wy = cx - x, cy - y
     for s in range(len(caps)):
         ux, uy = ch * cos_b[s] - sh * sin_b[s], sh * cos_b[s] + ch * sin_b[s]
@@ -187,9 +228,10 @@ def _see_disc(g, caps, cos_b, sin_b, x, y, ch, sh, cx, cy, cr, seen_at, ranges) 
 
 
 @njit(cache=True)
-def _reading(g, caps, ranges, jam: bool, seed, rid, tick) -> int:
+def _reading(a, ranges, jam: bool, seed, rid, tick) -> int:
     """Table 1 from the rays (front: a front ray, or both sides), then the missed echoes and
     the sense noise, keyed by (seed, robot, tick)."""
+    g, caps = a.g, a.caps
     left = ranges[5] < caps[5] or ranges[6] < caps[6]
     right = ranges[0] < caps[0] or ranges[1] < caps[1]
     front = ranges[2] < caps[2] or ranges[3] < caps[3] or ranges[4] < caps[4]
@@ -206,9 +248,10 @@ def _reading(g, caps, ranges, jam: bool, seed, rid, tick) -> int:
 
 
 @njit(cache=True)
-def links_core(g, centers, radii2, pos, talking):
+def links_core(a, pos, talking):
     """IR links ``(b, receiver, sender)`` (:func:`evomas.world.swarm.arena.ir_links`): each unordered pair
     of talking robots within ``ir_range`` and in line of sight, listed i -> j, then j -> i."""
+    g, centers, radii2 = a.g, a.centers, a.radii2
     runs, n = talking.shape
     found = []
     for b in range(runs):
@@ -238,10 +281,13 @@ def _in_sight(centers, radii2, a, c) -> bool:
 
 
 @njit(cache=True)
-def deliver_core(kind, src, dst, fitness, chrom, b, receiver, sender, seed, tick, loss: float):
-    """Inbox ``(B, N, M)`` of the messages sent over the links, in link order per receiver
-    (:func:`evomas.world.swarm.swarm_world.deliver`); with ``loss`` > 0 each message is lost with that probability,
-    the draw keyed by (run ``seed (B,)``, receiver, ``tick (B,)``, sender)."""
+def deliver_core(outbox, links, seed, tick, loss: float):
+    """Inbox ``(B, N, M)`` of the messages of ``outbox`` (:class:`evomas.agents.swarm.robot_rule.Messages`,
+    ``(B, N)``) sent over ``links (3, L)`` (run, receiver, sender), in link order per receiver
+    (:func:`evomas.world.swarm.swarm_world.deliver`); with ``loss`` > 0 each message is lost with
+    that probability, the draw keyed by (run ``seed (B,)``, receiver, ``tick (B,)``, sender)."""
+    kind, src, dst, fitness, chrom = outbox
+    b, receiver, sender = links[0], links[1], links[2]
     runs, n = kind.shape
     sent = np.zeros(len(b), np.bool_)
     for k in range(len(b)):
@@ -280,19 +326,19 @@ def explored_core(explored, pos, present, cell: float):
 
 
 @njit(cache=True)
-def tick_core(g, speed_of, rate_of, caps, cos_b, sin_b, centers, radii, block2, obstacle_near2, radii2, pos, heading,
-              solid, talking, last_action, jammed, actions, keep_last: bool, kind, src, dst, fitness, chrom, seed, tick,
-              loss: float):
+def tick_core(a, bodies, actions, keep_last: bool, outbox, seed, tick, loss: float):
     """One tick of the swarm world in one call (:func:`evomas.world.swarm.swarm_world.world_tick`): the bodies
     execute their actions (a talking robot its own, a silent solid one its last if
     ``keep_last``, else none), move (:func:`move_core`), sense at ``tick + 1``
-    (:func:`sense_core`), and the messages of the outbox ``kind ... chrom (B, N)`` go over the
-    links between the moved robots (:func:`links_core`, :func:`deliver_core`). ``seed, tick (B,)``.
+    (:func:`sense_core`), and the messages of the ``outbox (B, N)`` go over the links between
+    the moved robots (:func:`links_core`, :func:`deliver_core`). ``a``: :class:`ArenaArrays`;
+    ``bodies``: :class:`Bodies`; ``seed, tick (B,)``.
 
     Returns ``pos', heading', last_action', jammed', forward, state, rays`` (:func:`sense_core`),
     ``neighbours (B, N)`` (the robots each one has an IR link with) and the inbox's five arrays.
     One call, not four: a world of a few robots spent most of its tick in the Python around the
     four cores."""
+    pos, heading, solid, talking, last_action, jammed = bodies
     runs, n = solid.shape
     act, last = np.empty((runs, n), np.int64), np.empty((runs, n), np.int64)
     present = np.empty((runs, n), np.bool_)
@@ -304,11 +350,10 @@ def tick_core(g, speed_of, rate_of, caps, cos_b, sin_b, centers, radii, block2, 
             last[b, i] = actions[b, i] if talking[b, i] else last_action[b, i]
             present[b, i] = solid[b, i] or talking[b, i]
             keys[b, i], ids[b, i], at[b, i] = seed[b], i, tick[b] + 1
-    new_pos, new_heading, forward = move_core(g, speed_of, rate_of, centers, block2, pos, heading, solid, act, jammed)
-    state, new_jammed, rays = sense_core(g, caps, cos_b, sin_b, centers, radii, obstacle_near2, new_pos, new_heading,
-                                         solid, present, keys, ids, at)
-    links = links_core(g, centers, radii2, new_pos, talking)
-    inbox = deliver_core(kind, src, dst, fitness, chrom, links[0], links[1], links[2], seed, tick + 1, loss)
+    new_pos, new_heading, forward = move_core(a, pos, heading, solid, act, jammed)
+    state, new_jammed, rays = sense_core(a, new_pos, new_heading, solid, present, keys, ids, at)
+    links = links_core(a, new_pos, talking)
+    inbox = deliver_core(outbox, links, seed, tick + 1, loss)
     near = neighbours_core(links[0], links[1], runs, n)
     return new_pos, new_heading, last, new_jammed, forward, state, rays, near, inbox
 

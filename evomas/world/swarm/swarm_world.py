@@ -18,7 +18,7 @@ from evomas.agents import rng
 from evomas.agents.swarm.robot_rule import Messages, RobotParams
 from evomas.agents.swarm.tables import STOPPED
 from evomas.world.swarm.arena import Arena, ArenaParams, Links, ir_links, neighbours, place_robots, sense, step_bodies
-from evomas.world.swarm.arena_core import deliver_core
+from evomas.world.swarm.arena_core import Bodies, deliver_core
 from evomas.world.trace import Trace
 
 DEAD_MODES = ("obstacle", "broken", "removed")
@@ -103,8 +103,8 @@ def deliver(outbox: Messages, links: Links, loss: float = 0.0, seeds=0, tick=0) 
     operation on the inbox costs in proportion to its size.
     """
     seed, at = _run_keys(seeds, tick, outbox.kind.shape[0])
-    return Messages(*deliver_core(outbox.kind, outbox.src, outbox.dst, outbox.fitness, outbox.chrom, links.b,
-                                  links.receiver, links.sender, seed, at, float(loss)))
+    link_rows = np.stack([links.b, links.receiver, links.sender]).astype(np.int64)
+    return Messages(*deliver_core(Messages(*outbox), link_rows, seed, at, float(loss)))
 
 
 def _run_keys(seeds, tick, runs: int) -> tuple[np.ndarray, np.ndarray]:
@@ -117,7 +117,7 @@ def sense_all(params: ArenaParams, arena: Arena, s: SwarmState, seeds, tick) -> 
     """Table 1 readings, contact masks and rays at ``tick`` (noise keyed by run seed, robot,
     tick) of every slot with a body or a brain; empty slots read "no obstacle"."""
     ids = np.arange(s.pos.shape[1])[None]
-    return sense(params, arena, s.pos, s.heading, s.solid, np.asarray(seeds)[:, None], ids, tick, s.solid | s.talking)
+    return sense(params, arena, s.pos, s.heading, s.solid, (np.asarray(seeds)[:, None], ids, tick), s.solid | s.talking)
 
 
 def first_observation(params: ArenaParams, arena: Arena, s: SwarmState, seeds) -> Observation:
@@ -137,9 +137,9 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
     (:func:`evomas.world.swarm.arena.step_bodies`): at a few robots, the Python around four calls cost more
     than their work (a test holds the call equal to the steps composed)."""
     seed, at = _run_keys(seeds, tick, s.solid.shape[0])
+    bodies = Bodies(s.pos, s.heading, s.solid, s.talking, s.last_action, s.jammed)
     pos, heading, last, jammed, forward, state, rays, neighbours, box = step_bodies(
-        params, arena, s.pos, s.heading, s.solid, s.talking, s.last_action, s.jammed, np.asarray(actions, np.int64),
-        dead_mode == "broken", outbox, seed, at, params.ir_loss)
+        params, arena, bodies, np.asarray(actions, np.int64), dead_mode == "broken", Messages(*outbox), seed, at)
     s = SwarmState(pos, heading, s.solid, s.talking, last, jammed, s.flight)
     inbox = Messages(*box)
     if params.ir_delay:

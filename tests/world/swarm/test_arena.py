@@ -106,7 +106,7 @@ def composed_tick(params, arena, s, actions, outbox, seeds, tick, dead_mode):
     pos, heading, forward = A.move(params, arena, s.pos, s.heading, s.solid, np.where(s.talking, actions, silent),
                                    s.jammed)
     ids = np.arange(s.pos.shape[1])[None]
-    state, jammed, rays = A.sense(params, arena, pos, heading, s.solid, np.asarray(seeds)[:, None], ids, tick + 1,
+    state, jammed, rays = A.sense(params, arena, pos, heading, s.solid, (np.asarray(seeds)[:, None], ids, tick + 1),
                                   s.solid | s.talking)
     links = A.ir_links(params, arena, pos, s.talking)
     inbox = deliver(outbox, links, params.ir_loss, seeds, tick + 1)
@@ -190,8 +190,8 @@ def test_sensor_noise_is_keyed_and_bounded():
     noisy = A.ArenaParams(sense_noise=0.5)
     pos = np.stack([np.linspace(0.3, 4.5, 200), np.full(200, 1.8)], -1)[None]
     head, solid = np.zeros((1, 200)), np.zeros((1, 200), bool)
-    a, _, _ = A.sense(noisy, EMPTY, pos, head, solid, 1, np.arange(200), 7)
-    b, _, _ = A.sense(noisy, EMPTY, pos, head, solid, 1, np.arange(200), 7)
+    a, _, _ = A.sense(noisy, EMPTY, pos, head, solid, (1, np.arange(200), 7))
+    b, _, _ = A.sense(noisy, EMPTY, pos, head, solid, (1, np.arange(200), 7))
     np.testing.assert_array_equal(a, b)
     assert 0.2 < (a != State.NO_OBSTACLE).mean() < 0.6 and a.max() <= State.JAMMED
 
@@ -201,7 +201,7 @@ def test_missed_echoes_read_no_obstacle_but_contact_still_jams():
     n = 4000
     ahead = np.stack([np.full(n, 2.0), np.full(n, 1.8)], -1)[None]
     arena = A.Arena(np.array([[2.0 + P.robot_radius + 0.1 + 0.05, 1.8]]), np.array([0.1]))
-    state, _, _ = A.sense(lossy, arena, ahead, np.zeros((1, n)), np.zeros((1, n), bool), 3, np.arange(n), 0)
+    state, _, _ = A.sense(lossy, arena, ahead, np.zeros((1, n)), np.zeros((1, n), bool), (3, np.arange(n), 0))
     assert set(np.unique(state)) == {State.NO_OBSTACLE, State.FRONT_OBSTACLE}
     assert (state == State.NO_OBSTACLE).mean() == pytest.approx(0.6, abs=0.03)
     touching = np.array([[[P.width - P.robot_radius - 0.001, 1.8]]])
