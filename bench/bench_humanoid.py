@@ -48,8 +48,8 @@ from evomas.bus.launcher import ActorSpec, Launcher
 from evomas.experiments import registry
 from evomas.experiments.cli import build_parser
 from evomas.experiments.humanoid.humanoid_cli import body_world, run_body, topology
-from evomas.experiments.humanoid.humanoid_kernel import Humanoid, rollout
-from evomas.experiments.runner import run_experiment
+from evomas.experiments.humanoid.humanoid_kernel import Humanoid, RolloutOptions, rollout
+from evomas.experiments.runner import RunOptions, run_experiment
 from evomas.world.clock import ClockSettings
 from evomas.world.demo_world import DemoWorldSettings
 from evomas.world.humanoid.reach import TargetPath, integrate
@@ -60,8 +60,8 @@ BOUND_JOINT = str(Path(__file__).with_name("bound_joint.py"))
 
 def hop_s(ticks: int) -> float:
     world = registry.world(DemoWorldSettings(ClockSettings(("demo/0",), max_ticks=ticks)))
-    result = run_experiment("bench-hop", {"demo/0": []}, world, [registry.actor("demo/0")], record=False,
-                            progress=False)
+    result = run_experiment("bench-hop", {"demo/0": []}, world, [registry.actor("demo/0")],
+                            RunOptions(record=False, progress=False))
     return result.summary["wall_s"] / ticks / 2
 
 
@@ -88,8 +88,8 @@ def bound_run(ticks: int) -> float:
     _, world = reach_run(ticks)
     tree = hrp2_tree()
     joints = [ActorSpec(joint_name(a), BOUND_JOINT, JointSettings(world.tree, world.reach)) for a in tree.agents]
-    result = run_experiment("bench-bound", topology(tree), registry.world(world), joints, record=False,
-                            progress=False)
+    result = run_experiment("bench-bound", topology(tree), registry.world(world), joints,
+                            RunOptions(record=False, progress=False))
     s = answered(result.summary, len(joints))
     return s["ticks"] / s["wall_s"]
 
@@ -138,7 +138,7 @@ def kernel_us(batch: int, cycles: int) -> float:
     alphas = rng.uniform(-1, 1, (2, batch, 22))
     rollout(h, h.start(batch), targets, alphas[0], alphas[1], 1)  # load the compiled cores first
     start = time.perf_counter()
-    out = rollout(h, h.start(batch), targets, alphas[0], alphas[1], cycles, until_reached=False)
+    out = rollout(h, h.start(batch), targets, alphas[0], alphas[1], cycles, RolloutOptions(until_reached=False))
     return (time.perf_counter() - start) / (out.totals.steps * batch) * 1e6
 
 

@@ -43,7 +43,7 @@ from evomas.bus.keys import robot_name
 from evomas.bus.launcher import ActorSpec
 from evomas.experiments import demo_cli as demo
 from evomas.experiments import registry
-from evomas.experiments.runner import RunResult, run_experiment
+from evomas.experiments.runner import RunOptions, RunResult, run_experiment
 from evomas.experiments.swarm.swarm_cli import swarm_run
 from evomas.experiments.swarm.swarm_kernel import SwarmBatch
 from evomas.world.clock import ClockSettings
@@ -64,8 +64,8 @@ def actor_run(n: int, ticks: int, clock: str, record: bool, bound: bool = False)
     if bound:
         plan = replace(plan, robots=[ActorSpec(r.name, BOUND_ROBOT) for r in plan.robots])
     with TemporaryDirectory() as tmp:
-        result = run_experiment("bench", plan.topology, plan.world, plan.robots, recordings=Path(tmp), record=record,
-                                progress=False)
+        result = run_experiment("bench", plan.topology, plan.world, plan.robots,
+                                RunOptions(recordings=Path(tmp), record=record, progress=False))
     return result
 
 
@@ -81,7 +81,7 @@ def echo_realtime_factor(n: int, ticks: int) -> float:
     world = registry.world(DemoWorldSettings(ClockSettings(tuple(topology), max_ticks=ticks)))
     with TemporaryDirectory() as tmp:
         result = run_experiment("bench", topology, world, [registry.actor(name) for name in topology],
-                                recordings=Path(tmp), record=False, progress=False)
+                                RunOptions(recordings=Path(tmp), record=False, progress=False))
     s = answered(result.summary, n)
     return s["ticks"] * CYCLE_S / s["wall_s"]
 

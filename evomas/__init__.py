@@ -5,8 +5,8 @@
   compiled cores), registered under the entry-point group ``evomas.experiments``;
 - :class:`Actor`, :func:`run_actor`, :func:`parse_context`: one process of a run, one message
   at a time, and its ``main``;
-- :class:`ActorSpec`, :func:`run_experiment`, :class:`RunResult`, :class:`RunFailed`: a run of
-  processes on the bus, supervised, recorded, with its faults;
+- :class:`ActorSpec`, :func:`run_experiment` with its :class:`RunOptions`, :class:`RunResult`,
+  :class:`RunFailed`: a run of processes on the bus, supervised, recorded, with its faults;
 - :class:`ClockSettings`, :func:`add_run_options`, :func:`clock_settings`: the clock and the
   options every run command shares (``--clock``, ``--record``, ``--kill`` ...);
 - a robot rule of the chapter's arena world (``docs/design/rules.md``): :class:`RobotRule`
@@ -76,6 +76,7 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "registered": ("evomas.experiments.plugins", "registered"),
     "replacing": ("evomas.experiments.outputs", "replacing"),
     "run_actor": ("evomas.bus.actor", "run_actor"),
+    "RunOptions": ("evomas.experiments.runner", "RunOptions"),
     "run_experiment": ("evomas.experiments.runner", "run_experiment"),
     "simulate": ("evomas.experiments.swarm.swarm_kernel", "simulate"),
     "uniform": ("evomas.agents.rng", "uniform"),
@@ -98,7 +99,7 @@ if TYPE_CHECKING:
     from evomas.experiments.args import add_run_options, clock_settings
     from evomas.experiments.outputs import pyplot, replacing, write_csv
     from evomas.experiments.plugins import GROUP, Experiment, PluginError, registered
-    from evomas.experiments.runner import RunFailed, RunResult, run_experiment
+    from evomas.experiments.runner import RunFailed, RunOptions, RunResult, run_experiment
     from evomas.experiments.swarm.swarm_cli import RuleProcess, add_rule_command
     from evomas.experiments.swarm.swarm_kernel import optimal_share, simulate
     from evomas.world.blueprints import arena_beside

@@ -293,7 +293,10 @@ def _put_array(out, pos, words, raw, r, rows) -> int:
 
 
 @njit(cache=True)
-def _put_value(out, pos, data, words, raw, ends, r, d, length) -> int:
+def _put_value(out, pos, data, words, raw, ends, field) -> int:
+    """Field ``field = (r, d, length)`` (its row in the table, its message's descriptor, its
+    length) written at ``pos``; returns the position after it."""
+    r, d, length = field
     kind, at = words[r + KIND], words[r + AT]
     if kind == ARRAY:
         return _put_array(out, pos, words, raw, r, length)
@@ -326,5 +329,5 @@ def write(out, pos, data, words, message, tick) -> int:
     for f in range(n):
         if words[lengths + f] >= 0:
             pos = put_bytes(out, pos, data, ends, first + 2 + f)
-            pos = _put_value(out, pos, data, words, raw, ends, table + ROW * f, d, words[lengths + f])
+            pos = _put_value(out, pos, data, words, raw, ends, (table + ROW * f, d, words[lengths + f]))
     return pos

@@ -14,7 +14,7 @@ from evomas.experiments.args import (
     usage_errors,
 )
 from evomas.experiments.faults import from_options, supervised
-from evomas.experiments.runner import ROUTER, run_experiment
+from evomas.experiments.runner import ROUTER, RunOptions, run_experiment
 from evomas.experiments.viewer import live_viewer
 from evomas.world.demo_world import DemoWorldSettings
 
@@ -35,9 +35,10 @@ def run(ns: argparse.Namespace) -> int:
     world = registry.world(DemoWorldSettings(clock))
     actors = supervised([registry.actor(name) for name in topo], policy, clock)
     with live_viewer(ns) as viewer:
-        result = run_experiment("demo", topo, world, actors, recordings=ns.recordings,
-                                record=ns.record, kills=faults.schedule(), progress=ns.progress,
-                                listen=ns.listen, viewer=viewer, routers=ns.routers, settings_file=ns.resolved)
+        result = run_experiment("demo", topo, world, actors, RunOptions(recordings=ns.recordings, record=ns.record,
+                                                                        kills=faults.schedule(), progress=ns.progress,
+                                                                        listen=ns.listen, viewer=viewer,
+                                                                        routers=ns.routers, settings_file=ns.resolved))
     s = result.summary
     print(f"run {result.run}: {s['ticks']} ticks in {s['wall_s']:.2f} s ({s['clock']}), "
           f"{s['answers']} answers, {s['mismatches']} mismatches, {s['late']} late")

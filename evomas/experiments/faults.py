@@ -167,14 +167,28 @@ class _Planner:
         return [able[int(rng.integers(len(able), seed, 0, t, rng.Purpose.CHAOS_VICTIM))]] if able else []
 
 
-def plan(names: list[str], ticks: int, policy: RestartPolicy, period_s: float, lockstep: bool, *,
-         kills: list[Kill] = (), chaos: Chaos | None = None, seed: int = 0, restart_delay: int = 1,
-         may_fail: MayFail = anyone) -> FaultPlan:
-    """The faults of a run of ``ticks`` cycles over the actors ``names``: the given ``kills``
-    and those ``chaos`` draws, each actor down for ``restart_delay`` cycles after a kill when
-    ``policy`` restarts it (within its intensity, counted in run time), for good otherwise.
-    Under lockstep the plan holds the exact restarts; under realtime the launcher restarts."""
-    p = _Planner(list(names), policy, restart_delay, period_s, lockstep, may_fail)
+@dataclass(frozen=True)
+class FaultSettings:
+    """What faults a run has and how it answers them: the restart ``policy``, the given
+    ``kills``, the ``chaos`` drawn from ``seed``, the cycles an actor stays down before its
+    restart (``restart_delay``) and which actors may fail while others are down (``may_fail``)."""
+
+    policy: RestartPolicy
+    kills: tuple[Kill, ...] = ()
+    chaos: Chaos | None = None
+    seed: int = 0
+    restart_delay: int = 1
+    may_fail: MayFail = anyone
+
+
+def plan(names: list[str], ticks: int, settings: FaultSettings, period_s: float, lockstep: bool) -> FaultPlan:
+    """The faults of a run of ``ticks`` cycles (of ``period_s`` s) over the actors ``names``:
+    the given kills and those the chaos draws, each actor down for the restart delay after a
+    kill when the policy restarts it (within its intensity, counted in run time), for good
+    otherwise. Under lockstep the plan holds the exact restarts; under realtime the launcher
+    restarts."""
+    kills, chaos, seed = settings.kills, settings.chaos, settings.seed
+    p = _Planner(list(names), settings.policy, settings.restart_delay, period_s, lockstep, settings.may_fail)
     given: dict[int, list[Kill]] = {}
     for k in kills:
         given.setdefault(k.tick, []).append(k)
@@ -198,8 +212,8 @@ def from_options(ns, names: list[str], ticks: int, seed: int, clock: ClockSettin
     if ns.chaos and lockstep and ns.chaos.stop and ns.chaos.stop_ms / 1e3 >= clock.deadline_s:
         raise ValueError(f"chaos stop_ms={ns.chaos.stop_ms:g}: a lockstep stop must be shorter than the world's "
                          f"{clock.deadline_s:g} s deadline, or the stopped actor is set aside")
-    faults = plan(names, ticks, policy, clock.period_s, lockstep, kills=list(ns.kill), chaos=ns.chaos, seed=seed,
-                  restart_delay=ns.restart_delay, may_fail=may_fail)
+    settings = FaultSettings(policy, tuple(ns.kill), ns.chaos, seed, ns.restart_delay, may_fail)
+    faults = plan(names, ticks, settings, clock.period_s, lockstep)
     return policy, faults
 
 

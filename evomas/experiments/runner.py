@@ -213,24 +213,43 @@ def _holds(items: list[Item], kind: type | tuple[type, ...]) -> dict[int, tuple[
     return hold
 
 
-def run_experiment(experiment: str, topology: dict[str, list[str]], world: ActorSpec,
-                   actors: list[ActorSpec], *, recordings: Path = Path("recordings"),
-                   record: bool = True, kills: list[Item] = (), progress: bool = True,
-                   listen: Endpoint | None = None, run: str | None = None, viewer: str | None = None,
-                   routers: int = 1, settings_file: str = "") -> RunResult:
-    """Start everything, supervise until the world exits, clean up, return the result.
+@dataclass(frozen=True)
+class RunOptions:
+    """How a run is started and kept, beside what runs in it.
 
-    ``kills`` is the schedule of kills, stops, restarts and late starts, fired as the world
+    ``recordings``: the folder its recording goes to (``record=False``: none).
+    ``kills``: the schedule of kills, stops, restarts and late starts, fired as the world
     reaches their tick.
+    ``progress``: a progress bar on the terminal.
+    ``listen``: where the router listens (another host's actors connect there).
+    ``run``: the run's id (default: a new one).
     ``viewer``: a rerun gRPC url that the recording processes also stream to (live viewing).
     ``routers``: more than one makes a mesh that the clients fail over in (kill ``router``).
     ``settings_file``: the run's resolved experiment file (:mod:`evomas.experiments.runfile`), written
     beside its recording (``<run>.toml``) once the recording is merged.
+    """
+
+    recordings: Path = Path("recordings")
+    record: bool = True
+    kills: tuple[Item, ...] | list[Item] = ()
+    progress: bool = True
+    listen: Endpoint | None = None
+    run: str | None = None
+    viewer: str | None = None
+    routers: int = 1
+    settings_file: str = ""
+
+
+def run_experiment(experiment: str, topology: dict[str, list[str]], world: ActorSpec,
+                   actors: list[ActorSpec], options: RunOptions = RunOptions()) -> RunResult:
+    """Start everything, supervise until the world exits, clean up, return the result.
+
     With the lockstep clock kills and restarts are exact: the world holds before their tick
     until the actor is dead, or back (see :mod:`evomas.world.clock`), so the run stays deterministic.
     """
     started = time.monotonic()
-    run = run or new_run_id(experiment)
+    o = options
+    run, recordings, kills, progress = o.run or new_run_id(experiment), o.recordings, o.kills, o.progress
     if full := disk_full(recordings):
         raise RunFailed(f"{full}: no run was started")
     cores.prepare(progress)  # every experiment's, compiled once here, so that no actor process compiles them
@@ -244,15 +263,15 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     failure = None
     try:
         lost: dict[int, int] = {}
-        with Launcher(run, topology, recordings, record, listen, viewer=viewer, routers=routers) as launcher:
+        with Launcher(run, topology, recordings, o.record, o.listen, viewer=o.viewer, routers=o.routers) as launcher:
             for spec in (world, *actors):
                 launcher.spawn(spec)
             _wait_started(launcher, run, [world.name, *(a.name for a in actors)])
             exits: dict[str, str] = {}
             code = _supervise(launcher, list(kills), progress, experiment, exact, exits, lost)
             failure = _infrastructure_fault(launcher, code) if code is not None else _disk_fault(launcher)
-        if settings_file and launcher.merged:
-            write_atomic(launcher.merged.with_suffix(".toml"), settings_file)
+        if o.settings_file and launcher.merged:
+            write_atomic(launcher.merged.with_suffix(".toml"), o.settings_file)
         text = Path(summary_path).read_text()
         if failure:
             kept = f"; the recording so far: {launcher.merged}" if launcher.merged else ""

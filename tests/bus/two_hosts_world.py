@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from evomas.bus.routing.config import Endpoint
-from evomas.experiments.runner import run_experiment
+from evomas.experiments.runner import RunOptions, run_experiment
 from tests.experiments.swarm.test_swarm_actors import swarm_specs
 
 SEED = 13
@@ -17,8 +17,9 @@ SEED = 13
 
 def main(run: str, recordings: str, listen: str, ticks: int, trace: str) -> None:
     topology, world, robots = swarm_specs(3, SEED, ticks, trace=Path(trace))
-    result = run_experiment("swarm", topology, world, robots[:1], recordings=Path(recordings), record=False,
-                            progress=False, listen=Endpoint.parse(listen), run=run)
+    result = run_experiment("swarm", topology, world, robots[:1], RunOptions(recordings=Path(recordings), record=False,
+                                                                             progress=False,
+                                                                             listen=Endpoint.parse(listen), run=run))
     events = [{"time": e.time, "name": e.name, "kind": e.kind} for e in result.events]
     print(json.dumps({"summary": result.summary, "events": events}, default=str), flush=True)
 

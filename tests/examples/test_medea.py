@@ -18,7 +18,7 @@ from evomas.agents.swarm.robot_rule import Messages
 from evomas.agents.swarm.tables import STOPPED, Event, Kind
 from evomas.bus.keys import robot_name
 from evomas.bus.recorder import summarise
-from evomas.experiments.runner import Kill, run_experiment
+from evomas.experiments.runner import Kill, RunOptions, run_experiment
 from evomas.experiments.swarm.swarm_cli import RuleProcess, swarm_run
 from evomas.experiments.swarm.swarm_kernel import simulate
 from evomas.world.clock import ClockSettings
@@ -109,8 +109,9 @@ def test_lockstep_medea_robots_equal_the_kernel_with_a_kill(tmp_path, monkeypatc
     plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=ticks), 4, seed, SMALL, False,
                                         str(tmp_path / "trace.npz")),
                      RuleProcess("medea.robot", "medea.rule:MEDEA", params))
-    result = run_experiment("medea", plan.topology, plan.world, plan.robots, recordings=tmp_path / "rec",
-                            progress=False, kills=[Kill("robot/2", when)])
+    result = run_experiment("medea", plan.topology, plan.world, plan.robots, RunOptions(recordings=tmp_path / "rec",
+                                                                                        progress=False,
+                                                                                        kills=[Kill("robot/2", when)]))
     actors = np.load(tmp_path / "trace.npz")
     kernel = simulate(SMALL, [seed], 4, ticks, trace=True, kills=[(0, 2, when)], rule=MEDEA, params=params)
     assert result.summary["dead"] == [[when, "robot/2"]]

@@ -207,7 +207,7 @@ def test_a_terminated_sweep_leaves_no_worker_behind(tmp_path):
 
 def test_an_actor_that_crashes_is_reported_with_its_last_log_line(tmp_path):
     from evomas.bus.launcher import ActorSpec
-    from evomas.experiments.runner import run_experiment
+    from evomas.experiments.runner import RunOptions, run_experiment
     from evomas.world.clock import ClockSettings
     from evomas.world.demo_world import DemoWorldSettings
 
@@ -226,8 +226,8 @@ def test_an_actor_that_crashes_is_reported_with_its_last_log_line(tmp_path):
     names = ["demo/0", "demo/1"]
     world = ActorSpec("world", "evomas.world.demo_world", DemoWorldSettings(ClockSettings(tuple(names), max_ticks=300)))
     actors = [ActorSpec("demo/0", "evomas.agents.echo"), ActorSpec("demo/1", str(script))]
-    result = run_experiment("demo", {n: [] for n in names}, world, actors, recordings=tmp_path / "rec",
-                            record=False, progress=False)
+    result = run_experiment("demo", {n: [] for n in names}, world, actors, RunOptions(recordings=tmp_path / "rec",
+                                                                                      record=False, progress=False))
     assert result.summary["ticks"] == 300 and list(result.exits) == ["demo/1"]
     assert "exit code" in result.exits["demo/1"] and "deliberate crash" in result.exit_lines()[0]
 

@@ -13,7 +13,7 @@ import time
 import pytest
 
 from evomas.bus.keys import robot_name
-from evomas.experiments.runner import RunFailed, run_experiment
+from evomas.experiments.runner import RunFailed, RunOptions, run_experiment
 from evomas.experiments.swarm.swarm_cli import swarm_run
 from evomas.world.clock import FAILOVER_GRACE_S, ClockSettings
 from evomas.world.swarm.swarm_actor import SwarmWorldSettings
@@ -56,7 +56,7 @@ def test_a_lost_router_stops_the_run_and_nobody_is_declared_dead(tmp_path):
     plan = three_robots()
     killer = kill_when(lambda: router_pid(rec.resolve()), rec)
     with pytest.raises(RunFailed, match="the router ended \\(signal 9\\)") as failed:
-        run_experiment("swarm", plan.topology, plan.world, plan.robots, recordings=rec, progress=False)
+        run_experiment("swarm", plan.topology, plan.world, plan.robots, RunOptions(recordings=rec, progress=False))
     killer.join(10)
     summary = failed.value.summary
     assert summary["bus_lost_at"] is not None and summary["dead"] == [], "the bus failing is not the robots dying"
@@ -91,8 +91,8 @@ def test_a_run_fails_over_to_the_second_router_and_nobody_is_declared_dead(tmp_p
 
     ticks = 1500
     topology, world, robots = swarm_specs(3, 5, ticks, grace_s=FAILOVER_GRACE_S)
-    result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False,
-                            routers=2, kills=[Kill("router", 500)])
+    result = run_experiment("swarm", topology, world, robots, RunOptions(recordings=tmp_path / "rec", progress=False,
+                                                                         routers=2, kills=[Kill("router", 500)]))
     s = result.summary
     assert s["ticks"] == ticks and s["dead"] == [] and s["bus_lost_at"] is None
     assert list(result.routers_lost) == [0] and result.routers_lost[0] >= 500
@@ -110,7 +110,8 @@ def test_an_actor_that_never_comes_alive_fails_the_run_in_one_line(tmp_path, mon
     plan = three_robots()
     robots = [plan.robots[0], ActorSpec("robot/1", "nosuchmodule"), plan.robots[2]]
     with pytest.raises(RunFailed) as err:
-        run_experiment("swarm", plan.topology, plan.world, robots, recordings=tmp_path, progress=False, record=False)
+        run_experiment("swarm", plan.topology, plan.world, robots, RunOptions(recordings=tmp_path, progress=False,
+                                                                              record=False))
     text = str(err.value)
     assert "\n" not in text and "robot/1's last log line" in text and "nosuchmodule" in text
     assert [p for p in tmp_path.iterdir() if p.is_dir()] == []  # no run folder left

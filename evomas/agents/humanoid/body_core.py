@@ -65,29 +65,34 @@ def _at(cols, trans, f: int, point, pk: int, r: int) -> float:
 
 
 @njit(cache=True, inline="always")
-def _to_sole(cols, sole, foot: int, x: float, y: float, z: float, out, b: int, slot: int) -> None:
-    """``out[b, slot] = R5^T (p - s)``: a waist-frame point in the left-sole frame."""
+def _to_sole(cols, sole, foot: int, p: tuple[float, float, float], dest) -> None:
+    """``out[b, slot] = R5^T (p - s)``: a waist-frame point ``p`` in the left-sole frame, with
+    ``dest = (out, b, slot)``."""
+    (x, y, z), (out, b, slot) = p, dest
     for m in range(3):
         out[b, slot, m] = (x - sole[0]) * cols[foot, m, 0] + (y - sole[1]) * cols[foot, m, 1] + \
             (z - sole[2]) * cols[foot, m, 2]
 
 
 @njit(cache=True, inline="always")
-def _point_to_sole(cols, trans, f: int, point, pk: int, sole, foot: int, out, b: int, slot: int) -> None:
-    _to_sole(cols, sole, foot, _at(cols, trans, f, point, pk, 0), _at(cols, trans, f, point, pk, 1),
-             _at(cols, trans, f, point, pk, 2), out, b, slot)
+def _point_to_sole(cols, trans, f: int, point, pk: int, sole, foot: int, dest) -> None:
+    """:func:`_to_sole` of ``point[pk] (3,)``, given in joint ``f``'s frame."""
+    p = (_at(cols, trans, f, point, pk, 0), _at(cols, trans, f, point, pk, 1), _at(cols, trans, f, point, pk, 2))
+    _to_sole(cols, sole, foot, p, dest)
 
 
 @njit(cache=True)
-def measure_rows(body, footprint, q, hand, com, right_sole, margin, coms, joints) -> None:
-    """The world's measure of B postures ``q (B, A)``: writes ``hand``, ``com``, ``right_sole
-    (B, 3)``, ``margin (B,)`` the COM projection's signed distance to the footprint's closest
+def measure_rows(body, footprint, q, out) -> None:
+    """The world's measure of B postures ``q (B, A)``: writes ``out = (hand, com, right_sole,
+    margin, coms, joints)``, the fields of :class:`evomas.world.humanoid.reach.Measures`: ``hand``, ``com``,
+    ``right_sole (B, 3)``, ``margin (B,)`` the COM projection's signed distance to the footprint's closest
     edge, and ``coms (B, J + 1, 3)`` every link's centre of mass (the waist last), ``joints (B,
     J + 1, 3)`` every joint's origin (the waist's last), all in the left-sole frame (m). A
     ``joints`` with no column skips the joints' origins, which only drawing reads.
 
     The body's arrays are taken out of the tuple once: passing the tuple to a function costs a
     reference count per member and per call (as in :mod:`evomas.agents.humanoid.joint_core`)."""
+    hand, com, right_sole, margin, coms, joints = out
     parent, origin, axis, source, masses = body.parent, body.origin, body.axis, body.source, body.masses
     f, rf, h, n = body.foot, body.right_foot, body.hand_joint, len(body.parent)
     points = np.stack((body.sole, body.hand_point, body.waist_com))  # the points fixed to a frame
@@ -99,14 +104,14 @@ def measure_rows(body, footprint, q, hand, com, right_sole, margin, coms, joints
         for r in range(3):
             sole[r] = _at(cols, trans, f, points, 0, r)
         for k in range(n):
-            _point_to_sole(cols, trans, k, body.com, k, sole, f, coms, b, k)
+            _point_to_sole(cols, trans, k, body.com, k, sole, f, (coms, b, k))
             if joints.shape[1]:
-                _to_sole(cols, sole, f, trans[k, 0], trans[k, 1], trans[k, 2], joints, b, k)
-        _to_sole(cols, sole, f, points[2, 0], points[2, 1], points[2, 2], coms, b, n)
+                _to_sole(cols, sole, f, (trans[k, 0], trans[k, 1], trans[k, 2]), (joints, b, k))
+        _to_sole(cols, sole, f, (points[2, 0], points[2, 1], points[2, 2]), (coms, b, n))
         if joints.shape[1]:
-            _to_sole(cols, sole, f, 0.0, 0.0, 0.0, joints, b, n)
-        _point_to_sole(cols, trans, rf, points, 0, sole, f, right, b, 0)
-        _point_to_sole(cols, trans, h, points, 1, sole, f, tip, b, 0)
+            _to_sole(cols, sole, f, (0.0, 0.0, 0.0), (joints, b, n))
+        _point_to_sole(cols, trans, rf, points, 0, sole, f, (right, b, 0))
+        _point_to_sole(cols, trans, h, points, 1, sole, f, (tip, b, 0))
         for r in range(3):
             moment = 0.0
             for k in range(n + 1):

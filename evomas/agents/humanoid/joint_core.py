@@ -56,14 +56,16 @@ class TreeCore(NamedTuple):
 
 
 @njit(cache=True, inline="always")
-def local_one(axis: int, pre, post, k: int, angle: float, sign: float, t, dt, s: int) -> None:
+def local_one(axis: int, arms, k: int, angle: float, sign: float, out, s: int) -> None:
     """Writes node k's ``i-1T_i = Trans(pre) . Rot(axis, angle) . Trans(post)`` and its derivative
-    by q (4, 4) into ``t[s]``, ``dt[s]``; ``angle`` = sign q (rad).
+    by q (4, 4) into ``t[s]``, ``dt[s]``; ``arms`` is ``(pre, post)`` (N, 3) m, ``out`` is ``(t, dt)``
+    and ``angle`` = sign q (rad).
 
     Only the entries that can be non-zero are written: ``t[s]`` and ``dt[s]`` must hold zeros
     elsewhere (allocate them with ``np.zeros``; a slot keeps its node, so its pattern stays).
     The node steps read and write whole arrays at a slot index ``s`` instead of taking row
     views: a view costs a reference count, more than the arithmetic here."""
+    (pre, post), (t, dt) = arms, out
     i, j = _MIXED[axis, 0], _MIXED[axis, 1]
     c, si = np.cos(angle), np.sin(angle)
     t[s, axis, axis], t[s, i, i], t[s, j, j], t[s, j, i], t[s, i, j], t[s, 3, 3] = 1.0, c, c, si, -si, 1.0
@@ -112,14 +114,15 @@ def gamma_one(footprint, centre, stability: bool, x: float, y: float) -> float:
 
 
 @njit(cache=True, inline="always")
-def global_one(root_moment, footprint, centre, stability: bool, reached_within: float, moment, hand_point, s: int,
-               target, hand, com, b: int) -> tuple[float, bool]:
-    """The root's sums from its own up message (``moment[s]``, ``hand_point[s] (4,)``) and its
-    constant link ``root_moment (4,)``: writes ``hand[b]`` and ``com[b]`` (3,) and returns (gamma,
-    reached) for ``target[b] (3,)``.
+def global_one(base, reached_within: float, up, s: int, sums, b: int) -> tuple[float, bool]:
+    """The root's sums from its own up message ``up = (moment, hand_point)`` (row ``s``, (4,))
+    and the body's ``base = (root_moment (4,), footprint (P, 2), footprint_centre (2,),
+    stability)``: writes ``hand[b]`` and ``com[b]`` (3,) of ``sums = (target, hand, com)`` and
+    returns (gamma, reached) for ``target[b] (3,)`` within ``reached_within`` m.
 
-    The node steps take the tree's arrays one by one, never the :class:`TreeCore` itself:
-    passing a tuple of arrays costs a reference count per member and per call."""
+    The node steps take the tree's arrays a few at a time, never the :class:`TreeCore` itself:
+    the actors call them from Python, where passing a tuple costs a reference count per member."""
+    (root_moment, footprint, centre, stability), (moment, hand_point), (target, hand, com) = base, up, sums
     mass = root_moment[3] + moment[s, 3]
     mass = mass if mass > 0 else 1.0
     far = 0.0
@@ -174,12 +177,14 @@ def _moved(axis: int, parent_frame, ps: int, dt, s: int, vec) -> tuple[float, fl
 
 
 @njit(cache=True, inline="always")
-def gradients_one(axis: int, on_path: bool, stability: bool, mass: float, parent_frame, ps: int, dt, subtree, to_hand,
-                  s: int, u: tuple[float, float, float, float, float]) -> tuple[float, float]:
+def gradients_one(axis: int, terms: tuple[bool, bool], mass: float, parent, dt, vecs, s: int,
+                  u: tuple[float, float, float, float, float]) -> tuple[float, float]:
     """A node's ``d eps_Target/dq`` (eqs. 4-5, corrected sign; if ``on_path``) and ``d eps_COM/dq``
-    (if ``stability``; ``mass`` the body's, kg) in m/rad: ``0T_{i-1} . dT_i`` applied to the hand
-    point and to the subtree's mass moment (positions only, not 4x4 products), along the
-    :func:`directions` ``u``."""
+    (if ``stability``; ``mass`` the body's, kg) in m/rad, ``terms = (on_path, stability)``:
+    ``0T_{i-1} . dT_i`` applied to the hand point and to the subtree's mass moment ``vecs =
+    (subtree, to_hand)`` (row ``s``; positions only, not 4x4 products), along the
+    :func:`directions` ``u``; ``parent = (parent_frame, ps)`` is the parent's frame and its row."""
+    (on_path, stability), (parent_frame, ps), (subtree, to_hand) = terms, parent, vecs
     g_target, g_com = 0.0, 0.0
     if on_path:
         d0, d1, d2 = _moved(axis, parent_frame, ps, dt, s, to_hand)
@@ -202,47 +207,76 @@ def command_one(speed: float, max_speed: float, gamma: float, reached: bool, alp
 
 
 @njit(cache=True, inline="always")
-def _node_up(k: int, q: float, axis, sign, pre, post, link, child_start, child_index, path_child, hand_node: int,
-             hand_point, on_path, t, dt, subtree, to_hand, moment, hand) -> None:
+def _node_up(tree, k: int, q: float, scratch) -> None:
     """Node k's local transform, subtree moment, hand point and up message (the up wave), in
-    slot k of the per-body scratch arrays; ``q`` is its host's angle (rad)."""
-    local_one(axis[k], pre, post, k, sign[k] * q, sign[k], t, dt, k)
-    path = path_child[k]
+    slot k of the per-body ``scratch = (t, dt, subtree, to_hand, moment, hand)``; ``q`` is its
+    host's angle (rad). Inlined into the compiled cycle, so the tree costs no call here."""
+    t, dt, subtree, to_hand, moment, hand = scratch
+    local_one(tree.axis[k], (tree.pre, tree.post), k, tree.sign[k] * q, tree.sign[k], (t, dt), k)
+    path = tree.path_child[k]
     for i in range(4):
-        total = link[k, i]
-        for m in range(child_start[k], child_start[k + 1]):
-            total += moment[child_index[m], i]
+        total = tree.link[k, i]
+        for m in range(tree.child_start[k], tree.child_start[k + 1]):
+            total += moment[tree.child_index[m], i]
         subtree[k, i] = total
-        if k == hand_node:
-            to_hand[k, i] = hand_point[i]
+        if k == tree.hand_node:
+            to_hand[k, i] = tree.hand_point[i]
         else:
             to_hand[k, i] = hand[path, i] if path >= 0 else 0.0
-    up_one(axis[k], t, subtree, to_hand, on_path[k], moment, hand, k)
+    up_one(tree.axis[k], t, subtree, to_hand, tree.on_path[k], moment, hand, k)
+
+
+class CycleGains(NamedTuple):
+    """The rule's constants of :func:`body_cycle_rows`: ``speed`` K_s, ``reached_within`` m,
+    ``max_speed`` rad/s (eq. 6)."""
+
+    speed: float
+    reached_within: float
+    max_speed: float
+
+
+class CycleInputs(NamedTuple):
+    """What :func:`body_cycle_rows` reads of B bodies: angles ``q (B, A)`` rad, ``target (B, 3)``
+    m, coefficients ``alpha_target``, ``alpha_com (B, A)``."""
+
+    q: np.ndarray
+    target: np.ndarray
+    alpha_target: np.ndarray
+    alpha_com: np.ndarray
+
+
+class CycleOutputs(NamedTuple):
+    """What :func:`body_cycle_rows` writes: ``dq (B, A)`` rad/s, the root's ``hand``, ``com (B,
+    3)`` m, ``gamma``, ``reached (B,)`` and the gradients ``g_target``, ``g_com (B, A)`` m/rad."""
+
+    dq: np.ndarray
+    hand: np.ndarray
+    com: np.ndarray
+    gamma: np.ndarray
+    reached: np.ndarray
+    g_target: np.ndarray
+    g_com: np.ndarray
 
 
 @njit(cache=True)
-def body_cycle_rows(tree, speed: float, reached_within: float, max_speed: float, q, target, alpha_target,
-                    alpha_com, dq, hand, com, gamma, reached, g_target, g_com) -> None:
-    """Every agent's command for B bodies: angles ``q (B, A)`` rad, ``target (B, 3)`` m,
-    coefficients ``(B, A)``; writes ``dq (B, A)`` rad/s, the root's ``hand``, ``com (B, 3)``,
-    ``gamma``, ``reached (B,)`` and the gradients ``g_target``, ``g_com (B, A)`` m/rad. A left-leg
-    agent sums its own node's and its right-leg shadow's gradients in node order."""
+def body_cycle_rows(tree, gains: CycleGains, given: CycleInputs, out: CycleOutputs) -> None:
+    """Every agent's command for B bodies (:class:`CycleInputs` to :class:`CycleOutputs`). A
+    left-leg agent sums its own node's and its right-leg shadow's gradients in node order."""
     parent, host, on_path, stability = tree.parent, tree.host, tree.on_path, tree.stability
-    centre, mass, footprint, root_moment = tree.footprint_centre, tree.total_mass, tree.footprint, tree.root_moment
-    axis, sign, pre, post, link = tree.axis, tree.sign, tree.pre, tree.post, tree.link
-    child_start, child_index, path_child = tree.child_start, tree.child_index, tree.path_child
-    hand_node, hand_point, agents = tree.hand_node, tree.hand_point, tree.agents
-    n = len(parent)
+    centre, mass, axis, child_start = tree.footprint_centre, tree.total_mass, tree.axis, tree.child_start
+    base = (tree.root_moment, tree.footprint, centre, stability)
+    q, target, alpha_target, alpha_com = given
+    dq, hand, com, gamma, reached, g_target, g_com = out
+    n, agents = len(parent), tree.agents
     t, dt = np.zeros((n, 4, 4)), np.zeros((n, 4, 4))
     frames = np.empty((n + 1, 4, 4))  # slot n: the root's parent frame, the identity
     frames[n] = np.eye(4)
     subtree, to_hand, moment, up_hand = np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4))
+    scratch = (t, dt, subtree, to_hand, moment, up_hand)
     for b in range(len(q)):
         for k in range(n - 1, -1, -1):
-            _node_up(k, q[b, host[k]], axis, sign, pre, post, link, child_start, child_index, path_child, hand_node,
-                     hand_point, on_path, t, dt, subtree, to_hand, moment, up_hand)
-        gamma[b], reached[b] = global_one(root_moment, footprint, centre, stability, reached_within, moment, up_hand, 0,
-                                          target, hand, com, b)
+            _node_up(tree, k, q[b, host[k]], scratch)
+        gamma[b], reached[b] = global_one(base, gains.reached_within, (moment, up_hand), 0, (target, hand, com), b)
         for a in range(agents):
             g_target[b, a], g_com[b, a] = 0.0, 0.0
         u = directions(centre, hand, target, com, b)
@@ -250,9 +284,9 @@ def body_cycle_rows(tree, speed: float, reached_within: float, max_speed: float,
             ps = parent[k] if parent[k] >= 0 else n
             if child_start[k + 1] > child_start[k]:  # a leaf's frame has no reader
                 down_one(axis[k], frames, ps, t, k, frames)
-            gt, gc = gradients_one(axis[k], on_path[k], stability, mass, frames, ps, dt, subtree, to_hand, k, u)
+            gt, gc = gradients_one(axis[k], (on_path[k], stability), mass, (frames, ps), dt, (subtree, to_hand), k, u)
             g_target[b, host[k]] += gt
             g_com[b, host[k]] += gc
         for a in range(agents):
-            dq[b, a] = command_one(speed, max_speed, gamma[b], reached[b], alpha_target[b, a], g_target[b, a],
-                                   alpha_com[b, a], g_com[b, a])
+            dq[b, a] = command_one(gains.speed, gains.max_speed, gamma[b], reached[b], alpha_target[b, a],
+                                   g_target[b, a], alpha_com[b, a], g_com[b, a])

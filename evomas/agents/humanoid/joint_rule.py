@@ -79,7 +79,7 @@ def local(tree: JointTree, k: int, q: np.ndarray) -> tuple[np.ndarray, np.ndarra
     q = np.asarray(q, float)
     t, dt, c = np.zeros((len(q), 4, 4)), np.zeros((len(q), 4, 4)), tree.core
     for b in range(len(q)):
-        core.local_one(int(tree.axis[k]), c.pre, c.post, k, tree.sign[k] * q[b], tree.sign[k], t, dt, b)
+        core.local_one(int(tree.axis[k]), (c.pre, c.post), k, tree.sign[k] * q[b], tree.sign[k], (t, dt), b)
     return t, dt
 
 
@@ -113,9 +113,10 @@ def root_global(tree: JointTree, params: ReachParams, root_up: Up, target: np.nd
     target = np.asarray(target, float)
     b = len(target)
     hand, com, gamma, reached = np.empty((b, 3)), np.empty((b, 3)), np.empty(b), np.empty(b, bool)
+    base = (tree.root_moment, tree.footprint, tree.footprint_centre, tree.stability)
     for i in range(b):
-        gamma[i], reached[i] = core.global_one(tree.root_moment, tree.footprint, tree.footprint_centre, tree.stability,
-                                               params.reached, root_up.moment, root_up.hand, i, target, hand, com, i)
+        gamma[i], reached[i] = core.global_one(base, params.reached, (root_up.moment, root_up.hand), i,
+                                               (target, hand, com), i)
     return Global(target, hand, com, gamma, reached)
 
 
@@ -131,8 +132,8 @@ def node_gradients(tree: JointTree, k: int, parent_frame: np.ndarray, dt: np.nda
                    to_hand: np.ndarray, glob: Global) -> tuple[np.ndarray, np.ndarray]:
     """Node k's ``d eps_Target/dq`` (eqs. 4-5, corrected sign) and ``d eps_COM/dq`` (B,) in m/rad."""
     c = tree.core
-    both = np.array([core.gradients_one(int(tree.axis[k]), tree.on_path(k), c.stability, c.total_mass, parent_frame,
-                                        b, dt, subtree, to_hand, b,
+    both = np.array([core.gradients_one(int(tree.axis[k]), (tree.on_path(k), c.stability), c.total_mass,
+                                        (parent_frame, b), dt, (subtree, to_hand), b,
                                         core.directions(c.footprint_centre, glob.hand, glob.target, glob.com, b))
                      for b in range(len(dt))])
     return both[:, 0], both[:, 1]
@@ -174,9 +175,10 @@ def body_cycle(tree: JointTree, params: ReachParams, q: np.ndarray, target: np.n
     target = np.ascontiguousarray(np.broadcast_to(target, (b, 3)), float)
     dq, g_target, g_com = np.empty((b, a)), np.empty((b, a)), np.empty((b, a))
     hand, com, gamma, reached = np.empty((b, 3)), np.empty((b, 3)), np.empty(b), np.empty(b, bool)
-    core.body_cycle_rows(tree.core, params.speed, params.reached, params.max_speed, np.ascontiguousarray(q, float),
-                         target, _rows(alpha_target, q.shape), _rows(alpha_com, q.shape), dq, hand, com, gamma,
-                         reached, g_target, g_com)
+    given = core.CycleInputs(np.ascontiguousarray(q, float), target, _rows(alpha_target, q.shape),
+                             _rows(alpha_com, q.shape))
+    out = core.CycleOutputs(dq, hand, com, gamma, reached, g_target, g_com)
+    core.body_cycle_rows(tree.core, core.CycleGains(params.speed, params.reached, params.max_speed), given, out)
     return Cycle(dq, Global(target, hand, com, gamma, reached), g_target, g_com)
 
 

@@ -159,7 +159,7 @@ def _file_sense(tree, hosted, w, f, s, with_target) -> None:
         w.sense_target[s] = f[TARGET:TARGET + 3]
         w.slot_flags[s, HAS_TARGET] = True
     for k in hosted:
-        local_one(tree.axis[k], tree.pre, tree.post, k, tree.sign[k] * q, tree.sign[k], w.t[s], w.dt[s], k)
+        local_one(tree.axis[k], (tree.pre, tree.post), k, tree.sign[k] * q, tree.sign[k], (w.t[s], w.dt[s]), k)
 
 
 @njit(cache=True)
@@ -255,9 +255,9 @@ def _try_up(tree, rule, w, io, s, k) -> bool:
         write_up(io, w, s, w.tick_of[s], k)
         return True
     w.target[s, k] = w.sense_target[s]
-    w.gamma[s, k], w.reached[s, k] = global_one(tree.root_moment, tree.footprint, tree.footprint_centre,
-                                                tree.stability, rule[_REACHED_WITHIN], w.moment[s], w.hand[s], k,
-                                                w.target[s], w.ghand[s], w.com[s], k)
+    base = (tree.root_moment, tree.footprint, tree.footprint_centre, tree.stability)
+    w.gamma[s, k], w.reached[s, k] = global_one(base, rule[_REACHED_WITHIN], (w.moment[s], w.hand[s]), k,
+                                                (w.target[s], w.ghand[s], w.com[s]), k)
     w.slot_flags[s, HAS_GLOB] = True
     return True
 
@@ -276,8 +276,9 @@ def _try_down(tree, w, io, s, k) -> bool:
     if tree.child_start[k + 1] > tree.child_start[k]:
         write_down(io, w, s, w.tick_of[s], k)
     u = directions(tree.footprint_centre, w.ghand[s], w.target[s], w.com[s], k)
-    w.grads[s, k, 0], w.grads[s, k, 1] = gradients_one(tree.axis[k], tree.on_path[k], tree.stability, tree.total_mass,
-                                                       w.frames[s], ps, w.dt[s], w.subtree[s], w.to_hand[s], k, u)
+    w.grads[s, k, 0], w.grads[s, k, 1] = gradients_one(tree.axis[k], (tree.on_path[k], tree.stability),
+                                                       tree.total_mass, (w.frames[s], ps), w.dt[s],
+                                                       (w.subtree[s], w.to_hand[s]), k, u)
     w.flags[s, k, GRADED] = True
     return True
 
@@ -323,14 +324,16 @@ def _advance_open(tree, hosted, rule, w, io) -> None:
 
 
 @njit(cache=True)
-def wave_file(code, node, tick, how, tree, hosted, rule, w, io) -> int:
-    """Message ``code`` (``SENSE``, or ``UP``/``DOWN`` from ``node``) of ``tick``, its values in
+def wave_file(head, tree, hosted, rule, w, io) -> int:
+    """Message ``head = (code, node, tick, how)``: ``code`` (``SENSE``, or ``UP``/``DOWN`` from
+    ``node``) of ``tick``, its values in
     the words, filed for that tick (``how & REALTIME``: an up or down as the newest of its node,
     a sensing in a tick that starts with the newest of every neighbour, earlier ones given up),
     the neighbour's local transform kept if ``how & HEAR``, and the tick advanced as far as it
     allows, for the joint hosting ``hosted`` nodes of ``tree`` (a
     :class:`~evomas.agents.humanoid.joint_core.TreeCore`) with the rule's floats ``rule`` and its state ``w``:
     returns how many messages it wrote into ``io``. ``ADVANCE``: no message, every open tick."""
+    code, node, tick, how = head
     io.cursor[0], io.cursor[1] = 0, 0
     f = values(io)
     if code == ADVANCE:
@@ -372,7 +375,7 @@ def joint_hop(buf, code, node, tree, hosted, rule, w, io) -> int:
         tick, _, taken = read_message(buf, code, node, io)
         if not taken:
             return -1
-    return wave_file(code, node, tick, HEAR, tree, hosted, rule, w, io)
+    return wave_file((code, node, tick, HEAR), tree, hosted, rule, w, io)
 
 
 class JointWire:
@@ -400,7 +403,7 @@ class JointWire:
 
     @cached_property
     def _file(self) -> Callable:
-        return compiled_entry(wave_file, SENSE, -1, 0, HEAR, self.tree, self.hosted, self.rule, self.wave, self.io)
+        return compiled_entry(wave_file, (SENSE, -1, 0, HEAR), self.tree, self.hosted, self.rule, self.wave, self.io)
 
     @cached_property
     def _mark(self) -> Callable:
@@ -418,7 +421,7 @@ class JointWire:
         """The messages that a message checked by the codec (of kind ``code`` from ``node``, its
         ``body`` filed for ``tick``, ``how``: :func:`wave_file`) lets the joint send."""
         self.values.fill(code, body)
-        return self._sent(self._file(int(code), int(node), int(tick), how, self.tree, self.hosted, self.rule,
+        return self._sent(self._file((int(code), int(node), int(tick), int(how)), self.tree, self.hosted, self.rule,
                                      self.wave, self.io))
 
     def mark(self, tick: int, lost: int, stale: bool) -> None:

@@ -279,8 +279,8 @@ def _step_rows(brain, state, forward, inbox, tick, active, rule):
             got = _lowest(kinds, srcs, dsts, _ACCEPT, me, partner[r] - 1)
             crossed = got >= 0 and srcs[got] == partner[r]
             if crossed:
-                crossover_one(chrom[r], in_chrom[r, got], fitness[r], in_fitness[r, got], seed[r], me, tick[r], copy,
-                              child)
+                crossover_one(chrom[r], in_chrom[r, got], fitness[r], in_fitness[r, got], (seed[r], me, tick[r]),
+                              copy, child)
                 _change(r, chrom, fitness, steps, since, since_cross, child)
                 crossovers[r] += 1
             timer[r] = 0 if crossed else timer[r] - 1
@@ -296,8 +296,8 @@ def _step_rows(brain, state, forward, inbox, tick, active, rule):
             if proposal >= 0:
                 accepted = True
                 out_kind[r], out_dst[r] = _ACCEPT, srcs[proposal]
-                crossover_one(chrom[r], in_chrom[r, proposal], fitness[r], in_fitness[r, proposal], seed[r], me,
-                              tick[r], copy, child)
+                crossover_one(chrom[r], in_chrom[r, proposal], fitness[r], in_fitness[r, proposal],
+                              (seed[r], me, tick[r]), copy, child)
                 _change(r, chrom, fitness, steps, since, since_cross, child)
                 crossovers[r] += 1
             elif beacon >= 0:

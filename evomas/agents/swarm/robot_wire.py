@@ -162,15 +162,17 @@ def _put_kept(words, at, column, i, keep, width) -> None:
 
 
 @njit(cache=True)
-def write_senses(out, ends, words, io, tick, rows, state, forward, inbox, rays, near) -> int:
+def write_senses(buffers, words, io, tick, rows, seen) -> int:
     """The ``robot_sense`` messages of ``tick`` for the robots ``rows`` ``(R,)``, one after the
-    other into ``out`` (uint8, large enough: :meth:`SenseWire.write`), each ending at
-    ``ends[j]``; returns the bytes written. ``state (N,)``, ``forward (N,)`` m, the inbox
+    other into ``buffers = (out, ends)``: ``out`` uint8, large enough (:meth:`SenseWire.write`),
+    each message ending at ``ends[j]``; returns the bytes written. ``seen = (state, forward,
+    inbox, rays, near)``: ``state (N,)``, ``forward (N,)`` m, the inbox
     (:class:`Messages` ``(N, M)``, the fitness as its float64's bits, the chromosomes ``(N, M *
     N_WORDS)``), ``rays (N, K)`` m as int64 bits and ``near (N,)`` (the robots in IR reach) are
     the world's observation; a robot's message carries its inbox's entries that are not NONE, in
     order, as :class:`evomas.world.swarm.swarm_actor.SwarmWorld` sends them, and the rays and neighbours if the
     words say they are sent (:class:`SenseWire`)."""
+    (out, ends), (state, forward, inbox, rays, near) = buffers, seen
     pos = 0
     for j in range(rows.size):
         i = rows[j]
@@ -214,7 +216,7 @@ class SenseWire:
             self.out, self.ends = np.zeros(need, np.uint8), np.zeros(rows.size, np.int64)
         kind, src, dst, fitness, chrom = (np.ascontiguousarray(c) for c in inbox)  # a delayed inbox is a view
         columns = Messages(kind, src, dst, fitness.view(np.int64), chrom.reshape(len(kind), kind.shape[1] * N_WORDS))
-        n = write_senses(self.out, self.ends, self.words, self.io, tick, rows, state, forward, columns,
-                         np.ascontiguousarray(rays).view(np.int64), near)
+        seen = (state, forward, columns, np.ascontiguousarray(rays).view(np.int64), near)
+        n = write_senses((self.out, self.ends), self.words, self.io, tick, rows, seen)
         data, ends = self.out[:n].tobytes(), self.ends[:rows.size].tolist()
         return [data[a:b] for a, b in zip([0, *ends], ends, strict=False)]

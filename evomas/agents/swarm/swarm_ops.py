@@ -81,9 +81,11 @@ def mutation_one(fitness: float, r_max: float, p_min: float, k: float) -> float:
 
 
 @njit(cache=True)
-def crossover_one(own, other, r_own: float, r_other: float, seed, rid, tick, copy: bool, out) -> None:
+def crossover_one(own, other, r_own: float, r_other: float, keys, copy: bool, out) -> None:
     """Write into ``out (5,)`` the child of eq. 2: each word kept from ``own`` with
-    probability P(i), one draw per word (``copy``: one draw for the whole chromosome)."""
+    probability P(i), one draw per word (``copy``: one draw for the whole chromosome), the
+    draws keyed by ``keys = (seed, rid, tick)``."""
+    seed, rid, tick = keys
     p = keep_one(r_own, r_other)
     for w in range(N_WORDS):
         u = rng.draw_uniform(seed, rid, tick, _CROSSOVER, 0 if copy else w)
@@ -131,7 +133,7 @@ def crossover(own: np.ndarray, other: np.ndarray, r_own: np.ndarray, r_other: np
 def _crossover_rows(own, other, r_own, r_other, seed, ids, tick, copy):
     out = np.empty_like(own)
     for i in range(len(own)):
-        crossover_one(own[i], other[i], r_own[i], r_other[i], seed[i], ids[i], tick[i], copy, out[i])
+        crossover_one(own[i], other[i], r_own[i], r_other[i], (seed[i], ids[i], tick[i]), copy, out[i])
     return out
 
 

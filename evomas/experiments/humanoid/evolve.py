@@ -23,7 +23,7 @@ import numpy as np
 
 from evomas.agents import ga_ops, rng
 from evomas.agents.humanoid.joint_tree import JointTree
-from evomas.experiments.humanoid.humanoid_kernel import Humanoid, Rollout, rollout
+from evomas.experiments.humanoid.humanoid_kernel import Humanoid, Rollout, RolloutOptions, rollout
 from evomas.experiments.pool import Pool
 from evomas.world.humanoid.fitness import fitness_named
 
@@ -68,7 +68,7 @@ def evaluate(h: Humanoid, population: np.ndarray, points: np.ndarray, kind: str,
     alpha_target = np.repeat(population[:, :a], t, axis=0)
     alpha_com = np.repeat(population[:, a:], t, axis=0)
     out = rollout(h, h.start(n * t), np.tile(points, (n, 1)), alpha_target, alpha_com, budget,
-                  held=None if held is None else np.broadcast_to(held, (n * t, a)))
+                  RolloutOptions(held=None if held is None else np.broadcast_to(held, (n * t, a))))
     f = fitness_named(kind).of(out.totals, budget).reshape(n, t)
     return Scores(f.mean(axis=1), (out.totals.reached_at >= 0).reshape(n, t).mean(axis=1), out)
 

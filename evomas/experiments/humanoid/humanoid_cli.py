@@ -33,7 +33,7 @@ from evomas.experiments.args import (
 from evomas.experiments.faults import fault_events, fault_lines, from_options, supervised
 from evomas.experiments.humanoid import evolve_cli, robustness
 from evomas.experiments.humanoid.evolve import failed_mask
-from evomas.experiments.runner import ROUTER, RunResult, run_experiment
+from evomas.experiments.runner import ROUTER, RunOptions, RunResult, run_experiment
 from evomas.experiments.viewer import live_viewer
 from evomas.world.humanoid.humanoid_actor import BodyWorldSettings
 from evomas.world.humanoid.reach import TargetPath
@@ -137,9 +137,10 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
     if ns.compiled_joints:
         cores.prepare_compiled_joints(ns.progress)
     with live_viewer(ns) as viewer:
-        result = run_experiment(experiment, topo, registry.world(world), actors, recordings=ns.recordings,
-                                record=ns.record, kills=faults.schedule(), progress=ns.progress, listen=ns.listen,
-                                viewer=viewer, routers=ns.routers, settings_file=ns.resolved)
+        result = run_experiment(experiment, topo, registry.world(world), actors,
+                                RunOptions(recordings=ns.recordings, record=ns.record, kills=faults.schedule(),
+                                           progress=ns.progress, listen=ns.listen, viewer=viewer, routers=ns.routers,
+                                           settings_file=ns.resolved))
     result.faults = faults
     return result
 

@@ -72,21 +72,36 @@ def _target(targets: Targets, tick: int) -> np.ndarray:
     return targets(tick) if callable(targets) else targets
 
 
-def rollout(h: Humanoid, q0: np.ndarray, targets: Targets, alpha_target: np.ndarray, alpha_com: np.ndarray,
-            steps: int, held: np.ndarray | None = None, trace: bool = False, until_reached: bool = True,
-            on_cycle: Callable[[int, np.ndarray, Measures], None] | None = None,
-            dead: Callable[[int], np.ndarray] | None = None) -> Rollout:
-    """Run up to ``steps`` cycles from ``q0 (B, A)``; ``targets (B, 3)`` or a function of the tick.
+@dataclass(frozen=True)
+class RolloutOptions:
+    """How a rollout runs beyond its start, targets, coefficients and length.
 
     ``held (B, A)`` marks failed actuators; ``dead(tick) (B, A)`` the agents whose process is
     dead at that tick (:func:`dead_between`): their joints are braked, and the others see them
-    as their neighbours' bridge does, at the angle of the last tick they were alive. With
-    ``until_reached`` the batch stops once every rollout has reached its target (the rule
-    holds still from then on anyway). The measures and the stop rule are the world
-    process's (:func:`evomas.world.humanoid.reach.accumulate`).
+    as their neighbours' bridge does, at the angle of the last tick they were alive. ``trace``
+    keeps q and the hand at every cycle. With ``until_reached`` the batch stops once every
+    rollout has reached its target (the rule holds still from then on anyway). ``on_cycle(tick,
+    q, measures)`` is called after each cycle.
+    """
+
+    held: np.ndarray | None = None
+    dead: Callable[[int], np.ndarray] | None = None
+    trace: bool = False
+    until_reached: bool = True
+    on_cycle: Callable[[int, np.ndarray, Measures], None] | None = None
+
+
+def rollout(h: Humanoid, q0: np.ndarray, targets: Targets, alpha_target: np.ndarray, alpha_com: np.ndarray,
+            steps: int, options: RolloutOptions = RolloutOptions()) -> Rollout:
+    """Run up to ``steps`` cycles from ``q0 (B, A)``; ``targets (B, 3)`` or a function of the
+    tick; ``alpha_target, alpha_com (B, A)`` the coefficients of eq. 6.
+
+    The measures and the stop rule are the world process's
+    (:func:`evomas.world.humanoid.reach.accumulate`).
     """
     q = np.array(q0, float)
-    held = np.zeros(q.shape, bool) if held is None else held
+    held = np.zeros(q.shape, bool) if options.held is None else options.held
+    dead, trace, on_cycle = options.dead, options.trace, options.on_cycle
     now = measure(h.body, h.tree, q, joints=False)
     totals = Totals.start(h.tree, now, np.broadcast_to(_target(targets, 0), now.hand.shape))
     path = Trace("q", "hand")
@@ -106,7 +121,7 @@ def rollout(h: Humanoid, q0: np.ndarray, targets: Targets, alpha_target: np.ndar
             on_cycle(tick, q, after)
         if trace:
             path.add(q=q, hand=after.hand)
-        if until_reached and (totals.reached_at >= 0).all():
+        if options.until_reached and (totals.reached_at >= 0).all():
             break
     out = Rollout(totals)
     if trace:

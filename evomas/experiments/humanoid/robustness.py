@@ -24,7 +24,7 @@ from evomas.agents import rng
 from evomas.agents.humanoid.coefficients import Coefficients, load
 from evomas.experiments.args import positive_int, usage_errors
 from evomas.experiments.humanoid.evolve import TARGET_SETS, failed_mask, targets
-from evomas.experiments.humanoid.humanoid_kernel import Humanoid, rollout
+from evomas.experiments.humanoid.humanoid_kernel import Humanoid, RolloutOptions, rollout
 from evomas.experiments.outputs import pyplot, write_csv
 from evomas.world.humanoid.fitness import CHAPTER
 
@@ -53,7 +53,7 @@ def failures(h: Humanoid, sets: dict[str, Coefficients], points: np.ndarray, cou
             held = np.repeat(masks, t, axis=0)
             n = len(held)
             out = rollout(h, h.start(n), np.tile(points, (len(masks), 1)), np.tile(c.alpha_target, (n, 1)),
-                          np.tile(c.alpha_com, (n, 1)), budget, held=held)
+                          np.tile(c.alpha_com, (n, 1)), budget, RolloutOptions(held=held))
             share = (out.totals.reached_at >= 0).reshape(len(masks), t).mean(axis=1)
             rows.append({"coefficients": name, "failed_joints": count, "draws": len(masks),
                          "reached_share": float(share.mean()), "worst_draw": float(share.min()),
@@ -72,8 +72,8 @@ def compare(h: Humanoid, sets: dict[str, Coefficients], points: np.ndarray, budg
     rows, t = [], len(points)
     held = None if held is None else np.broadcast_to(held, (t, len(held)))
     for name, c in sets.items():
-        out = rollout(h, h.start(t), points, np.tile(c.alpha_target, (t, 1)), np.tile(c.alpha_com, (t, 1)),
-                      budget, held=held, trace=True)
+        out = rollout(h, h.start(t), points, np.tile(c.alpha_target, (t, 1)), np.tile(c.alpha_com, (t, 1)), budget,
+                      RolloutOptions(held=held, trace=True))
         m = out.totals
         reached = m.reached_at >= 0
         rows.append({"coefficients": name, "reach_rate": float(reached.mean()),

@@ -39,7 +39,7 @@ from evomas.experiments.args import (
     usage_errors,
 )
 from evomas.experiments.faults import FaultPlan, fault_events, fault_lines, from_options, supervised
-from evomas.experiments.runner import ROUTER, Spawn, run_experiment
+from evomas.experiments.runner import ROUTER, RunOptions, Spawn, run_experiment
 from evomas.experiments.viewer import live_viewer
 from evomas.world.swarm.arena import ArenaParams
 from evomas.world.swarm.swarm_actor import SwarmWorldSettings
@@ -155,8 +155,9 @@ def run(ns: argparse.Namespace) -> int:
     schedule = faults.schedule() + [Spawn(replace(plan.robot(n), restart=robots[0].restart), t) for t, n in late]
     with live_viewer(ns) as viewer:
         result = run_experiment(ns.command, plan.topology, plan.world, robots,
-                                recordings=ns.recordings, record=ns.record, kills=schedule, progress=ns.progress,
-                                listen=ns.listen, viewer=viewer, routers=ns.routers, settings_file=ns.resolved)
+                                RunOptions(recordings=ns.recordings, record=ns.record, kills=schedule,
+                                           progress=ns.progress, listen=ns.listen, viewer=viewer, routers=ns.routers,
+                                           settings_file=ns.resolved))
     print_summary(result, faults)
     return 0
 

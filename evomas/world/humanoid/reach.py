@@ -46,8 +46,8 @@ def measure(body: hm.Body, tree: JointTree, q: np.ndarray, joints: bool = True) 
     b, n = len(q), len(body.names) + 1
     hand, com, right_sole, margin = np.empty((b, 3)), np.empty((b, 3)), np.empty((b, 3)), np.empty(b)
     coms, points = np.empty((b, n, 3)), np.empty((b, n if joints else 0, 3))
-    measure_rows(body.core, tree.footprint, np.ascontiguousarray(q, float), hand, com, right_sole, margin, coms,
-                 points)
+    measure_rows(body.core, tree.footprint, np.ascontiguousarray(q, float),
+                 (hand, com, right_sole, margin, coms, points))
     return Measures(hand, com, right_sole, margin, coms, points)
 
 

@@ -103,7 +103,7 @@ def test_the_compiled_measure_agrees_with_the_com_hand_and_frames():
     hand, com, right_sole, margin = np.empty((20, 3)), np.empty((20, 3)), np.empty((20, 3)), np.empty(20)
     coms, joints = np.empty((20, 31, 3)), np.empty((20, 31, 3))
     square = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
-    measure_rows(body.core, square, q22, hand, com, right_sole, margin, coms, joints)
+    measure_rows(body.core, square, q22, (hand, com, right_sole, margin, coms, joints))
     masses = H.link_masses(body)
     np.testing.assert_allclose(com, H.centre_of_mass(body, q), atol=1e-12)
     np.testing.assert_allclose((coms * masses[:, None]).sum(1) / masses.sum(), com, atol=1e-12)
@@ -113,6 +113,6 @@ def test_the_compiled_measure_agrees_with_the_com_hand_and_frames():
     np.testing.assert_allclose(right_sole, (frames[:, body.index("RLEG_JOINT5")] @ [*H.SOLE, 1.0])[:, :3], atol=1e-12)
     np.testing.assert_allclose(margin, 1.0 - np.abs(com[:, :2]).max(axis=1), atol=1e-12)
     alone = [np.empty(x.shape) for x in (hand, com, right_sole, margin, coms)]
-    measure_rows(body.core, square, q22, *alone, np.empty((20, 0, 3)))  # without the joints, for the kernel
+    measure_rows(body.core, square, q22, (*alone, np.empty((20, 0, 3))))  # without the joints, for the kernel
     for got, full in zip(alone, (hand, com, right_sole, margin, coms), strict=True):
         np.testing.assert_array_equal(got, full)

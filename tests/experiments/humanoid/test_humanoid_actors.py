@@ -11,7 +11,7 @@ from evomas.agents.humanoid.joint_tree import BodySpec, hrp2_tree
 from evomas.bus.recorder import summarise
 from evomas.experiments.cli import build_parser
 from evomas.experiments.humanoid.humanoid_cli import body_world, run_body, target_path
-from evomas.experiments.humanoid.humanoid_kernel import Humanoid, dead_between, rollout
+from evomas.experiments.humanoid.humanoid_kernel import Humanoid, RolloutOptions, dead_between, rollout
 from evomas.world.humanoid.humanoid_actor import BodyWorldSettings
 
 pytestmark = [pytest.mark.processes, pytest.mark.timeout(300)]
@@ -48,8 +48,8 @@ def test_lockstep_joint_processes_equal_the_kernel(tmp_path, path):
     result = run_body("humanoid", coeffs, world_settings(ns, ticks, tmp_path / "t.npz"), ns)
     actors = np.load(tmp_path / "t.npz")["q"]
     h = Humanoid()
-    kernel = rollout(h, h.start(1), np.array([ns.target]), coeffs.alpha_target[None], coeffs.alpha_com[None],
-                     ticks, trace=True)
+    kernel = rollout(h, h.start(1), np.array([ns.target]), coeffs.alpha_target[None], coeffs.alpha_com[None], ticks,
+                     RolloutOptions(trace=True))
     assert result.summary["reached_at"] is not None, "the window must hold the reach and its stop"
     assert actors.shape == kernel.q[:, 0].shape and np.abs(actors - kernel.q[:, 0]).max() < 1e-9
     assert np.ptp(actors, axis=0).max() > 0.05, "the window must hold a real motion"
@@ -64,7 +64,7 @@ def test_a_moving_target_is_tracked_as_the_kernel_measures_it(tmp_path):
                       world_settings(ns, ticks, tmp_path / "t.npz", until_reached=False), ns)
     h, path = Humanoid(), target_path(ns)
     kernel = rollout(h, h.start(1), lambda t: path.at(t)[None], np.ones((1, 22)), np.ones((1, 22)), ticks,
-                     until_reached=False)
+                     RolloutOptions(until_reached=False))
     assert result.summary["tracking_error"] > 0.01
     assert_summary_is_the_kernels(result.summary, kernel.totals)
 
@@ -80,8 +80,9 @@ def test_a_joint_killed_mid_reach_is_braked_and_bridged(tmp_path):
     assert s["reached_at"] is not None and s["distance"] < 0.01 and s["com_margin"] > 0
     assert np.ptp(q[60:], axis=0).max() > 0.05, "the other joints kept reaching"
     h, forever = Humanoid(), 10**9
-    kernel = rollout(h, h.start(1), np.array([ns.target]), np.ones((1, 22)), np.ones((1, 22)), 1500, trace=True,
-                     dead=dead_between(22, [(hrp2_tree().agents.index("LARM_JOINT2"), 60, forever)]))
+    kernel = rollout(h, h.start(1), np.array([ns.target]), np.ones((1, 22)), np.ones((1, 22)), 1500,
+                     RolloutOptions(trace=True,
+                                    dead=dead_between(22, [(hrp2_tree().agents.index("LARM_JOINT2"), 60, forever)])))
     assert q.shape == kernel.q[:, 0].shape and np.abs(q - kernel.q[:, 0]).max() < 1e-9  # the bridge is exact
     summary = summarise(result.recording)
     assert {"/body/links", "/body/com", "/series/distance", "/events"} <= set(summary.entities)
@@ -110,8 +111,8 @@ def test_joints_killed_and_restarted_equal_the_kernel_braking_them_while_dead(tm
     h = Humanoid()
     lives = zip(faults.kills, faults.restarts, strict=True)
     dead = dead_between(22, [(index[k.name], k.tick, r.tick) for k, r in lives])
-    kernel = rollout(h, h.start(1), np.array([ns.target]), np.ones((1, 22)), np.ones((1, 22)), ticks, dead=dead,
-                     trace=True, until_reached=False)
+    kernel = rollout(h, h.start(1), np.array([ns.target]), np.ones((1, 22)), np.ones((1, 22)), ticks,
+                     RolloutOptions(dead=dead, trace=True, until_reached=False))
     q = np.load(tmp_path / "t.npz")["q"]
     assert np.abs(q - kernel.q[:, 0]).max() < 1e-9
     k, r = faults.kills[0], faults.restarts[0]
@@ -138,7 +139,7 @@ def test_lossy_slow_wave_links_lose_the_same_messages_twice_and_are_counted(tmp_
     assert 0.07 * needed * ticks < first["link_lost"] < 0.13 * needed * ticks
     assert first["link_lost"] == second["link_lost"] and np.array_equal(q0, q1)
     h = Humanoid()
-    kernel = rollout(h, h.start(1), np.array([ns.target]), np.ones((1, 22)), np.ones((1, 22)), ticks, trace=True,
-                     until_reached=False)
+    kernel = rollout(h, h.start(1), np.array([ns.target]), np.ones((1, 22)), np.ones((1, 22)), ticks,
+                     RolloutOptions(trace=True, until_reached=False))
     assert np.abs(q0 - kernel.q[:, 0]).max() > 1e-6, "stale values must show in the motion"
     assert first["late"] == 0 and first["dropped"] == {}

@@ -8,7 +8,7 @@ from evomas.agents.humanoid.coefficients import Coefficients
 from evomas.experiments.cli import build_parser
 from evomas.experiments.humanoid.evolve import targets
 from evomas.experiments.humanoid.humanoid_cli import coefficients, run_body, target_path
-from evomas.experiments.humanoid.humanoid_kernel import Humanoid, rollout
+from evomas.experiments.humanoid.humanoid_kernel import Humanoid, RolloutOptions, rollout
 from evomas.experiments.humanoid.robustness import compare, failure_masks, failures
 
 pytestmark = pytest.mark.timeout(300)
@@ -28,7 +28,8 @@ def test_locked_joints_stay_still_and_failures_count_reached_targets():
     none = compare(h, sets, points, 300)[0]
     assert rows[0]["reached_share"] == none["reach_rate"] and rows[1]["draws"] == 3
     held = failure_masks(1, 2, 1, 22)
-    out = rollout(h, h.start(1), points[:1], np.ones((1, 22)), np.ones((1, 22)), 100, held=held, trace=True)
+    out = rollout(h, h.start(1), points[:1], np.ones((1, 22)), np.ones((1, 22)), 100,
+                  RolloutOptions(held=held, trace=True))
     assert np.ptp(out.q[:, 0, held[0]], axis=0).max() == 0.0 and np.ptp(out.q[:, 0], axis=0).max() > 0.01
 
 
@@ -48,7 +49,7 @@ def test_a_coefficients_file_deployed_to_the_joint_processes_equals_the_kernel(t
     c = coefficients(ns, Humanoid().tree)
     run_body("humanoid", c, world, ns)
     h = Humanoid()
-    kernel = rollout(h, h.start(1), np.array([ns.target]), genes[None, :22], genes[None, 22:], ticks, trace=True,
-                     until_reached=False)
+    kernel = rollout(h, h.start(1), np.array([ns.target]), genes[None, :22], genes[None, 22:], ticks,
+                     RolloutOptions(trace=True, until_reached=False))
     actors = np.load(tmp_path / "t.npz")["q"]
     assert np.abs(actors - kernel.q[:, 0]).max() < 1e-9 and np.ptp(actors, axis=0).max() > 0.02

@@ -16,7 +16,7 @@ from evomas.agents.swarm.rule import RobotRule
 from evomas.agents.swarm.swarm_ops import is_optimal
 from evomas.agents.swarm.tables import Event
 from evomas.bus.keys import robot_name
-from evomas.experiments.runner import Kill, run_experiment
+from evomas.experiments.runner import Kill, RunOptions, run_experiment
 from evomas.experiments.swarm.swarm_cli import RuleProcess, swarm_run
 from evomas.experiments.swarm.swarm_kernel import SwarmBatch, simulate
 from evomas.world.clock import ClockSettings
@@ -75,8 +75,9 @@ def test_lockstep_robots_of_a_rule_that_observes_rays_equal_the_kernel_with_a_ki
     plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=ticks), 4, seed, SMALL, False,
                                         str(tmp_path / "trace.npz")),
                      RuleProcess("tests.experiments.swarm.steer_rule", "tests.experiments.swarm.steer_rule:STEER"))
-    result = run_experiment("steer", plan.topology, plan.world, plan.robots, recordings=tmp_path / "rec",
-                            progress=False, kills=[Kill("robot/1", when)])
+    result = run_experiment("steer", plan.topology, plan.world, plan.robots, RunOptions(recordings=tmp_path / "rec",
+                                                                                        progress=False,
+                                                                                        kills=[Kill("robot/1", when)]))
     actors = np.load(tmp_path / "trace.npz")
     kernel = simulate(SMALL, [seed], 4, ticks, trace=True, kills=[(0, 1, when)], rule=STEER)
     assert result.summary["dead"] == [[when, "robot/1"]]

@@ -9,7 +9,7 @@ import pytest
 from evomas.agents.swarm import robot_messages  # noqa: F401  (the test decodes telemetry)
 from evomas.bus.keys import robot_name
 from evomas.bus.routing.config import Endpoint
-from evomas.experiments.runner import run_experiment
+from evomas.experiments.runner import RunOptions, run_experiment
 from evomas.experiments.swarm.swarm_cli import swarm_run
 from evomas.experiments.swarm.swarm_kernel import simulate
 from evomas.world.clock import ClockSettings
@@ -32,7 +32,7 @@ def swarm_specs(n, seed, ticks, settings=SETTINGS, until_converged=False, trace=
 def test_lockstep_actor_run_equals_the_kernel(tmp_path):
     seed, ticks = 11, 3000
     topology, world, robots = swarm_specs(4, seed, ticks, trace=tmp_path / "trace.npz")
-    result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False)
+    result = run_experiment("swarm", topology, world, robots, RunOptions(recordings=tmp_path / "rec", progress=False))
     actors = np.load(tmp_path / "trace.npz")
     kernel = simulate(SETTINGS, [seed], 4, ticks, trace=True)
     assert result.summary["ticks"] == ticks and actors["pos"].shape == (ticks, 4, 2)
@@ -51,8 +51,9 @@ def test_a_lockstep_run_over_tls_equals_the_kernel(tmp_path):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     topology, world, robots = swarm_specs(3, seed, ticks, trace=tmp_path / "trace.npz")
-    result = run_experiment("swarm", topology, world, robots, record=False, progress=False,
-                            recordings=tmp_path / "rec", listen=Endpoint.parse(f"tls/127.0.0.1:{port}"))
+    result = run_experiment("swarm", topology, world, robots, RunOptions(record=False, progress=False,
+                                                                         recordings=tmp_path / "rec",
+                                                                         listen=Endpoint.parse(f"tls/127.0.0.1:{port}")))
     actors, kernel = np.load(tmp_path / "trace.npz"), simulate(SETTINGS, [seed], 3, ticks, trace=True)
     assert result.summary["ticks"] == ticks
     np.testing.assert_array_equal(actors["pos"], np.array(kernel.trace["pos"]))
@@ -66,7 +67,8 @@ def test_a_lossy_or_slow_ir_link_is_the_same_in_the_actors_world_and_the_kernel(
     seed, ticks = 340, 2500  # crossovers in the window (seed 340 converges at 2027 without loss)
     lossy = replace(SETTINGS, arena=replace(SETTINGS.arena, **link))
     topology, world, robots = swarm_specs(4, seed, ticks, settings=lossy, trace=tmp_path / "trace.npz")
-    run_experiment("swarm", topology, world, robots, record=False, progress=False, recordings=tmp_path / "rec")
+    run_experiment("swarm", topology, world, robots, RunOptions(record=False, progress=False,
+                                                                recordings=tmp_path / "rec"))
     actors, kernel = np.load(tmp_path / "trace.npz"), simulate(lossy, [seed], 4, ticks, trace=True)
     np.testing.assert_array_equal(actors["chrom"], np.array(kernel.trace["chrom"]))
     np.testing.assert_array_equal(actors["event"], np.array(kernel.trace["event"]))
@@ -132,8 +134,8 @@ def test_an_exact_kill_keeps_the_actor_run_equal_to_the_kernel(tmp_path):
 
     seed, ticks, when = 11, 2500, 1200
     topology, world, robots = swarm_specs(4, seed, ticks, trace=tmp_path / "trace.npz")
-    result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False,
-                            kills=[Kill("robot/2", when)])
+    result = run_experiment("swarm", topology, world, robots, RunOptions(recordings=tmp_path / "rec", progress=False,
+                                                                         kills=[Kill("robot/2", when)]))
     actors = np.load(tmp_path / "trace.npz")
     kernel = simulate(SETTINGS, [seed], 4, ticks, trace=True, kills=[(0, 2, when)])
     assert result.summary["dead"] == [[when, "robot/2"]]
@@ -149,7 +151,8 @@ def test_a_converging_actor_run_sums_up_as_the_kernel(tmp_path):
     """Every figure of the run's summary is the kernel's (seed 340 converges after about 2000 cycles)."""
     seed, budget = 340, 6000
     topology, world, robots = swarm_specs(4, seed, budget, until_converged=True)
-    s = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False).summary
+    options = RunOptions(recordings=tmp_path / "rec", progress=False)
+    s = run_experiment("swarm", topology, world, robots, options).summary
     kernel = simulate(SETTINGS, [seed], 4, budget)
     assert kernel.converged[0] > 0 and s["converged_at"] == kernel.converged[0] == s["ticks"]
     assert (s["crossovers"], s["mutations"]) == (kernel.crossovers[0], kernel.mutations[0])
@@ -163,16 +166,16 @@ def test_chaos_with_restarts_keeps_the_actor_run_equal_to_the_kernel(tmp_path):
     brain (on-crash, at most 2 restarts a minute): the lockstep run equals the kernel given
     the same plan, and the summary accounts for every kill and restart."""
     from evomas.bus.supervision import RestartPolicy
-    from evomas.experiments.faults import Chaos, plan
+    from evomas.experiments.faults import Chaos, FaultSettings, plan
 
     seed, ticks, n = 21, 1500, 3
     names = [robot_name(i) for i in range(n)]
-    faults = plan(names, ticks, RestartPolicy("on-crash", 2, 60), 0.015, True, chaos=Chaos(kill=1.2e-3),
-                  seed=seed, restart_delay=3)
+    settings = FaultSettings(RestartPolicy("on-crash", 2, 60), chaos=Chaos(kill=1.2e-3), seed=seed, restart_delay=3)
+    faults = plan(names, ticks, settings, 0.015, True)
     assert len(faults.kills) >= 4 and faults.restarts and faults.stayed_dead, faults  # the limit must bite
     topology, world, robots = swarm_specs(n, seed, ticks, trace=tmp_path / "trace.npz")
-    result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False,
-                            kills=faults.schedule())
+    result = run_experiment("swarm", topology, world, robots, RunOptions(recordings=tmp_path / "rec", progress=False,
+                                                                         kills=faults.schedule()))
     index = {name: i for i, name in enumerate(names)}
     kernel = simulate(SETTINGS, [seed], n, ticks, trace=True, kills=faults.kernel_kills(index),
                       restarts=faults.kernel_restarts(index))
@@ -199,8 +202,9 @@ def test_under_the_realtime_clock_the_launcher_restarts_a_killed_robot_and_it_re
     # Python start with zenoh and numpy on a busy machine
     topology, world, robots = swarm_specs(3, 7, 1500, mode="realtime")
     robots = [swap(r, restart=RestartPolicy("on-crash")) for r in robots]
-    result = run_experiment("swarm", topology, world, robots, record=False, progress=False,
-                            recordings=tmp_path / "rec", kills=[Kill("robot/1", 100)])
+    result = run_experiment("swarm", topology, world, robots, RunOptions(record=False, progress=False,
+                                                                         recordings=tmp_path / "rec",
+                                                                         kills=[Kill("robot/1", 100)]))
     s = result.summary
     assert [name for _, name in s["dead"]] == ["robot/1"] and [name for _, name in s["restarted"]] == ["robot/1"]
     assert s["restarted"][0][0] > s["dead"][0][0] and "robot/1" in s["optimal"]  # alive again at the end
@@ -216,8 +220,8 @@ def test_a_stopped_robot_delays_its_tick_changes_nothing_and_the_recording_says_
 
     seed, ticks = 9, 800
     topology, world, robots = swarm_specs(3, seed, ticks, trace=tmp_path / "trace.npz")
-    result = run_experiment("swarm", topology, world, robots, recordings=tmp_path / "rec", progress=False,
-                            kills=[Kill("robot/1", 300, "stop", 0.4)])
+    result = run_experiment("swarm", topology, world, robots, RunOptions(recordings=tmp_path / "rec", progress=False,
+                                                                         kills=[Kill("robot/1", 300, "stop", 0.4)]))
     kernel = simulate(SETTINGS, [seed], 3, ticks, trace=True)
     np.testing.assert_array_equal(np.load(tmp_path / "trace.npz")["pos"], np.array(kernel.trace["pos"]))
     slow = [t for t in read_texts(result.recording) if "waited" in t]
@@ -231,8 +235,8 @@ def test_under_the_each_reading_the_actors_stop_when_the_kernel_does(tmp_path):
     seed, budget = 348, 12_000
     each = SwarmSettings(robot=replace(SETTINGS.robot, p_min=0.003), stop_rule="each")
     topology, world, robots = swarm_specs(3, seed, budget, settings=each, until_converged=True)
-    s = run_experiment("swarm", topology, world, robots, record=False, recordings=tmp_path / "rec",
-                       progress=False).summary
+    s = run_experiment("swarm", topology, world, robots, RunOptions(record=False, recordings=tmp_path / "rec",
+                                                                    progress=False)).summary
     kernel = simulate(each, [seed], 3, budget)
     assert kernel.converged[0] > 0 and s["converged_at"] == kernel.converged[0] == s["ticks"]
     assert (s["crossovers"], s["mutations"]) == (kernel.crossovers[0], kernel.mutations[0])
