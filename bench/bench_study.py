@@ -56,7 +56,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         folder = Path(scratch)
         start = time.perf_counter()
-        local, _ = study.run_study(SwarmSettings(), points, plan, folder / "local", progress=False)
+        local, _ = study.run_study(SwarmSettings(), points, plan, folder / "local", pool.Dispatch(progress=False))
         local_s = time.perf_counter() - start
         with pool.loopback_cluster(folder) as (address, workers):
             at: list[int] = []
@@ -64,8 +64,8 @@ def main() -> None:
             killer.start()
             start = time.perf_counter()
             with pool.Pool(address, 2) as cluster:
-                remote, _ = study.run_study(SwarmSettings(), points, plan, folder / "dask", progress=False,
-                                            where=cluster)
+                remote, _ = study.run_study(SwarmSettings(), points, plan, folder / "dask",
+                                            pool.Dispatch(progress=False), where=cluster)
             dask_s = time.perf_counter() - start
             killer.join(timeout=60)
         stored = len(list((folder / "dask" / "points").glob("*.json")))

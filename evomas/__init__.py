@@ -14,7 +14,7 @@
   :class:`RuleProcess` and :func:`add_rule_command` (``evomas NAME`` with every option of
   ``evomas swarm``), :func:`simulate` and :func:`optimal_share` (the batch kernel), and what a
   rule reads and writes: the observations it may declare besides the chapter's
-  (``OBSERVATIONS``), :class:`State`, :class:`Action`, :class:`Messages`, :class:`Kind`,
+  (``OBSERVATIONS``), :class:`Sensed`, :class:`State`, :class:`Action`, :class:`Messages`, :class:`Kind`,
   :class:`Event`, ``STOPPED``,
   ``N_WORDS``, ``N_ACTIONS``, :func:`update_fitness` (eq. 1), :func:`is_optimal`, the keyed
   draws :func:`uniform` and :func:`integers` with purposes from ``PLUGIN_PURPOSES`` up; the
@@ -57,6 +57,7 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "ReachTotals": ("evomas.world.humanoid.reach", "Totals"),
     "RobotParams": ("evomas.agents.swarm.robot_rule", "RobotParams"),
     "RobotRule": ("evomas.agents.swarm.rule", "RobotRule"),
+    "Sensed": ("evomas.agents.swarm.rule", "Sensed"),
     "RuleActor": ("evomas.agents.swarm.rule_actor", "RuleActor"),
     "RuleProcess": ("evomas.experiments.swarm.swarm_cli", "RuleProcess"),
     "RunFailed": ("evomas.experiments.runner", "RunFailed"),
@@ -76,6 +77,7 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "registered": ("evomas.experiments.plugins", "registered"),
     "replacing": ("evomas.experiments.outputs", "replacing"),
     "run_actor": ("evomas.bus.actor", "run_actor"),
+    "KernelOptions": ("evomas.experiments.swarm.swarm_kernel", "KernelOptions"),
     "RunOptions": ("evomas.experiments.runner", "RunOptions"),
     "run_experiment": ("evomas.experiments.runner", "run_experiment"),
     "simulate": ("evomas.experiments.swarm.swarm_kernel", "simulate"),
@@ -89,7 +91,7 @@ if TYPE_CHECKING:
     from evomas.agents.rng import PLUGIN_PURPOSES, integers, uniform
     from evomas.agents.swarm.robot_rule import RULE as CHAPTER_RULE
     from evomas.agents.swarm.robot_rule import Messages, RobotParams
-    from evomas.agents.swarm.rule import OBSERVATIONS, RobotRule
+    from evomas.agents.swarm.rule import OBSERVATIONS, RobotRule, Sensed
     from evomas.agents.swarm.rule_actor import RuleActor
     from evomas.agents.swarm.swarm_ops import is_optimal, update_fitness
     from evomas.agents.swarm.tables import N_ACTIONS, N_WORDS, STOPPED, Action, Event, Kind, State
@@ -101,7 +103,7 @@ if TYPE_CHECKING:
     from evomas.experiments.plugins import GROUP, Experiment, PluginError, registered
     from evomas.experiments.runner import RunFailed, RunOptions, RunResult, run_experiment
     from evomas.experiments.swarm.swarm_cli import RuleProcess, add_rule_command
-    from evomas.experiments.swarm.swarm_kernel import optimal_share, simulate
+    from evomas.experiments.swarm.swarm_kernel import KernelOptions, optimal_share, simulate
     from evomas.world.blueprints import arena_beside
     from evomas.world.clock import ClockSettings
     from evomas.world.humanoid.fitness import ReachFitness

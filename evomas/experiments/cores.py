@@ -36,6 +36,7 @@ from evomas.agents.humanoid.joint_tree import hrp2_tree
 from evomas.agents.swarm import robot_rule as rule
 from evomas.agents.swarm import robot_wire, swarm_ops
 from evomas.agents.swarm.robot_rule import Messages, RobotParams, new_brains, robot_step
+from evomas.agents.swarm.rule import Sensed
 from evomas.experiments import plugins
 from evomas.experiments.humanoid.humanoid_kernel import Humanoid, rollout
 from evomas.world.swarm import arena_core
@@ -131,7 +132,7 @@ def _swarm(runs: int, robots: int) -> None:
     world = initial_state(st.arena, arena, seeds, robots, np.ones((runs, robots), bool))
     obs = first_observation(st.arena, arena, world, seeds)
     brain = new_brains(RobotParams(), seeds[:, None], np.broadcast_to(np.arange(robots), (runs, robots)))
-    _, action, outbox, _ = robot_step(RobotParams(), brain, obs.state, obs.forward, obs.inbox, 0)
+    _, action, outbox, _ = robot_step(RobotParams(), brain, Sensed(obs.state, obs.forward, obs.inbox, 0))
     _, after = world_tick(st.arena, arena, world, action, outbox, seeds, 0)
     for seen in (obs, after):  # the first observation's inbox, and one of a tick
         robot_wire.SenseWire("warm").write(0, np.arange(robots), seen.state[0], seen.forward[0],
@@ -139,7 +140,7 @@ def _swarm(runs: int, robots: int) -> None:
                                            seen.neighbours[0])
     mark_explored(st.arena, np.zeros(map_shape(st.arena), bool), world.pos[0], world.solid[0])
     one = new_brains(RobotParams(), 0, np.array([0]))
-    robot_step(RobotParams(), one, np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0)
+    robot_step(RobotParams(), one, Sensed(np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0))
     robot_wire.RobotWire("warm", RobotParams(), 10).warm(rule.owned(one)[0])
     rule.telemetry_due(0, -1, -1, 0, 10)  # the codec path's report (a restarted robot's first tick)
     rule.telemetry_partner(0, -1, -1, -1)

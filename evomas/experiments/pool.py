@@ -29,6 +29,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +71,19 @@ def _call_remote(fn: Callable, args: tuple) -> tuple[Any, float | None, str]:
 
         _warm_s = took = cores.warm()
     return fn(*args), took, socket.gethostname()
+
+
+@dataclass(frozen=True)
+class Dispatch:
+    """Where a batch's tasks go: ``workers`` local processes, or the Dask cluster at
+    ``scheduler`` (``tcp://HOST:PORT``); ``progress`` shows a bar while they run."""
+
+    workers: int = 2
+    scheduler: str | None = None
+    progress: bool = True
+
+
+LOCAL = Dispatch()  # two local workers and a bar
 
 
 class Pool:

@@ -15,8 +15,9 @@ ROBOTS, TICKS, EVERY = 10, 20_000, 500
 
 def survival(lifetime: int, seeds: list[int], arena_seed: int) -> float:
     """Median over runs of the mean share of live robots with a genome over the second half."""
-    share = evomas.optimal_share(evomas.SwarmSettings(arena_seed=arena_seed), seeds, ROBOTS, TICKS, EVERY, MEDEA,
-                                 MedeaParams(lifetime=lifetime), carries=lambda chrom: chrom[..., 0] >= 0)
+    rule = evomas.KernelOptions(MEDEA, MedeaParams(lifetime=lifetime))
+    share = evomas.optimal_share(evomas.SwarmSettings(arena_seed=arena_seed), seeds, ROBOTS, TICKS, EVERY, rule,
+                                 carries=lambda chrom: chrom[..., 0] >= 0)
     return float(np.median(share[len(share) // 2:].mean(axis=0)))
 
 

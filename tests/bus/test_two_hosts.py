@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from evomas.experiments import cli
-from evomas.experiments.swarm.swarm_kernel import simulate
+from evomas.experiments.swarm.swarm_kernel import KernelOptions, simulate
 from tests.bus.two_hosts_world import SEED
 from tests.experiments.swarm.test_swarm_actors import SETTINGS, swarm_specs
 
@@ -138,7 +138,7 @@ def test_a_run_across_two_hosts_over_tls_equals_the_kernel_and_hides_its_keys(ho
     ticks = 3000
     got = run_across(hosts, tmp_path, ticks)
     assert got["summary"]["ticks"] == ticks and not got["summary"].get("deaths")
-    actors, kernel = np.load(tmp_path / "trace.npz"), simulate(SETTINGS, [SEED], 3, ticks, trace=True)
+    actors, kernel = np.load(tmp_path / "trace.npz"), simulate(SETTINGS, [SEED], 3, ticks, KernelOptions(trace=True))
     np.testing.assert_array_equal(actors["pos"], np.array(kernel.trace["pos"]))
     np.testing.assert_array_equal(actors["chrom"], np.array(kernel.trace["chrom"]))
     wire = got["wire"].read_bytes()

@@ -15,12 +15,13 @@ import pytest
 from medea.rule import MEDEA, MedeaParams, medea_step, new_brains
 
 from evomas.agents.swarm.robot_rule import Messages
+from evomas.agents.swarm.rule import Sensed
 from evomas.agents.swarm.tables import STOPPED, Event, Kind
 from evomas.bus.keys import robot_name
 from evomas.bus.recorder import summarise
 from evomas.experiments.runner import Kill, RunOptions, run_experiment
 from evomas.experiments.swarm.swarm_cli import RuleProcess, swarm_run
-from evomas.experiments.swarm.swarm_kernel import simulate
+from evomas.experiments.swarm.swarm_kernel import KernelOptions, simulate
 from evomas.world.clock import ClockSettings
 from evomas.world.swarm.arena import ArenaParams
 from evomas.world.swarm.swarm_actor import SwarmWorldSettings
@@ -48,12 +49,12 @@ def test_a_robot_that_hears_nobody_in_its_lifetime_has_no_genome_and_stands_stil
     params = MedeaParams(lifetime=50)
     brain = new_brains(params, 7, np.array([0]))
     for tick in range(params.lifetime + 1):
-        brain, action, out, event = medea_step(params, brain, np.array([0]), np.array([0.004]), _quiet(1), tick)
+        brain, action, out, event = medea_step(params, brain, Sensed(np.array([0]), np.array([0.004]), _quiet(1), tick))
         if event[0]:
             break
     assert event[0] == Event.IDLE and (brain.chrom == -1).all()
     assert action[0] == STOPPED and out.kind[0] == Kind.NONE
-    brain, action, out, event = medea_step(params, brain, np.array([0]), np.array([0.0]), _quiet(1), tick + 1)
+    brain, action, out, event = medea_step(params, brain, Sensed(np.array([0]), np.array([0.0]), _quiet(1), tick + 1))
     assert action[0] == STOPPED and event[0] == 0 and brain.fitness[0] == 0.0
 
 
@@ -64,8 +65,8 @@ def test_a_robot_takes_one_of_the_genomes_it_heard_each_sender_alike():
     for seed in range(300):
         brain = new_brains(params, seed, np.array([0]))
         for tick in range(params.lifetime + 1):
-            brain, _, _, event = medea_step(params, brain, np.array([1]), np.array([0.0]), _heard(genomes, senders),
-                                            tick)
+            heard = Sensed(np.array([1]), np.array([0.0]), _heard(genomes, senders), tick)
+            brain, _, _, event = medea_step(params, brain, heard)
             if event[0]:
                 break
         assert event[0] == Event.ADOPTED
@@ -84,12 +85,12 @@ def test_a_batch_of_runs_steps_as_each_robot_alone():
         src = np.broadcast_to((np.arange(n) + 1) % n, (runs, n))[..., None]
         inbox = Messages(np.ones((runs, n, 1), np.int64), src.copy(), -np.ones((runs, n, 1), np.int64),
                          np.zeros((runs, n, 1)), draw.integers(0, 4, (runs, n, 1, 5)))
-        together = medea_step(params, brain, state, forward, inbox, tick)
+        together = medea_step(params, brain, Sensed(state, forward, inbox, tick))
         for r in range(runs):
             for i in range(n):
                 one = type(brain)(*(a[r, i:i + 1] for a in brain))
                 box = Messages(*(a[r, i:i + 1] for a in inbox))
-                alone = medea_step(params, one, state[r, i:i + 1], forward[r, i:i + 1], box, tick)
+                alone = medea_step(params, one, Sensed(state[r, i:i + 1], forward[r, i:i + 1], box, tick))
                 for mine, theirs in zip(alone[0], together[0], strict=True):
                     np.testing.assert_array_equal(mine[0], theirs[r, i])
                 for k in (1, 3):
@@ -113,7 +114,8 @@ def test_lockstep_medea_robots_equal_the_kernel_with_a_kill(tmp_path, monkeypatc
                                                                                         progress=False,
                                                                                         kills=[Kill("robot/2", when)]))
     actors = np.load(tmp_path / "trace.npz")
-    kernel = simulate(SMALL, [seed], 4, ticks, trace=True, kills=[(0, 2, when)], rule=MEDEA, params=params)
+    kernel = simulate(SMALL, [seed], 4, ticks,
+                      KernelOptions(trace=True, kills=[(0, 2, when)], rule=MEDEA, params=params))
     assert result.summary["dead"] == [[when, "robot/2"]]
     for part in ("pos", "heading", "chrom", "event"):
         np.testing.assert_array_equal(actors[part], np.array(kernel.trace[part]), err_msg=part)

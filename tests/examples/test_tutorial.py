@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evomas.experiments.swarm.swarm_kernel import simulate
+from evomas.experiments.swarm.swarm_kernel import KernelOptions, simulate
 from evomas.world.swarm.swarm_world import SwarmSettings
 from tests.examples.installed import installed
 
@@ -53,11 +53,11 @@ def test_with_alone_1_the_tutorials_rule_is_the_chapters_run_for_run(tmp_path):
     try:
         company = importlib.import_module("company")
         seeds, settings = [3, 4], SwarmSettings()
-        mine = simulate(settings, seeds, 3, 4000, rule=company.RULE, params=company.CompanyParams(alone=1.0))
+        mine = simulate(settings, seeds, 3, 4000, KernelOptions(company.RULE, company.CompanyParams(alone=1.0)))
         chapters = simulate(settings, seeds, 3, 4000)
         np.testing.assert_array_equal(mine.chrom, chapters.chrom)
         assert (mine.crossovers == chapters.crossovers).all() and (mine.mutations == chapters.mutations).all()
-        other = simulate(settings, seeds, 3, 4000, rule=company.RULE, params=company.CompanyParams(alone=0.25))
+        other = simulate(settings, seeds, 3, 4000, KernelOptions(company.RULE, company.CompanyParams(alone=0.25)))
         assert not np.array_equal(other.chrom, chapters.chrom)  # the fitness does change the run
     finally:
         sys.path.remove(str(tmp_path / "company"))

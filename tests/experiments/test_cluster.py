@@ -33,13 +33,13 @@ def test_a_study_on_a_dask_cluster_survives_a_killed_worker_and_equals_the_local
         stored_then = []
         killer = threading.Thread(target=_kill_after_first_point, args=(tmp_path / "dask", workers[0], stored_then))
         killer.start()
-        remote, ran = study.run_study(SwarmSettings(), POINTS, PLAN, tmp_path / "dask", chunks=2, scheduler=address,
-                                      progress=False)
+        remote, ran = study.run_study(SwarmSettings(), POINTS, PLAN, tmp_path / "dask",
+                                      pool.Dispatch(scheduler=address, progress=False), chunks=2)
         killer.join(timeout=130)
         assert workers[0].wait(timeout=10) == -signal.SIGKILL and workers[1].poll() is None
     assert 1 <= stored_then[0] < len(POINTS), "the worker must die with points still to run"
     assert ran == len(POINTS) == len(list((tmp_path / "dask" / "points").glob("*.json")))
-    local, _ = study.run_study(SwarmSettings(), POINTS, PLAN, tmp_path / "local", chunks=1, progress=False)
+    local, _ = study.run_study(SwarmSettings(), POINTS, PLAN, tmp_path / "local", pool.Dispatch(progress=False))
     assert remote == local  # every point whole, its runs those of the local study whatever ran where
     assert all(len(p["rows"]) == len(PLAN.sizes) * PLAN.runs for p in remote)
 

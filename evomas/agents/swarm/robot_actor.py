@@ -34,6 +34,7 @@ from evomas.agents.swarm.robot_rule import (
     telemetry_partner,
 )
 from evomas.agents.swarm.robot_wire import RobotWire
+from evomas.agents.swarm.rule import Sensed
 from evomas.bus.actor import Actor, run_actor
 from evomas.bus.codec import Message
 from evomas.bus.session import parse_context
@@ -83,7 +84,7 @@ class RobotActor(Actor):
         # The first calls load the compiled rule: paid here, on a copy of
         # the brain, before this robot's token tells the world it is ready, not at the first
         # tick, where 16 robots doing it at once made the realtime clock's first periods late.
-        robot_step(self.params, self.brain, np.zeros(1, np.int64), np.zeros(1), NO_MESSAGES, 0)
+        robot_step(self.params, self.brain, Sensed(np.zeros(1, np.int64), np.zeros(1), NO_MESSAGES, 0))
         self.wire.warm(self.mem)
 
     def on_raw(self, key: str, payload: bytes) -> bool:
@@ -117,8 +118,8 @@ class RobotActor(Actor):
         if first:
             store(self.brain, new_brains(self.params, self.settings.seed, np.array([self.robot_id]), msg.tick))
         was_waiting_on = int(self.brain.partner[0])
-        new, action, out, events = robot_step(self.params, self.brain, np.array([body["state"]]),
-                                              np.array([body["forward"]]), inbox_of(body), msg.tick)
+        sensed = Sensed(np.array([body["state"]]), np.array([body["forward"]]), inbox_of(body), msg.tick)
+        new, action, out, events = robot_step(self.params, self.brain, sensed)
         store(self.brain, new)
         self._report(msg.tick, int(events[0]), int(out.dst[0]), was_waiting_on, first)
         self.publish(self.act_key, "robot_act", msg.tick, action=action[0], out_kind=out.kind[0],

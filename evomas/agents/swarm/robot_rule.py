@@ -1,9 +1,9 @@
 """The swarm robot's rule (chapter section 3.4), written once over a batch of robots.
 
-``robot_step(params, brain, state, forward, inbox, tick) -> (brain', action, outbox, event)``
-is a pure function: the robot actor calls it with a batch of one, the batch kernel with
-thousands of robots. A robot never knows its position: it sees its sensory state (table 1),
-its encoders' forward distance of the last cycle, and the IR messages the world delivered.
+``robot_step(params, brain, sensed) -> (brain', action, outbox, event)`` is a pure function:
+the robot actor calls it with a batch of one, the batch kernel with thousands of robots. A
+robot never knows its position: it sees its sensory state (table 1), its encoders' forward
+distance of the last cycle, and the IR messages the world delivered.
 
 Crossover handshake over IR (each robot sends at most one message per cycle; what it sends
 with the action of tick t arrives with the sensing of tick t+1, so it takes three cycles):
@@ -35,7 +35,7 @@ import numpy as np
 
 from evomas.agents import rng
 from evomas.agents.jit import njit
-from evomas.agents.swarm.rule import RobotRule
+from evomas.agents.swarm.rule import RobotRule, Sensed
 from evomas.agents.swarm.swarm_ops import (
     CROSSOVER_MODES,
     crossover_one,
@@ -185,19 +185,17 @@ def new_brains(params: RobotParams, seed, ids: np.ndarray, born=0) -> Brain:
     return Brain(ids, seed, chrom, np.zeros(ids.shape), z, z, z, z, z - 1, z, z, z)
 
 
-def robot_step(params: RobotParams, brain: Brain, state: np.ndarray, forward: np.ndarray, inbox: Messages,
-               tick, active: np.ndarray | None = None) -> tuple[Brain, np.ndarray, Messages, np.ndarray]:
+def robot_step(params: RobotParams, brain: Brain, sensed: Sensed) -> tuple[Brain, np.ndarray, Messages, np.ndarray]:
     """One sensorimotor cycle of a batch of robots (any leading batch shape ``B``).
 
-    ``state (B,)`` int: table 1 reading; ``forward (B,)`` m: encoders' forward distance of the
-    last cycle (the instantaneous reward F of eq. 1); ``inbox``: delivered IR messages
-    ``(B, M)``. ``tick``: an int, or per robot (anything that broadcasts to ``B``): the
-    batch kernel keeps runs that started at different times in one batch. Returns the new
-    brains, the action ``(B,)`` (table 2 index), the outbox ``(B,)`` and the event code
-    ``(B,)`` (:class:`evomas.agents.swarm.tables.Event`). The inputs are never modified. ``active (B,)``:
-    the robots whose brains run (default all); the others keep their brains, send nothing
-    and act ``STOPPED`` (the kernel's dead and empty slots).
+    ``sensed`` (:class:`evomas.agents.swarm.rule.Sensed`): the table 1 state, the forward
+    distance (the reward F of eq. 1), the IR messages ``(B, M)``, the tick and the active
+    robots. Returns the new brains, the action ``(B,)`` (table 2 index), the outbox ``(B,)``
+    and the event code ``(B,)`` (:class:`evomas.agents.swarm.tables.Event`). The inputs are never
+    modified. Robots not ``active`` keep their brains, send nothing and act ``STOPPED`` (the
+    kernel's dead and empty slots).
     """
+    state, forward, inbox, tick, active = sensed[:5]
     if brain.ids.ndim == 1:
         return _step_flat(params, brain, state, forward, inbox, tick, active)
     shape, rows, lead = brain.ids.shape, brain.ids.size, brain.ids.ndim

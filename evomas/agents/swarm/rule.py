@@ -9,11 +9,9 @@ A rule is pure, over a batch axis, as the chapter's is (:mod:`evomas.agents.swar
   ``ids``, ``seed``, ``chrom`` (the genome the robot acts by, table 2 codes, -1 words for none),
   ``fitness`` (what it measures of itself, reported, not necessarily used) and the two
   counters named in ``counts``;
-- ``step(params, brain, state, forward, inbox, tick, active) -> (brain', action, outbox, event)``:
-  one sensorimotor cycle. It sees what the arena world gives every robot: the table 1 state
-  ``(B,)``, the encoders' forward distance of the last cycle ``(B,)`` m, and the IR messages
-  delivered this tick (:class:`evomas.agents.swarm.robot_rule.Messages` ``(*B, M)``); ``tick`` is an int or
-  per robot; ``active (B,)`` (or None: all) the robots whose brains run. It returns the action
+- ``step(params, brain, sensed) -> (brain', action, outbox, event)``: one sensorimotor cycle.
+  ``sensed`` (:class:`Sensed`) is what the arena world gives every robot this tick, and the
+  observations the rule declares (``observes``). It returns the action
   ``(B,)`` (table 2, or ``STOPPED`` to stand still), one IR message per robot
   (``Messages (B,)``, kind ``NONE`` for none; the world stamps the sender), and an event code
   ``(B,)`` (:class:`evomas.agents.swarm.tables.Event`, ``NONE`` when the genome did not change). Its
@@ -22,9 +20,9 @@ A rule is pure, over a batch axis, as the chapter's is (:mod:`evomas.agents.swar
   every live robot to carry (under the settings' reading, :data:`evomas.world.swarm.swarm_world.STOP_RULES`);
   the chapter's two optima by default. A genome, not a fitness: the world knows every
   robot's genome at every tick, exactly, from its telemetry.
-- ``observes``: what else the rule sees, by name among :data:`OBSERVATIONS`; each is passed to
-  ``step`` as a keyword argument of that name. The world computes every observation, and sends
-  a robot process only those its rule declares (they are optional fields of ``robot_sense``).
+- ``observes``: what else the rule sees, by name among :data:`OBSERVATIONS`; each is a field of
+  :class:`Sensed` (None when not declared). The world computes every observation, and sends a
+  robot process only those its rule declares (they are optional fields of ``robot_sense``).
 
 Every draw of a rule is keyed by (the run's seed, the robot, the tick, a purpose)
 (:mod:`evomas.agents.rng`), so a robot process and the kernel draw the same numbers.
@@ -35,11 +33,14 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
 from evomas.agents.swarm.swarm_ops import is_optimal
+
+if TYPE_CHECKING:
+    from evomas.agents.swarm.robot_rule import Messages
 
 # What a rule may observe besides the state, the forward distance and the IR messages (the
 # world's :class:`evomas.world.swarm.swarm_world.Observation` computes each; ``(B,)`` is the robots' batch shape).
@@ -47,6 +48,26 @@ OBSERVATIONS = {
     "rays": "(*B, 7) m: the free distance each IR ray reads, at most its range (right to left, noise-free)",
     "neighbours": "(*B,) int: how many robots are in IR reach (within range and in line of sight)",
 }
+
+
+class Sensed(NamedTuple):
+    """What a batch of robots (batch shape ``B``) senses at one tick: a rule step's input.
+
+    ``state (*B,)`` int: table 1; ``forward (*B,)`` m: the encoders' forward distance of the
+    last cycle (the instantaneous reward F of eq. 1); ``inbox``: the IR messages delivered
+    this tick (:class:`evomas.agents.swarm.robot_rule.Messages` ``(*B, M)``); ``tick``: an int, or
+    per robot (anything that broadcasts to ``B``: the kernel keeps runs that started at
+    different times in one batch); ``active (*B,)`` bool: the robots whose brains run (None:
+    all). Then one field per name of :data:`OBSERVATIONS`, None unless the rule declares it.
+    """
+
+    state: np.ndarray
+    forward: np.ndarray
+    inbox: Messages
+    tick: Any
+    active: np.ndarray | None = None
+    rays: np.ndarray | None = None
+    neighbours: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -74,10 +95,12 @@ class RobotRule:
             raise ValueError(f"rule {self.name!r} observes {', '.join(unknown)}: "
                              f"a rule may observe {', '.join(OBSERVATIONS)}")
 
-    def observed(self, source: Any) -> dict[str, Any]:
-        """The keyword arguments of ``step``: each observation the rule declares, as the
-        attribute of that name of ``source`` (:class:`evomas.world.swarm.swarm_world.Observation`)."""
-        return {name: getattr(source, name) for name in self.observes}
+    def sensed(self, source: Any, tick: Any, active: np.ndarray | None = None) -> Sensed:
+        """``step``'s input from ``source`` (:class:`evomas.world.swarm.swarm_world.Observation`, or
+        any value with its fields): what every robot senses, and each observation the rule
+        declares, as the attribute of that name of ``source``."""
+        seen = {name: getattr(source, name) for name in self.observes}
+        return Sensed(source.state, source.forward, source.inbox, tick, active, **seen)
 
     def counters(self, brain: Any) -> tuple[Any, Any]:
         """The brain's two counters (arrays of its batch shape)."""

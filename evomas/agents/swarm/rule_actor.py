@@ -26,7 +26,7 @@ from dataclasses import field, make_dataclass
 import numpy as np
 
 from evomas.agents.swarm.robot_actor import inbox_of
-from evomas.agents.swarm.rule import RobotRule
+from evomas.agents.swarm.rule import RobotRule, Sensed
 from evomas.bus.actor import Actor
 from evomas.bus.codec import Message
 
@@ -68,27 +68,27 @@ class RuleActor(Actor):
 
     def on_message(self, key: str, msg: Message) -> None:
         """A checked sensing message: one step of the rule, its telemetry, its action."""
-        body = msg.body
         restarted, self.unborn = self.unborn, False
         if restarted:
             self.brain = self._born(msg.tick)
         counted = [int(c[0]) for c in self.rule.counters(self.brain)]
-        self.brain, action, out, event = self.rule.step(self.params, self.brain, np.array([body["state"]]),
-                                                        np.array([body["forward"]]), inbox_of(body), msg.tick,
-                                                        **self._observed(msg))
+        self.brain, action, out, event = self.rule.step(self.params, self.brain, self._sensed(msg))
         recount = counted != [int(c[0]) for c in self.rule.counters(self.brain)]
         if restarted or event[0] or recount or msg.tick % self.settings.telemetry_every == 0:
             self._report(msg.tick, int(event[0]))
         self.publish(self.act_key, "robot_act", msg.tick, action=action[0], out_kind=out.kind[0],
                      out_dst=out.dst[0], out_fitness=out.fitness[0], out_chrom=out.chrom[0])
 
-    def _observed(self, msg: Message) -> dict[str, np.ndarray]:
-        """The observations the rule declares, a batch of one each, from the sensing ``msg``."""
-        missing = [name for name in self.rule.observes if name not in msg.body]
+    def _sensed(self, msg: Message) -> Sensed:
+        """The rule's input, a batch of one, from the sensing ``msg``, with the observations the
+        rule declares."""
+        body = msg.body
+        missing = [name for name in self.rule.observes if name not in body]
         if missing:
             raise ValueError(f"the sensing of tick {msg.tick} has no {', '.join(missing)}, which rule "
                              f"{self.rule.name!r} observes: the world runs another rule")
-        return {name: np.asarray(msg.body[name])[None] for name in self.rule.observes}
+        seen = {name: np.asarray(body[name])[None] for name in self.rule.observes}
+        return Sensed(np.array([body["state"]]), np.array([body["forward"]]), inbox_of(body), msg.tick, **seen)
 
     def _report(self, tick: int, event: int) -> None:
         b = self.brain

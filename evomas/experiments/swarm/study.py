@@ -151,16 +151,17 @@ def stored(folder: Path, key: str) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
-def run_study(base: SwarmSettings, points: list[dict[str, Any]], plan: Plan, folder: Path, chunks: int = 1,
-              workers: int = 2, scheduler: str | None = None, progress: bool = True,
-              where: pool.Pool | None = None, params: Any = None) -> tuple[list[dict], int]:
+def run_study(base: SwarmSettings, points: list[dict[str, Any]], plan: Plan, folder: Path,
+              dispatch: pool.Dispatch = pool.LOCAL, chunks: int = 1, where: pool.Pool | None = None,
+              params: Any = None) -> tuple[list[dict], int]:
     """Run the points not yet stored under ``folder``; returns every point of the study as stored
     (``key``, ``changes`` typed, ``settings``, with a rule its ``params``, ``rows``: one dict per
     run) and how many ran now. ``params``: the rule's at every point before its changes
     (default: the rule's defaults).
 
     Each point's runs are dealt into ``chunks`` tasks (:func:`evomas.experiments.swarm.sweep._plan`), sent to
-    local workers or a Dask cluster (:mod:`evomas.experiments.pool`; ``where``: a pool already open);
+    local workers or a Dask cluster as ``dispatch`` says (:mod:`evomas.experiments.pool`; ``where``: a pool
+    already open);
     results do not depend on either."""
     if plan.rule and params is None:
         params = load_rule(plan.rule).params()
@@ -169,9 +170,11 @@ def run_study(base: SwarmSettings, points: list[dict[str, Any]], plan: Plan, fol
         settings, mine, typed = plan.point(base, params, changes)
         resolved.append((plan.key(settings, mine), typed, (settings, mine)))
     todo = list({key: (key, typed, s) for key, typed, s in resolved if stored(folder, key) is None}.values())
+    progress = dispatch.progress
     if todo:
         cores.prepare(progress)
-        with pool.Pool(scheduler, workers) if where is None else contextlib.nullcontext(where) as tasks:
+        opened = pool.Pool(dispatch.scheduler, dispatch.workers) if where is None else contextlib.nullcontext(where)
+        with opened as tasks:
             _run_points(todo, plan, folder, chunks, tasks, progress)
             if where is None and tasks.summary():
                 print(tasks.summary())
@@ -288,9 +291,9 @@ def run(ns: argparse.Namespace) -> int:
         rule = rule_process(ns) if ns.rule else None
         plan = Plan(tuple(ns.robots), ns.runs, ns.budget, ns.seed, rule.rule if rule else "")
         start = time.monotonic()
-        done, ran = run_study(base, points, plan, ns.out, ns.chunks or (1 if len(points) >= ns.workers
-                                                                         else ns.workers),
-                              ns.workers, ns.scheduler, ns.progress, params=rule.params if rule else None)
+        chunks = ns.chunks or (1 if len(points) >= ns.workers else ns.workers)
+        done, ran = run_study(base, points, plan, ns.out, pool.Dispatch(ns.workers, ns.scheduler, ns.progress),
+                              chunks, params=rule.params if rule else None)
     runs, per_point, per_size = summaries(done, ns.judge_from)
     paths = [write_csv(ns.out / "study_runs.csv", runs), write_csv(ns.out / "study.csv", per_point),
              write_csv(ns.out / "study_sizes.csv", per_size), draw(per_point, axes, ns.judge_from,

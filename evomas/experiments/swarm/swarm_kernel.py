@@ -10,7 +10,7 @@ costs what its slowest runs cost.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -102,6 +102,27 @@ def _slots(obj, m: int, axes: tuple[int, ...]):
     return type(obj)(**{name: cut(a) for name, a in _parts(obj).items()})
 
 
+@dataclass(frozen=True)
+class KernelOptions:
+    """How kernel runs go beyond their settings, seeds, group sizes and budget.
+
+    ``rule`` and its ``params`` (default: the chapter's, with ``settings.robot``; another
+    rule's default params): the robots' rule. ``kills``: (run, robot, tick) deaths, before
+    that tick of the run, as in an exact actor run; ``restarts``: (run, robot, tick) dead
+    robots restarted before that tick (fresh brains, as a restarted process). ``width``: at
+    most this many runs step together (default all). ``trace``: the runs are kept to the
+    budget and run 0's trajectory is kept. ``on_tick(tick, runs_left)`` reports progress.
+    """
+
+    rule: RobotRule = RULE
+    params: Any = None
+    kills: tuple[tuple[int, int, int], ...] | list[tuple[int, int, int]] = ()
+    restarts: tuple[tuple[int, int, int], ...] | list[tuple[int, int, int]] = ()
+    width: int | None = None
+    trace: bool = False
+    on_tick: Callable[[int, int], None] | None = None
+
+
 class SwarmBatch:
     """The live part of a kernel run: brains, world state and observation of the active runs.
 
@@ -138,8 +159,8 @@ class SwarmBatch:
         """One cycle of every active run; returns the robots' event codes ``(runs, N)``."""
         st, local = self.settings, self.local(tick)[:, None]
         obs = self.obs
-        self.brain, action, outbox, event = self.rule.step(self.params, self.brain, obs.state, obs.forward, obs.inbox,
-                                                           local, self.world.talking, **self.rule.observed(obs))
+        sensed = self.rule.sensed(obs, local, self.world.talking)
+        self.brain, action, outbox, event = self.rule.step(self.params, self.brain, sensed)
         self.world, self.obs = world_tick(st.arena, self.arena, self.world, action, outbox, self.seeds, local,
                                           st.dead_mode)
         return event
@@ -257,11 +278,11 @@ class RunQueue:
     where run k of this queue is ``index[k]`` (default: its position), and a queue can take
     over another's runs (:meth:`absorb`) when stepping them apart costs more than together."""
 
-    def __init__(self, settings: SwarmSettings, seeds, n_robots, max_ticks: int, width: int | None = None,
-                 kills: list[tuple[int, int, int]] = (), out: KernelResult | None = None, index=None,
-                 restarts: list[tuple[int, int, int]] = (), rule: RobotRule = RULE, params: Any = None):
-        self.settings, self.max_ticks, self.kills, self.restarts = settings, max_ticks, list(kills), list(restarts)
-        self.rule, self.params = rule, params
+    def __init__(self, settings: SwarmSettings, seeds, n_robots, max_ticks: int,
+                 options: KernelOptions = KernelOptions(), out: KernelResult | None = None, index=None):
+        self.settings, self.max_ticks = settings, max_ticks
+        self.kills, self.restarts = list(options.kills), list(options.restarts)
+        self.rule, self.params, width = options.rule, options.params, options.width
         self.seeds = np.asarray(seeds, dtype=np.uint64)
         self.counts = np.broadcast_to(np.asarray(n_robots), self.seeds.shape)
         r = len(self.seeds)
@@ -270,7 +291,7 @@ class RunQueue:
         self.width = r if width is None else width
         self.queued = min(self.width, r)
         self.batch = SwarmBatch(settings, self.seeds[:self.queued], self.counts[:self.queued],
-                                runs=self.index[:self.queued], rule=rule, params=params)
+                                runs=self.index[:self.queued], rule=self.rule, params=self.params)
 
     @property
     def waiting(self) -> int:
@@ -336,24 +357,17 @@ class RunQueue:
         self.queued += k
 
 
-def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bool = False,
-             on_tick: Callable[[int, int], None] | None = None,
-             kills: list[tuple[int, int, int]] = (), width: int | None = None,
-             restarts: list[tuple[int, int, int]] = (), rule: RobotRule = RULE, params: Any = None) -> KernelResult:
+def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int,
+             options: KernelOptions = KernelOptions()) -> KernelResult:
     """Run ``len(seeds)`` independent runs, each until every live robot is optimal or for
     ``max_ticks`` of its own cycles.
 
-    ``n_robots``: robots per run (an int or one per run); ``width``: at most this many runs
-    step together (default all); the others wait in order and join as runs finish, each with
-    its own clock, so a run's result does not depend on the width or on its neighbours.
-    ``on_tick(tick, runs_left)`` reports progress; ``kills``: (run, robot, tick) deaths,
-    before that tick of the run, as in an exact actor run; ``restarts``: (run, robot, tick)
-    dead robots restarted before that tick (fresh brains, as a restarted process). With ``trace`` the runs are kept
-    to the budget and run 0's trajectory is kept. ``rule`` and its ``params`` (default: the
-    chapter's, with ``settings.robot``; another rule's default params): the robots' rule.
+    ``n_robots``: robots per run (an int or one per run). Runs beyond ``options.width`` wait
+    in order and join as runs finish, each with its own clock, so a run's result does not
+    depend on the width or on its neighbours.
     """
-    runs = RunQueue(settings, seeds, n_robots, max_ticks, None if trace else width, kills, restarts=restarts,
-                    rule=rule, params=params)
+    trace, on_tick = options.trace, options.on_tick
+    runs = RunQueue(settings, seeds, n_robots, max_ticks, replace(options, width=None) if trace else options)
     path = SwarmTrace()
 
     def keep(b: SwarmBatch, event: np.ndarray) -> None:
@@ -369,14 +383,14 @@ def simulate(settings: SwarmSettings, seeds, n_robots, max_ticks: int, trace: bo
 
 
 def optimal_share(settings: SwarmSettings, seeds, n_robots, ticks: int, every: int = 100,
-                  rule: RobotRule = RULE, params: Any = None, on_tick: Callable[[int], None] | None = None,
+                  options: KernelOptions = KernelOptions(),
                   carries: Callable[[np.ndarray], np.ndarray] = is_optimal) -> np.ndarray:
     """``(ticks // every, runs)`` the share of each run's live robots that carry one of the two
     optima of table 3 (or whose genome ``carries(chrom (runs, N, 5)) -> (runs, N)`` holds: the
     same measure for every rule, whatever its own goal) after cycles ``every, 2 every, ...``:
-    every run stepped for its whole budget (none stops when it converges), with ``rule`` as in
-    :func:`simulate`."""
-    runs = RunQueue(settings, seeds, n_robots, ticks, rule=rule, params=params)
+    every run stepped for its whole budget (none stops when it converges), with the rule, faults
+    and ``on_tick`` of ``options`` as in :func:`simulate`."""
+    runs = RunQueue(settings, seeds, n_robots, ticks, replace(options, width=None))
     share = np.zeros((ticks // every, len(runs.seeds)))
 
     def look(b: SwarmBatch, event: np.ndarray) -> None:
@@ -386,6 +400,6 @@ def optimal_share(settings: SwarmSettings, seeds, n_robots, ticks: int, every: i
             share[(tick + 1) // every - 1, b.active] = on / np.maximum(live.sum(axis=1), 1)
     for tick in range(ticks):
         runs.advance(tick, keep_all=True, seen=look)
-        if on_tick is not None:
-            on_tick(tick + 1)
+        if options.on_tick is not None:
+            options.on_tick(tick + 1, runs.left)
     return share

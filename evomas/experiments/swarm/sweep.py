@@ -43,7 +43,7 @@ from evomas.experiments.args import (
 )
 from evomas.experiments.outputs import pyplot, write_csv
 from evomas.experiments.swarm.swarm_cli import RuleProcess, rule_process, rule_ref
-from evomas.experiments.swarm.swarm_kernel import KernelResult, RunQueue
+from evomas.experiments.swarm.swarm_kernel import KernelOptions, KernelResult, RunQueue
 from evomas.world.swarm.arena import ArenaParams
 from evomas.world.swarm.swarm_world import SwarmSettings
 
@@ -98,8 +98,8 @@ def simulate_share(settings: SwarmSettings, bands: list[list[tuple[int, int]]], 
     out = KernelResult.empty(len(items), max(n for n, _ in items))
     first = np.cumsum([0] + [len(band) for band in bands])
     queues = [RunQueue(settings, [i[1] for i in band], [i[0] for i in band], budget,
-                       width=max(1, ROBOTS_PER_BATCH // max(i[0] for i in band)), out=out,
-                       index=np.arange(first[k], first[k + 1]), **robots) for k, band in enumerate(bands)]
+                       KernelOptions(width=max(1, ROBOTS_PER_BATCH // max(i[0] for i in band)), **robots), out,
+                       np.arange(first[k], first[k + 1])) for k, band in enumerate(bands)]
     tick = 0
     while queues:
         for q in queues:
@@ -139,15 +139,15 @@ def _row(out: KernelResult, k: int, robots: int, seed: int, budget: int) -> dict
 
 
 def run_sweep(settings: SwarmSettings, sizes: list[int], runs: int, budget: int, seed: int,
-              progress: bool = True, workers: int = 2, scheduler: str | None = None,
-              rule: RuleProcess | None = None) -> list[dict]:
+              dispatch: pool.Dispatch = pool.LOCAL, rule: RuleProcess | None = None) -> list[dict]:
     """One dict per run: robots, seed, cycles (budget if not converged), converged, counts.
 
     Run k of the sweep (sizes in order, ``runs`` each) has seed ``seed + k``; its result does
-    not depend on ``workers`` or on where the runs go (``scheduler``: a Dask cluster's address,
+    not depend on ``dispatch``: how many workers, or where the runs go (a Dask cluster,
     :mod:`evomas.experiments.pool`), since each run keeps its own clock in the kernel. The worker
     processes end with the sweep, also when it is interrupted. ``rule``: the robots' rule and
     params (None: the chapter's)."""
+    progress, workers, scheduler = dispatch.progress, dispatch.workers, dispatch.scheduler
     cores.prepare(progress)  # compiled once here, not in every worker
     plan = [share for share in _plan(sizes, runs, seed, workers) if share]
     sizes_of = [sum(len(band) for band in share) for share in plan]
@@ -258,8 +258,8 @@ def run(ns: argparse.Namespace) -> int:
                                    {path: v for path, v in ns.changes if not path.startswith("rule.")})
         rule = rule_process(ns) if ns.rule else None
         start = time.monotonic()
-        rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed, ns.progress, ns.workers, ns.scheduler,
-                         rule)
+        rows = run_sweep(settings, ns.robots, ns.runs, ns.budget, ns.seed,
+                         pool.Dispatch(ns.workers, ns.scheduler, ns.progress), rule)
     stats = per_size(rows)
     ok, verdict = shape_holds(stats)
     paths = write_outputs(rows, stats, ns.out, verdict, ns.budget, settings.stop_rule)

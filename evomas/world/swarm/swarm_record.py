@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -42,15 +43,27 @@ def policy_colour(chrom: np.ndarray) -> tuple[int, int, int]:
     return OPTIMUM_COLOURS[nearer] if words_away[nearer] == 0 else NEAR_COLOURS[min(int(words_away[nearer]), 3) - 1]
 
 
+@dataclass(frozen=True)
+class RecordingCadence:
+    """How often the recording logs, in ticks: the series (``series_every``), the explored map
+    (``map_every``), the positions in batches of ``batch`` ticks, and trails ``trail`` long."""
+
+    series_every: int = 10
+    map_every: int = 500
+    batch: int = 50
+    trail: int = 200
+
+
 class SwarmRecording:
-    def __init__(self, recorder: Recorder, params: ArenaParams, arena: Arena, r_max: float, series_every: int = 10,
-                 map_every: int = 500, batch: int = 50, trail: int = 200,
+    def __init__(self, recorder: Recorder, params: ArenaParams, arena: Arena, r_max: float,
+                 cadence: RecordingCadence = RecordingCadence(),
                  blueprint: Callable[[float, float], Any] | None = None) -> None:
         self.rec, self.params, self.arena, self.r_max = recorder, params, arena, r_max
         self.make_blueprint = blueprint or blueprints.swarm
-        self.series_every, self.map_every, self.batch = series_every, map_every, batch
+        self.series_every, self.map_every, self.batch = cadence.series_every, cadence.map_every, cadence.batch
         self._rows: list[tuple[int, np.ndarray, np.ndarray, list, list]] = []
-        self._trail: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=trail // series_every)
+        kept = cadence.trail // cadence.series_every
+        self._trail: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=kept)
 
     def static(self) -> None:
         p = self.params

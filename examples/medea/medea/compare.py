@@ -23,8 +23,8 @@ def shares(robots: list[int], runs: int, ticks: int, every: int, seed: int) -> d
         task = bar.add_task("GA vs mEDEA", total=ticks * len(robots) * len(RULES))
         for n in robots:
             for label, (rule, params) in RULES.items():
-                out[label, n] = evomas.optimal_share(evomas.SwarmSettings(), seeds, n, ticks, every, rule, params,
-                                                     on_tick=lambda _: bar.advance(task))
+                options = evomas.KernelOptions(rule, params, on_tick=lambda *_: bar.advance(task))
+                out[label, n] = evomas.optimal_share(evomas.SwarmSettings(), seeds, n, ticks, every, options)
     return out
 
 

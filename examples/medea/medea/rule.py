@@ -76,8 +76,9 @@ def new_brains(params: MedeaParams, seed, ids: np.ndarray, born=0) -> Brain:
     return Brain(ids, np.array(seed), chrom, np.zeros(ids.shape), z, age, z, z, np.zeros_like(chrom), z - 1, z, z)
 
 
-def medea_step(params: MedeaParams, brain: Brain, state, forward, inbox: evomas.Messages, tick, active=None):
+def medea_step(params: MedeaParams, brain: Brain, sensed: evomas.Sensed):
     """One cycle of a batch of robots (:class:`evomas.RobotRule`'s step)."""
+    state, forward, inbox, tick, active = sensed[:5]
     shape = brain.ids.shape
     rows = int(np.prod(shape))
     b = Brain(*(a.reshape((rows,) + a.shape[len(shape):]).copy() for a in brain))

@@ -6,6 +6,7 @@ import pytest
 from evomas.agents import rng
 from evomas.agents.swarm import robot_rule as R
 from evomas.agents.swarm import swarm_ops as O
+from evomas.agents.swarm.rule import Sensed
 from evomas.agents.swarm.tables import Event
 
 P = R.RobotParams(refractory=0, handshake_timeout=4)
@@ -83,7 +84,7 @@ def run_pair(b, ticks, links, drop_from=None, params=P):
     n = len(b.ids)
     inbox, events = R.Messages.empty((n, 1)), []
     for t in range(ticks):
-        b, _, out, ev = R.robot_step(params, b, np.zeros(n, np.int64), np.full(n, 0.004), inbox, t)
+        b, _, out, ev = R.robot_step(params, b, Sensed(np.zeros(n, np.int64), np.full(n, 0.004), inbox, t))
         events.append(ev)
         if drop_from is not None and t >= drop_from:
             links = np.zeros_like(links)
@@ -129,15 +130,15 @@ def test_mutation_needs_the_period_and_low_fitness():
     empty = R.Messages.empty((400, 1))
     stuck = 0
     for t in range(60):
-        b, _, _, ev = R.robot_step(p, b, np.zeros(400, np.int64), np.zeros(400), empty, t)
+        b, _, _, ev = R.robot_step(p, b, Sensed(np.zeros(400, np.int64), np.zeros(400), empty, t))
         stuck += (ev == Event.MUTATED).sum() if t < 49 else 0
     assert stuck == 0  # nobody mutates before the period
     for t in range(60, 400):
-        b, _, _, ev = R.robot_step(p, b, np.zeros(400, np.int64), np.zeros(400), empty, t)
+        b, _, _, ev = R.robot_step(p, b, Sensed(np.zeros(400, np.int64), np.zeros(400), empty, t))
     assert b.mutations.sum() > 200  # zero fitness: mutation hazard 1 / period after the period
     good = R.new_brains(p, 2, np.arange(400))
     for t in range(400):
-        good, _, _, _ = R.robot_step(p, good, np.zeros(400, np.int64), np.full(400, 0.0045), empty, t)
+        good, _, _, _ = R.robot_step(p, good, Sensed(np.zeros(400, np.int64), np.full(400, 0.0045), empty, t))
     assert good.mutations.sum() == 0  # full speed: p = p_min = 0
 
 
@@ -146,6 +147,7 @@ def test_actions_follow_the_chromosome_and_draws_are_keyed():
     again = R.new_brains(P, 9, np.arange(6))
     np.testing.assert_array_equal(b.chrom, again.chrom)
     state = np.array([0, 1, 2, 3, 4, 0])
-    _, action, _, _ = R.robot_step(R.RobotParams(refractory=10**6), b, state, np.zeros(6), R.Messages.empty((6, 1)), 0)
+    _, action, _, _ = R.robot_step(R.RobotParams(refractory=10**6), b, Sensed(state, np.zeros(6),
+                                                                              R.Messages.empty((6, 1)), 0))
     np.testing.assert_array_equal(action, b.chrom[np.arange(6), state])
     assert rng.uniform(1, 2, 3, rng.Purpose.GA) == rng.uniform(1, 2, 3, rng.Purpose.GA)

@@ -12,6 +12,7 @@ from evomas.agents.swarm.robot_actor import RobotActor
 from evomas.agents.swarm.robot_messages import INBOX_COLUMNS
 from evomas.agents.swarm.robot_rule import Brain, Messages, RobotParams, new_brains, owned, robot_step
 from evomas.agents.swarm.robot_wire import EMPTY_COLUMNS, RobotWire
+from evomas.agents.swarm.rule import Sensed
 from evomas.agents.swarm.tables import N_WORDS, Event
 from evomas.agents.wire import put_int
 from evomas.bus.actor import DATA
@@ -53,8 +54,8 @@ def by_the_codec(payload: bytes, brain: Brain, run: str = RUN) -> tuple[bytes, b
     msg = decode(payload, run)
     b = msg.body
     inbox = Messages(*(b[k][None] for k in INBOX_COLUMNS))
-    new, action, out, event = robot_step(PARAMS, brain, np.array([b["state"]]), np.array([b["forward"]]), inbox,
-                                         msg.tick)
+    new, action, out, event = robot_step(PARAMS, brain, Sensed(np.array([b["state"]]), np.array([b["forward"]]),
+                                                               inbox, msg.tick))
     act = encode(run, msg.tick, "robot_act", action=action[0], out_kind=out.kind[0], out_dst=out.dst[0],
                  out_fitness=out.fitness[0], out_chrom=out.chrom[0])
     before, after = int(brain.partner[0]), int(new.partner[0])
@@ -84,12 +85,12 @@ rows = st.lists(st.tuples(st.integers(0, 3), st.integers(-1, 40), st.integers(-1
 
 @settings(max_examples=300, deadline=None)
 @given(tick=st.sampled_from([t for t in INT_EDGES if t >= 0]) | st.integers(0, 10**6), state=st.integers(0, 4),
-       forward=st.floats(-0.01, 0.01, allow_nan=False), inbox=rows, robot=st.integers(0, 40),
-       seed=st.integers(0, 2**32), clocks=st.tuples(*[st.integers(0, 8)] * 3), partner=st.integers(-1, 40),
-       timer=st.integers(0, 4))
-def test_the_compiled_tick_equals_the_codec_and_the_rule(tick, state, forward, inbox, robot, seed, clocks, partner,
-                                                         timer):
-    assert_same_tick(sensing(tick, state, forward, columns_of(inbox)), brain_of(robot, seed, clocks, partner, timer))
+       forward=st.floats(-0.01, 0.01, allow_nan=False), inbox=rows,
+       brain=st.tuples(st.integers(0, 40), st.integers(0, 2**32), st.tuples(*[st.integers(0, 8)] * 3),
+                       st.integers(-1, 40), st.integers(0, 4)))
+def test_the_compiled_tick_equals_the_codec_and_the_rule(tick, state, forward, inbox, brain):
+    """``brain``: :func:`brain_of`'s robot, seed, clocks, partner and timer."""
+    assert_same_tick(sensing(tick, state, forward, columns_of(inbox)), brain_of(*brain))
 
 
 def test_a_full_inbox_and_a_long_run_id_take_the_compiled_path():

@@ -18,10 +18,11 @@ from tests.agents.swarm.test_robot_wire import PARAMS, brain_of
 RUN = "run-9"
 
 
-def by_the_codec(tick: int, rows: np.ndarray, state: np.ndarray, forward: np.ndarray, inbox: Messages,
-                 rays: np.ndarray, near: np.ndarray, run: str = RUN, observes: tuple[str, ...] = ()) -> list[bytes]:
+def by_the_codec(world: tuple, run: str = RUN, observes: tuple[str, ...] = ()) -> list[bytes]:
     """Each robot's sensing as the world sent it through the codec: its inbox's entries that are
-    not NONE, in order, and the observations ``observes``."""
+    not NONE, in order, and the observations ``observes``. ``world``: ``SenseWire.write``'s
+    arguments (tick, rows, state, forward, inbox, rays, near)."""
+    tick, rows, state, forward, inbox, rays, near = world
     out = []
     for i in rows:
         got = np.flatnonzero(inbox.kind[i] != Kind.NONE)
@@ -64,7 +65,7 @@ def ticks_of_the_world(draw):
 @settings(max_examples=200, deadline=None)
 @given(world=ticks_of_the_world(), observes=st.sampled_from([(), ("rays",), ("neighbours",), ("rays", "neighbours")]))
 def test_the_compiled_fan_out_writes_what_the_codec_writes(world, observes):
-    assert SenseWire(RUN, observes).write(*world) == by_the_codec(*world, observes=observes)
+    assert SenseWire(RUN, observes).write(*world) == by_the_codec(world, observes=observes)
 
 
 def test_one_wire_writes_ticks_of_any_size_and_bins_of_every_header():
@@ -77,7 +78,7 @@ def test_one_wire_writes_ticks_of_any_size_and_bins_of_every_header():
                          rng.random(kind.shape), rng.integers(0, 4, (*kind.shape, N_WORDS)))
         world = (12_345, np.arange(robots), rng.integers(0, 5, robots), rng.normal(0, 0.01, robots), inbox,
                  rng.random((robots, 7)), rng.integers(0, 9, robots))
-        assert wire.write(*world) == by_the_codec(*world, run="r" * 64)
+        assert wire.write(*world) == by_the_codec(world, run="r" * 64)
 
 
 def test_a_robot_takes_what_the_world_writes_by_its_compiled_path():

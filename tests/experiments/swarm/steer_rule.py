@@ -43,9 +43,10 @@ def new_brains(params: SteerParams, seed, ids, born=0) -> Brain:
                  np.full(ids.shape + (evomas.N_WORDS,), -1), np.zeros(ids.shape), z, z)
 
 
-def steer_step(params: SteerParams, brain: Brain, state, forward, inbox, tick, active=None, *, rays, neighbours):
+def steer_step(params: SteerParams, brain: Brain, sensed: evomas.Sensed):
     """Turn toward the freer side when a front ray is short, back off when jammed, else go
     forward; beacon while anybody is in reach. ``fitness``: the neighbours of the last cycle."""
+    state, active, rays, neighbours = sensed.state, sensed.active, sensed.rays, sensed.neighbours
     live = np.ones(brain.ids.shape, bool) if active is None else np.asarray(active)
     right, front, left = rays[..., :2].min(-1), rays[..., 2:5].min(-1), rays[..., 5:].min(-1)
     blocked = live & (front < params.near)

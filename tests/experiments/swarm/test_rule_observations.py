@@ -12,17 +12,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evomas.agents.swarm.rule import RobotRule
+from evomas.agents.swarm.rule import OBSERVATIONS, RobotRule, Sensed
 from evomas.agents.swarm.swarm_ops import is_optimal
 from evomas.agents.swarm.tables import Event
 from evomas.bus.keys import robot_name
 from evomas.experiments.runner import Kill, RunOptions, run_experiment
 from evomas.experiments.swarm.swarm_cli import RuleProcess, swarm_run
-from evomas.experiments.swarm.swarm_kernel import SwarmBatch, simulate
+from evomas.experiments.swarm.swarm_kernel import KernelOptions, SwarmBatch, simulate
 from evomas.world.clock import ClockSettings
 from evomas.world.swarm.arena import ArenaParams
 from evomas.world.swarm.swarm_actor import SwarmWorldSettings
-from evomas.world.swarm.swarm_world import SwarmSettings
+from evomas.world.swarm.swarm_world import Observation, SwarmSettings
 from tests.experiments.swarm.steer_rule import STEER, SteerParams, new_brains, steer_step
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -32,6 +32,13 @@ SMALL = SwarmSettings(ArenaParams(width=1.2, height=1.2, n_obstacles=2), arena_s
 def test_a_rule_may_observe_only_what_the_world_computes():
     with pytest.raises(ValueError, match="observes light: a rule may observe rays, neighbours"):
         RobotRule("blind", SteerParams, new_brains, steer_step, observes=("rays", "light"))
+
+
+def test_every_observation_is_a_field_of_the_worlds_observation_and_of_the_steps_input():
+    assert set(OBSERVATIONS) <= set(Sensed._fields) and set(OBSERVATIONS) <= {f for f in Observation.__annotations__}
+    seen = STEER.sensed(Observation(*range(5)), tick=7)
+    assert (seen.state, seen.inbox, seen.tick, seen.rays, seen.neighbours) == (0, 2, 7, 3, 4)
+    assert RobotRule("plain", SteerParams, new_brains, steer_step).sensed(Observation(*range(5)), 7).rays is None
 
 
 def test_the_kernel_gives_the_step_the_rays_and_the_robots_in_reach():
@@ -62,8 +69,8 @@ def test_the_stop_rule_waits_for_every_live_robot_to_carry_the_rules_goal():
         if (met_at > 0).all():
             break
     assert (met_at > 1).all(), met_at
-    np.testing.assert_array_equal(simulate(SMALL, seeds, 5, 3000, rule=STEER).converged, met_at)
-    assert (simulate(SMALL, seeds, 5, 600, rule=replace(STEER, goal=is_optimal)).converged == -1).all()
+    np.testing.assert_array_equal(simulate(SMALL, seeds, 5, 3000, KernelOptions(rule=STEER)).converged, met_at)
+    assert (simulate(SMALL, seeds, 5, 600, KernelOptions(rule=replace(STEER, goal=is_optimal))).converged == -1).all()
 
 
 @pytest.mark.processes
@@ -79,7 +86,7 @@ def test_lockstep_robots_of_a_rule_that_observes_rays_equal_the_kernel_with_a_ki
                                                                                         progress=False,
                                                                                         kills=[Kill("robot/1", when)]))
     actors = np.load(tmp_path / "trace.npz")
-    kernel = simulate(SMALL, [seed], 4, ticks, trace=True, kills=[(0, 1, when)], rule=STEER)
+    kernel = simulate(SMALL, [seed], 4, ticks, KernelOptions(trace=True, kills=[(0, 1, when)], rule=STEER))
     assert result.summary["dead"] == [[when, "robot/1"]]
     for part in ("pos", "heading", "chrom", "event"):
         np.testing.assert_array_equal(actors[part], np.array(kernel.trace[part]), err_msg=part)

@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from evomas.experiments import pool
 from evomas.experiments.outputs import replacing
 from evomas.experiments.swarm import study
 from evomas.world.swarm.swarm_world import SwarmSettings
@@ -71,17 +72,17 @@ def test_a_file_written_in_a_failed_block_is_not_left(tmp_path):
 def test_an_interrupted_study_resumes_with_the_points_it_lacks(tmp_path):
     points = study.sample([study.Axis.parse("robot.k=1,2,3")], "grid", 0, 0)
     plan = study.Plan((2, 3), 2, 2500, 5)
-    done, ran = study.run_study(SwarmSettings(), points, plan, tmp_path, progress=False)
+    done, ran = study.run_study(SwarmSettings(), points, plan, tmp_path, pool.Dispatch(progress=False))
     assert ran == 3 and [p["changes"] for p in done] == [{"robot.k": 1.0}, {"robot.k": 2.0}, {"robot.k": 3.0}]
     files = sorted((tmp_path / "points").iterdir())
     assert len(files) == 3 and all(len(p["rows"]) == 4 for p in done)
     kept = {f: f.stat().st_mtime_ns for f in files}
     lost = files[1]
     lost.unlink()  # as if the study had been stopped before this point was done
-    again, ran = study.run_study(SwarmSettings(), points, plan, tmp_path, progress=False)
+    again, ran = study.run_study(SwarmSettings(), points, plan, tmp_path, pool.Dispatch(progress=False))
     assert ran == 1 and again == done
     assert all(f.stat().st_mtime_ns == t for f, t in kept.items() if f != lost)
-    assert study.run_study(SwarmSettings(), points, plan, tmp_path, progress=False)[1] == 0
+    assert study.run_study(SwarmSettings(), points, plan, tmp_path, pool.Dispatch(progress=False))[1] == 0
 
 
 def test_a_rules_setting_in_a_study_without_a_rule_is_refused():
@@ -91,17 +92,17 @@ def test_a_rules_setting_in_a_study_without_a_rule_is_refused():
 
 @pytest.mark.processes
 def test_a_study_varies_a_rules_settings_and_keeps_them_with_its_points(tmp_path):
-    from evomas.experiments.swarm.swarm_kernel import simulate
+    from evomas.experiments.swarm.swarm_kernel import KernelOptions, simulate
     from tests.experiments.swarm.steer_rule import STEER, SteerParams
     from tests.experiments.swarm.test_rule_observations import SMALL
 
     points = study.sample([study.Axis.parse("rule.near=0.02,0.08")], "grid", 0, 0)
     plan = study.Plan((3,), 2, 1500, 7, "tests.experiments.swarm.steer_rule:STEER")
-    done, ran = study.run_study(SMALL, points, plan, tmp_path, workers=1, progress=False)
+    done, ran = study.run_study(SMALL, points, plan, tmp_path, pool.Dispatch(workers=1, progress=False))
     assert ran == 2 and [p["changes"] for p in done] == [{"rule.near": 0.02}, {"rule.near": 0.08}]
     assert [p["params"] for p in done] == [{"near": 0.02}, {"near": 0.08}]
     for point, near in zip(done, (0.02, 0.08), strict=True):
-        alone = simulate(SMALL, [7, 8], 3, 1500, rule=STEER, params=SteerParams(near)).converged
+        alone = simulate(SMALL, [7, 8], 3, 1500, KernelOptions(rule=STEER, params=SteerParams(near))).converged
         assert [r["cycles"] if r["converged"] else -1 for r in point["rows"]] == alone.tolist()
     assert plan.key(SMALL, SteerParams(0.02)) != plan.key(SMALL, SteerParams(0.08)) != study.Plan(
         (3,), 2, 1500, 7).key(SMALL)

@@ -11,7 +11,7 @@ from evomas.bus.keys import robot_name
 from evomas.bus.routing.config import Endpoint
 from evomas.experiments.runner import RunOptions, run_experiment
 from evomas.experiments.swarm.swarm_cli import swarm_run
-from evomas.experiments.swarm.swarm_kernel import simulate
+from evomas.experiments.swarm.swarm_kernel import KernelOptions, simulate
 from evomas.world.clock import ClockSettings
 from evomas.world.swarm.arena import ArenaParams
 from evomas.world.swarm.swarm_actor import SwarmWorldSettings
@@ -34,7 +34,7 @@ def test_lockstep_actor_run_equals_the_kernel(tmp_path):
     topology, world, robots = swarm_specs(4, seed, ticks, trace=tmp_path / "trace.npz")
     result = run_experiment("swarm", topology, world, robots, RunOptions(recordings=tmp_path / "rec", progress=False))
     actors = np.load(tmp_path / "trace.npz")
-    kernel = simulate(SETTINGS, [seed], 4, ticks, trace=True)
+    kernel = simulate(SETTINGS, [seed], 4, ticks, KernelOptions(trace=True))
     assert result.summary["ticks"] == ticks and actors["pos"].shape == (ticks, 4, 2)
     np.testing.assert_array_equal(actors["pos"], np.array(kernel.trace["pos"]))
     np.testing.assert_array_equal(actors["heading"], np.array(kernel.trace["heading"]))
@@ -54,7 +54,7 @@ def test_a_lockstep_run_over_tls_equals_the_kernel(tmp_path):
     result = run_experiment("swarm", topology, world, robots, RunOptions(record=False, progress=False,
                                                                          recordings=tmp_path / "rec",
                                                                          listen=Endpoint.parse(f"tls/127.0.0.1:{port}")))
-    actors, kernel = np.load(tmp_path / "trace.npz"), simulate(SETTINGS, [seed], 3, ticks, trace=True)
+    actors, kernel = np.load(tmp_path / "trace.npz"), simulate(SETTINGS, [seed], 3, ticks, KernelOptions(trace=True))
     assert result.summary["ticks"] == ticks
     np.testing.assert_array_equal(actors["pos"], np.array(kernel.trace["pos"]))
     np.testing.assert_array_equal(actors["chrom"], np.array(kernel.trace["chrom"]))
@@ -69,10 +69,10 @@ def test_a_lossy_or_slow_ir_link_is_the_same_in_the_actors_world_and_the_kernel(
     topology, world, robots = swarm_specs(4, seed, ticks, settings=lossy, trace=tmp_path / "trace.npz")
     run_experiment("swarm", topology, world, robots, RunOptions(record=False, progress=False,
                                                                 recordings=tmp_path / "rec"))
-    actors, kernel = np.load(tmp_path / "trace.npz"), simulate(lossy, [seed], 4, ticks, trace=True)
+    actors, kernel = np.load(tmp_path / "trace.npz"), simulate(lossy, [seed], 4, ticks, KernelOptions(trace=True))
     np.testing.assert_array_equal(actors["chrom"], np.array(kernel.trace["chrom"]))
     np.testing.assert_array_equal(actors["event"], np.array(kernel.trace["event"]))
-    lossless = simulate(SETTINGS, [seed], 4, ticks, trace=True)
+    lossless = simulate(SETTINGS, [seed], 4, ticks, KernelOptions(trace=True))
     assert not np.array_equal(np.array(lossless.trace["event"]), np.array(kernel.trace["event"])), \
         "losing 40 % of the messages, or a cycle's delay, must change the handshakes"
     assert np.array(kernel.trace["event"]).any(), "handshakes must still happen to compare"
@@ -137,7 +137,7 @@ def test_an_exact_kill_keeps_the_actor_run_equal_to_the_kernel(tmp_path):
     result = run_experiment("swarm", topology, world, robots, RunOptions(recordings=tmp_path / "rec", progress=False,
                                                                          kills=[Kill("robot/2", when)]))
     actors = np.load(tmp_path / "trace.npz")
-    kernel = simulate(SETTINGS, [seed], 4, ticks, trace=True, kills=[(0, 2, when)])
+    kernel = simulate(SETTINGS, [seed], 4, ticks, KernelOptions(trace=True, kills=[(0, 2, when)]))
     assert result.summary["dead"] == [[when, "robot/2"]]
     np.testing.assert_array_equal(actors["pos"], np.array(kernel.trace["pos"]))
     np.testing.assert_array_equal(actors["chrom"], np.array(kernel.trace["chrom"]))
@@ -177,8 +177,8 @@ def test_chaos_with_restarts_keeps_the_actor_run_equal_to_the_kernel(tmp_path):
     result = run_experiment("swarm", topology, world, robots, RunOptions(recordings=tmp_path / "rec", progress=False,
                                                                          kills=faults.schedule()))
     index = {name: i for i, name in enumerate(names)}
-    kernel = simulate(SETTINGS, [seed], n, ticks, trace=True, kills=faults.kernel_kills(index),
-                      restarts=faults.kernel_restarts(index))
+    kernel = simulate(SETTINGS, [seed], n, ticks, KernelOptions(trace=True, kills=faults.kernel_kills(index),
+                                                                restarts=faults.kernel_restarts(index)))
     s, actors = result.summary, np.load(tmp_path / "trace.npz")
     assert s["dead"] == [[k.tick, k.name] for k in faults.kills]
     assert s["restarted"] == [[r.tick, r.name] for r in faults.restarts] and s["held_s"] > 0
@@ -222,7 +222,7 @@ def test_a_stopped_robot_delays_its_tick_changes_nothing_and_the_recording_says_
     topology, world, robots = swarm_specs(3, seed, ticks, trace=tmp_path / "trace.npz")
     result = run_experiment("swarm", topology, world, robots, RunOptions(recordings=tmp_path / "rec", progress=False,
                                                                          kills=[Kill("robot/1", 300, "stop", 0.4)]))
-    kernel = simulate(SETTINGS, [seed], 3, ticks, trace=True)
+    kernel = simulate(SETTINGS, [seed], 3, ticks, KernelOptions(trace=True))
     np.testing.assert_array_equal(np.load(tmp_path / "trace.npz")["pos"], np.array(kernel.trace["pos"]))
     slow = [t for t in read_texts(result.recording) if "waited" in t]
     assert result.summary["slow_ticks"] == len(slow) >= 1 and result.summary["dead"] == []

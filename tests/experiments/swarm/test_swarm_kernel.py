@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 
 from evomas.agents.swarm.swarm_ops import is_optimal
-from evomas.experiments.swarm.swarm_kernel import KernelResult, RunQueue, SwarmBatch, simulate
+from evomas.experiments.swarm.swarm_kernel import KernelOptions, KernelResult, RunQueue, SwarmBatch, simulate
 from evomas.world.swarm.swarm_world import SwarmSettings
 
 SETTINGS = SwarmSettings()
 
 
 def test_a_run_does_not_depend_on_the_batch_it_is_in():
-    alone = simulate(SETTINGS, [7], 5, 1500, trace=True)
+    alone = simulate(SETTINGS, [7], 5, 1500, KernelOptions(trace=True))
     together = simulate(SETTINGS, [3, 7, 9], [6, 5, 2], 1500)
-    batched = simulate(SETTINGS, [7, 3], [5, 6], 1500, trace=True)
+    batched = simulate(SETTINGS, [7, 3], [5, 6], 1500, KernelOptions(trace=True))
     np.testing.assert_array_equal(np.array(alone.trace["pos"]), np.array(batched.trace["pos"])[:, :5])
     np.testing.assert_array_equal(alone.chrom[0], together.chrom[1][:5])
     assert alone.mutations[0] == together.mutations[1]
@@ -47,7 +47,7 @@ def test_a_run_that_joins_a_going_batch_runs_on_its_own_clock():
 
 def test_queued_runs_give_what_they_give_all_at_once():
     together = simulate(SETTINGS, [4, 5, 6], [2, 6, 3], 600)
-    queued = simulate(SETTINGS, [4, 5, 6], [2, 6, 3], 600, width=1)
+    queued = simulate(SETTINGS, [4, 5, 6], [2, 6, 3], 600, KernelOptions(width=1))
     for field in ("converged", "crossovers", "mutations", "chrom"):
         np.testing.assert_array_equal(getattr(together, field), getattr(queued, field))
     assert (together.crossovers + together.mutations).sum() > 0  # something happened to compare
@@ -77,7 +77,7 @@ def test_queues_merged_on_the_way_give_what_they_give_apart():
 
 def test_a_queue_with_runs_waiting_is_not_merged():
     out = KernelResult.empty(3, 2)
-    a = RunQueue(SETTINGS, [1, 2], 2, 100, width=1, out=out, index=[0, 1])
+    a = RunQueue(SETTINGS, [1, 2], 2, 100, KernelOptions(width=1), out=out, index=[0, 1])
     b = RunQueue(SETTINGS, [3], 2, 100, out=out, index=[2])
     with pytest.raises(ValueError, match="nothing waiting"):
         b.absorb(a)

@@ -2,6 +2,7 @@
 
 import pytest
 
+from evomas.experiments.pool import Dispatch
 from evomas.experiments.swarm.swarm_kernel import KernelResult, RunQueue
 from evomas.experiments.swarm.sweep import _plan, merge_cheap, run_sweep
 from evomas.world.swarm.swarm_world import SwarmSettings
@@ -21,8 +22,8 @@ def test_the_plan_deals_every_run_once_by_bands_largest_groups_first():
 @pytest.mark.processes
 def test_one_or_two_workers_give_the_same_runs():
     args = (SwarmSettings(), [1, 3, 4], 2, 700, 5)
-    one = run_sweep(*args, progress=False, workers=1)
-    two = run_sweep(*args, progress=False, workers=2)
+    one = run_sweep(*args, Dispatch(workers=1, progress=False))
+    two = run_sweep(*args, Dispatch(workers=2, progress=False))
     assert one == two
     assert sorted(r["seed"] for r in one) == list(range(5, 11))
     assert sum(r["crossovers"] + r["mutations"] for r in one) > 0  # the runs did something to compare
