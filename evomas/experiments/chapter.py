@@ -7,7 +7,8 @@ from __future__ import annotations
 import argparse
 
 from evomas.agents.humanoid.joint_actor import JointSettings
-from evomas.agents.swarm.robot_actor import RobotSettings
+from evomas.agents.swarm.robot_rule import RobotParams
+from evomas.agents.swarm.rule_actor import rule_settings
 from evomas.bus.actor import NoSettings
 from evomas.experiments import cores
 from evomas.experiments import demo_cli as demo
@@ -31,7 +32,8 @@ def _humanoid_commands(sub: argparse._SubParsersAction) -> None:
     planar.add_parser(sub)
 
 
-SWARM = Experiment("swarm", _swarm_commands, actors={"robot": ("evomas.agents.swarm.robot_actor", RobotSettings)},
+SWARM = Experiment("swarm", _swarm_commands, actors={"robot": ("evomas.agents.swarm.robot_actor",
+                                                                     rule_settings(RobotParams))},
                    worlds={SwarmWorldSettings: "evomas.world.swarm.swarm_actor"}, warm=cores.warm_swarm,
                    cores=cores.SWARM_CORES)
 HUMANOID = Experiment("humanoid", _humanoid_commands,

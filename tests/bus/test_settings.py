@@ -56,7 +56,7 @@ def test_a_hand_started_actor_with_a_misspelt_setting_exits_2_in_one_line(tmp_pa
                          capture_output=True, text=True, timeout=60, env={"EVOMAS_PASSWORD": "x", "PATH": ""})
     assert out.returncode == 2
     assert out.stderr.strip().splitlines() == ["ERROR robot/1: bad settings: sed: unknown setting of RobotSettings "
-                                               "(known: seed, robot, telemetry_every)"]
+                                               "(known: seed, params, telemetry_every)"]
 
 
 def test_the_launcher_refuses_settings_that_would_not_come_back_equal():

@@ -317,5 +317,14 @@ def _step_rows(brain, state, forward, inbox, tick, active, rule):
     return action, Messages(out_kind, out_src, out_dst, out_fitness, out_chrom), event
 
 
-RULE = RobotRule("chapter", RobotParams, new_brains, robot_step)
+def chapter_telemetry(before: Brain, after: Brain, event: np.ndarray, out: Messages, tick: int,
+                      every: int) -> tuple[bool, int]:
+    """(due, partner) of a robot's tick, a batch of one: :func:`telemetry_due` and
+    :func:`telemetry_partner`, as the compiled path decides them."""
+    was, partner, e = int(before.partner[0]), int(after.partner[0]), int(event[0])
+    return bool(telemetry_due(e, was, partner, tick, every)), int(telemetry_partner(e, int(out.dst[0]), was, partner))
+
+
+RULE = RobotRule("chapter", RobotParams, new_brains, robot_step, telemetry=chapter_telemetry,
+                 compiled="evomas.agents.swarm.robot_wire:RobotWire")
 """The chapter's rule as a :class:`evomas.agents.swarm.rule.RobotRule` (the batch kernel's default)."""

@@ -1,7 +1,8 @@
 """The robot's tick on the wire, compiled: its sensing message's bytes in, its action's (and
 its telemetry's) bytes out.
 
-The robot actor's fast path (:class:`evomas.agents.swarm.robot_actor.RobotActor`). Through the codec and the
+The chapter's rule's compiled path (``RobotRule.compiled``), taken by its robot process
+(:class:`evomas.agents.swarm.robot_actor.RobotActor`). Through the codec and the
 rule, a robot's tick touches dozens of Python objects, and in a process that shares two cores
 with thirty others every one of them is a cache miss (docs/design/codec.md).
 :meth:`RobotWire.tick` makes the tick one compiled call that touches a few buffers:
@@ -34,10 +35,13 @@ from evomas.agents.jit import compiled_entry, njit
 from evomas.agents.swarm.robot_messages import ACT, INBOX_COLUMNS, SENSE, TELEMETRY
 from evomas.agents.swarm.robot_rule import (
     BRAIN_WORDS,
+    Brain,
     Messages,
     RobotParams,
     _step_rows,
     brain_views,
+    owned,
+    store,
     telemetry_due,
     telemetry_partner,
 )
@@ -145,6 +149,16 @@ class RobotWire:
         if n < 0:
             return None
         return self.out[:n].tobytes(), self.out[n:n + told].tobytes() if told else b""
+
+    @staticmethod
+    def own(brain: Brain) -> tuple[np.ndarray, Brain]:
+        """The buffer this path changes in place and ``brain`` as its views (:func:`owned`)."""
+        return owned(brain)
+
+    @staticmethod
+    def store(views: Brain, brain: Brain) -> None:
+        """Write ``brain`` into an owned brain's ``views``."""
+        store(views, brain)
 
     def warm(self, mem: np.ndarray) -> None:
         """Load the compiled code: one tick of an empty sensing on a copy of the brain ``mem``."""

@@ -23,6 +23,17 @@ A rule is pure, over a batch axis, as the chapter's is (:mod:`evomas.agents.swar
 - ``observes``: what else the rule sees, by name among :data:`OBSERVATIONS`; each is a field of
   :class:`Sensed` (None when not declared). The world computes every observation, and sends a
   robot process only those its rule declares (they are optional fields of ``robot_sense``).
+- ``telemetry(before, after, event, out, tick, every) -> (due, partner)``: whether a robot
+  process reports the tick just stepped (from the brain ``before`` to ``after``, with its
+  ``event`` and outbox ``out``, batches of one) and the partner it names;
+  :func:`counted_telemetry` by default: on an event or a change of the counts, and every
+  ``every`` ticks.
+- ``compiled``: ``module:NAME`` of the rule's compiled path, an option of any rule: a class
+  ``(run, params, telemetry_every)`` whose ``own(brain) -> (mem, views)`` keeps a brain of
+  one in a buffer of its own, ``store(views, brain)`` writes a brain into it, ``warm(mem)``
+  loads its code, and ``tick(payload, mem) -> (act, telemetry) | None`` answers a sensing's
+  bytes with the action's and the telemetry's bytes (``b""``: none due), the same bytes as the
+  codec's path, or None for a message it does not take. ``""``: the codec's path only.
 
 Every draw of a rule is keyed by (the run's seed, the robot, the tick, a purpose)
 (:mod:`evomas.agents.rng`), so a robot process and the kernel draw the same numbers.
@@ -70,15 +81,25 @@ class Sensed(NamedTuple):
     neighbours: np.ndarray | None = None
 
 
+def counted_telemetry(counts: tuple[str, str], before: Any, after: Any, event: np.ndarray,
+                      tick: int, every: int) -> tuple[bool, int]:
+    """A tick is reported on an event, when one of the two ``counts`` changed, and every
+    ``every`` ticks; the partner is the brain's ``partner`` if it has one, else -1."""
+    changed = any(int(getattr(before, c)[0]) != int(getattr(after, c)[0]) for c in counts)
+    partner = int(getattr(after, "partner", np.array([-1]))[0])
+    return bool(event[0]) or changed or tick % every == 0, partner
+
+
 @dataclass(frozen=True)
 class RobotRule:
     """A robot rule: its ``name``, its frozen ``params`` class (the settings it takes, all
     defaulted), ``new_brains`` and ``step`` (module docstring), the brain's two ``counts``
     fields, added up over the run and reported as its summary's genome changes taken from
     others and mutations, the ``blueprint(width, height)`` its recordings open on (a
-    ``rerun.blueprint.Blueprint``; None: the chapter's, :func:`evomas.world.blueprints.swarm`), and
-    the observations it takes besides the chapter's (``observes``, names of :data:`OBSERVATIONS`)
-    and the genomes its stop rule waits for (``goal``, module docstring)."""
+    ``rerun.blueprint.Blueprint``; None: the chapter's, :func:`evomas.world.blueprints.swarm`),
+    the observations it takes besides the chapter's (``observes``, names of :data:`OBSERVATIONS`),
+    the genomes its stop rule waits for (``goal``), when its robots report (``telemetry``) and
+    its compiled path (``compiled``), each in the module docstring."""
 
     name: str
     params: type
@@ -88,6 +109,8 @@ class RobotRule:
     blueprint: Callable[[float, float], Any] | None = None
     observes: tuple[str, ...] = ()
     goal: Callable[[np.ndarray], np.ndarray] = is_optimal
+    telemetry: Callable[..., tuple[bool, int]] | None = None
+    compiled: str = ""
 
     def __post_init__(self) -> None:
         unknown = [name for name in self.observes if name not in OBSERVATIONS]
@@ -105,6 +128,13 @@ class RobotRule:
     def counters(self, brain: Any) -> tuple[Any, Any]:
         """The brain's two counters (arrays of its batch shape)."""
         return tuple(getattr(brain, name) for name in self.counts)
+
+    def reports(self, before: Any, after: Any, event: np.ndarray, out: Any, tick: int,
+                every: int) -> tuple[bool, int]:
+        """(due, partner) of a robot's tick: the rule's ``telemetry``, else :func:`counted_telemetry`."""
+        if self.telemetry is not None:
+            return self.telemetry(before, after, event, out, tick, every)
+        return counted_telemetry(self.counts, before, after, event, tick, every)
 
 
 def load_rule(ref: str) -> RobotRule:

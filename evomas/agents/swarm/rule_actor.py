@@ -1,6 +1,5 @@
-"""The robot process of any :class:`evomas.agents.swarm.rule.RobotRule`: a thin asyncio shell, one sensing
-message at a time, as :mod:`evomas.agents.swarm.robot_actor` is for the chapter's rule (which also has a
-compiled wire; this one takes the codec's path).
+"""The robot process of any :class:`evomas.agents.swarm.rule.RobotRule`, the chapter's included: a
+thin asyncio shell, one sensing message at a time.
 
 A rule's package writes its process in three lines::
 
@@ -12,30 +11,51 @@ A rule's package writes its process in three lines::
 
 Its settings class, :func:`rule_settings` of the rule's params, is made from the rule. The
 actor reads only its own ``sense`` key and writes only its own ``act`` and ``telemetry``
-keys, telemetry before the action, on every event or change of its counts, at its first tick
-and every ``telemetry_every`` ticks, so the world knows every robot's genome and counts exactly
-at every tick. The rule's step gets, besides the chapter's observation, each one its rule
-``observes``. A restarted robot (incarnation >= 1) is a fresh brain born at the tick of its first sensing.
+keys, telemetry before the action (same session, same link: it arrives first), at its first
+tick and whenever the rule's ``telemetry`` says (by default on every event or change of its
+counts and every ``telemetry_every`` ticks), so the world knows every robot's genome and
+counts exactly at every tick. The rule's step gets, besides the chapter's observation, each
+one its rule ``observes``. A restarted robot (incarnation >= 1) is a fresh brain born at the
+tick of its first sensing.
+
+A rule with a compiled path (``RobotRule.compiled``) answers a sensing message by it (its bytes
+in, the action's and the telemetry's bytes out, in one call) when the message is laid out as
+the codec writes it; any other message, and the first sensing of a restarted robot, takes the
+codec and the rule's step. Both run the same rule and send the same bytes.
 """
 
 from __future__ import annotations
 
 import functools
 from dataclasses import field, make_dataclass
+from typing import Any
 
 import numpy as np
 
-from evomas.agents.swarm.robot_actor import inbox_of
-from evomas.agents.swarm.rule import RobotRule, Sensed
+from evomas.agents.swarm.robot_messages import INBOX_COLUMNS
+from evomas.agents.swarm.robot_rule import Messages
+from evomas.agents.swarm.rule import RobotRule, Sensed, load_named
 from evomas.bus.actor import Actor
 from evomas.bus.codec import Message
+
+# Most sensing messages deliver nothing: they share one empty inbox (a step never modifies its
+# inputs), which spares each tick five array allocations.
+NO_MESSAGES = Messages.empty((1, 1))
+
+
+def inbox_of(body: dict) -> Messages:
+    """The ``(1, M)`` inbox of a checked sensing message (NONE-padded to M >= 1)."""
+    if not len(body["in_kind"]):
+        return NO_MESSAGES
+    return Messages(*(body[k][None].copy() for k in INBOX_COLUMNS))
 
 
 @functools.cache
 def rule_settings(params: type) -> type:
     """The settings of a robot process of a rule whose params class is ``params``: the run's
-    ``seed`` (every draw is keyed by it), the rule's ``params`` and ``telemetry_every``."""
-    settings = make_dataclass(f"{params.__name__}Robot", [
+    ``seed`` (every draw is keyed by it), the rule's ``params`` and ``telemetry_every``. Named
+    after the params (``MedeaParams``: ``MedeaSettings``)."""
+    settings = make_dataclass(f"{params.__name__.removesuffix('Params')}Settings", [
         ("seed", int, field(default=0)), ("params", params, field(default_factory=params)),
         ("telemetry_every", int, field(default=10))], frozen=True)
     settings.__module__ = params.__module__
@@ -46,6 +66,7 @@ class RuleActor(Actor):
     """One robot of the arena world driven by the class attribute ``rule``; never knows its position."""
 
     rule: RobotRule
+    inline = True  # its on_message touches no asyncio object
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
@@ -53,31 +74,67 @@ class RuleActor(Actor):
 
     def __init__(self, ctx) -> None:
         super().__init__(ctx)
-        self.params = self.settings.params
+        self.params, self.every = self.settings.params, self.settings.telemetry_every
         self.robot_id = int(self.name.split("/")[1])
-        self.brain = self._born(0)
         self.unborn = ctx.incarnation > 0  # a restart: born at the first sensing's tick
         self.sense_key, self.act_key = self.keys.sense(self.name), self.keys.act(self.name)
         self.telemetry_key = self.keys.telemetry(self.name)
+        self.fast = self._compiled(ctx.run)
+        brain = self._born(0)
+        self.mem, self.brain = self.fast.own(brain) if self.fast else (None, brain)
+
+    def _compiled(self, run: str) -> Any:
+        """The rule's compiled path for this robot, or None."""
+        if not self.rule.compiled:
+            return None
+        return load_named(self.rule.compiled, type, "compiled path")(run, self.params, self.every)
 
     def _born(self, tick: int):
         return self.rule.new_brains(self.params, self.settings.seed, np.array([self.robot_id]), tick)
 
     async def on_start(self) -> None:
         self.subscribe(self.sense_key)
+        if self.fast:
+            # The first calls load the compiled rule: paid here, on a copy of the brain, before
+            # this robot's token tells the world it is ready, not at the first tick, where many
+            # robots doing it at once made the realtime clock's first periods late.
+            self.rule.step(self.params, self.brain, Sensed(np.zeros(1, np.int64), np.zeros(1), NO_MESSAGES, 0))
+            self.fast.warm(self.mem)
+
+    def on_raw(self, key: str, payload: bytes) -> bool:
+        """A sensing message's tick by the compiled path, its telemetry included; False if it
+        did not take the message (no compiled path, another key or layout, or a restarted
+        robot's first tick)."""
+        if self.fast is None or key != self.sense_key or self.unborn:
+            return False
+        answer = self.fast.tick(payload, self.mem)
+        if answer is None:
+            return False
+        act, telemetry = answer
+        if telemetry:
+            self.send_raw(self.telemetry_key, telemetry)
+        self.send_raw(self.act_key, act)
+        return True
 
     def on_message(self, key: str, msg: Message) -> None:
         """A checked sensing message: one step of the rule, its telemetry, its action."""
-        restarted, self.unborn = self.unborn, False
-        if restarted:
-            self.brain = self._born(msg.tick)
-        counted = [int(c[0]) for c in self.rule.counters(self.brain)]
-        self.brain, action, out, event = self.rule.step(self.params, self.brain, self._sensed(msg))
-        recount = counted != [int(c[0]) for c in self.rule.counters(self.brain)]
-        if restarted or event[0] or recount or msg.tick % self.settings.telemetry_every == 0:
-            self._report(msg.tick, int(event[0]))
+        first, self.unborn = self.unborn, False
+        if first:
+            self._keep(self._born(msg.tick))
+        new, action, out, event = self.rule.step(self.params, self.brain, self._sensed(msg))
+        due, partner = self.rule.reports(self.brain, new, event, out, msg.tick, self.every)
+        self._keep(new)
+        if first or due:
+            self._report(msg.tick, int(event[0]), partner)
         self.publish(self.act_key, "robot_act", msg.tick, action=action[0], out_kind=out.kind[0],
                      out_dst=out.dst[0], out_fitness=out.fitness[0], out_chrom=out.chrom[0])
+
+    def _keep(self, brain) -> None:
+        """``brain`` is the robot's now (written into the compiled path's buffer, if any)."""
+        if self.fast:
+            self.fast.store(self.brain, brain)
+        else:
+            self.brain = brain
 
     def _sensed(self, msg: Message) -> Sensed:
         """The rule's input, a batch of one, from the sensing ``msg``, with the observations the
@@ -90,9 +147,8 @@ class RuleActor(Actor):
         seen = {name: np.asarray(body[name])[None] for name in self.rule.observes}
         return Sensed(np.array([body["state"]]), np.array([body["forward"]]), inbox_of(body), msg.tick, **seen)
 
-    def _report(self, tick: int, event: int) -> None:
+    def _report(self, tick: int, event: int, partner: int) -> None:
         b = self.brain
         changes, mutations = self.rule.counters(b)
-        partner = getattr(b, "partner", np.array([-1]))
         self.publish(self.telemetry_key, "robot_telemetry", tick, chrom=b.chrom[0], fitness=b.fitness[0],
-                     crossovers=changes[0], mutations=mutations[0], event=event, partner=partner[0])
+                     crossovers=changes[0], mutations=mutations[0], event=event, partner=partner)

@@ -18,7 +18,6 @@ from typing import Any
 
 import numpy as np
 
-from evomas.agents.swarm.robot_actor import RobotSettings
 from evomas.agents.swarm.robot_rule import RobotParams
 from evomas.agents.swarm.rule import RobotRule, load_rule
 from evomas.agents.swarm.rule_actor import rule_settings
@@ -113,7 +112,7 @@ def swarm_run(world: SwarmWorldSettings, rule: RuleProcess | None = None) -> Swa
     """The run of ``world``: its clock's actors start, every slot has an area in the ACL; the
     robots run the chapter's rule, or ``rule``."""
     if rule is None:
-        robot = partial(registry.actor, settings=RobotSettings(world.seed, world.swarm.robot))
+        robot = partial(registry.actor, settings=rule_settings(RobotParams)(world.seed, world.swarm.robot))
     else:
         robot, world = partial(rule.spec, seed=world.seed), replace(world, rule=rule.rule)
     return SwarmRun({robot_name(i): [] for i in range(world.slots)}, registry.world(world),

@@ -190,7 +190,7 @@ def test_a_damaged_message_is_taken_only_if_the_codec_takes_it_and_then_alike(in
 def robot() -> tuple[RobotActor, list[tuple[str, bytes]]]:
     """A robot actor without a bus, whose puts are kept."""
     actor = RobotActor(ProcessContext(RUN, "robot/3", Endpoint("unixsock-stream//nowhere"), "pw",
-                                      params={"robot": {"refractory": 3}}))
+                                      params={"params": {"refractory": 3}}))
     sent: list[tuple[str, bytes]] = []
     actor._put = lambda key, payload: sent.append((key, payload))
     return actor, sent
