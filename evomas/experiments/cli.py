@@ -151,7 +151,7 @@ def build_parser() -> Parser:
     p.add_argument("--params", help="its settings as JSON, as the launcher gives the actors it starts "
                                     "(default: the kind's defaults)")
     p.add_argument("--module", help="the module to run instead of the kind's: a robot of another rule than the "
-                                    "chapter's is its package's robot process, e.g. medea.robot")
+                                    "chapter's is evomas.agents.swarm.rule_actor, its rule in --params")
     p.set_defaults(func=cmd_actor)
     p = sub.add_parser("credentials", help="the passwords of some actors of a running run, for another host")
     p.add_argument("names", nargs="+", help="the actors, e.g. robot/2 robot/3")

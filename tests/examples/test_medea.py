@@ -109,7 +109,7 @@ def test_lockstep_medea_robots_equal_the_kernel_with_a_kill(tmp_path, monkeypatc
     names = tuple(robot_name(i) for i in range(4))
     plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=ticks), 4, seed, SMALL, False,
                                         str(tmp_path / "trace.npz")),
-                     RuleProcess("medea.robot", "medea.rule:MEDEA", params))
+                     RuleProcess("medea.rule:MEDEA", params))
     result = run_experiment("medea", plan.topology, plan.world, plan.robots, RunOptions(recordings=tmp_path / "rec",
                                                                                         progress=False,
                                                                                         kills=[Kill("robot/2", when)]))

@@ -43,7 +43,7 @@ def _written(tmp_path: Path) -> Path:
 
 def test_the_tutorials_plugin_is_one_short_module_of_the_public_api():
     module = files()["company.py"]
-    assert set(files()) == {"company.py", "pyproject.toml"} and len(module.splitlines()) < 60
+    assert set(files()) == {"company.py", "pyproject.toml"} and len(module.splitlines()) < 40
     imports = re.findall(r"^(?:from|import) (\w+)", module, flags=re.MULTILINE)
     assert set(imports) == {"dataclasses", "numpy", "evomas"}, imports
 

@@ -466,7 +466,8 @@ def test_an_interrupt_while_the_run_ends_is_reported_once_the_recording_is_whole
 
 
 def test_a_hand_started_actor_runs_the_module_it_is_given(monkeypatch):
-    """``evomas actor robot --module medea.robot``: a robot of a rule's run, started by hand."""
+    """``evomas actor robot --module evomas.agents.swarm.rule_actor``: a robot of a rule's run,
+    started by hand."""
     from evomas.experiments import cli
 
     started = []
@@ -480,7 +481,7 @@ def test_a_hand_started_actor_runs_the_module_it_is_given(monkeypatch):
 
     monkeypatch.setattr(cli.subprocess, "Popen", Started)
     common = ["--run", "medea-1", "--connect", "tcp/h:1", "--credentials", "c"]
-    assert cli.main(["actor", "robot", "--id", "3", *common, "--module", "medea.robot"]) == 0
+    assert cli.main(["actor", "robot", "--id", "3", *common, "--module", "evomas.agents.swarm.rule_actor"]) == 0
     assert cli.main(["actor", "robot", "--id", "3", *common]) == 0
-    assert [argv[1:6] for argv in started] == [["-m", "medea.robot", "--run", "medea-1", "--name"],
+    assert [argv[1:6] for argv in started] == [["-m", "evomas.agents.swarm.rule_actor", "--run", "medea-1", "--name"],
                                                ["-m", "evomas.agents.swarm.robot_actor", "--run", "medea-1", "--name"]]

@@ -50,7 +50,7 @@ class ClashParams:
 
 CLASH_RULE = RobotRule("clash", ClashParams, None, None)
 CLASH = Experiment("clash", lambda sub: add_rule_command(sub, "clash", "clashes",
-                                                         RuleProcess("hello_plugin", "hello_plugin:CLASH_RULE")))
+                                                         RuleProcess("hello_plugin:CLASH_RULE")))
 '''
 
 

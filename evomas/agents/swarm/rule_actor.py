@@ -1,7 +1,9 @@
 """The robot process of any :class:`evomas.agents.swarm.rule.RobotRule`, the chapter's included: a
 thin asyncio shell, one sensing message at a time.
 
-A rule's package writes its process in three lines::
+Run as a module (``python -m evomas.agents.swarm.rule_actor``), it is the robot process of the
+rule its settings name (``rule``: ``module:NAME``), so a rule's package needs no process of its
+own. A package may still write one, to add to the actor::
 
     class MedeaRobot(RuleActor):
         rule = MEDEA
@@ -27,16 +29,18 @@ codec and the rule's step. Both run the same rule and send the same bytes.
 from __future__ import annotations
 
 import functools
+import sys
 from dataclasses import field, make_dataclass
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
 from evomas.agents.swarm.robot_messages import INBOX_COLUMNS
 from evomas.agents.swarm.robot_rule import Messages
-from evomas.agents.swarm.rule import RobotRule, Sensed, load_named
-from evomas.bus.actor import Actor
+from evomas.agents.swarm.rule import RobotRule, Sensed, load_named, load_rule
+from evomas.bus.actor import Actor, run_actor
 from evomas.bus.codec import Message
+from evomas.bus.session import parse_context
 
 # Most sensing messages deliver nothing: they share one empty inbox (a step never modifies its
 # inputs), which spares each tick five array allocations.
@@ -51,13 +55,15 @@ def inbox_of(body: dict) -> Messages:
 
 
 @functools.cache
-def rule_settings(params: type) -> type:
+def rule_settings(params: type, named: bool = False) -> type:
     """The settings of a robot process of a rule whose params class is ``params``: the run's
-    ``seed`` (every draw is keyed by it), the rule's ``params`` and ``telemetry_every``. Named
+    ``seed`` (every draw is keyed by it), the rule's ``params`` and ``telemetry_every``, and
+    with ``named`` the ``rule`` itself (``module:NAME``, for this module's own process). Named
     after the params (``MedeaParams``: ``MedeaSettings``)."""
-    settings = make_dataclass(f"{params.__name__.removesuffix('Params')}Settings", [
-        ("seed", int, field(default=0)), ("params", params, field(default_factory=params)),
-        ("telemetry_every", int, field(default=10))], frozen=True)
+    fields = [("seed", int, field(default=0)), ("params", params, field(default_factory=params)),
+              ("telemetry_every", int, field(default=10))]
+    settings = make_dataclass(f"{params.__name__.removesuffix('Params')}Settings",
+                              fields + ([("rule", str, field(default=""))] if named else []), frozen=True)
     settings.__module__ = params.__module__
     return settings
 
@@ -66,11 +72,12 @@ class RuleActor(Actor):
     """One robot of the arena world driven by the class attribute ``rule``; never knows its position."""
 
     rule: RobotRule
+    named = False  # whether its settings name the rule (this module's own process)
     inline = True  # its on_message touches no asyncio object
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
-        cls.Settings = rule_settings(cls.rule.params)
+        cls.Settings = rule_settings(cls.rule.params, cls.named)
 
     def __init__(self, ctx) -> None:
         super().__init__(ctx)
@@ -152,3 +159,26 @@ class RuleActor(Actor):
         changes, mutations = self.rule.counters(b)
         self.publish(self.telemetry_key, "robot_telemetry", tick, chrom=b.chrom[0], fitness=b.fitness[0],
                      crossovers=changes[0], mutations=mutations[0], event=event, partner=partner)
+
+
+@functools.cache
+def actor_of(ref: str) -> type[RuleActor]:
+    """The robot process of the rule ``ref`` (``module:NAME``); ValueError in one line if there
+    is none."""
+    rule = load_rule(ref)
+    return type(f"{rule.name.title()}Robot", (RuleActor,), {"rule": rule, "named": True, "__module__": __name__})
+
+
+def main() -> NoReturn:
+    """The robot process of the rule its settings name: exit code 2, in one line, for none."""
+    ctx = parse_context()
+    try:
+        make = actor_of(str(ctx.params.get("rule", "")))
+    except ValueError as err:
+        print(f"ERROR {ctx.name}: bad settings: rule: {err}", file=sys.stderr)
+        sys.exit(2)
+    run_actor(make, ctx)
+
+
+if __name__ == "__main__":
+    main()

@@ -77,16 +77,20 @@ def _plan(ns: argparse.Namespace) -> tuple[list[str], list[tuple[int, str]]]:
     return names, late
 
 
+RULE_PROCESS = "evomas.agents.swarm.rule_actor"  # the robot process of the rule its settings name
+
+
 @dataclass(frozen=True)
 class RuleProcess:
-    """The robot processes of a rule other than the chapter's: its ``module`` (run as each
-    robot, a :class:`evomas.agents.swarm.rule_actor.RuleActor`'s ``main``), the rule (``package.module:NAME``
-    of its :class:`evomas.agents.swarm.rule.RobotRule`, which the world imports too, for its blueprint) and
-    its ``params`` (None: the defaults)."""
+    """The robot processes of a rule other than the chapter's: the rule (``package.module:NAME``
+    of its :class:`evomas.agents.swarm.rule.RobotRule`, which the world imports too, for its
+    blueprint), its ``params`` (None: the defaults), and the ``module`` run as each robot: ""
+    for evomas's own (:mod:`evomas.agents.swarm.rule_actor`), else a package's
+    :class:`evomas.agents.swarm.rule_actor.RuleActor` ``main``."""
 
-    module: str
     rule: str
     params: Any = None
+    module: str = ""
 
     @property
     def robot_rule(self) -> RobotRule:
@@ -94,7 +98,10 @@ class RuleProcess:
 
     def spec(self, name: str, seed: int) -> ActorSpec:
         kind = self.robot_rule.params
-        return ActorSpec(name, self.module, rule_settings(kind)(seed, kind() if self.params is None else self.params))
+        params = kind() if self.params is None else self.params
+        if self.module:
+            return ActorSpec(name, self.module, rule_settings(kind)(seed, params))
+        return ActorSpec(name, RULE_PROCESS, rule_settings(kind, True)(seed, params, rule=self.rule))
 
 
 @dataclass(frozen=True)
@@ -126,7 +133,7 @@ def rule_ref(text: str) -> RuleProcess:
         load_rule(text)
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
-    return RuleProcess("", text)
+    return RuleProcess(text)
 
 
 def rule_process(ns: argparse.Namespace) -> RuleProcess | None:

@@ -6,7 +6,7 @@ import evomas
 from medea import compare
 from medea.rule import MEDEA, MedeaParams
 
-ROBOTS = evomas.RuleProcess("medea.robot", "medea.rule:MEDEA")
+ROBOTS = evomas.RuleProcess("medea.rule:MEDEA")
 
 
 def _commands(sub) -> None:

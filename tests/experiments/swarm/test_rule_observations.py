@@ -81,7 +81,8 @@ def test_lockstep_robots_of_a_rule_that_observes_rays_equal_the_kernel_with_a_ki
     names = tuple(robot_name(i) for i in range(4))
     plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=ticks), 4, seed, SMALL, False,
                                         str(tmp_path / "trace.npz")),
-                     RuleProcess("tests.experiments.swarm.steer_rule", "tests.experiments.swarm.steer_rule:STEER"))
+                     RuleProcess("tests.experiments.swarm.steer_rule:STEER",
+                                 module="tests.experiments.swarm.steer_rule"))
     result = run_experiment("steer", plan.topology, plan.world, plan.robots, RunOptions(recordings=tmp_path / "rec",
                                                                                         progress=False,
                                                                                         kills=[Kill("robot/1", when)]))
