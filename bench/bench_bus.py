@@ -39,6 +39,7 @@ from evomas.bus.actor import Actor, run_actor
 from evomas.bus.codec import Message, encode
 from evomas.bus.keys import Keys
 from evomas.bus.launcher import ActorSpec, Launcher
+from evomas.bus.messages import DEMO_ACT, DEMO_TICK
 from evomas.bus.routing.config import Endpoint, client_config
 from evomas.bus.session import parse_context
 
@@ -72,14 +73,14 @@ class PongActor(Actor):
 
     def on_message(self, key: str, msg: Message) -> None:
         if msg.type == "demo_tick":
-            self.publish(self.keys.act(self.name), "demo_tick", msg.tick, value=msg.body["value"])
-        elif msg.body["name"] == "flood":
+            self.publish(self.keys.act(self.name), msg.tick, DEMO_TICK(value=msg.body.value))
+        elif msg.body.name == "flood":
             self.first = self.first or time.perf_counter()
             self.flood_count += 1
             self.last = time.perf_counter()
         else:  # end of flood
             rate = (self.flood_count - 1) / max(self.last - self.first, 1e-9)
-            self.publish(self.keys.act(self.name), "demo_act", self.flood_count, value=rate, name="end")
+            self.publish(self.keys.act(self.name), self.flood_count, DEMO_ACT(value=rate, name="end"))
 
 
 class PingActor(Actor):
@@ -101,13 +102,13 @@ class PingActor(Actor):
 
     def on_message(self, key: str, msg: Message) -> None:
         if msg.type == "demo_act":
-            self.result.update(msgs_per_s=msg.body["value"], delivered=msg.tick)
+            self.result.update(msgs_per_s=msg.body.value, delivered=msg.tick)
         self.reply.set()
 
     async def round_trip(self, i: int) -> float:
         self.reply.clear()
         start = time.perf_counter()
-        self.publish(self.keys.act(self.name), "demo_tick", i, value=float(i))
+        self.publish(self.keys.act(self.name), i, DEMO_TICK(value=float(i)))
         await self.reply.wait()
         return time.perf_counter() - start
 
@@ -123,11 +124,11 @@ class PingActor(Actor):
         rtts = rtts[200:]
         key = self.keys.act(self.name)
         for i in range(p.flood):
-            self.publish(key, "demo_act", i, value=0.0, name="flood")
+            self.publish(key, i, DEMO_ACT(value=0.0, name="flood"))
             if i % 2000 == 0:
                 await asyncio.sleep(0)  # let the heartbeat run
         self.reply.clear()
-        self.publish(key, "demo_act", 0, value=0.0, name="end")
+        self.publish(key, 0, DEMO_ACT(value=0.0, name="end"))
         await asyncio.wait_for(self.reply.wait(), 60)
         q = statistics.quantiles(rtts, n=100)
         self.result.update(rtt_us=statistics.median(rtts) * 1e6, rtt_p99_us=q[98] * 1e6, rtt_max_us=max(rtts) * 1e6,
@@ -150,7 +151,7 @@ class BoundPing(PingActor):
     """The ping with the codec removed: a ready-made payload out, any answer's bytes a reply."""
 
     async def on_start(self) -> None:
-        self.payload = encode(self.ctx.run, 1, "demo_tick", value=1.0)
+        self.payload = encode(self.ctx.run, 1, DEMO_TICK(value=1.0))
         await super().on_start()
 
     def on_raw(self, key: str, payload: bytes) -> bool:
@@ -183,7 +184,7 @@ def raw_ping(session: zenoh.Session, run: str, rounds: int, gap_s: float = 0.0) 
     keys = Keys(run)
     sub = session.declare_subscriber(keys.act(PONG) + "/raw")
     time.sleep(0.3)
-    payload = encode(run, 1, "demo_tick", value=1.0)
+    payload = encode(run, 1, DEMO_TICK(value=1.0))
     rtts = []
     for _ in range(rounds):
         start = time.perf_counter()

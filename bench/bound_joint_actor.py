@@ -8,6 +8,7 @@ import msgpack
 import numpy as np
 
 from evomas.agents.humanoid.joint_actor import JointActor
+from evomas.agents.humanoid.joint_messages import ACT, DOWN, UP
 
 _MATRIX, _POINT, _VECTOR = np.zeros((4, 4)), np.zeros(3), np.zeros(4)
 
@@ -57,7 +58,7 @@ class BoundJoint(JointActor):
                 elif k in st.mine and k not in st.graded and self._parent_in(k, st):
                     progress = self._down(k, tick, st)
         if st.sensed and len(st.graded) == len(self.nodes):
-            self.publish(self.keys.act(self.name), "joint_act", tick, dq=0.0)
+            self.publish(self.keys.act(self.name), tick, ACT(dq=0.0))
             self.done = tick
             self.ticks = {t: s for t, s in self.ticks.items() if t > tick}
 
@@ -68,8 +69,8 @@ class BoundJoint(JointActor):
         st.mine.add(k)
         st.ups.add(k)
         if self.parent[k] >= 0:
-            self.publish(self.wave_keys["joint_up", k], "joint_up", tick, node=self.tree.nodes[k], moment=_VECTOR,
-                         hand=_VECTOR, local=_MATRIX)
+            self.publish(self.wave_keys["joint_up", k], tick, UP(node=self.tree.nodes[k], moment=_VECTOR,
+                                                                 hand=_VECTOR, local=_MATRIX))
         else:
             st.glob = True
         return True
@@ -78,6 +79,7 @@ class BoundJoint(JointActor):
         st.downs.add(k)
         st.graded.add(k)
         if self.tree.children(k):
-            self.publish(self.wave_keys["joint_down", k], "joint_down", tick, node=self.tree.nodes[k], frame=_MATRIX,
-                         local=_MATRIX, target=_POINT, hand=_POINT, com=_POINT, gamma=0.0, reached=False)
+            down = DOWN(node=self.tree.nodes[k], frame=_MATRIX, local=_MATRIX, target=_POINT, hand=_POINT, com=_POINT,
+                        gamma=0.0, reached=False)
+            self.publish(self.wave_keys["joint_down", k], tick, down)
         return True

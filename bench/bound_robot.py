@@ -16,6 +16,7 @@ import msgspec
 import numpy as np
 
 from evomas.agents.swarm import robot_messages  # noqa: F401  (registers robot_act)
+from evomas.agents.swarm.robot_messages import ACT
 from evomas.bus.actor import Actor, run_actor
 from evomas.bus.codec import encode
 from evomas.bus.session import parse_context
@@ -26,8 +27,7 @@ INT_BYTES = {0xcc: 1, 0xcd: 2, 0xce: 4, 0xcf: 8}  # msgpack's unsigned ints afte
 def answer_parts(run: str) -> tuple[bytes, bytes, int]:
     """(the answer up to its tick, the answer after it, the length of a sensing's head) of run ``run``."""
     tick = 2**40  # a tick no run reaches, to find it in the bytes
-    answer = encode(run, tick, "robot_act", action=0, out_kind=0, out_dst=-1, out_fitness=0.0,
-                    out_chrom=np.zeros(5, np.int64))
+    answer = encode(run, tick, ACT(action=0, out_kind=0, out_dst=-1, out_fitness=0.0, out_chrom=np.zeros(5, np.int64)))
     mark = msgspec.msgpack.encode(tick)
     at = answer.index(mark)
     return answer[:at], answer[at + len(mark):], at

@@ -90,8 +90,8 @@ __all__ = sorted(_PUBLIC)
 if TYPE_CHECKING:
     from evomas.agents.rng import PLUGIN_PURPOSES, integers, uniform
     from evomas.agents.swarm.robot_rule import RULE as CHAPTER_RULE
-    from evomas.agents.swarm.robot_rule import Messages, RobotParams
-    from evomas.agents.swarm.rule import OBSERVATIONS, RobotRule, Sensed
+    from evomas.agents.swarm.robot_rule import RobotParams
+    from evomas.agents.swarm.rule import OBSERVATIONS, Messages, RobotRule, Sensed
     from evomas.agents.swarm.rule_actor import RuleActor
     from evomas.agents.swarm.swarm_ops import is_optimal, update_fitness
     from evomas.agents.swarm.tables import N_ACTIONS, N_WORDS, STOPPED, Action, Event, Kind, State

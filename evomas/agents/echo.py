@@ -6,6 +6,7 @@ import rerun as rr
 
 from evomas.bus.actor import Actor, run_actor
 from evomas.bus.codec import Message
+from evomas.bus.messages import DEMO_ACT
 from evomas.bus.session import parse_context
 
 
@@ -23,11 +24,10 @@ class EchoActor(Actor):
         self.subscribe(self.keys.sense(self.name))
 
     def on_message(self, key: str, msg: Message) -> None:
-        self.total += msg.body["value"]
+        self.total += msg.body.value
         if self.recorder.enabled:  # building a rerun archetype costs, recorded or not
             self.recorder.log(msg.tick, f"{self.name}/total", rr.Scalars(self.total))
-        self.publish(self.keys.act(self.name), "demo_act", msg.tick, value=self.total,
-                     name=self.name)
+        self.publish(self.keys.act(self.name), msg.tick, DEMO_ACT(value=self.total, name=self.name))
 
 
 if __name__ == "__main__":

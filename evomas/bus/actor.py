@@ -47,7 +47,7 @@ import zenoh
 import zenoh.ext
 
 from evomas.bus import (
-    messages,  # noqa: F401  (registers the bus message types)
+    messages,
     stages,
 )
 from evomas.bus.codec import Decoder, Message, encode
@@ -155,14 +155,15 @@ class Actor:
         sub = self.session.liveliness().declare_subscriber(key_expr, self._on_token, history=True)
         self._declared.append(sub)
 
-    def publish(self, key: str, type_: str, tick: int, **body: Any) -> None:
-        """Encode and put one message on ``key``."""
+    def publish(self, key: str, tick: int, body: Any) -> None:
+        """Encode and put one message on ``key``: ``body`` is its type's checked value,
+        built by calling the type's schema (:meth:`evomas.bus.codec.Schema.__call__`)."""
         if stages.ON:
             start = stages.now()
-            payload = encode(self.ctx.run, tick, type_, **body)
+            payload = encode(self.ctx.run, tick, body)
             self._timed("encode", start)
             return self._put(key, payload)
-        self._put(key, encode(self.ctx.run, tick, type_, **body))
+        self._put(key, encode(self.ctx.run, tick, body))
 
     def _timed(self, stage: str, start: int) -> None:
         spent = stages.now() - start
@@ -308,13 +309,13 @@ class Actor:
         self.stages.add("rule", handled - (self.stages.io_ns - io))
 
     def _on_control(self, msg: Message) -> None:
-        if msg.body["command"] == "stop":
+        if msg.body.command == "stop":
             self.stop()
-        elif msg.body["command"] == "end":
+        elif msg.body.command == "end":
             log.warning("the run has ended (its world stopped at tick %d), stopping", msg.tick)
             self.stop()
         else:
-            self.on_control(msg.body["command"])
+            self.on_control(msg.body.command)
 
     def on_control(self, command: str) -> None:
         """A lifecycle request other than ``stop`` from the launcher (for example ``resume``)."""
@@ -322,7 +323,7 @@ class Actor:
     async def _heartbeat(self) -> None:
         key, seq = self.keys.heartbeat(self.name), 0
         while not self.stopping:
-            self.publish(key, "heartbeat", seq, seq=seq, pid=os.getpid())
+            self.publish(key, seq, messages.HEARTBEAT(seq=seq, pid=os.getpid()))
             seq += 1
             await asyncio.sleep(HEARTBEAT_S)
 

@@ -8,7 +8,7 @@ string, a read-only numpy array) or raises :class:`DecodeError` with a short, st
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
@@ -172,3 +172,9 @@ def _shape_checker(spec: Field) -> Callable[[Any], tuple[tuple[int, ...], int]]:
             size *= got
         return tuple(shape), size
     return check
+
+
+def check_columns(body: Mapping[str, Any], same_length: tuple[str, ...]) -> None:
+    """The columns of one table (the fields ``same_length`` names) have equal lengths."""
+    if same_length and len({len(body[name]) for name in same_length if name in body}) > 1:
+        raise DecodeError("wrong shape", "columns of unequal length")

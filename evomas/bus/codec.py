@@ -34,6 +34,7 @@ import msgpack
 import msgspec
 import numpy as np
 
+from evomas.bus.bodies import body_struct, built_checker, built_fields
 from evomas.bus.checks import (
     ARRAY_DTYPES,
     INT64,
@@ -42,7 +43,6 @@ from evomas.bus.checks import (
     array_dtype,
     checker,
     int_checker,
-    values_checker,
 )
 
 VERSION = 1
@@ -55,70 +55,77 @@ __all__ = ["DecodeError", "Decoder", "Field", "Message", "Schema", "decode", "en
 @dataclass(frozen=True)
 class Schema:
     """A message type and its body fields; the array fields named in ``same_length`` must
-    have the same first dimension (the columns of one table)."""
+    have the same first dimension (the columns of one table). Calling it builds a checked body
+    (:mod:`evomas.bus.bodies`): ``SCHEMA(field=value, ...)``, an instance of ``struct``."""
 
     type: str
     fields: Mapping[str, Field] = field(default_factory=dict)
     same_length: tuple[str, ...] = ()
     # name -> (its specialised check, required): built once, not part of the schema's identity
     checks: dict[str, tuple[Callable[[Any], Any], bool]] = field(init=False, compare=False, repr=False)
+    struct: type[msgspec.Struct] = field(init=False, compare=False, repr=False)
+    builds: tuple[tuple[str, Callable[[Any, str], Any], bool], ...] = field(init=False, compare=False, repr=False)
     fast: FastBody = field(init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         checks = {name: (checker(spec), spec.required) for name, spec in self.fields.items()}
         object.__setattr__(self, "checks", checks)
+        object.__setattr__(self, "struct", body_struct(self.type, self.fields, self.same_length))
+        object.__setattr__(self, "builds", tuple((name, built_checker(spec), spec.required)
+                                                 for name, spec in self.fields.items()))
         object.__setattr__(self, "fast", FastBody(self))
+
+    def __call__(self, **fields: Any) -> Any:
+        """A body of this type, checked (DecodeError names the first field refused)."""
+        return self.struct(**built_fields(self.type, self.builds, fields))
 
 
 class Message(msgspec.Struct, frozen=True):
-    """A decoded message: its type, run id, tick and checked body. A frozen msgspec struct, not
-    a frozen dataclass: one is built for every message, at a fraction of a dataclass's cost."""
+    """A decoded message: its type, run id, tick and checked body (its schema's ``struct``).
+    A frozen msgspec struct, not a frozen dataclass: one is built for every message, at a
+    fraction of a dataclass's cost."""
 
     type: str
     run: str
     tick: int
-    body: dict[str, Any]
+    body: Any
 
 
 SCHEMAS: dict[str, Schema] = {}
 
 
 def register(schema: Schema) -> Schema:
-    """Add ``schema`` to the registry (idempotent for an identical schema) and return it."""
+    """Add ``schema`` to the registry and return it; an identical schema registered again
+    returns the first, so that every module holds one struct per type."""
     known = SCHEMAS.get(schema.type)
     if known is not None and known != schema:
         raise ValueError(f"message type {schema.type!r} registered twice with different fields")
-    SCHEMAS[schema.type] = schema
-    return schema
+    return SCHEMAS.setdefault(schema.type, schema)
 
 
 class FastBody:
     """A schema's body on the fast path: msgspec checks every field's type, an int's bounds
-    and a string's length in C; then the floats' finiteness, the arrays (by the reference's
-    own checks) and the equal columns. Raises on anything it does not accept."""
+    and a string's length in C; the arrays' sizes are checked as they are read, and building
+    the body's struct runs the rest (finite floats, the arrays' elements, equal columns).
+    Raises on anything it does not accept."""
 
     def __init__(self, schema: Schema) -> None:
         specs = schema.fields.items()
-        struct = msgspec.defstruct(f"{schema.type}_body", [(name, *_wire_type(spec)) for name, spec in specs],
+        struct = msgspec.defstruct(f"{schema.type}_wire", [(name, *_wire_type(spec)) for name, spec in specs],
                                    kw_only=True, forbid_unknown_fields=True)
         self.decoder = msgspec.msgpack.Decoder(struct)
-        self.floats = tuple(name for name, spec in specs if spec.kind == "float")
         self.arrays = tuple((name, _array_of(spec)) for name, spec in specs if spec.kind == "array")
         self.optional = any(not spec.required for _, spec in specs)
-        self.same_length = schema.same_length
+        self.body = schema.struct
 
-    def __call__(self, raw: msgspec.Raw) -> dict[str, Any]:
+    def __call__(self, raw: msgspec.Raw) -> Any:
         body = msgspec.structs.asdict(self.decoder.decode(raw))
         if self.optional:
             body = {name: value for name, value in body.items() if value is not msgspec.UNSET}
-        for name in self.floats:
-            if name in body and not math.isfinite(body[name]):
-                raise DecodeError("not finite")
         for name, parts in self.arrays:
             if name in body:
                 body[name] = parts(body[name])
-        _check_columns(body, self.same_length)
-        return body
+        return self.body(**body)
 
 
 def _wire_type(spec: Field) -> tuple:
@@ -142,15 +149,16 @@ def _wire_array(spec: Field) -> Any:
 
 
 def _array_of(spec: Field) -> Callable[[tuple], np.ndarray]:
-    """The rest of an array field's check on the fast path: its size, then its elements."""
-    dtype, values, flat = array_dtype(spec), values_checker(spec), len(spec.shape) == 1
+    """An array field read on the fast path, its size checked (its elements are checked by the
+    body's struct)."""
+    dtype, flat = array_dtype(spec), len(spec.shape) == 1
 
     def check(wire: tuple) -> np.ndarray:
         _, dims, data = wire
         size = dims[0] if flat else math.prod(dims)
         if len(data) != size * dtype.itemsize:
             raise DecodeError("wrong size")
-        return values(np.frombuffer(data, dtype) if flat else np.frombuffer(data, dtype).reshape(dims))
+        return np.frombuffer(data, dtype) if flat else np.frombuffer(data, dtype).reshape(dims)
     return check
 
 
@@ -163,12 +171,6 @@ class _Envelope(msgspec.Struct, forbid_unknown_fields=True):
 
 
 _ENVELOPE_DECODER = msgspec.msgpack.Decoder(_Envelope)
-
-
-def _check_columns(body: dict[str, Any], same_length: tuple[str, ...]) -> None:
-    """The columns of one table (the fields ``same_length`` names) have equal lengths."""
-    if same_length and len({len(body[name]) for name in same_length if name in body}) > 1:
-        raise DecodeError("wrong shape", "columns of unequal length")
 
 
 _ENCODER = msgspec.msgpack.Encoder()
@@ -184,19 +186,24 @@ def _encode_value(value: Any) -> Any:
     return value
 
 
-def encode(run: str, tick: int, type_: str, **body: Any) -> bytes:
-    """Encode one message of a registered type; raises ValueError if it would not decode."""
-    if type_ not in SCHEMAS:
-        raise ValueError(f"unknown message type {type_!r}")
-    msg = {"v": VERSION, "run": run, "tick": int(tick), "type": type_,
-           "body": {k: _encode_value(v) for k, v in body.items()}}
+def encode(run: str, tick: int, body: Any) -> bytes:
+    """Encode one message: ``body`` is a registered schema's struct (``SCHEMA(field=...)``),
+    already checked; its fields go out in the schema's order, the optional ones left None
+    not at all. Raises ValueError for a value of no registered type."""
+    schema = SCHEMAS.get(getattr(body, "TYPE", None))
+    if schema is None or type(body) is not schema.struct:
+        raise ValueError(f"not a registered message body: {type(body).__name__}")
+    values = {name: _encode_value(value)
+              for name, value in zip(body.__struct_fields__, msgspec.structs.astuple(body), strict=True)
+              if value is not None}
+    msg = {"v": VERSION, "run": run, "tick": int(tick), "type": schema.type, "body": values}
     return _ENCODER.encode(msg)  # msgspec's: the same bytes as msgpack.packb's here, a quarter of its time
 
 
 _check_tick = int_checker(Field("int"))
 
 
-def _check_body(body: Any, schema: Schema) -> dict[str, Any]:
+def _check_body(body: Any, schema: Schema) -> Any:
     if type(body) is not dict or not body.keys() <= schema.checks.keys():
         _refuse_keys(body, schema)
     out: dict[str, Any] = {}
@@ -205,8 +212,7 @@ def _check_body(body: Any, schema: Schema) -> dict[str, Any]:
             out[name] = check(body[name])
         elif required:
             raise DecodeError("missing field", name)
-    _check_columns(out, schema.same_length)
-    return out
+    return schema.struct(**out)
 
 
 def _refuse_keys(body: Any, schema: Schema) -> None:

@@ -34,7 +34,7 @@ import zenoh
 
 from evomas.bus import (
     interrupts,
-    messages,  # noqa: F401  (registers the bus message types)
+    messages,
     recorder,
 )
 from evomas.bus.codec import Decoder, encode
@@ -245,7 +245,7 @@ class Launcher:
     def _on_progress(self, sample: zenoh.Sample) -> None:
         msg = self._decode(sample.payload.to_bytes(), str(sample.key_expr))
         if msg is not None:
-            self.tick, self.max_ticks, self.held = msg.tick, msg.body["max_ticks"], msg.body["held"]
+            self.tick, self.max_ticks, self.held = msg.tick, msg.body.max_ticks, msg.body.held
 
     def _on_beat(self, sample: zenoh.Sample) -> None:
         self._queue.put(Event(time.monotonic(), self.keys.name_of(str(sample.key_expr)), "beat"))
@@ -343,7 +343,7 @@ class Launcher:
 
     def resume_world(self) -> None:
         """Let a world held for an exact fault injection run on (see :mod:`evomas.world.clock`)."""
-        self._session.put(self.keys.control("world"), encode(self.run, self.tick, "control", command="resume"))
+        self._session.put(self.keys.control("world"), encode(self.run, self.tick, messages.CONTROL(command="resume")))
 
     def router_code(self) -> int | None:
         """The exit code of the last router to end once every router has ended, else None

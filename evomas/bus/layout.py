@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import msgspec
 import numpy as np
@@ -144,6 +145,7 @@ class Values:
 
     def __init__(self, plan: Plan, words: np.ndarray, strings: Sequence[str]) -> None:
         self.words, self.strings, self.index = words, tuple(strings), {s: i for i, s in enumerate(strings)}
+        self.schemas = plan.schemas
         self.fields = [[self._field(plan, m, name, spec) for name, spec in schema.fields.items()]
                        for m, schema in enumerate(plan.schemas)]
 
@@ -155,10 +157,10 @@ class Values:
         view = self.words[at:at + math.prod(shape)].view(dtype).reshape(shape)
         return name, _KINDS[spec.kind], view, plan.length(message, name), varies
 
-    def fill(self, message: int, body: dict) -> None:
+    def fill(self, message: int, body: Any) -> None:
         words = self.words
         for name, kind, view, length, varies in self.fields[message]:
-            value = body.get(name)
+            value = getattr(body, name)
             if value is None:
                 words[length] = -1
             elif kind == STR:
@@ -170,11 +172,11 @@ class Values:
                 view[...] = value
                 words[length] = 1
 
-    def body(self, message: int) -> dict:
+    def body(self, message: int) -> Any:
         out, words = {}, self.words
         for name, kind, view, length, varies in self.fields[message]:
             n = words[length]
             if n >= 0:
                 out[name] = view[:n] if varies else view if kind == ARRAY else self.strings[n] if kind == STR \
                     else float(view[0]) if kind == FLOAT else bool(view[0]) if kind == BOOL else int(view[0])
-        return out
+        return self.schemas[message](**out)

@@ -35,8 +35,8 @@ from evomas.agents.humanoid import joint_rule as jr
 from evomas.agents.humanoid.joint_tree import hrp2_tree
 from evomas.agents.swarm import robot_rule as rule
 from evomas.agents.swarm import robot_wire, swarm_ops
-from evomas.agents.swarm.robot_rule import Messages, RobotParams, new_brains, robot_step
-from evomas.agents.swarm.rule import Sensed
+from evomas.agents.swarm.robot_rule import RobotParams, new_brains, robot_step
+from evomas.agents.swarm.rule import Messages, Sensed
 from evomas.experiments import plugins
 from evomas.experiments.humanoid.humanoid_kernel import Humanoid, rollout
 from evomas.world.swarm import arena_core

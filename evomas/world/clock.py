@@ -24,6 +24,7 @@ from typing import Any
 from evomas.bus.actor import Actor
 from evomas.bus.codec import Message, encode
 from evomas.bus.files import write_atomic
+from evomas.bus.messages import CONTROL, PROGRESS
 from evomas.world.lockstep import LockstepTicks
 from evomas.world.realtime import RealtimeTicks
 from evomas.world.schedule import START_TIMEOUT_S, FaultSchedule
@@ -111,9 +112,9 @@ class ClockedWorld(LockstepTicks, RealtimeTicks, FaultSchedule, Actor):
         self._dying: set[str] = set()
 
     # ---- for subclasses -------------------------------------------------------------------
-    def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
-        """Per live actor: (message type, body) of the tick's sensing (unless the subclass gives
-        :meth:`sense_payloads` itself)."""
+    def sense(self, tick: int, names: list[str]) -> dict[str, Any]:
+        """Per live actor: the body of the tick's sensing, its type's checked value (unless the
+        subclass gives :meth:`sense_payloads` itself)."""
         raise NotImplementedError
 
     def sense_payloads(self, tick: int, names: list[str]) -> list[tuple[str, bytes]]:
@@ -122,8 +123,7 @@ class ClockedWorld(LockstepTicks, RealtimeTicks, FaultSchedule, Actor):
         the bytes itself (:class:`evomas.world.swarm.swarm_actor.SwarmWorld`). All are encoded before the
         first put: answers to the first puts arrive while the later ones go out, and encoding
         in between would compete for the GIL with zenoh's receiving threads."""
-        sensed = self.sense(tick, names).items()
-        return [(name, encode(self.ctx.run, tick, type_, **body)) for name, (type_, body) in sensed]
+        return [(name, encode(self.ctx.run, tick, body)) for name, body in self.sense(tick, names).items()]
 
     def step(self, tick: int, actions: dict[str, Message]) -> None:
         """Advance the physics by one tick with the actions received."""
@@ -218,7 +218,7 @@ class ClockedWorld(LockstepTicks, RealtimeTicks, FaultSchedule, Actor):
         self._cancel_deadline()
         if self.bus_up():  # the actors' end of the run (one started by hand elsewhere has no other)
             for name in sorted(self.live | set(self.expected)):
-                self.publish(self.keys.control(name), "control", self.tick, command="end")
+                self.publish(self.keys.control(name), self.tick, CONTROL(command="end"))
         if self.settings.clock.summary_path:
             write_atomic(Path(self.settings.clock.summary_path), json.dumps(self.summary()))
 
@@ -242,7 +242,7 @@ class ClockedWorld(LockstepTicks, RealtimeTicks, FaultSchedule, Actor):
             self.longest_tick_s, self.longest_tick = time.monotonic() - began, self.tick
         self.tick += 1
         if self.tick % PROGRESS_EVERY == 0 or self.tick + 1 in self.hold or self.tick + 1 in self.rejoin:
-            self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks, held=False)
+            self.publish(self.keys.progress(), self.tick, PROGRESS(max_ticks=self.max_ticks, held=False))
 
     async def _run(self) -> None:
         await self._wait_for_expected()

@@ -15,6 +15,7 @@ import rerun as rr
 
 from evomas.bus.actor import run_actor
 from evomas.bus.codec import Message
+from evomas.bus.messages import DEMO_TICK
 from evomas.bus.session import parse_context
 from evomas.world.clock import ClockedWorld, ClockSettings
 
@@ -34,16 +35,16 @@ class DemoWorld(ClockedWorld):
         super().__init__(ctx)
         self.mismatches = 0
 
-    def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
-        return {name: ("demo_tick", {"value": float(tick)}) for name in names}
+    def sense(self, tick: int, names: list[str]) -> dict[str, Any]:
+        return {name: DEMO_TICK(value=float(tick)) for name in names}
 
     def step(self, tick: int, actions: dict[str, Message]) -> None:
         expected = tick * (tick + 1) / 2
-        self.mismatches += sum(msg.body["value"] != expected for msg in actions.values())
+        self.mismatches += sum(msg.body.value != expected for msg in actions.values())
         if not self.recorder.enabled:  # building a rerun archetype costs, recorded or not
             return
         for name, msg in sorted(actions.items()):
-            self.recorder.log(tick, f"world/answers/{name}", rr.Scalars(msg.body["value"]))
+            self.recorder.log(tick, f"world/answers/{name}", rr.Scalars(msg.body.value))
         self.recorder.log(tick, "world/answer_count", rr.Scalars(float(len(actions))))
 
     def summary(self) -> dict[str, Any]:

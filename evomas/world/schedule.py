@@ -15,6 +15,8 @@ from __future__ import annotations
 import asyncio
 import time
 
+from evomas.bus.messages import PROGRESS
+
 START_TIMEOUT_S = 30.0
 
 
@@ -30,7 +32,7 @@ class FaultSchedule:
         restarted ones' to come back."""
         began = time.monotonic()
         self._resumed.clear()
-        self.publish(self.keys.progress(), "progress", self.tick, max_ticks=self.max_ticks, held=True)
+        self.publish(self.keys.progress(), self.tick, PROGRESS(max_ticks=self.max_ticks, held=True))
         await asyncio.wait_for(self._resumed.wait(), START_TIMEOUT_S)
         killed, back = set(self.hold.get(self.tick, ())), set(self.rejoin.get(self.tick, ()))
         end = time.monotonic() + START_TIMEOUT_S

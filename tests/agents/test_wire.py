@@ -16,6 +16,7 @@ from evomas.agents.swarm import robot_messages as rm
 from evomas.agents.wire import read, write
 from evomas.bus.codec import DecodeError, Field, decode_checked, encode
 from evomas.bus.layout import Plan
+from tests.unchecked import unchecked_bytes
 
 RUN = "run-3"
 NODES = ("waist", "chest", "leg_l1")
@@ -67,7 +68,7 @@ def reference(payload: bytes) -> bytes | None:
         msg = decode_checked(payload, RUN)
     except DecodeError:
         return None
-    return encode(RUN, msg.tick, msg.type, **msg.body)
+    return encode(RUN, msg.tick, msg.body)
 
 
 PLAN = Plan(SCHEMAS)
@@ -78,7 +79,7 @@ TICKS = st.integers(0, 2**63 - 1) | st.sampled_from([0, 127, 128, 255, 256, 6553
 @given(message=messages(), tick=TICKS)
 def test_a_valid_message_is_taken_and_written_again_byte_for_byte(message, tick):
     i, body = message
-    payload = encode(RUN, tick, SCHEMAS[i].type, **body)
+    payload = encode(RUN, tick, SCHEMAS[i](**body))
     assert fast(PLAN, i, payload) == payload == reference(payload)
 
 
@@ -108,7 +109,7 @@ def mutated(payload: bytes, draw) -> bytes:
 @given(message=messages(), tick=TICKS, data=st.data())
 def test_a_malformed_message_is_taken_only_if_the_reference_accepts_it_with_the_same_values(message, tick, data):
     i, body = message
-    payload = mutated(encode(RUN, tick, SCHEMAS[i].type, **body), data.draw)
+    payload = mutated(encode(RUN, tick, SCHEMAS[i](**body)), data.draw)
     for j in range(len(SCHEMAS)):  # read as any of the plan's messages
         got = fast(PLAN, j, payload)
         if got is not None:
@@ -120,7 +121,7 @@ def test_a_malformed_message_is_taken_only_if_the_reference_accepts_it_with_the_
 def test_what_the_reference_refuses_is_not_taken(bad):
     columns = {"in_kind": np.zeros(1, np.int64), "in_src": np.zeros(1, np.int64), "in_dst": np.zeros(1, np.int64),
                "in_fitness": np.zeros(1), "in_chrom": np.zeros((1, 5), np.int64)}
-    payload = encode(RUN, 1, "robot_sense", **{"state": 0, "forward": 0.0, **columns, **bad})
+    payload = unchecked_bytes(RUN, 1, "robot_sense", **{"state": 0, "forward": 0.0, **columns, **bad})
     assert reference(payload) is None
     assert fast(PLAN, 0, payload) is None
 
@@ -135,7 +136,7 @@ def test_a_field_added_to_a_schema_is_carried_by_the_codec_the_checks_and_the_fa
         from evomas.bus.codec import register
 
         register(schema)
-        payload = encode(RUN, 9, schema.type, state=2, forward=0.5, **columns, light=0.75, seen=np.array([3, 0]))
+        payload = encode(RUN, 9, schema(state=2, forward=0.5, **columns, light=0.75, seen=np.array([3, 0])))
         plan = Plan([schema])
         words, data = plan.build(RUN)
         tick, taken = read(payload, data, words, 0)
@@ -144,10 +145,10 @@ def test_a_field_added_to_a_schema_is_carried_by_the_codec_the_checks_and_the_fa
         assert words[plan.length(0, "seen")] == 2
         assert words[plan.at(0, "seen"):plan.at(0, "seen") + 2].tolist() == [3, 0]
         assert fast(plan, 0, payload) == payload == reference(payload)
-        assert decode_checked(payload, RUN).body["light"] == 0.75
+        assert decode_checked(payload, RUN).body.light == 0.75
         for bad in ({"light": float("inf")}, {"seen": np.array([4])}):  # the checks carry the new fields
-            wrong = encode(RUN, 9, schema.type, **{"state": 2, "forward": 0.5, **columns, "light": 0.75,
-                                                   "seen": np.array([3, 0]), **bad})
+            wrong = unchecked_bytes(RUN, 9, schema.type, **{"state": 2, "forward": 0.5, **columns, "light": 0.75,
+                                                            "seen": np.array([3, 0]), **bad})
             assert reference(wrong) is None and fast(plan, 0, wrong) is None
     finally:
         REGISTRY.pop(schema.type, None)

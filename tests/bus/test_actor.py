@@ -10,6 +10,7 @@ import zenoh
 from evomas.bus import actor
 from evomas.bus.codec import encode
 from evomas.bus.launcher import ActorSpec, Launcher
+from evomas.bus.messages import DEMO_TICK
 from evomas.bus.routing.config import client_config
 from tests.bus.inline_probe import ProbeSettings
 
@@ -42,7 +43,7 @@ def test_an_inline_actor_handles_each_message_on_zenohs_thread_one_at_a_time(run
         launcher.wait_alive(["demo/0"])
         with zenoh.open(client_config(launcher.endpoint, "world", launcher.passwords["world"])) as world:
             for tick in range(40):
-                world.put(launcher.keys.sense("demo/0"), encode(run_id, tick, "demo_tick", value=1.0))
+                world.put(launcher.keys.sense("demo/0"), encode(run_id, tick, DEMO_TICK(value=1.0)))
             assert launcher.wait_exit("demo/0", 30) == 0
     seen = json.loads(out.read_text())
     assert seen["ticks"] == sorted(list(range(40)) * 2)

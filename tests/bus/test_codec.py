@@ -1,6 +1,7 @@
 import copy
 
 import msgpack
+import msgspec
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -13,6 +14,7 @@ from evomas.bus import codec
 # the actors' own message types too: the fast path and the reference are compared on every schema on the wire
 from evomas.bus import messages as bus_messages  # noqa: F401
 from evomas.bus.codec import MAX_BYTES, SCHEMAS, DecodeError, Decoder, Field, Schema, decode, encode, register
+from tests.unchecked import unchecked_bytes
 
 ARRAY = register(Schema("test_array", {"pose": Field("array", "float64", (3,)),
                                        "ids": Field("array", "int64", (-1,), max_len=8),
@@ -48,25 +50,29 @@ CODES = register(Schema("test_codes", {"state": Field("int", lo=0, hi=4),
 ])
 def test_codes_out_of_range_and_unequal_columns_are_dropped_and_counted(body, reason):
     dec = Decoder("r1")
-    assert dec(encode("r1", 1, "test_codes", **body)) is None
+    assert dec(unchecked_bytes("r1", 1, "test_codes", **body)) is None
     assert dec.dropped == {reason: 1}
+    with pytest.raises(DecodeError) as err:  # and a body built with it is refused where it is made
+        CODES(**body)
+    assert err.value.reason == reason
 
 
 def test_codes_at_their_bounds_and_empty_columns_pass():
-    ok = decode(encode("r1", 1, "test_codes", state=4, words=np.array([0, 3]), other=np.zeros(2)), "r1")
-    assert ok.body["state"] == 4
-    empty = decode(encode("r1", 1, "test_codes", state=0, words=np.zeros(0, np.int64), other=np.zeros(0)), "r1")
-    assert len(empty.body["words"]) == 0
+    ok = decode(encode("r1", 1, CODES(state=4, words=np.array([0, 3]), other=np.zeros(2))), "r1")
+    assert ok.body.state == 4
+    empty = decode(encode("r1", 1, CODES(state=0, words=np.zeros(0, np.int64), other=np.zeros(0))), "r1")
+    assert len(empty.body.words) == 0
 
 
 @pytest.mark.parametrize("type_", sorted(SCHEMAS))
 def test_every_registered_type_round_trips(type_):
     body = sample_body(SCHEMAS[type_])
-    payload = encode("r1", 42, type_, **body)
+    payload = encode("r1", 42, SCHEMAS[type_](**body))
     msg = decode(payload, "r1")
     assert (msg.type, msg.run, msg.tick) == (type_, "r1", 42)
+    assert isinstance(msg.body, SCHEMAS[type_].struct)
     for name, value in body.items():
-        np.testing.assert_array_equal(msg.body[name], value)
+        np.testing.assert_array_equal(getattr(msg.body, name), value)
     assert payload == msgpack.packb(msgpack.unpackb(payload), use_bin_type=True)  # msgpack's own bytes
 
 
@@ -85,7 +91,7 @@ def reason(payload: bytes, max_bytes: int = MAX_BYTES) -> str:
 
 
 def test_valid_raw_message_decodes():
-    assert decode(raw(), "r1").body["ids"].shape == (2,)
+    assert decode(raw(), "r1").body.ids.shape == (2,)
 
 
 @pytest.mark.parametrize(("payload", "expected"), [
@@ -119,13 +125,43 @@ def test_scalar_nan_and_inf_are_rejected():
 
 
 def test_oversized_payload_is_rejected_before_parsing():
-    big = encode("r1", 0, "test_array", pose=np.zeros(3), ids=np.zeros(8, np.int64), note="x")
+    big = encode("r1", 0, ARRAY(pose=np.zeros(3), ids=np.zeros(8, np.int64), note="x"))
     assert reason(big, max_bytes=len(big) - 1) == "oversized"
 
 
-def test_encode_refuses_unknown_types():
-    with pytest.raises(ValueError):
-        encode("r1", 0, "no_such_type")
+def test_encode_refuses_what_no_registered_schema_built():
+    with pytest.raises(ValueError, match="not a registered message body"):
+        encode("r1", 0, {"value": 1.0})
+    unregistered = Schema("test_unregistered", {"value": Field("float")})
+    with pytest.raises(ValueError, match="not a registered message body"):
+        encode("r1", 0, unregistered(value=1.0))
+
+
+@pytest.mark.parametrize(("fields", "expected"), [
+    ({"ids": np.zeros(2, np.int64)}, "missing field"),
+    ({"pose": np.zeros(3, np.float32), "ids": np.zeros(2, np.int64)}, "wrong dtype"),
+    ({"pose": np.zeros((3, 1)), "ids": np.zeros(2, np.int64)}, "wrong shape"),
+    ({"pose": np.zeros(3), "ids": np.zeros(9, np.int64)}, "wrong shape"),
+    ({"pose": [0.0, 0.0, 0.0], "ids": np.zeros(2, np.int64)}, "wrong type"),
+    ({"pose": np.array([0, np.inf, 0]), "ids": np.zeros(2, np.int64)}, "not finite"),
+    ({"pose": np.zeros(3), "ids": np.zeros(2, np.int64), "note": "x" * 9}, "wrong type"),
+])
+def test_a_body_is_checked_where_it_is_built(fields, expected):
+    with pytest.raises(DecodeError) as err:
+        ARRAY(**fields)
+    assert err.value.reason == expected
+
+
+def test_a_built_body_holds_plain_numbers_and_leaves_an_unset_field_off_the_wire():
+    tick = SCHEMAS["demo_act"](value=np.float64(2.5), name="a")
+    assert type(tick.value) is float and tick.value == 2.5
+    assert type(SCHEMAS["heartbeat"](seq=np.int64(3), pid=1).seq) is int
+    with pytest.raises(DecodeError, match="wrong type"):
+        SCHEMAS["heartbeat"](seq=True, pid=1)
+    body = msgpack.unpackb(encode("r1", 0, ARRAY(pose=np.zeros(3), ids=np.zeros(0, np.int64))))["body"]
+    assert list(body) == ["pose", "ids"]
+    with pytest.raises(TypeError):
+        ARRAY(pose=np.zeros(3), ids=np.zeros(0, np.int64), extra=1)
 
 
 def test_decoder_counts_per_reason_and_keeps_going():
@@ -166,14 +202,14 @@ def test_valid_messages_take_the_fast_path(type_, monkeypatch):
         raise AssertionError("the reference path was taken")
     monkeypatch.setattr(codec, "decode_checked", refuse)
     body = sample_body(SCHEMAS[type_])
-    msg = decode(encode("r1", 42, type_, **body), "r1")
+    msg = decode(encode("r1", 42, SCHEMAS[type_](**body)), "r1")
     for name, value in body.items():
-        np.testing.assert_array_equal(msg.body[name], value)
+        np.testing.assert_array_equal(getattr(msg.body, name), value)
 
 
 def wire_body(type_: str) -> dict:
     """A valid body of ``type_`` as it is on the wire (arrays as [dtype, shape, bytes])."""
-    return msgpack.unpackb(encode("r1", 0, type_, **sample_body(SCHEMAS[type_])))["body"]
+    return msgpack.unpackb(encode("r1", 0, SCHEMAS[type_](**sample_body(SCHEMAS[type_]))))["body"]
 
 
 EDGES = [None, True, False, 0, -1, 4, 5, 1.0, 1.5, float("nan"), float("inf"), "", "x" * 9, "x" * 5000, b"",
@@ -192,7 +228,7 @@ def verdict(decoder, payload: bytes):
     except DecodeError as err:
         return err.reason
     return msg.type, msg.tick, {k: (v.dtype.str, v.shape, v.tobytes()) if isinstance(v, np.ndarray)
-                                else (type(v), repr(v)) for k, v in msg.body.items()}
+                                else (type(v), repr(v)) for k, v in msgspec.structs.asdict(msg.body).items()}
 
 
 @pytest.mark.parametrize("type_", sorted(SCHEMAS))

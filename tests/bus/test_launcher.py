@@ -162,6 +162,7 @@ def test_an_actor_drops_bad_messages_logs_each_reason_once_and_keeps_working(run
     import zenoh
 
     from evomas.bus.codec import encode
+    from evomas.bus.messages import DEMO_TICK
     from evomas.bus.routing.config import client_config
 
     with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
@@ -171,12 +172,12 @@ def test_an_actor_drops_bad_messages_logs_each_reason_once_and_keeps_working(run
         with zenoh.open(client_config(launcher.endpoint, "world", launcher.passwords["world"])) as world:
             world.declare_subscriber(keys.act("demo/0"), lambda s: answers.set())
             time.sleep(0.2)
-            garbage = [b"\xc1" * 5, b"", msgpack.packb({"v": 1}), encode("other-run", 0, "demo_tick", value=1.0),
+            garbage = [b"\xc1" * 5, b"", msgpack.packb({"v": 1}), encode("other-run", 0, DEMO_TICK(value=1.0)),
                        msgpack.packb({"v": 1, "run": run_id, "tick": 0, "type": "demo_tick",
                                       "body": {"value": float("nan")}})]
             for payload in garbage * 3:
                 world.put(keys.sense("demo/0"), payload)
-            world.put(keys.sense("demo/0"), encode(run_id, 1, "demo_tick", value=2.0))
+            world.put(keys.sense("demo/0"), encode(run_id, 1, DEMO_TICK(value=2.0)))
             assert answers.wait(5), "the actor must still answer a good message"
         assert launcher.procs["demo/0"].poll() is None
         log = launcher.log_tail("demo/0", 50)

@@ -14,8 +14,7 @@ import numpy as np
 import pytest
 from medea.rule import MEDEA, MedeaParams, medea_step, new_brains
 
-from evomas.agents.swarm.robot_rule import Messages
-from evomas.agents.swarm.rule import Sensed
+from evomas.agents.swarm.rule import Messages, Sensed
 from evomas.agents.swarm.tables import STOPPED, Event, Kind
 from evomas.bus.keys import robot_name
 from evomas.bus.recorder import summarise

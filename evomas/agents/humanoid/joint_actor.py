@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from evomas.agents import jit
 from evomas.agents.humanoid.coefficients import load
@@ -200,11 +201,11 @@ class JointActor(Actor):
             self._send(self.wire.file(code, node, tick, msg.body, how))
             how = realtime  # its local transform kept once
 
-    def _node_of(self, key: str, type_: str, body: dict) -> int | None:
+    def _node_of(self, key: str, type_: str, body: Any) -> int | None:
         """The message's node, if it is the node whose ``type_`` key it came on (the key lies in
         the node's host's area, where only that host may write); else it is dropped."""
         node = self.key_node.get(key)
-        if node is None or body["node"] != self.tree.nodes[node] or self.wave_keys[type_, node] != key:
+        if node is None or body.node != self.tree.nodes[node] or self.wave_keys[type_, node] != key:
             self.decode.dropped["bad node"] += 1
             return None
         return node

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import cached_property
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -417,7 +417,7 @@ class JointWire:
         return self._sent(self._hop(bytes(payload), int(code), int(node), self.tree, self.hosted, self.rule,
                                     self.wave, self.io))
 
-    def file(self, code: int, node: int, tick: int, body: dict, how: int) -> list[tuple[int, bytes]]:
+    def file(self, code: int, node: int, tick: int, body: Any, how: int) -> list[tuple[int, bytes]]:
         """The messages that a message checked by the codec (of kind ``code`` from ``node``, its
         ``body`` filed for ``tick``, ``how``: :func:`wave_file`) lets the joint send."""
         self.values.fill(code, body)

@@ -103,7 +103,7 @@ def _encoded(io, code, tick, key) -> None:
     """:func:`_written` by the codec, in a process that compiles nothing (the same bytes, tests
     hold them to it; an interpreted writer costs several times the codec)."""
     run, values = io.codec
-    payload = np.frombuffer(encode(run, tick, PLAN.schemas[code].type, **values.body(code)), np.uint8)
+    payload = np.frombuffer(encode(run, tick, values.body(code)), np.uint8)
     io.out[io.cursor[1]:io.cursor[1] + payload.size] = payload
     _sent(io, io.cursor[1] + payload.size, key)
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from evomas.agents import rng
 from evomas.agents.jit import njit
-from evomas.agents.swarm.rule import RobotRule, Sensed
+from evomas.agents.swarm.rule import Messages, RobotRule, Sensed
 from evomas.agents.swarm.swarm_ops import (
     CROSSOVER_MODES,
     crossover_one,
@@ -95,33 +95,6 @@ class Brain(NamedTuple):
     timer: np.ndarray
     crossovers: np.ndarray
     mutations: np.ndarray
-
-
-class Messages(NamedTuple):
-    """IR messages: ``kind, src, dst, fitness`` of shape S and ``chrom`` of shape S + (5,).
-
-    An outbox has S = (B,): one message (or NONE) per robot. An inbox has S = (B, M):
-    up to M delivered messages per robot, NONE-padded; their order does not matter.
-    """
-
-    kind: np.ndarray
-    src: np.ndarray
-    dst: np.ndarray
-    fitness: np.ndarray
-    chrom: np.ndarray
-
-    @classmethod
-    def empty(cls, shape: tuple[int, ...]) -> Messages:
-        z = np.zeros(shape, dtype=np.int64)
-        return cls(z, z - 1, z - 1, np.zeros(shape), np.zeros((*shape, N_WORDS), dtype=np.int64))
-
-    def padded(self, m: int) -> Messages:
-        """The same messages NONE-padded to ``m`` along the message axis (the last of ``kind``)."""
-        axis, extra = self.kind.ndim - 1, m - self.kind.shape[-1]
-        if extra <= 0:
-            return self
-        more = Messages.empty((*self.kind.shape[:-1], extra))
-        return Messages(*(np.concatenate([mine, extra], axis=axis) for mine, extra in zip(self, more, strict=True)))
 
 
 # One robot's brain (a :class:`Brain` of batch one) lives in one int64 buffer, its twelve arrays

@@ -36,7 +36,6 @@ from evomas.agents.swarm.robot_messages import ACT, INBOX_COLUMNS, SENSE, TELEME
 from evomas.agents.swarm.robot_rule import (
     BRAIN_WORDS,
     Brain,
-    Messages,
     RobotParams,
     _step_rows,
     brain_views,
@@ -45,6 +44,7 @@ from evomas.agents.swarm.robot_rule import (
     telemetry_due,
     telemetry_partner,
 )
+from evomas.agents.swarm.rule import Messages
 from evomas.agents.swarm.tables import N_WORDS, Kind
 from evomas.agents.wire import read, write
 from evomas.bus.codec import MAX_BYTES, encode
@@ -162,7 +162,7 @@ class RobotWire:
 
     def warm(self, mem: np.ndarray) -> None:
         """Load the compiled code: one tick of an empty sensing on a copy of the brain ``mem``."""
-        self.tick(encode(self.run, 0, SENSE.type, state=0, forward=0.0, **EMPTY_COLUMNS), mem.copy())
+        self.tick(encode(self.run, 0, SENSE(state=0, forward=0.0, **EMPTY_COLUMNS)), mem.copy())
 
 
 @njit(cache=True)

@@ -44,14 +44,12 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from evomas.agents.swarm.swarm_ops import is_optimal
-
-if TYPE_CHECKING:
-    from evomas.agents.swarm.robot_rule import Messages
+from evomas.agents.swarm.tables import N_WORDS
 
 # What a rule may observe besides the state, the forward distance and the IR messages (the
 # world's :class:`evomas.world.swarm.swarm_world.Observation` computes each; ``(B,)`` is the robots' batch shape).
@@ -61,12 +59,39 @@ OBSERVATIONS = {
 }
 
 
+class Messages(NamedTuple):
+    """IR messages: ``kind, src, dst, fitness`` of shape S and ``chrom`` of shape S + (5,).
+
+    An outbox has S = (B,): one message (or NONE) per robot. An inbox has S = (B, M):
+    up to M delivered messages per robot, NONE-padded; their order does not matter.
+    """
+
+    kind: np.ndarray
+    src: np.ndarray
+    dst: np.ndarray
+    fitness: np.ndarray
+    chrom: np.ndarray
+
+    @classmethod
+    def empty(cls, shape: tuple[int, ...]) -> Messages:
+        z = np.zeros(shape, dtype=np.int64)
+        return cls(z, z - 1, z - 1, np.zeros(shape), np.zeros((*shape, N_WORDS), dtype=np.int64))
+
+    def padded(self, m: int) -> Messages:
+        """The same messages NONE-padded to ``m`` along the message axis (the last of ``kind``)."""
+        axis, extra = self.kind.ndim - 1, m - self.kind.shape[-1]
+        if extra <= 0:
+            return self
+        more = Messages.empty((*self.kind.shape[:-1], extra))
+        return Messages(*(np.concatenate([mine, extra], axis=axis) for mine, extra in zip(self, more, strict=True)))
+
+
 class Sensed(NamedTuple):
     """What a batch of robots (batch shape ``B``) senses at one tick: a rule step's input.
 
     ``state (*B,)`` int: table 1; ``forward (*B,)`` m: the encoders' forward distance of the
     last cycle (the instantaneous reward F of eq. 1); ``inbox``: the IR messages delivered
-    this tick (:class:`evomas.agents.swarm.robot_rule.Messages` ``(*B, M)``); ``tick``: an int, or
+    this tick (:class:`Messages` ``(*B, M)``); ``tick``: an int, or
     per robot (anything that broadcasts to ``B``: the kernel keeps runs that started at
     different times in one batch); ``active (*B,)`` bool: the robots whose brains run (None:
     all). Then one field per name of :data:`OBSERVATIONS`, None unless the rule declares it.

@@ -35,9 +35,8 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from evomas.agents.swarm.robot_messages import INBOX_COLUMNS
-from evomas.agents.swarm.robot_rule import Messages
-from evomas.agents.swarm.rule import RobotRule, Sensed, load_named, load_rule
+from evomas.agents.swarm.robot_messages import ACT, INBOX_COLUMNS, TELEMETRY
+from evomas.agents.swarm.rule import Messages, RobotRule, Sensed, load_named, load_rule
 from evomas.bus.actor import Actor, run_actor
 from evomas.bus.codec import Message
 from evomas.bus.session import parse_context
@@ -47,11 +46,11 @@ from evomas.bus.session import parse_context
 NO_MESSAGES = Messages.empty((1, 1))
 
 
-def inbox_of(body: dict) -> Messages:
-    """The ``(1, M)`` inbox of a checked sensing message (NONE-padded to M >= 1)."""
-    if not len(body["in_kind"]):
+def inbox_of(body: Any) -> Messages:
+    """The ``(1, M)`` inbox of a checked sensing body (NONE-padded to M >= 1)."""
+    if not len(body.in_kind):
         return NO_MESSAGES
-    return Messages(*(body[k][None].copy() for k in INBOX_COLUMNS))
+    return Messages(*(getattr(body, k)[None].copy() for k in INBOX_COLUMNS))
 
 
 @functools.cache
@@ -133,8 +132,8 @@ class RuleActor(Actor):
         self._keep(new)
         if first or due:
             self._report(msg.tick, int(event[0]), partner)
-        self.publish(self.act_key, "robot_act", msg.tick, action=action[0], out_kind=out.kind[0],
-                     out_dst=out.dst[0], out_fitness=out.fitness[0], out_chrom=out.chrom[0])
+        self.publish(self.act_key, msg.tick, ACT(action=action[0], out_kind=out.kind[0], out_dst=out.dst[0],
+                                                 out_fitness=out.fitness[0], out_chrom=out.chrom[0]))
 
     def _keep(self, brain) -> None:
         """``brain`` is the robot's now (written into the compiled path's buffer, if any)."""
@@ -147,18 +146,18 @@ class RuleActor(Actor):
         """The rule's input, a batch of one, from the sensing ``msg``, with the observations the
         rule declares."""
         body = msg.body
-        missing = [name for name in self.rule.observes if name not in body]
+        missing = [name for name in self.rule.observes if getattr(body, name) is None]
         if missing:
             raise ValueError(f"the sensing of tick {msg.tick} has no {', '.join(missing)}, which rule "
                              f"{self.rule.name!r} observes: the world runs another rule")
-        seen = {name: np.asarray(body[name])[None] for name in self.rule.observes}
-        return Sensed(np.array([body["state"]]), np.array([body["forward"]]), inbox_of(body), msg.tick, **seen)
+        seen = {name: np.asarray(getattr(body, name))[None] for name in self.rule.observes}
+        return Sensed(np.array([body.state]), np.array([body.forward]), inbox_of(body), msg.tick, **seen)
 
     def _report(self, tick: int, event: int, partner: int) -> None:
         b = self.brain
         changes, mutations = self.rule.counters(b)
-        self.publish(self.telemetry_key, "robot_telemetry", tick, chrom=b.chrom[0], fitness=b.fitness[0],
-                     crossovers=changes[0], mutations=mutations[0], event=event, partner=partner)
+        self.publish(self.telemetry_key, tick, TELEMETRY(chrom=b.chrom[0], fitness=b.fitness[0], crossovers=changes[0],
+                                                         mutations=mutations[0], event=event, partner=partner))
 
 
 @functools.cache

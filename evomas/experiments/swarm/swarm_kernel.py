@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from evomas.agents.swarm.robot_rule import RULE, Messages
-from evomas.agents.swarm.rule import RobotRule
+from evomas.agents.swarm.robot_rule import RULE
+from evomas.agents.swarm.rule import Messages, RobotRule
 from evomas.agents.swarm.swarm_ops import is_optimal
 from evomas.agents.swarm.tables import Kind
 from evomas.world.swarm.arena import make_arena, ray_caps

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from evomas.agents.humanoid import body as hm
-from evomas.agents.humanoid import joint_messages  # noqa: F401  (registers the joint message types)
+from evomas.agents.humanoid.joint_messages import SENSE
 from evomas.agents.humanoid.joint_rule import ReachParams, stability_gamma
 from evomas.agents.humanoid.joint_tree import BodySpec, agent_posture, make_tree
 from evomas.bus.actor import run_actor
@@ -109,26 +109,21 @@ class BodyWorld(ClockedWorld):
         self.restarted.append((self.tick, name))
         self.record.event(self.tick, f"{name} restarted: it reads its encoder and commands its joint again")
 
-    def sense(self, tick: int, names: list[str]) -> dict[str, tuple[str, dict[str, Any]]]:
-        root = self.names[int(self.tree.host[0])]
-        out = {}
-        for name in names:
-            body: dict[str, Any] = {"q": float(self.q[0, self.names.index(name)])}
-            if name == root:
-                body["target"] = self.settings.target.at(tick)
-            out[name] = ("joint_sense", body)
-        return out
+    def sense(self, tick: int, names: list[str]) -> dict[str, Any]:
+        root, target = self.names[int(self.tree.host[0])], self.settings.target.at(tick)
+        return {name: SENSE(q=float(self.q[0, self.names.index(name)]), target=target if name == root else None)
+                for name in names}
 
     def step(self, tick: int, actions: dict[str, Message]) -> None:
         # A command older than command_ttl ticks (realtime clock) is void: the joint brakes
         # rather than repeat a stale speed.
         fresh = {n: m for n, m in actions.items() if m.tick >= tick - self.settings.command_ttl}
         for msg in fresh.values():
-            self.link_lost += msg.body.get("lost", 0)
-            self.stale_commands += bool(msg.body.get("stale", False))
+            self.link_lost += msg.body.lost or 0
+            self.stale_commands += bool(msg.body.stale)
         dq = np.zeros(self.q.shape)
         for name, msg in fresh.items():
-            dq[0, self.names.index(name)] = msg.body["dq"]
+            dq[0, self.names.index(name)] = msg.body.dq
         held = np.array([[a in self.failed or n not in fresh for a, n in enumerate(self.names)]])
         self.q = integrate(self.tree, self.q, dq, self.settings.dt, held)
         after = self._measure(self.q)

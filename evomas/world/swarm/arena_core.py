@@ -282,7 +282,7 @@ def _in_sight(centers, radii2, a, c) -> bool:
 
 @njit(cache=True)
 def deliver_core(outbox, links, seed, tick, loss: float):
-    """Inbox ``(B, N, M)`` of the messages of ``outbox`` (:class:`evomas.agents.swarm.robot_rule.Messages`,
+    """Inbox ``(B, N, M)`` of the messages of ``outbox`` (:class:`evomas.agents.swarm.rule.Messages`,
     ``(B, N)``) sent over ``links (3, L)`` (run, receiver, sender), in link order per receiver
     (:func:`evomas.world.swarm.swarm_world.deliver`); with ``loss`` > 0 each message is lost with
     that probability, the draw keyed by (run ``seed (B,)``, receiver, ``tick (B,)``, sender)."""

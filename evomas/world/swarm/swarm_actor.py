@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 
 from evomas.agents.swarm import robot_messages  # noqa: F401  (registers the swarm message types)
-from evomas.agents.swarm.robot_rule import RULE, Messages
+from evomas.agents.swarm.robot_rule import RULE
 from evomas.agents.swarm.robot_wire import SenseWire
-from evomas.agents.swarm.rule import load_rule
+from evomas.agents.swarm.rule import Messages, load_rule
 from evomas.agents.swarm.tables import N_WORDS, STOPPED
 from evomas.bus.actor import run_actor
 from evomas.bus.codec import Message
@@ -120,12 +120,13 @@ class SwarmWorld(ClockedWorld):
         i = self.slot(name)
         if i >= self.n_slots or not self.state.talking[0, i]:
             return
-        self.chrom[i] = msg.body["chrom"]
+        b = msg.body
+        self.chrom[i] = b.chrom
         self.optimal[i] = self.rule.goal(self.chrom[i])  # here, not every tick: chromosomes change seldom
-        self.fitness[i] = msg.body["fitness"]
-        self.counts[i] = msg.body["crossovers"], msg.body["mutations"]
+        self.fitness[i] = b.fitness
+        self.counts[i] = b.crossovers, b.mutations
         if msg.tick == self.tick:
-            self.event[i], self.partner[i] = msg.body["event"], msg.body["partner"]
+            self.event[i], self.partner[i] = b.event, b.partner
 
     def on_liveliness(self, name: str, alive: bool) -> None:
         if alive and self.slot(name) < self.n_slots and not self.state.talking[0, self.slot(name)] \
@@ -179,9 +180,9 @@ class SwarmWorld(ClockedWorld):
         outbox = Messages.empty((1, self.n_slots))
         for name, msg in actions.items():
             i, b = self.slot(name), msg.body
-            action[0, i] = b["action"]
-            outbox.kind[0, i], outbox.src[0, i], outbox.dst[0, i] = b["out_kind"], i, b["out_dst"]
-            outbox.fitness[0, i], outbox.chrom[0, i] = b["out_fitness"], b["out_chrom"]
+            action[0, i] = b.action
+            outbox.kind[0, i], outbox.src[0, i], outbox.dst[0, i] = b.out_kind, i, b.out_dst
+            outbox.fitness[0, i], outbox.chrom[0, i] = b.out_fitness, b.out_chrom
         return action, outbox
 
     def _join(self, tick: int) -> None:

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from evomas.agents import rng
-from evomas.agents.swarm.robot_rule import Messages, RobotParams
+from evomas.agents.swarm.robot_rule import RobotParams
+from evomas.agents.swarm.rule import Messages
 from evomas.agents.swarm.tables import STOPPED
 from evomas.world.swarm.arena import Arena, ArenaParams, Links, ir_links, neighbours, place_robots, sense, step_bodies
 from evomas.world.swarm.arena_core import Bodies, deliver_core

@@ -1,10 +1,12 @@
 """The joint actor's handling of wave messages, without a bus: which keys it reads, and what
 it drops. (Its runs over a real router are in tests/experiments/humanoid/test_humanoid_actors.py.)"""
 
+import msgspec
 import numpy as np
 import pytest
 
 from evomas.agents.humanoid.joint_actor import JointActor, links_within
+from evomas.agents.humanoid.joint_messages import UP
 from evomas.agents.humanoid.joint_mode import takes_compiled_path
 from evomas.agents.humanoid.joint_tree import hrp2_tree
 from evomas.agents.humanoid.joint_wave import HAVE_UP
@@ -13,6 +15,7 @@ from evomas.bus.codec import Message, encode
 from evomas.bus.keys import joint_name
 from evomas.bus.routing.config import Endpoint
 from evomas.bus.session import ProcessContext
+from tests.unchecked import unchecked_bytes
 
 TREE = hrp2_tree()
 
@@ -26,8 +29,7 @@ def joint(agent: str, compiled: bool = False) -> JointActor:
 
 
 def up(node: str, tick: int = 0) -> Message:
-    return Message("joint_up", "r", tick, {"node": node, "moment": np.zeros(4), "hand": np.zeros(4),
-                                           "local": np.eye(4)})
+    return Message("joint_up", "r", tick, UP(node=node, moment=np.zeros(4), hand=np.zeros(4), local=np.eye(4)))
 
 
 def readers(link: tuple[str, str]) -> set[str]:
@@ -74,7 +76,7 @@ def test_a_message_on_another_nodes_key_is_dropped_and_counted(key_of, node):
 def test_the_compiled_path_drops_and_counts_them_too(key_of, node):
     actor = joint("LARM_JOINT2", compiled=True)
     key = actor.wave_keys[key_of[0], TREE.nodes.index(key_of[1])]
-    actor._handle(DATA, key, encode("r", 0, "joint_up", **up(node).body))
+    actor._handle(DATA, key, encode("r", 0, up(node).body))
     assert actor.decode.dropped["bad node"] == 1 and not actor.wire.wave.heard.any()
 
 
@@ -83,8 +85,8 @@ def test_the_compiled_path_drops_and_counts_them_too(key_of, node):
 def test_the_compiled_path_takes_another_layout_that_the_codec_accepts():
     """A child's up with its fields in another order (the codec accepts any): filed for its tick."""
     actor, child = joint("LARM_JOINT2", compiled=True), TREE.nodes.index("LARM_JOINT3")
-    body = dict(reversed(up("LARM_JOINT3").body.items()))
-    actor._handle(DATA, actor.wave_keys["joint_up", child], encode("r", 4, "joint_up", **body))
+    body = dict(reversed(msgspec.structs.asdict(up("LARM_JOINT3").body).items()))
+    actor._handle(DATA, actor.wave_keys["joint_up", child], unchecked_bytes("r", 4, "joint_up", **body))
     wave = actor.wire.wave
     assert wave.heard[child] and wave.tick_of[4] == 4 and wave.flags[4, child, HAVE_UP] and not actor.decode.dropped
 

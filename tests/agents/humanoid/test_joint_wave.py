@@ -6,12 +6,14 @@ the batch kernel's cycle; the bytes against the codec. No network."""
 import numpy as np
 import pytest
 
+from evomas.agents.humanoid import joint_messages as jm
 from evomas.agents.humanoid.joint_actor import links_within
 from evomas.agents.humanoid.joint_rule import ReachParams, body_cycle
 from evomas.agents.humanoid.joint_tree import hrp2_tree
 from evomas.agents.humanoid.joint_wave import SENSE, JointWire
 from evomas.agents.humanoid.joint_wire import ACT_KEY, DOWN, UP
 from evomas.bus.codec import decode, encode
+from tests.unchecked import unchecked_bytes
 
 pytestmark = [pytest.mark.timeout(300), pytest.mark.usefixtures("compiled_joints")]
 RUN = "bench-humanoid-20261217-213255-f145"
@@ -39,8 +41,8 @@ def play(wires: list[JointWire], tick: int, q: np.ndarray, alive: list[int], hop
     """One lockstep tick: each live agent's encoder (the root's with the target), then every
     message delivered until none is left; returns each agent's command (rad/s)."""
     route, root = readers(hops), int(TREE.host[0])
-    queue = [(a, SENSE, -1, encode(RUN, tick, "joint_sense", q=float(q[a]),
-                                   **({"target": TARGET} if a == root else {}))) for a in alive]
+    queue = [(a, SENSE, -1, encode(RUN, tick, jm.SENSE(q=float(q[a]), target=TARGET if a == root else None)))
+             for a in alive]
     acts = {}
     while queue:
         a, code, node, payload = queue.pop(0)
@@ -50,7 +52,7 @@ def play(wires: list[JointWire], tick: int, q: np.ndarray, alive: list[int], hop
             if sent is not None:
                 sent.append(message)
             if key == ACT_KEY:
-                acts[a] = decode(message, RUN).body["dq"]
+                acts[a] = decode(message, RUN).body.dq
                 continue
             kind, k = (UP if key % 2 == 0 else DOWN), key // 2
             queue += [(b, kind, k, message) for b in route.get((kind, k), []) if b in alive]
@@ -74,7 +76,7 @@ def test_every_message_is_written_as_the_codec_writes_it():
     assert len(sent) > 50
     for message in sent:
         msg = decode(message, RUN)
-        assert encode(RUN, msg.tick, msg.type, **msg.body) == message
+        assert encode(RUN, msg.tick, msg.body) == message
 
 
 def test_a_dead_agents_neighbours_bridge_it_exactly():
@@ -131,17 +133,8 @@ def test_a_message_the_reference_would_judge_is_not_taken(change):
     elif change == "order":
         fields = dict(reversed(fields.items()))
     run = "other" if change == "run" else RUN
-    payload = encode(run, 0, "joint_down", **fields) if change != "nan" else _with_nan(fields)
+    payload = unchecked_bytes(run, 0, "joint_down", **fields)
     payload += b"\x00" if change == "trailing" else b""
     assert wire.hop(payload, DOWN, k) is None
-    assert wire.hop(encode(RUN, 0, "joint_down", **dict(fields, frame=frame, node=TREE.nodes[k], gamma=0.5)
-                           if change in ("nan", "node", "int q") else
-                           dict(node=TREE.nodes[k], frame=frame, local=frame, target=TARGET, hand=TARGET, com=TARGET,
-                                gamma=0.5, reached=False)), DOWN, k) is not None
-
-
-def _with_nan(fields: dict) -> bytes:
-    """The message's bytes with a NaN in its frame (``encode`` refuses to write one)."""
-    clean = encode(RUN, 0, "joint_down", **dict(fields, frame=np.eye(4)))
-    at = clean.index(np.eye(4).tobytes())
-    return clean[:at] + np.full((4, 4), np.nan).tobytes() + clean[at + 128:]
+    assert wire.hop(encode(RUN, 0, jm.DOWN(node=TREE.nodes[k], frame=frame, local=frame, target=TARGET, hand=TARGET,
+                                           com=TARGET, gamma=0.5, reached=False)), DOWN, k) is not None

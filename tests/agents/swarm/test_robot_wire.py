@@ -8,17 +8,19 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from evomas.agents.swarm import robot_messages as rm
 from evomas.agents.swarm.robot_actor import RobotActor
 from evomas.agents.swarm.robot_messages import INBOX_COLUMNS
-from evomas.agents.swarm.robot_rule import Brain, Messages, RobotParams, new_brains, owned, robot_step
+from evomas.agents.swarm.robot_rule import Brain, RobotParams, new_brains, owned, robot_step
 from evomas.agents.swarm.robot_wire import EMPTY_COLUMNS, RobotWire
-from evomas.agents.swarm.rule import Sensed
+from evomas.agents.swarm.rule import Messages, Sensed
 from evomas.agents.swarm.tables import N_WORDS, Event
 from evomas.agents.wire import put_int
 from evomas.bus.actor import DATA
 from evomas.bus.codec import DecodeError, decode, encode
 from evomas.bus.routing.config import Endpoint
 from evomas.bus.session import ProcessContext
+from tests.unchecked import unchecked_bytes
 
 RUN = "run-7"
 PARAMS = RobotParams(refractory=3, mutation_period=2, evaluation=2, p_min=0.5)  # every branch within a few ticks
@@ -27,7 +29,7 @@ INT_EDGES = [0, 1, 31, 32, 127, 128, 255, 256, 65535, 65536, 2**32 - 1, 2**32, 2
 
 
 def sensing(tick=5, state=1, forward=0.004, columns=EMPTY_COLUMNS, run=RUN) -> bytes:
-    return encode(run, tick, "robot_sense", state=state, forward=forward, **columns)
+    return encode(run, tick, rm.SENSE(state=state, forward=forward, **columns))
 
 
 def columns_of(rows: list) -> dict:
@@ -53,17 +55,17 @@ def by_the_codec(payload: bytes, brain: Brain, run: str = RUN) -> tuple[bytes, b
     action and, when it is due, of the telemetry."""
     msg = decode(payload, run)
     b = msg.body
-    inbox = Messages(*(b[k][None] for k in INBOX_COLUMNS))
-    new, action, out, event = robot_step(PARAMS, brain, Sensed(np.array([b["state"]]), np.array([b["forward"]]),
+    inbox = Messages(*(getattr(b, k)[None] for k in INBOX_COLUMNS))
+    new, action, out, event = robot_step(PARAMS, brain, Sensed(np.array([b.state]), np.array([b.forward]),
                                                                inbox, msg.tick))
-    act = encode(run, msg.tick, "robot_act", action=action[0], out_kind=out.kind[0], out_dst=out.dst[0],
-                 out_fitness=out.fitness[0], out_chrom=out.chrom[0])
+    act = encode(run, msg.tick, rm.ACT(action=action[0], out_kind=out.kind[0], out_dst=out.dst[0],
+                                       out_fitness=out.fitness[0], out_chrom=out.chrom[0]))
     before, after = int(brain.partner[0]), int(new.partner[0])
     if not (event[0] or before < 0 <= after or msg.tick % TELEMETRY_EVERY == 0):
         return act, b"", new
     partner = {Event.ACCEPTED: int(out.dst[0]), Event.CROSSED: before}.get(Event(event[0]), after)
-    told = encode(run, msg.tick, "robot_telemetry", chrom=new.chrom[0], fitness=new.fitness[0],
-                  crossovers=new.crossovers[0], mutations=new.mutations[0], event=event[0], partner=partner)
+    told = encode(run, msg.tick, rm.TELEMETRY(chrom=new.chrom[0], fitness=new.fitness[0], crossovers=new.crossovers[0],
+                                              mutations=new.mutations[0], event=event[0], partner=partner))
     return act, told, new
 
 
@@ -138,7 +140,8 @@ REFUSED = {
     "short data": packed(body_in_dst=column("int64", [1], b"\x00" * 7)),
     "fitness not finite": packed(body_in_fitness=column("float64", [1], np.array([np.inf]).tobytes())),
     "wrong dtype": packed(body_in_src=column("int32", [1], b"\x00" * 4)),
-    "too many messages": sensing(columns=columns_of([(1, 0, -1, 0.0, [0] * 5)] * 257)),
+    "too many messages": unchecked_bytes(RUN, 5, "robot_sense", state=1, forward=0.0,
+                                         **columns_of([(1, 0, -1, 0.0, [0] * 5)] * 257)),
     "trailing byte": sensing() + b"\x00",
     "tick beyond int64": packed(tick=2**63),
 }

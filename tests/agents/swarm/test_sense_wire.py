@@ -7,9 +7,11 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from evomas.agents.swarm import robot_messages as rm
 from evomas.agents.swarm.robot_messages import INBOX_COLUMNS
-from evomas.agents.swarm.robot_rule import Messages, owned
+from evomas.agents.swarm.robot_rule import owned
 from evomas.agents.swarm.robot_wire import RobotWire, SenseWire
+from evomas.agents.swarm.rule import Messages
 from evomas.agents.swarm.tables import N_WORDS, Kind
 from evomas.agents.wire import INT64_MAX
 from evomas.bus.codec import decode, encode
@@ -28,8 +30,7 @@ def by_the_codec(world: tuple, run: str = RUN, observes: tuple[str, ...] = ()) -
         got = np.flatnonzero(inbox.kind[i] != Kind.NONE)
         columns = {name: column[i][got] for name, column in zip(INBOX_COLUMNS, inbox, strict=True)}
         extra = {name: value for name, value in (("rays", rays[i]), ("neighbours", int(near[i]))) if name in observes}
-        out.append(encode(run, tick, "robot_sense", state=int(state[i]), forward=float(forward[i]), **columns,
-                          **extra))
+        out.append(encode(run, tick, rm.SENSE(state=int(state[i]), forward=float(forward[i]), **columns, **extra)))
     return out
 
 

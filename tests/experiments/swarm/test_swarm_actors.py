@@ -98,9 +98,9 @@ def test_a_robot_killed_mid_handshake_leaves_its_partner_whole(tmp_path, run_id)
 
         def on_telemetry(sample):
             msg = decode(sample.payload.to_bytes())
-            if msg is not None and msg.body["partner"] >= 0 and msg.body["event"] == 0 and not seen.is_set():
-                waiting.append((launcher.keys.name_of(str(sample.key_expr)), msg.body["partner"], msg.tick,
-                                msg.body["crossovers"], msg.body["chrom"].copy()))
+            if msg is not None and msg.body.partner >= 0 and msg.body.event == 0 and not seen.is_set():
+                waiting.append((launcher.keys.name_of(str(sample.key_expr)), msg.body.partner, msg.tick,
+                                msg.body.crossovers, msg.body.chrom.copy()))
                 seen.set()
 
         with zenoh.open(client_config(launcher.endpoint, "launcher", launcher.passwords["launcher"])) as spy:

@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from evomas.agents.swarm.robot_rule import Messages
+from evomas.agents.swarm.rule import Messages
 from evomas.agents.swarm.tables import STOPPED, Action, State
 from evomas.world.swarm import arena as A
 from evomas.world.swarm.swarm_world import delayed, deliver, first_observation, initial_state, world_tick
