@@ -36,7 +36,7 @@ from evomas.agents.humanoid.joint_tree import hrp2_tree
 from evomas.agents.swarm import robot_rule as rule
 from evomas.agents.swarm import robot_wire, swarm_ops
 from evomas.agents.swarm.robot_rule import RobotParams, new_brains, robot_step
-from evomas.agents.swarm.rule import Messages, Sensed
+from evomas.agents.swarm.rule import OBSERVATIONS, Messages, Sensed
 from evomas.experiments import plugins
 from evomas.experiments.humanoid.humanoid_kernel import Humanoid, rollout
 from evomas.world.swarm import arena_core
@@ -135,9 +135,7 @@ def _swarm(runs: int, robots: int) -> None:
     _, action, outbox, _ = robot_step(RobotParams(), brain, Sensed(obs.state, obs.forward, obs.inbox, 0))
     _, after = world_tick(st.arena, arena, world, action, outbox, seeds, 0)
     for seen in (obs, after):  # the first observation's inbox, and one of a tick
-        robot_wire.SenseWire("warm").write(0, np.arange(robots), seen.state[0], seen.forward[0],
-                                           Messages(*(column[0] for column in seen.inbox)), seen.rays[0],
-                                           seen.neighbours[0])
+        robot_wire.SenseWire("warm", tuple(OBSERVATIONS)).write(0, np.arange(robots), seen.of_run(0))
     mark_explored(st.arena, np.zeros(map_shape(st.arena), bool), world.pos[0], world.solid[0])
     one = new_brains(RobotParams(), 0, np.array([0]))
     robot_step(RobotParams(), one, Sensed(np.array([0]), np.array([0.0]), Messages.empty((1, 1)), 0))

@@ -29,6 +29,8 @@ message. Tests hold the two paths to the same verdict and the same outputs.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from evomas.agents.jit import compiled_entry, njit
@@ -44,7 +46,7 @@ from evomas.agents.swarm.robot_rule import (
     telemetry_due,
     telemetry_partner,
 )
-from evomas.agents.swarm.rule import Messages
+from evomas.agents.swarm.rule import OBSERVATIONS, Messages
 from evomas.agents.swarm.tables import N_WORDS, Kind
 from evomas.agents.wire import read, write
 from evomas.bus.codec import MAX_BYTES, encode
@@ -67,8 +69,8 @@ SENSE_PLAN = Plan([SENSE])  # the world's side
 _WORLD_STATE, _WORLD_FORWARD = SENSE_PLAN.at(0, "state"), SENSE_PLAN.at(0, "forward")
 _WORLD_INBOX = tuple(SENSE_PLAN.at(0, column) for column in INBOX_COLUMNS)
 _WORLD_ROWS = tuple(SENSE_PLAN.length(0, column) for column in INBOX_COLUMNS)
-_WORLD_RAYS, _WORLD_NEIGHBOURS = SENSE_PLAN.at(0, "rays"), SENSE_PLAN.at(0, "neighbours")
-_RAYS_SENT, _NEIGHBOURS_SENT = SENSE_PLAN.length(0, "rays"), SENSE_PLAN.length(0, "neighbours")
+# Each observation a rule may declare: (where its values go, where its length goes) in the words
+_OBSERVED = {name: (SENSE_PLAN.at(0, name), SENSE_PLAN.length(0, name)) for name in OBSERVATIONS}
 
 @njit(cache=True)
 def _inbox(words, m) -> Messages:
@@ -176,17 +178,29 @@ def _put_kept(words, at, column, i, keep, width) -> None:
 
 
 @njit(cache=True)
+def _put_observed(words, extra, fields, i) -> None:
+    """Robot ``i``'s observations into the words: ``extra (N, W)`` int64 holds every robot's
+    values side by side (floats as their bits), ``fields (F, 5)`` says for each observation sent
+    where its values go, where its length goes, its first column in ``extra``, its width and its
+    length (an array's size, 1 for a number)."""
+    for f in range(fields.shape[0]):
+        at, first, width = fields[f, 0], fields[f, 2], fields[f, 3]
+        words[fields[f, 1]] = fields[f, 4]
+        for w in range(width):
+            words[at + w] = extra[i, first + w]
+
+
+@njit(cache=True)
 def write_senses(buffers, words, io, tick, rows, seen) -> int:
     """The ``robot_sense`` messages of ``tick`` for the robots ``rows`` ``(R,)``, one after the
     other into ``buffers = (out, ends)``: ``out`` uint8, large enough (:meth:`SenseWire.write`),
     each message ending at ``ends[j]``; returns the bytes written. ``seen = (state, forward,
-    inbox, rays, near)``: ``state (N,)``, ``forward (N,)`` m, the inbox
-    (:class:`Messages` ``(N, M)``, the fitness as its float64's bits, the chromosomes ``(N, M *
-    N_WORDS)``), ``rays (N, K)`` m as int64 bits and ``near (N,)`` (the robots in IR reach) are
-    the world's observation; a robot's message carries its inbox's entries that are not NONE, in
-    order, as :class:`evomas.world.swarm.swarm_actor.SwarmWorld` sends them, and the rays and neighbours if the
-    words say they are sent (:class:`SenseWire`)."""
-    (out, ends), (state, forward, inbox, rays, near) = buffers, seen
+    inbox, extra, fields)``: ``state (N,)``, ``forward (N,)`` m, the inbox (:class:`Messages`
+    ``(N, M)``, the fitness as its float64's bits, the chromosomes ``(N, M * N_WORDS)``) and the
+    observations sent (:func:`_put_observed`) are the world's observation; a robot's message
+    carries its inbox's entries that are not NONE, in order, as
+    :class:`evomas.world.swarm.swarm_actor.SwarmWorld` sends them."""
+    (out, ends), (state, forward, inbox, extra, fields) = buffers, seen
     pos = 0
     for j in range(rows.size):
         i = rows[j]
@@ -201,36 +215,51 @@ def write_senses(buffers, words, io, tick, rows, seen) -> int:
         _put_kept(words, _WORLD_INBOX[2], inbox.dst, i, keep, 1)
         _put_kept(words, _WORLD_INBOX[3], inbox.fitness, i, keep, 1)
         _put_kept(words, _WORLD_INBOX[4], inbox.chrom, i, keep, N_WORDS)
-        if words[_RAYS_SENT] >= 0:
-            words[_RAYS_SENT] = rays.shape[1]
-            _put_words(words, _WORLD_RAYS, rays[i])
-        words[_WORLD_NEIGHBOURS] = near[i]
+        _put_observed(words, extra, fields, i)
         pos = write(out, pos, io, words, 0, tick)
         ends[j] = pos
     return pos
 
 
+def _as_words(values: np.ndarray) -> np.ndarray:
+    """``values (N, ...)`` as ``(N, W)`` int64 words: a float's bits, an int's value."""
+    flat = np.ascontiguousarray(values).reshape(len(values), -1)
+    return flat.astype(np.float64).view(np.int64) if flat.dtype.kind == "f" else flat.astype(np.int64)
+
+
 class SenseWire:
     """The world's fan-out for run ``run``: the sensing's words and fixed bytes, and a buffer
-    that grows to the largest tick seen; ``observes``: the optional observations sent
-    (:data:`evomas.agents.swarm.rule.OBSERVATIONS`)."""
+    that grows to the largest tick seen; ``observes``: the observations sent, by name
+    (:data:`evomas.agents.swarm.rule.OBSERVATIONS`), each taken from the world's observation
+    by its name."""
 
     def __init__(self, run: str, observes: tuple[str, ...] = ()) -> None:
         self.words, self.io = SENSE_PLAN.build(run)
-        self.words[_RAYS_SENT] = 0 if "rays" in observes else -1
-        self.words[_NEIGHBOURS_SENT] = 1 if "neighbours" in observes else -1
+        self.observes = tuple(observes)
+        self.arrays = tuple(OBSERVATIONS[name].field.kind == "array" for name in self.observes)
+        for name, (_, length) in _OBSERVED.items():
+            if name not in self.observes:
+                self.words[length] = -1  # not sent
         self.out, self.ends = np.zeros(0, np.uint8), np.zeros(0, np.int64)
 
-    def write(self, tick: int, rows: np.ndarray, state: np.ndarray, forward: np.ndarray,
-              inbox: Messages, rays: np.ndarray, near: np.ndarray) -> list[bytes]:
-        """The payloads of ``tick``'s sensing for the robots ``rows`` (see :func:`write_senses`)."""
+    def write(self, tick: int, rows: np.ndarray, seen: Any) -> list[bytes]:
+        """The payloads of ``tick``'s sensing for the robots ``rows``, from ``seen``: one run's
+        observation (:class:`evomas.world.swarm.swarm_world.Observation` without its batch
+        axis: ``state (N,)``, ``forward (N,)``, ``inbox (N, M)`` and each observation sent)."""
+        inbox = seen.inbox
+        extra = [_as_words(getattr(seen, name)) for name in self.observes]
+        widths = [block.shape[1] for block in extra]
+        firsts = np.cumsum([0, *widths])[:-1]
+        fields = np.array([(*_OBSERVED[name], first, width, width if array else 1) for name, first, width, array
+                           in zip(self.observes, firsts, widths, self.arrays, strict=True)], np.int64).reshape(-1, 5)
         entries = inbox.kind.shape[1]
-        need = rows.size * (self.io.size + 128 + 8 * (entries * (4 + N_WORDS) + rays.shape[1]))  # 128: values, headers
+        need = rows.size * (self.io.size + 128 + 8 * (entries * (4 + N_WORDS) + sum(widths)))  # 128: values, headers
         if self.out.size < need or self.ends.size < rows.size:
             self.out, self.ends = np.zeros(need, np.uint8), np.zeros(rows.size, np.int64)
         kind, src, dst, fitness, chrom = (np.ascontiguousarray(c) for c in inbox)  # a delayed inbox is a view
         columns = Messages(kind, src, dst, fitness.view(np.int64), chrom.reshape(len(kind), kind.shape[1] * N_WORDS))
-        seen = (state, forward, columns, np.ascontiguousarray(rays).view(np.int64), near)
-        n = write_senses((self.out, self.ends), self.words, self.io, tick, rows, seen)
+        block = np.concatenate(extra, axis=1) if extra else np.zeros((len(kind), 0), np.int64)
+        n = write_senses((self.out, self.ends), self.words, self.io, tick, rows,
+                         (seen.state, seen.forward, columns, block, fields))
         data, ends = self.out[:n].tobytes(), self.ends[:rows.size].tolist()
         return [data[a:b] for a, b in zip([0, *ends], ends, strict=False)]

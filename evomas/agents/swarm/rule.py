@@ -50,12 +50,25 @@ import numpy as np
 
 from evomas.agents.swarm.swarm_ops import is_optimal
 from evomas.agents.swarm.tables import N_WORDS
+from evomas.bus.checks import Field
 
-# What a rule may observe besides the state, the forward distance and the IR messages (the
-# world's :class:`evomas.world.swarm.swarm_world.Observation` computes each; ``(B,)`` is the robots' batch shape).
+
+class Observed(NamedTuple):
+    """One observation a rule may declare: its ``field`` in a robot's ``robot_sense`` message
+    (one robot's value, an optional field there) and ``doc``, what it is."""
+
+    field: Field
+    doc: str
+
+
+# What a rule may observe besides the state, the forward distance and the IR messages: the one
+# declaration of each (``robot_sense`` takes its field, :class:`Sensed` its name; the world's
+# :class:`evomas.world.swarm.swarm_world.Observation` computes it; ``(B,)`` is the robots' batch shape).
 OBSERVATIONS = {
-    "rays": "(*B, 7) m: the free distance each IR ray reads, at most its range (right to left, noise-free)",
-    "neighbours": "(*B,) int: how many robots are in IR reach (within range and in line of sight)",
+    "rays": Observed(Field("array", "float64", (-1,), 64),
+                     "(*B, 7) m: the free distance each IR ray reads, at most its range (right to left, noise-free)"),
+    "neighbours": Observed(Field("int", lo=0),
+                           "(*B,) int: how many robots are in IR reach (within range and in line of sight)"),
 }
 
 

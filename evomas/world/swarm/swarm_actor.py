@@ -168,10 +168,7 @@ class SwarmWorld(ClockedWorld):
         messages and what else its rule observes), all written in one compiled call
         (:class:`evomas.agents.swarm.robot_wire.SenseWire`: through the codec, the fan-out was a third of this
         process's event loop at 32 robots)."""
-        obs = self.obs
-        payloads = self.sense_wire.write(tick, np.array([self.slot(n) for n in names], np.int64), obs.state[0],
-                                         obs.forward[0], Messages(*(column[0] for column in obs.inbox)), obs.rays[0],
-                                         obs.neighbours[0])
+        payloads = self.sense_wire.write(tick, np.array([self.slot(n) for n in names], np.int64), self.obs.of_run(0))
         self.event[:] = 0
         return list(zip(names, payloads, strict=True))
 

@@ -10,7 +10,7 @@ action, silent), a ``broken`` robot (solid and still executing its last action, 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -79,6 +79,11 @@ class Observation:
     inbox: Messages
     rays: np.ndarray
     neighbours: np.ndarray
+
+    def of_run(self, run: int) -> Observation:
+        """The observation of run ``run`` alone: every field without its batch axis."""
+        return Observation(**{f.name: Messages(*(c[run] for c in value)) if isinstance(value, Messages) else value[run]
+                              for f in fields(self) for value in [getattr(self, f.name)]})
 
 
 def initial_state(params: ArenaParams, arena: Arena, seeds, n_slots: int, present: np.ndarray) -> SwarmState:

@@ -3,6 +3,8 @@ robot's sensing written byte for byte as :func:`evomas.bus.codec.encode` writes 
 compiled reader takes it (a message in another layout would go, silently and slower, to the
 codec). No network."""
 
+from typing import NamedTuple
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -20,21 +22,32 @@ from tests.agents.swarm.test_robot_wire import PARAMS, brain_of
 RUN = "run-9"
 
 
+class Seen(NamedTuple):
+    """A world's observation of one run, as ``SenseWire.write`` reads it (any value with these fields)."""
+
+    state: np.ndarray
+    forward: np.ndarray
+    inbox: Messages
+    rays: np.ndarray
+    neighbours: np.ndarray
+
+
 def by_the_codec(world: tuple, run: str = RUN, observes: tuple[str, ...] = ()) -> list[bytes]:
     """Each robot's sensing as the world sent it through the codec: its inbox's entries that are
     not NONE, in order, and the observations ``observes``. ``world``: ``SenseWire.write``'s
-    arguments (tick, rows, state, forward, inbox, rays, near)."""
-    tick, rows, state, forward, inbox, rays, near = world
+    arguments (tick, rows, seen)."""
+    tick, rows, seen = world
     out = []
     for i in rows:
-        got = np.flatnonzero(inbox.kind[i] != Kind.NONE)
-        columns = {name: column[i][got] for name, column in zip(INBOX_COLUMNS, inbox, strict=True)}
-        extra = {name: value for name, value in (("rays", rays[i]), ("neighbours", int(near[i]))) if name in observes}
-        out.append(encode(run, tick, rm.SENSE(state=int(state[i]), forward=float(forward[i]), **columns, **extra)))
+        got = np.flatnonzero(seen.inbox.kind[i] != Kind.NONE)
+        columns = {name: column[i][got] for name, column in zip(INBOX_COLUMNS, seen.inbox, strict=True)}
+        extra = {name: getattr(seen, name)[i] for name in observes}
+        out.append(encode(run, tick, rm.SENSE(state=int(seen.state[i]), forward=float(seen.forward[i]), **columns,
+                                              **extra)))
     return out
 
 
-def observation(draw, robots: int, entries: int) -> tuple[np.ndarray, np.ndarray, Messages, np.ndarray, np.ndarray]:
+def observation(draw, robots: int, entries: int) -> Seen:
     """A world's observation of ``robots`` slots with an inbox of ``entries`` columns, drawn."""
     ints = st.integers(-INT64_MAX - 1, INT64_MAX)
     state = np.array(draw(st.lists(st.integers(0, 4), min_size=robots, max_size=robots)), np.int64)
@@ -52,7 +65,7 @@ def observation(draw, robots: int, entries: int) -> tuple[np.ndarray, np.ndarray
     chrom = column(st.integers(0, 3), np.int64, size * N_WORDS).reshape(*shape, N_WORDS)
     rays = column(st.floats(allow_nan=False, allow_infinity=False), float, robots * 7).reshape(robots, 7)
     near = column(st.integers(0, INT64_MAX), np.int64, robots)
-    return state, forward, Messages(kind, src, dst, fitness, chrom), rays, near
+    return Seen(state, forward, Messages(kind, src, dst, fitness, chrom), rays, near)
 
 
 @st.composite
@@ -60,7 +73,7 @@ def ticks_of_the_world(draw):
     robots, entries = draw(st.integers(1, 12)), draw(st.integers(1, 9))
     rows = np.array(sorted(draw(st.sets(st.integers(0, robots - 1), min_size=1))), np.int64)
     tick = draw(st.sampled_from([0, 127, 128, 255, 256, 65535, 65536, 2**32, 2**40]) | st.integers(0, 10**7))
-    return (tick, rows, *observation(draw, robots, entries))
+    return tick, rows, observation(draw, robots, entries)
 
 
 @settings(max_examples=200, deadline=None)
@@ -77,8 +90,8 @@ def test_one_wire_writes_ticks_of_any_size_and_bins_of_every_header():
         kind = rng.integers(0, 4, (robots, entries))
         inbox = Messages(kind, rng.integers(-5, 50, kind.shape), rng.integers(-5, 50, kind.shape),
                          rng.random(kind.shape), rng.integers(0, 4, (*kind.shape, N_WORDS)))
-        world = (12_345, np.arange(robots), rng.integers(0, 5, robots), rng.normal(0, 0.01, robots), inbox,
-                 rng.random((robots, 7)), rng.integers(0, 9, robots))
+        world = (12_345, np.arange(robots), Seen(rng.integers(0, 5, robots), rng.normal(0, 0.01, robots), inbox,
+                                                 rng.random((robots, 7)), rng.integers(0, 9, robots)))
         assert wire.write(*world) == by_the_codec(world, run="r" * 64)
 
 
@@ -86,7 +99,7 @@ def test_a_robot_takes_what_the_world_writes_by_its_compiled_path():
     kind = np.array([[0, 2, 0, 1], [0, 0, 0, 0]])
     inbox = Messages(kind, np.array([[0, 1, 0, 3]] * 2), np.array([[-1, 0, -1, -1]] * 2), np.full((2, 4), 0.25),
                      np.ones((2, 4, N_WORDS), np.int64))
-    for payload in SenseWire(RUN).write(7, np.array([0, 1]), np.array([1, 2]), np.array([0.004, 0.0]), inbox,
-                                        np.full((2, 7), 0.1), np.array([2, 0])):
+    seen = Seen(np.array([1, 2]), np.array([0.004, 0.0]), inbox, np.full((2, 7), 0.1), np.array([2, 0]))
+    for payload in SenseWire(RUN).write(7, np.array([0, 1]), seen):
         assert RobotWire(RUN, PARAMS, 10).tick(payload, owned(brain_of(0, 1, (5, 5, 5), -1, 0))[0]) is not None
         assert decode(payload, RUN).tick == 7
