@@ -201,11 +201,12 @@ class SwarmBatch:
                                 pad(w.last_action, -1), pad(w.jammed, False), pad_box(w.flight))
         more = self.rule.new_brains(self.params, self.seeds[:, None], np.broadcast_to(np.arange(n, m), extra), 0)
         self.brain = type(self.brain)(*(np.concatenate(pair, axis=1) for pair in zip(self.brain, more, strict=True)))
-        o = self.obs  # an empty slot as an absent robot's: "no obstacle", every ray free, nobody in reach
-        self.obs = Observation(pad(o.state, 0), pad(o.forward, 0.0), pad_box(o.inbox),
-                               np.concatenate([o.rays, np.broadcast_to(ray_caps(self.settings.arena),
-                                                                       (len(o.rays), m - n, o.rays.shape[2]))], axis=1),
-                               pad(o.neighbours, 0))
+        o = self.obs  # an empty slot as an absent robot's: "no obstacle", every ray free, nobody in reach, 0 else
+        rays = np.concatenate([o.rays, np.broadcast_to(ray_caps(self.settings.arena),
+                                                       (len(o.rays), m - n, o.rays.shape[2]))], axis=1)
+        empty = {"inbox": pad_box(o.inbox), "rays": rays}
+        self.obs = Observation(**{f.name: empty[f.name] if f.name in empty else pad(getattr(o, f.name), 0)
+                                  for f in fields(o)})
         self.carried = pad(self.carried, False)
 
     def converged(self) -> np.ndarray:

@@ -1,0 +1,148 @@
+"""Adding a field is its declaration, its producer and its consumer, nothing else: on a copy of
+the package, the world's observation gains a field (``light``, declared in the rule's module,
+computed by the world) and a rule's state one (its brain's ``glow``), a rule in a package of
+its own steers by both, and its robot processes in lockstep equal the batch kernel exactly.
+
+The copy runs with numba's JIT off: compiled at a new path, its cores would take minutes."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# (module of the copy, text there, the text put in its place): the field's declaration and producer
+PATCHES = [
+    ("evomas/agents/swarm/rule.py", '''    "neighbours": Observed(Field("int", lo=0),''',
+     '''    "light": Observed(Field("float"), "(*B,) lux: the light at the robot, brightest at the arena's origin"),
+    "neighbours": Observed(Field("int", lo=0),'''),
+    ("evomas/agents/swarm/rule.py", '''    neighbours: np.ndarray | None = None
+''', '''    neighbours: np.ndarray | None = None
+    light: np.ndarray | None = None
+'''),
+    ("evomas/world/swarm/swarm_world.py", '''    neighbours: np.ndarray
+
+''', '''    neighbours: np.ndarray
+    light: np.ndarray
+
+'''),
+    ("evomas/world/swarm/swarm_world.py", "rays, neighbours(links, b, n))",
+     "rays, neighbours(links, b, n), np.exp(-np.hypot(s.pos[..., 0], s.pos[..., 1])))"),
+    ("evomas/world/swarm/swarm_world.py", "return s, Observation(state, forward, inbox, rays, neighbours)",
+     "return s, Observation(state, forward, inbox, rays, neighbours, np.exp(-np.hypot(pos[..., 0], pos[..., 1])))"),
+]
+
+# The consumer: a rule of its own package that observes the light and keeps a glow in its brain.
+LIT_RULE = '''
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+import evomas
+
+FORWARD, LEFT = evomas.Action.FORWARD.value, evomas.Action.TURN_LEFT.value
+
+
+@dataclass(frozen=True)
+class LitParams:
+    dim: float = 0.35
+
+
+class Brain(NamedTuple):
+    ids: np.ndarray
+    seed: np.ndarray
+    chrom: np.ndarray
+    fitness: np.ndarray
+    glow: np.ndarray
+    bright: np.ndarray
+    dim: np.ndarray
+
+
+def new_brains(params, seed, ids, born=0):
+    ids = np.asarray(ids, np.int64)
+    z = np.zeros(ids.shape, np.int64)
+    return Brain(ids, np.array(np.broadcast_to(np.asarray(seed, np.uint64), ids.shape)),
+                 np.full(ids.shape + (evomas.N_WORDS,), -1), np.zeros(ids.shape), np.zeros(ids.shape), z, z)
+
+
+def lit_step(params, brain, sensed):
+    live = np.ones(brain.ids.shape, bool) if sensed.active is None else np.asarray(sensed.active)
+    light = np.where(live, sensed.light, 0.0)
+    glow = 0.9 * brain.glow + light
+    dim = live & (light < params.dim)
+    after = brain._replace(fitness=light, glow=glow, bright=brain.bright + (live & ~dim), dim=brain.dim + dim)
+    action = np.where(dim & (glow < 6.0), LEFT, FORWARD)
+    none = np.full(live.shape, -1)
+    out = evomas.Messages(np.zeros(live.shape, np.int64), none, none, np.zeros(live.shape),
+                          np.zeros(live.shape + (evomas.N_WORDS,), np.int64))
+    return after, action, out, np.zeros(live.shape, np.int64)
+
+
+LIT = evomas.RobotRule("lit", LitParams, new_brains, lit_step, counts=("bright", "dim"), observes=("light",),
+                       goal=lambda chrom: np.zeros(chrom.shape[:-1], bool))
+'''
+
+CHECK = '''
+import json, sys
+from pathlib import Path
+import numpy as np
+from evomas.bus.keys import robot_name
+from evomas.experiments.runner import RunOptions, run_experiment
+from evomas.experiments.swarm.swarm_cli import RuleProcess, swarm_run
+from evomas.experiments.swarm.swarm_kernel import KernelOptions, simulate
+from evomas.world.clock import ClockSettings
+from evomas.world.swarm.arena import ArenaParams
+from evomas.world.swarm.swarm_actor import SwarmWorldSettings
+from evomas.world.swarm.swarm_world import SwarmSettings
+from lit_rule import LIT
+
+out, ticks = Path(sys.argv[1]), 200
+small = SwarmSettings(ArenaParams(width=1.2, height=1.2, n_obstacles=2), arena_seed=3)
+names = tuple(robot_name(i) for i in range(3))
+plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=ticks), 3, 5, small, False, str(out / "t.npz")),
+                 RuleProcess("lit_rule:LIT"))
+result = run_experiment("lit", plan.topology, plan.world, plan.robots,
+                        RunOptions(recordings=out / "rec", progress=False))
+kernel = simulate(small, [5], 3, ticks, KernelOptions(trace=True, rule=LIT))
+actors = np.load(out / "t.npz")
+same = {part: bool(np.array_equal(actors[part], np.array(kernel.trace[part]))) for part in ("pos", "heading")}
+print(json.dumps({"same": same, "bright": [result.summary["crossovers"], int(kernel.crossovers[0])],
+                  "dim": [result.summary["mutations"], int(kernel.mutations[0])]}))
+'''
+
+
+def patched_copy(into: Path) -> Path:
+    """The package copied under ``into/src`` with :data:`PATCHES` applied (each exactly once),
+    and the rule's package beside it."""
+    src = into / "src"
+    shutil.copytree(ROOT / "evomas", src / "evomas", ignore=shutil.ignore_patterns("__pycache__"))
+    for module, old, new in PATCHES:
+        path = src / module
+        text = path.read_text()
+        assert text.count(old) == 1, (module, old)
+        path.write_text(text.replace(old, new))
+    (src / "lit_rule.py").write_text(LIT_RULE)
+    (src / "check_light.py").write_text(CHECK)
+    return src
+
+
+@pytest.mark.processes
+@pytest.mark.timeout(600)
+def test_a_field_added_to_the_observation_and_to_a_rules_state_reaches_robot_processes_and_the_kernel(tmp_path):
+    src = patched_copy(tmp_path)
+    env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_DISABLE_JIT": "1"}
+    done = subprocess.run([sys.executable, str(src / "check_light.py"), str(tmp_path)], env=env, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=540)
+    assert done.returncode == 0, done.stderr[-3000:]
+    got = json.loads(done.stdout.strip().splitlines()[-1])
+    assert got["same"] == {"pos": True, "heading": True}
+    assert got["bright"][0] == got["bright"][1] and got["dim"][0] == got["dim"][1]
+    assert got["bright"][1] > 0 and got["dim"][1] > 0  # the light told the robots apart
