@@ -106,9 +106,6 @@ def _stop_group(proc: subprocess.Popen, grace_s: float = 15.0) -> None:
     if _group_alive(proc.pid):
         os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=10)
-    deadline = time.monotonic() + 10  # a killed grandchild is gone once init has reaped it
-    while _group_alive(proc.pid) and time.monotonic() < deadline:
-        time.sleep(0.1)
     assert not _group_alive(proc.pid), "a process of the command outlived it"
 
 

@@ -18,7 +18,7 @@ from evomas.bus import interrupts
 from evomas.bus.keys import check_actor_name, check_run_id, user_of
 from evomas.bus.launcher import STOP_GRACE_S, RouterEnded
 from evomas.bus.routing.acl import SUPERVISORS, write_private
-from evomas.experiments import plugins, registry, runfile, shot
+from evomas.experiments import plugins, registry, runfile, shot, viewer
 from evomas.experiments.args import Parser, UsageError, argument_type, endpoint
 from evomas.experiments.runner import SIGNALS, RunFailed
 
@@ -28,14 +28,13 @@ def cmd_replay(ns: argparse.Namespace) -> int:
         grpc, web = ns.web_port + 1, ns.web_port
         print(f"serving {ns.file} to a browser: open http://127.0.0.1:{web}?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A"
               f"{grpc}%2Fproxy (Ctrl-C stops)", flush=True)
-        return subprocess.call([sys.executable, "-m", "rerun_cli", "--serve-web", "--web-viewer-port", str(web),
-                                "--port", str(grpc), str(ns.file)])
+        return viewer.serve(["--serve-web", "--web-viewer-port", str(web), "--port", str(grpc), str(ns.file)])
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         sys.stderr.write(f"evomas: no display for the viewer (neither DISPLAY nor WAYLAND_DISPLAY is set): "
                          f"`evomas replay --serve-web {ns.file}` serves it to a browser, `evomas shot {ns.file} "
                          f"OUT.png` renders it to a picture, `evomas inspect {ns.file}` prints what it holds\n")
         return 1
-    return subprocess.call([sys.executable, "-m", "rerun_cli", str(ns.file)])
+    return viewer.serve([str(ns.file)])
 
 
 def cmd_inspect(ns: argparse.Namespace) -> int:

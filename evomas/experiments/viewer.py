@@ -15,20 +15,60 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib.util
 import os
 import re
 import signal
 import socket
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
+from evomas.bus import interrupts
 from evomas.experiments.args import UsageError
 
 GRPC_PORT, WEB_PORT = 9876, 9090
 SERVER_MEMORY = "256MiB"
+STOP_GRACE_S = 10.0  # a viewer asked to stop that is still there after this is killed
+
+
+def rerun_executable() -> str:
+    """The rerun binary that comes with rerun-sdk (the one ``python -m rerun_cli`` runs), run
+    here directly: through that wrapper, a Ctrl-C could kill the wrapper before it had stopped
+    the binary, which then outlived the command."""
+    override = os.environ.get("RERUN_CLI_PATH")
+    if override:
+        return override
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is None or spec.origin is None:
+        raise UsageError("no rerun viewer: rerun-sdk's rerun_cli is not installed")
+    return str(Path(spec.origin).parent / "rerun")
+
+
+def stop(proc: subprocess.Popen, how: int = signal.SIGINT) -> None:
+    """Ask the viewer ``proc`` to stop (``how``), wait for it, kill it after ``STOP_GRACE_S``:
+    once this returns it is gone."""
+    with contextlib.suppress(ProcessLookupError):
+        proc.send_signal(how)
+    try:
+        proc.wait(STOP_GRACE_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def serve(args: list[str]) -> int:
+    """Run the viewer with ``args`` until it exits (its exit code) or Ctrl-C (130, after it
+    has stopped: nothing of the command outlives it)."""
+    proc = subprocess.Popen([rerun_executable(), *args])
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        with interrupts.held():
+            stop(proc)
+        return 130
 
 
 def _wait_port(port: int, proc: subprocess.Popen, timeout: float = 20.0) -> None:
@@ -71,7 +111,7 @@ def live_viewer(ns: argparse.Namespace) -> Iterator[str | None]:
         raise UsageError("--view needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set): use --serve-web")
     args = ["--serve-web", "--web-viewer-port", str(WEB_PORT), "--server-memory-limit", SERVER_MEMORY] \
         if ns.serve_web else ["--memory-limit", "25%"]
-    proc = subprocess.Popen([sys.executable, "-m", "rerun_cli", "--port", str(GRPC_PORT), *args],
+    proc = subprocess.Popen([rerun_executable(), "--port", str(GRPC_PORT), *args],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         _wait_port(GRPC_PORT, proc)
@@ -80,7 +120,5 @@ def live_viewer(ns: argparse.Namespace) -> Iterator[str | None]:
             print(f"web viewer: http://127.0.0.1:{WEB_PORT}/?url={url}", flush=True)
         yield url
     finally:
-        if ns.serve_web:  # rerun_cli runs the viewer binary as its child: stop the whole group
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait(10)
+        if ns.serve_web:
+            stop(proc, signal.SIGTERM)

@@ -150,7 +150,8 @@ def test_swarm_survives_a_kill_and_a_join_and_records_them(tmp_path):
 
 
 def assert_served_to_a_browser(rrd, tmp_path) -> None:
-    """``evomas replay --serve-web`` answers HTTP on its port until it is stopped."""
+    """``evomas replay --serve-web`` answers HTTP on its port until it is stopped; a Ctrl-C to the
+    command alone stops its viewer, which is gone when the command returns."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -166,9 +167,21 @@ def assert_served_to_a_browser(rrd, tmp_path) -> None:
             except OSError:
                 time.sleep(0.2)
         assert status == 200
-    finally:  # the viewer binary is a child of rerun_cli's: stop the whole group
-        os.killpg(proc.pid, signal.SIGTERM)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 130
+        assert not _group_alive(proc.pid), "the viewer outlived the command"
+    finally:
+        if _group_alive(proc.pid):
+            os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
+
+
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 def test_sweep_writes_figure4_csv_and_png(tmp_path):
