@@ -24,7 +24,10 @@
 - :class:`ReachFitness`: a fitness of the humanoid's reaching (``evomas humanoid evolve
   --fitness package.module:NAME``), a pure measure of the reaches' :class:`ReachTotals`;
 - results people look at: :func:`write_csv`, :func:`pyplot` (headless matplotlib) and
-  :func:`replacing` (a file written whole or not at all).
+  :func:`replacing` (a file written whole or not at all);
+- runs from Python: :func:`swarm`, :func:`sweep`, :func:`study`, :func:`reach`, :func:`evolve`
+  and :func:`call` for any command (a package's too), each with the command's options as
+  keyword arguments, returning a :class:`Run`; bad options raise :class:`UsageError`.
 
 Each name is imported from its module when it is first used (module ``__getattr__``), so that
 ``import evomas`` loads none of the layers, neither numba's compiled cores nor rerun: a
@@ -47,7 +50,7 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "Experiment": ("evomas.experiments.plugins", "Experiment"),
     "GROUP": ("evomas.experiments.plugins", "GROUP"),
     "Kind": ("evomas.agents.swarm.tables", "Kind"),
-    "Messages": ("evomas.agents.swarm.robot_rule", "Messages"),
+    "Messages": ("evomas.agents.swarm.rule", "Messages"),
     "N_ACTIONS": ("evomas.agents.swarm.tables", "N_ACTIONS"),
     "N_WORDS": ("evomas.agents.swarm.tables", "N_WORDS"),
     "OBSERVATIONS": ("evomas.agents.swarm.rule", "OBSERVATIONS"),
@@ -84,6 +87,14 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "uniform": ("evomas.agents.rng", "uniform"),
     "update_fitness": ("evomas.agents.swarm.swarm_ops", "update_fitness"),
     "write_csv": ("evomas.experiments.outputs", "write_csv"),
+    "Run": ("evomas.experiments.cli", "Run"),
+    "UsageError": ("evomas.experiments.args", "UsageError"),
+    "call": ("evomas.experiments.cli", "call"),
+    "evolve": ("evomas.experiments.cli", "evolve"),
+    "reach": ("evomas.experiments.cli", "reach"),
+    "study": ("evomas.experiments.cli", "study"),
+    "sweep": ("evomas.experiments.cli", "sweep"),
+    "swarm": ("evomas.experiments.cli", "swarm"),
 }
 __all__ = sorted(_PUBLIC)
 
@@ -98,7 +109,8 @@ if TYPE_CHECKING:
     from evomas.bus.actor import Actor, run_actor
     from evomas.bus.launcher import ActorSpec
     from evomas.bus.session import parse_context
-    from evomas.experiments.args import add_run_options, clock_settings
+    from evomas.experiments.args import UsageError, add_run_options, clock_settings
+    from evomas.experiments.cli import Run, call, evolve, reach, study, swarm, sweep
     from evomas.experiments.outputs import pyplot, replacing, write_csv
     from evomas.experiments.plugins import GROUP, Experiment, PluginError, registered
     from evomas.experiments.runner import RunFailed, RunOptions, RunResult, run_experiment

@@ -137,3 +137,20 @@ def test_every_command_of_the_tutorial_runs_as_written(tmp_path):
         _run(command, tmp_path)
     assert list((tmp_path / "results" / "tutorial").glob("figure4.png"))
     assert len(list((tmp_path / "results" / "tutorial-study" / "points").glob("*.json"))) == 4
+
+
+def tutorial_python() -> list[str]:
+    """The tutorial's Python blocks."""
+    return re.findall(r"```python\n(.*?)```", (ROOT / "docs" / "tutorial.md").read_text(), flags=re.DOTALL)
+
+
+@pytest.mark.processes
+@pytest.mark.timeout(600)
+def test_the_tutorials_python_runs_as_written(tmp_path):
+    blocks = tutorial_python()
+    assert blocks
+    for code in blocks:
+        out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=540)
+        assert out.returncode == 0, f"{code}\nexited {out.returncode}:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}"
+    assert list((tmp_path / "results" / "small-sweep").glob("figure4*.png"))
+    assert list((tmp_path / "recordings").glob("swarm-*.rrd"))

@@ -7,18 +7,24 @@ Every argument is checked before anything is created; a bad one prints a single 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import os
 import signal
 import subprocess
 import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from evomas.bus import interrupts
 from evomas.bus.keys import check_actor_name, check_run_id, user_of
 from evomas.bus.launcher import STOP_GRACE_S, RouterEnded
 from evomas.bus.routing.acl import SUPERVISORS, write_private
-from evomas.experiments import plugins, registry, runfile, shot, viewer
+from evomas.experiments import plugins, registry, runfile, runner, shot, viewer
 from evomas.experiments.args import Parser, UsageError, argument_type, endpoint
 from evomas.experiments.runner import SIGNALS, RunFailed
 
@@ -187,6 +193,86 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as err:
         return _failed(err)
     return 1
+
+
+@dataclass(frozen=True)
+class Run:
+    """What a command called from Python gave: its ``command`` words, its ``settings`` (every
+    option by its long name, as the run's resolved experiment file holds them), and for a run
+    of processes (``evomas swarm``, ``evomas humanoid reach``, a package's rule) its ``run`` id,
+    the world's ``summary`` (what the command prints) and its merged ``recording`` (None when
+    not recorded); ``files``: what it wrote besides (a ``--trace``, the PNGs and CSVs of its
+    ``--out``), sorted."""
+
+    command: str
+    settings: dict[str, Any]
+    run: str = ""
+    summary: dict[str, Any] = field(default_factory=dict)
+    recording: Path | None = None
+    files: tuple[Path, ...] = ()
+
+
+def call(command: str, **options: Any) -> Run:
+    """Run ``evomas COMMAND`` with ``options``, named as its long options with dashes turned
+    to underscores (``until_converged=False`` is ``--no-until-converged``, a list an option
+    given several times), with the same defaults, checks and output, and return what it gave.
+    The processes are started as the command starts them (this process is never forked); an
+    interrupt stops them all, then is raised again. Bad options raise :class:`UsageError`
+    with the command's one line."""
+    parser = build_parser()
+    table = {"command": command, "options": {k.replace("_", "-"): v for k, v in options.items()}}
+    given = runfile.words(parser, table)
+    errors = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(errors):
+            ns = parser.parse_args(given)
+    except SystemExit:
+        raise UsageError(errors.getvalue().strip().removeprefix("evomas: error: ")) from None
+    ns.resolved = runfile.resolved(parser, given)
+    started, finished = time.time(), runner.FINISHED.set([])
+    try:
+        ns.func(ns)
+        runs = runner.FINISHED.get()
+    finally:
+        runner.FINISHED.reset(finished)
+    last = runs[-1] if runs else None
+    settings = {k.replace("-", "_"): v for k, v in tomllib.loads(ns.resolved)["options"].items()}
+    return Run(command, settings, last.run if last else "", last.summary if last else {},
+               last.recording if last else None, _written(ns, started))
+
+
+def _written(ns: argparse.Namespace, since: float) -> tuple[Path, ...]:
+    """The files a command wrote from ``since`` on: its trace, and what it put in its ``--out``."""
+    found = [Path(ns.trace)] if getattr(ns, "trace", None) else []
+    out = getattr(ns, "out", None)
+    if isinstance(out, Path) and out.is_dir():
+        found += [p for p in out.rglob("*") if p.is_file()]
+    return tuple(sorted(p for p in found if p.exists() and p.stat().st_mtime >= since - 1))
+
+
+def swarm(**options: Any) -> Run:
+    """``evomas swarm`` from Python (:func:`call`): ``evomas.swarm(robots=3, ticks=1500)``."""
+    return call("swarm", **options)
+
+
+def sweep(**options: Any) -> Run:
+    """``evomas sweep`` (figure 4 by the batch kernel) from Python (:func:`call`)."""
+    return call("sweep", **options)
+
+
+def study(**options: Any) -> Run:
+    """``evomas study`` (a parameter study, local or on a Dask cluster) from Python (:func:`call`)."""
+    return call("study", **options)
+
+
+def reach(**options: Any) -> Run:
+    """``evomas humanoid reach`` (the 22 joint processes) from Python (:func:`call`)."""
+    return call("humanoid reach", **options)
+
+
+def evolve(**options: Any) -> Run:
+    """``evomas humanoid evolve`` (the GA over the 44 coefficients) from Python (:func:`call`)."""
+    return call("humanoid evolve", **options)
 
 
 def _from_file(parser: Parser, ns: argparse.Namespace) -> tuple[argparse.Namespace, list[str]]:

@@ -13,6 +13,7 @@ import secrets
 import signal
 import tempfile
 import time
+from contextvars import ContextVar
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -260,7 +261,7 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     clock = replace(clock, summary_path=summary_path, hold=_holds(list(kills), Kill) if exact else {},
                     rejoin=_holds(list(kills), (Restart, Spawn)) if exact else {})
     world = replace(world, settings=replace(world.settings, clock=clock))
-    failure = None
+    failure, launcher = None, None
     try:
         lost: dict[int, int] = {}
         with Launcher(run, topology, recordings, o.record, o.listen, viewer=o.viewer, routers=o.routers) as launcher:
@@ -270,8 +271,6 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
             exits: dict[str, str] = {}
             code = _supervise(launcher, list(kills), progress, experiment, exact, exits, lost)
             failure = _infrastructure_fault(launcher, code) if code is not None else _disk_fault(launcher)
-        if o.settings_file and launcher.merged:
-            write_atomic(launcher.merged.with_suffix(".toml"), o.settings_file)
         text = Path(summary_path).read_text()
         if failure:
             kept = f"; the recording so far: {launcher.merged}" if launcher.merged else ""
@@ -279,9 +278,18 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
         summary = json.loads(text)
     finally:
         os.unlink(summary_path)
-    return RunResult(run, summary, launcher.merged, launcher.events, time.monotonic() - started, exits,
-                     summary["first_tick_at"] - started, routers_lost=lost)
+        if o.settings_file and launcher is not None and launcher.merged:  # an interrupted run's too
+            write_atomic(launcher.merged.with_suffix(".toml"), o.settings_file)
+    result = RunResult(run, summary, launcher.merged, launcher.events, time.monotonic() - started, exits,
+                       summary["first_tick_at"] - started, routers_lost=lost)
+    if (finished := FINISHED.get()) is not None:
+        finished.append(result)
+    return result
 
+
+# The runs of the command being called from Python (:func:`evomas.experiments.cli.call`) are
+# collected here as they end; None outside such a call.
+FINISHED: ContextVar[list[RunResult] | None] = ContextVar("finished_runs", default=None)
 
 START_S, START_PER_PROCESS_S = 20.0, 1.0  # 22 joints on two busy cores took more than 20 s
 
