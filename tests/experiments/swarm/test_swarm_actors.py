@@ -123,10 +123,10 @@ def test_a_robot_killed_mid_handshake_leaves_its_partner_whole(tmp_path, run_id)
             assert launcher.wait_for(lambda: len(final) >= 2, 10)
             assert launcher.procs[proposer].poll() is None, "the partner's death must not kill the proposer"
     last = final[-1].body
-    assert last["partner"] != partner  # no longer engaged with the dead robot
-    assert last["crossovers"] - crossovers in (0, 1)
-    if last["crossovers"] == crossovers and last["mutations"] == 0:
-        np.testing.assert_array_equal(last["chrom"], chrom)  # aborted: unchanged
+    assert last.partner != partner  # no longer engaged with the dead robot
+    assert last.crossovers - crossovers in (0, 1)
+    if last.crossovers == crossovers and last.mutations == 0:
+        np.testing.assert_array_equal(last.chrom, chrom)  # aborted: unchanged
 
 
 def test_an_exact_kill_keeps_the_actor_run_equal_to_the_kernel(tmp_path):
