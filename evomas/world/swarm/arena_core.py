@@ -86,7 +86,7 @@ def _d2(ax: float, ay: float, bx: float, by: float) -> float:
 def move_core(a, pos, heading, solid, action, jammed):
     """Differential-drive motion with collisions (:func:`evomas.world.swarm.arena.move`) in the
     arena ``a`` (:class:`ArenaArrays`)."""
-    g, speed_of, rate_of = a.g, a.speed_of, a.rate_of
+    g, speed_of, rate_of, centers, block2 = a.g, a.speed_of, a.rate_of, a.centers, a.block2
     runs, n = solid.shape
     new_pos, new_heading, forward = pos.copy(), heading.copy(), np.zeros((runs, n))
     prop = np.empty((n, 2))
@@ -99,7 +99,7 @@ def move_core(a, pos, heading, solid, action, jammed):
             else:
                 prop[i, 0], prop[i, 1] = pos[b, i, 0], pos[b, i, 1]
         for i in range(n):
-            moved = solid[b, i] and speed_of[action[b, i]] != 0 and _free(a, prop[i, 0], prop[i, 1]) \
+            moved = solid[b, i] and speed_of[action[b, i]] != 0 and _free(g, centers, block2, prop[i, 0], prop[i, 1]) \
                 and _clear_of_robots(g, pos[b], prop, solid[b], i)
             turned = rate_of[action[b, i]] if not jammed[b, i] or moved else 0.0
             h = heading[b, i] + turned * g.dt  # one cycle turns far less than a full turn: one wrap suffices
@@ -111,13 +111,14 @@ def move_core(a, pos, heading, solid, action, jammed):
 
 
 @njit(cache=True)
-def _free(a, x: float, y: float) -> bool:
-    """The disc at (x, y) is inside the walls and clear of every obstacle."""
-    g, r = a.g, a.g.radius
+def _free(g, centers, block2, x: float, y: float) -> bool:
+    """The disc at (x, y) is inside the walls and clear of every obstacle (``centers (K, 2)``,
+    ``block2 (K,)``: :class:`ArenaArrays`)."""
+    r = g.radius
     if not (x >= r and x <= g.width - r and y >= r and y <= g.height - r):
         return False
-    for k in range(len(a.block2)):
-        if _d2(x, y, a.centers[k, 0], a.centers[k, 1]) < a.block2[k]:
+    for k in range(len(block2)):
+        if _d2(x, y, centers[k, 0], centers[k, 1]) < block2[k]:
             return False
     return True
 
@@ -154,7 +155,10 @@ def sense_core(a, pos, heading, solid, present, seed, ids, tick):
     return state, jammed, rays
 
 
-@njit(cache=True)
+# The sensing's helpers are inlined into its loop (numba's ``inline="always"``): called per robot,
+# obstacle and ray, as calls they cost the loop more than their work; the motion's and the
+# links' helpers, called less often, are faster left as calls (docs/design/performance.md).
+@njit(cache=True, inline="always")
 def _sense_one(a, pos, h: float, solid, i: int, ranges) -> bool:
     """Robot i's rays ``ranges (7,)`` shortened to what they hit (walls, obstacles, and, when
     it is solid, the other solid robots of ``pos (N, 2)``); returns whether it is jammed."""
@@ -176,7 +180,7 @@ def _sense_one(a, pos, h: float, solid, i: int, ranges) -> bool:
     return jam
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _wall_contact(g, x: float, y: float, h: float) -> bool:
     """A wall touches the robot (gap below ``jam_gap``) within the jam cone of its heading."""
     r = g.radius
@@ -188,7 +192,7 @@ def _wall_contact(g, x: float, y: float, h: float) -> bool:
     return jam
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _contact(g, me, disc) -> bool:
     """The disc ``(cx, cy, cr)`` touches the robot ``me = (x, y, cos h, sin h)`` within the jam
     cone of its heading."""
@@ -198,7 +202,7 @@ def _contact(g, me, disc) -> bool:
     return dist - cr - g.radius < g.jam_gap and rx * ch + ry * sh > g.jam_cone * dist
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _see_walls(a, me, ranges) -> None:
     """Shorten each ray ``ranges (7,)`` of the robot ``me = (x, y, cos h, sin h)`` to the free
     distance from its edge to a wall."""
@@ -211,7 +215,7 @@ def _see_walls(a, me, ranges) -> None:
         ranges[s] = min(min(ranges[s], min(tx, ty) - g.radius), caps[s])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _see_disc(a, me, disc, seen_at: float, ranges) -> None:
     """Shorten each ray of the robot ``me = (x, y, cos h, sin h)`` to the disc ``(cx, cy, cr)``
     where it hits it, if that is within ``seen_at`` and the ray's range."""
@@ -227,7 +231,7 @@ def _see_disc(a, me, disc, seen_at: float, ranges) -> None:
         ranges[s] = min(ranges[s], gap if gap < min(seen_at, caps[s]) else caps[s])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _reading(a, ranges, jam: bool, seed, rid, tick) -> int:
     """Table 1 from the rays (front: a front ray, or both sides), then the missed echoes and
     the sense noise, keyed by (seed, robot, tick)."""
