@@ -58,6 +58,12 @@ def received() -> bool:
     return bool(_received)
 
 
+def delivered() -> None:
+    """The interrupts noted so far reached the caller (a call from Python re-raised its
+    ``KeyboardInterrupt``): forget them, so that no later :func:`check` raises them again."""
+    _received.clear()
+
+
 def check() -> None:
     """``KeyboardInterrupt`` if SIGINT or SIGTERM came (raised again if its first was lost)."""
     if _received:

@@ -233,6 +233,9 @@ def call(command: str, **options: Any) -> Run:
     try:
         ns.func(ns)
         runs = runner.FINISHED.get()
+    except KeyboardInterrupt:
+        interrupts.delivered()  # raised to the caller: the notebook's next cell must not see it again
+        raise
     finally:
         runner.FINISHED.reset(finished)
     last = runs[-1] if runs else None

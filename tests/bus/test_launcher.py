@@ -149,7 +149,8 @@ def test_sigint_to_the_cli_stops_every_process(recordings):
             proc.wait()
     assert proc.returncode == 130, err
     assert all(process_gone(p) for p in children)
-    assert [p.name for p in recordings.iterdir()] == [f"{pids_file.parent.name}.rrd"]
+    run = pids_file.parent.name  # merged, with its resolved file: an interrupted run can be repeated
+    assert sorted(p.name for p in recordings.iterdir()) == [f"{run}.rrd", f"{run}.toml"]
     leftovers = subprocess.run(["pgrep", "-f", pids_file.parent.name], capture_output=True, text=True)
     assert leftovers.stdout.strip() == "", leftovers.stdout
     assert os.path.getsize(recordings / f"{pids_file.parent.name}.rrd") > 0

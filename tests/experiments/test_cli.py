@@ -475,7 +475,7 @@ def test_an_interrupt_while_the_run_ends_is_reported_once_the_recording_is_whole
     assert done.returncode == 130, done.stderr
     assert done.stderr.strip().splitlines() == ["evomas: interrupted; every process of the run was stopped"]
     (rrd,) = (tmp_path / "recordings").glob("*.rrd")  # merged, whole
-    assert [p.suffix for p in (tmp_path / "recordings").iterdir()] == [".rrd"]
+    assert sorted(p.suffix for p in (tmp_path / "recordings").iterdir()) == [".rrd", ".toml"]
 
 
 def test_a_hand_started_actor_runs_the_module_it_is_given(monkeypatch):

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import evomas
+from evomas.bus import interrupts
 from evomas.bus.recorder import summarise
 
 
@@ -30,13 +31,15 @@ def test_bad_options_raise_the_commands_one_line():
         evomas.call("swarms")
 
 
-def _children() -> list[str]:
-    return subprocess.run(["pgrep", "-P", str(os.getpid())], capture_output=True, text=True).stdout.split()
+def _children() -> set[str]:
+    """This process's children (the suite's own, a multiprocessing resource tracker, stay)."""
+    return set(subprocess.run(["pgrep", "-P", str(os.getpid())], capture_output=True, text=True).stdout.split())
 
 
 @pytest.mark.processes
 @pytest.mark.timeout(180)
 def test_a_swarm_run_from_python_gives_its_settings_summary_recording_and_trace(tmp_path):
+    before = _children()
     run = evomas.swarm(robots=3, seed=4, ticks=200, until_converged=False, clock="lockstep",
                        kill=["robot/2@120"], trace=tmp_path / "t.npz", recordings=tmp_path / "rec", progress=False)
     assert run.command == "swarm" and run.run.startswith("swarm-")
@@ -45,7 +48,7 @@ def test_a_swarm_run_from_python_gives_its_settings_summary_recording_and_trace(
     assert run.summary["ticks"] == 200 and run.summary["dead"] == [[120, "robot/2"]]
     assert run.recording == tmp_path / "rec" / f"{run.run}.rrd" and summarise(run.recording).tick_range == (0, 200)
     assert run.files == (tmp_path / "t.npz",) and np.load(run.files[0])["pos"].shape == (200, 3, 2)
-    assert not _children()
+    assert _children() <= before
 
 
 @pytest.mark.processes
@@ -61,8 +64,9 @@ def test_a_call_from_inside_a_running_event_loop_runs(tmp_path):
 
 @pytest.mark.processes
 @pytest.mark.timeout(180)
-def test_an_interrupted_call_stops_every_process_and_leaves_a_readable_recording(tmp_path):
-    rec = tmp_path / "rec"
+def test_an_interrupted_call_stops_every_process_and_leaves_a_readable_recording(tmp_path, monkeypatch):
+    rec, before = tmp_path / "rec", _children()
+    monkeypatch.setattr(interrupts, "_received", [])  # whatever handler this process has, the note is its own
 
     def interrupt_once_recording() -> None:
         end = time.monotonic() + 120
@@ -74,7 +78,8 @@ def test_an_interrupted_call_stops_every_process_and_leaves_a_readable_recording
     threading.Thread(target=interrupt_once_recording, daemon=True).start()
     with pytest.raises(KeyboardInterrupt):
         evomas.swarm(robots=3, ticks=1_000_000, until_converged=False, recordings=rec, progress=False)
-    assert not _children()
+    assert _children() <= before
+    assert not interrupts.received()  # delivered: a later check does not raise it again
     [recording] = list(rec.glob("*.rrd"))
     first, last = summarise(recording).tick_range
     assert first == 0 and last > 0
