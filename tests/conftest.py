@@ -45,3 +45,12 @@ def process_gone(pid: int) -> bool:
         return True
     with open(f"/proc/{pid}/stat") as fh:  # a zombie is gone for our purposes
         return fh.read().split()[2] == "Z"
+
+
+def group_alive(pgid: int) -> bool:
+    """True while any process of the process group ``pgid`` exists."""
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True

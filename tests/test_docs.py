@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import group_alive
+
 ROOT = Path(__file__).resolve().parents[1]
 HISTORY = re.compile(r"\b(sessions? [0-9]|issues? #?[0-9]|issue #[0-9])", re.IGNORECASE)
 SCANNED = ("README.md", "docs", "agents", "bus", "world", "experiments", "bench", "tests", "pyproject.toml")
@@ -87,26 +89,18 @@ def test_the_tutorial_has_the_commands_it_promises():
         assert verb in commands
 
 
-def _group_alive(pgid: int) -> bool:
-    try:
-        os.killpg(pgid, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
 def _stop_group(proc: subprocess.Popen, grace_s: float = 15.0) -> None:
     """SIGINT to the command's whole process group (the viewer is a grandchild), then SIGKILL to
     whatever of it is left after ``grace_s``: nothing of the command outlives the test."""
     os.killpg(proc.pid, signal.SIGINT)
     deadline = time.monotonic() + grace_s
-    while _group_alive(proc.pid) and time.monotonic() < deadline:
+    while group_alive(proc.pid) and time.monotonic() < deadline:
         proc.poll()
         time.sleep(0.1)
-    if _group_alive(proc.pid):
+    if group_alive(proc.pid):
         os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=10)
-    assert not _group_alive(proc.pid), "a process of the command outlived it"
+    assert not group_alive(proc.pid), "a process of the command outlived it"
 
 
 def _run(command: str, cwd: Path) -> None:

@@ -11,6 +11,8 @@ import urllib.request
 
 import pytest
 
+from tests.conftest import group_alive
+
 pytestmark = [pytest.mark.processes, pytest.mark.timeout(120)]
 
 
@@ -169,19 +171,11 @@ def assert_served_to_a_browser(rrd, tmp_path) -> None:
         assert status == 200
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=30) == 130
-        assert not _group_alive(proc.pid), "the viewer outlived the command"
+        assert not group_alive(proc.pid), "the viewer outlived the command"
     finally:
-        if _group_alive(proc.pid):
+        if group_alive(proc.pid):
             os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
-
-
-def _group_alive(pgid: int) -> bool:
-    try:
-        os.killpg(pgid, 0)
-    except ProcessLookupError:
-        return False
-    return True
 
 
 def test_sweep_writes_figure4_csv_and_png(tmp_path):
