@@ -1,7 +1,9 @@
 """Adding a field is its declaration, its producer and its consumer, nothing else: on a copy of
 the package, the world's observation gains a field (``light``, declared in the rule's module,
-computed by the world) and a rule's state one (its brain's ``glow``), a rule in a package of
-its own steers by both, and its robot processes in lockstep equal the batch kernel exactly.
+computed by the world), the IR message one (``glow``, declared there too) and a rule's state
+one (its brain's ``glow``); a rule in a package of its own steers by the light, sends its glow
+and counts the glows it hears, and its robot processes in lockstep equal the batch kernel
+exactly.
 
 The copy runs with numba's JIT off: compiled at a new path, its cores would take minutes."""
 
@@ -27,6 +29,10 @@ PATCHES = [
 ''', '''    neighbours: np.ndarray | None = None
     light: np.ndarray | None = None
 '''),
+    ("evomas/agents/swarm/rule.py", '''STAMPED = "src"
+''', '''MESSAGE["glow"] = Carried(Field("float"), 0.0, "float: how bright the sender has been lately")
+STAMPED = "src"
+'''),
     ("evomas/world/swarm/swarm_world.py", '''    neighbours: np.ndarray
 
 ''', '''    neighbours: np.ndarray
@@ -49,6 +55,7 @@ import numpy as np
 import evomas
 
 FORWARD, LEFT = evomas.Action.FORWARD.value, evomas.Action.TURN_LEFT.value
+BEACON = evomas.Kind.BEACON.value
 
 
 @dataclass(frozen=True)
@@ -63,7 +70,7 @@ class Brain(NamedTuple):
     fitness: np.ndarray
     glow: np.ndarray
     bright: np.ndarray
-    dim: np.ndarray
+    heard: np.ndarray
 
 
 def new_brains(params, seed, ids, born=0):
@@ -76,17 +83,18 @@ def new_brains(params, seed, ids, born=0):
 def lit_step(params, brain, sensed):
     live = np.ones(brain.ids.shape, bool) if sensed.active is None else np.asarray(sensed.active)
     light = np.where(live, sensed.light, 0.0)
-    glow = 0.9 * brain.glow + light
+    inbox = sensed.inbox
+    others = np.where(inbox.kind == BEACON, inbox.glow, 0.0).max(axis=-1)
+    glow = 0.9 * brain.glow + light + 0.05 * others
     dim = live & (light < params.dim)
-    after = brain._replace(fitness=light, glow=glow, bright=brain.bright + (live & ~dim), dim=brain.dim + dim)
+    heard = live & (others > 0)
+    after = brain._replace(fitness=light, glow=glow, bright=brain.bright + (live & ~dim), heard=brain.heard + heard)
     action = np.where(dim & (glow < 6.0), LEFT, FORWARD)
-    none = np.full(live.shape, -1)
-    out = evomas.Messages(np.zeros(live.shape, np.int64), none, none, np.zeros(live.shape),
-                          np.zeros(live.shape + (evomas.N_WORDS,), np.int64))
+    out = evomas.Messages(kind=np.where(live, BEACON, 0), glow=np.where(live, glow, 0.0))
     return after, action, out, np.zeros(live.shape, np.int64)
 
 
-LIT = evomas.RobotRule("lit", LitParams, new_brains, lit_step, counts=("bright", "dim"), observes=("light",),
+LIT = evomas.RobotRule("lit", LitParams, new_brains, lit_step, counts=("bright", "heard"), observes=("light",),
                        goal=lambda chrom: np.zeros(chrom.shape[:-1], bool))
 '''
 
@@ -106,16 +114,16 @@ from lit_rule import LIT
 
 out, ticks = Path(sys.argv[1]), 200
 small = SwarmSettings(ArenaParams(width=1.2, height=1.2, n_obstacles=2), arena_seed=3)
-names = tuple(robot_name(i) for i in range(3))
-plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=ticks), 3, 5, small, False, str(out / "t.npz")),
+names = tuple(robot_name(i) for i in range(4))
+plan = swarm_run(SwarmWorldSettings(ClockSettings(names, max_ticks=ticks), 4, 5, small, False, str(out / "t.npz")),
                  RuleProcess("lit_rule:LIT"))
 result = run_experiment("lit", plan.topology, plan.world, plan.robots,
                         RunOptions(recordings=out / "rec", progress=False))
-kernel = simulate(small, [5], 3, ticks, KernelOptions(trace=True, rule=LIT))
+kernel = simulate(small, [5], 4, ticks, KernelOptions(trace=True, rule=LIT))
 actors = np.load(out / "t.npz")
 same = {part: bool(np.array_equal(actors[part], np.array(kernel.trace[part]))) for part in ("pos", "heading")}
 print(json.dumps({"same": same, "bright": [result.summary["crossovers"], int(kernel.crossovers[0])],
-                  "dim": [result.summary["mutations"], int(kernel.mutations[0])]}))
+                  "heard": [result.summary["mutations"], int(kernel.mutations[0])]}))
 '''
 
 
@@ -136,7 +144,8 @@ def patched_copy(into: Path) -> Path:
 
 @pytest.mark.processes
 @pytest.mark.timeout(600)
-def test_a_field_added_to_the_observation_and_to_a_rules_state_reaches_robot_processes_and_the_kernel(tmp_path):
+def test_fields_added_to_the_observation_the_message_and_a_rules_state_reach_robot_processes_and_the_kernel(
+        tmp_path):
     src = patched_copy(tmp_path)
     env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_DISABLE_JIT": "1"}
     done = subprocess.run([sys.executable, str(src / "check_light.py"), str(tmp_path)], env=env, cwd=tmp_path,
@@ -144,5 +153,6 @@ def test_a_field_added_to_the_observation_and_to_a_rules_state_reaches_robot_pro
     assert done.returncode == 0, done.stderr[-3000:]
     got = json.loads(done.stdout.strip().splitlines()[-1])
     assert got["same"] == {"pos": True, "heading": True}
-    assert got["bright"][0] == got["bright"][1] and got["dim"][0] == got["dim"][1]
-    assert got["bright"][1] > 0 and got["dim"][1] > 0  # the light told the robots apart
+    assert got["bright"][0] == got["bright"][1] and got["heard"][0] == got["heard"][1]
+    assert got["bright"][1] > 0  # the light reached the rule
+    assert got["heard"][1] > 0  # and a glow was sent, delivered and read

@@ -46,7 +46,8 @@ from evomas.world.swarm.swarm_world import SwarmSettings, first_observation, ini
 SLOW_S = 1.0  # a warm-up longer than this compiled something: say so
 # The cores that the actors' and kernels' Python code calls (the others are compiled into these).
 SWARM_CORES = (rng._bits_flat, rule._step_rows, arena_core.move_core, arena_core.sense_core, arena_core.links_core,
-               arena_core.deliver_core, arena_core.tick_core, arena_core.neighbours_core, arena_core.explored_core,
+               arena_core.deliver_core, arena_core.gather_core, arena_core.tick_core, arena_core.neighbours_core,
+               arena_core.explored_core,
                robot_wire.robot_tick, robot_wire.write_senses, rule.brain_views, rule.telemetry_due,
                rule.telemetry_partner, swarm_ops.update_fitness)
 HUMANOID_CORES = (rng._bits_flat, joint_core.body_cycle_rows, joint_core.gamma_one, body_core.measure_rows,

@@ -179,8 +179,13 @@ def robot_step(params: RobotParams, brain: Brain, sensed: Sensed) -> tuple[Brain
                                     np.asarray(forward, float).reshape(rows), Messages(*box),
                                     rng.lanes(tick, np.int64, shape).reshape(rows), active, params.core())
     back = (a.reshape(shape + a.shape[1:]) for a in new)
-    return Brain(*back), action.reshape(shape), Messages(*(a.reshape(shape + a.shape[1:]) for a in out)), \
+    return Brain(*back), action.reshape(shape), _outbox(a.reshape(shape + a.shape[1:]) for a in out), \
         event.reshape(shape)
+
+
+def _outbox(columns) -> Messages:
+    """The outbox of :func:`_step_rows`' columns (any other field of the message empty)."""
+    return Messages(**dict(zip(("kind", "src", "dst", "fitness", "chrom"), columns, strict=True)))
 
 
 def _step_flat(params: RobotParams, brain: Brain, state, forward, inbox: Messages, tick,
@@ -193,7 +198,7 @@ def _step_flat(params: RobotParams, brain: Brain, state, forward, inbox: Message
     action, out, event = _step_rows(new, np.asarray(state, np.int64), np.asarray(forward, float), inbox,
                                     rng.lanes(tick, np.int64, (n,)),
                                     np.ones(n, bool) if active is None else active, params.core())
-    return new, action, out, event
+    return new, action, _outbox(out), event
 
 
 @njit(cache=True)
@@ -224,11 +229,12 @@ def _change(r, chrom, fitness, steps, since, since_cross, child) -> None:
 def _step_rows(brain, state, forward, inbox, tick, active, rule):
     """The rule for rows ``R`` of robots, in place on the (copied) arrays of ``brain`` (a
     :class:`Brain` ``(R,)``), with their ``state``, ``forward``, ``tick`` and ``active`` ``(R,)``,
-    their ``inbox`` (:class:`Messages` ``(R, M)``) and the settings ``rule``
-    (:meth:`RobotParams.core`); returns the actions, the outbox (:class:`Messages` ``(R,)``) and
-    the events."""
+    their ``inbox`` (:class:`Messages` ``(R, M)``, or any value with the five columns the rule
+    reads) and the settings ``rule`` (:meth:`RobotParams.core`); returns the actions, the
+    outbox's ``kind, src, dst, fitness, chrom`` ``(R,)`` (the columns it sends; any other
+    field of the message is empty) and the events."""
     ids, seed, chrom, fitness, steps, since, since_cross, since_mutation, partner, timer, crossovers, mutations = brain
-    in_kind, in_src, in_dst, in_fitness, in_chrom = inbox
+    in_kind, in_src, in_dst, in_fitness, in_chrom = inbox.kind, inbox.src, inbox.dst, inbox.fitness, inbox.chrom
     refractory, period, evaluation, p_min, k, r_max, timeout, copy = rule
     n = ids.size
     action, event = np.full(n, STOPPED), np.zeros(n, np.int64)
@@ -287,7 +293,7 @@ def _step_rows(brain, state, forward, inbox, tick, active, rule):
         event[r] = _ACCEPTED if accepted else _CROSSED if crossed else _MUTATED if mutated else \
             _ABORTED if aborted else 0
         action[r] = chrom[r, state[r]]
-    return action, Messages(out_kind, out_src, out_dst, out_fitness, out_chrom), event
+    return action, (out_kind, out_src, out_dst, out_fitness, out_chrom), event
 
 
 def chapter_telemetry(before: Brain, after: Brain, event: np.ndarray, out: Messages, tick: int,

@@ -29,12 +29,12 @@ message. Tests hold the two paths to the same verdict and the same outputs.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from evomas.agents.jit import compiled_entry, njit
-from evomas.agents.swarm.robot_messages import ACT, INBOX_COLUMNS, SENSE, TELEMETRY
+from evomas.agents.swarm.robot_messages import ACT, INBOX_COLUMNS, SENSE, SENT, TELEMETRY
 from evomas.agents.swarm.robot_rule import (
     BRAIN_WORDS,
     Brain,
@@ -46,7 +46,7 @@ from evomas.agents.swarm.robot_rule import (
     telemetry_due,
     telemetry_partner,
 )
-from evomas.agents.swarm.rule import OBSERVATIONS, Messages
+from evomas.agents.swarm.rule import MESSAGE, OBSERVATIONS, Messages, column_spec
 from evomas.agents.swarm.tables import N_WORDS, Kind
 from evomas.agents.wire import read, write
 from evomas.bus.codec import MAX_BYTES, encode
@@ -54,6 +54,8 @@ from evomas.bus.layout import Plan
 
 _NONE = Kind.NONE.value
 EMPTY_COLUMNS = dict(zip(INBOX_COLUMNS, (a[0] for a in Messages.empty((1, 0))), strict=True))  # no IR message
+READ = ("kind", "src", "dst", "fitness", "chrom")  # the message's columns the chapter's rule reads
+WRITTEN = ("kind", "dst", "fitness", "chrom")  # and those it sends (any other is sent empty)
 
 # The robot's messages and, after them, its rule's constants (six ints, three floats' bits) and
 # where its output starts among its bytes: every position below is a constant of the compiled code.
@@ -62,23 +64,34 @@ PLAN = Plan([SENSE, ACT, TELEMETRY], extra=_RULE_INTS + _RULE_FLOATS + 1)
 _S, _A, _T = range(3)
 _RULE, _OUT = PLAN.extra, PLAN.extra + _RULE_INTS + _RULE_FLOATS
 _STATE, _FORWARD, _ROWS = PLAN.at(_S, "state"), PLAN.at(_S, "forward"), PLAN.length(_S, "in_kind")
-_INBOX = tuple(PLAN.at(_S, column) for column in INBOX_COLUMNS)
-_ACTION, _OUT_KIND, _OUT_DST, _OUT_FITNESS, _OUT_CHROM = (PLAN.at(_A, f) for f in ACT.fields)
+_INBOX = tuple(PLAN.at(_S, f"in_{name}") for name in READ)
+_ACTION = PLAN.at(_A, "action")
+_OUT_KIND, _OUT_DST, _OUT_FITNESS, _OUT_CHROM = (PLAN.at(_A, f"out_{name}") for name in WRITTEN)
 _CHROM, _FITNESS, _CROSSOVERS, _MUTATIONS, _EVENT, _PARTNER = (PLAN.at(_T, f) for f in TELEMETRY.fields)
 SENSE_PLAN = Plan([SENSE])  # the world's side
 _WORLD_STATE, _WORLD_FORWARD = SENSE_PLAN.at(0, "state"), SENSE_PLAN.at(0, "forward")
-_WORLD_INBOX = tuple(SENSE_PLAN.at(0, column) for column in INBOX_COLUMNS)
 _WORLD_ROWS = tuple(SENSE_PLAN.length(0, column) for column in INBOX_COLUMNS)
 # Each observation a rule may declare: (where its values go, where its length goes) in the words
 _OBSERVED = {name: (SENSE_PLAN.at(0, name), SENSE_PLAN.length(0, name)) for name in OBSERVATIONS}
 
+
+class ChapterInbox(NamedTuple):
+    """The delivered messages' columns the chapter's rule reads (:data:`READ`), ``(1, M)``."""
+
+    kind: np.ndarray
+    src: np.ndarray
+    dst: np.ndarray
+    fitness: np.ndarray
+    chrom: np.ndarray
+
+
 @njit(cache=True)
-def _inbox(words, m) -> Messages:
+def _inbox(words, m) -> ChapterInbox:
     """The sensing's inbox ``(1, m)``, views of its values in the words."""
     kind, src, dst, fitness, chrom = _INBOX
-    return Messages(words[kind:kind + m].reshape(1, m), words[src:src + m].reshape(1, m),
-                    words[dst:dst + m].reshape(1, m), words[fitness:fitness + m].view(np.float64).reshape(1, m),
-                    words[chrom:chrom + m * N_WORDS].reshape(1, m, N_WORDS))
+    return ChapterInbox(words[kind:kind + m].reshape(1, m), words[src:src + m].reshape(1, m),
+                        words[dst:dst + m].reshape(1, m), words[fitness:fitness + m].view(np.float64).reshape(1, m),
+                        words[chrom:chrom + m * N_WORDS].reshape(1, m, N_WORDS))
 
 
 @njit(cache=True)
@@ -111,9 +124,10 @@ def robot_tick(buf, mem, words, io) -> tuple[int, int]:
     was_waiting_on = brain.partner[0]
     action, box, event = _step_rows(brain, np.full(1, words[_STATE]), words[_FORWARD:_FORWARD + 1].view(np.float64),
                                     _inbox(words, words[_ROWS]), np.full(1, tick), np.ones(1, np.bool_), rule)
-    words[_ACTION], words[_OUT_KIND], words[_OUT_DST] = action[0], box.kind[0], box.dst[0]
-    words[_OUT_FITNESS:_OUT_FITNESS + 1].view(np.float64)[0] = box.fitness[0]
-    _put_words(words, _OUT_CHROM, box.chrom[0])
+    out_kind, _, out_dst, out_fitness, out_chrom = box
+    words[_ACTION], words[_OUT_KIND], words[_OUT_DST] = action[0], out_kind[0], out_dst[0]
+    words[_OUT_FITNESS:_OUT_FITNESS + 1].view(np.float64)[0] = out_fitness[0]
+    _put_words(words, _OUT_CHROM, out_chrom[0])
     out = io[words[_OUT]:]
     n = write(out, 0, io, words, _A, tick)
     if not telemetry_due(event[0], was_waiting_on, brain.partner[0], tick, words[_RULE + 5]):
@@ -121,7 +135,7 @@ def robot_tick(buf, mem, words, io) -> tuple[int, int]:
     _put_words(words, _CHROM, brain.chrom[0])
     words[_FITNESS:_FITNESS + 1].view(np.float64)[0] = brain.fitness[0]
     words[_CROSSOVERS], words[_MUTATIONS], words[_EVENT] = brain.crossovers[0], brain.mutations[0], event[0]
-    words[_PARTNER] = telemetry_partner(event[0], box.dst[0], was_waiting_on, brain.partner[0])
+    words[_PARTNER] = telemetry_partner(event[0], out_dst[0], was_waiting_on, brain.partner[0])
     return n, write(out, n, io, words, _T, tick) - n
 
 
@@ -137,6 +151,10 @@ class RobotWire:
             np.array([refractory, period, evaluation, timeout, copy, telemetry_every], np.int64),
             np.array([p_min, k, r_max]).view(np.int64)])
         self.words[_OUT] = fixed = self.io.size - 2 * most
+        for name in SENT:
+            if name not in WRITTEN:  # a field the chapter's rule does not send: empty, written once
+                empty = _as_words(Messages.empty((1,))[list(MESSAGE).index(name)])[0]
+                self.words[PLAN.at(_A, f"out_{name}"):][:empty.size] = empty
         self.out = self.io[fixed:]
         self.run = run
         self._tick = compiled_entry(robot_tick, b"", np.zeros(BRAIN_WORDS, np.int64), self.words, self.io)
@@ -168,13 +186,17 @@ class RobotWire:
 
 
 @njit(cache=True)
-def _put_kept(words, at, column, i, keep, width) -> None:
-    """The entries of row ``i`` of ``column (N, M * width)`` int64 where ``keep (M,)``, in order."""
-    for j in range(keep.size):
-        if keep[j]:
-            for w in range(j * width, (j + 1) * width):
-                words[at] = column[i, w]
-                at += 1
+def _put_inbox(words, block, columns, i, keep) -> None:
+    """Robot ``i``'s messages where ``keep (M,)``, in order, into the words: ``block (N, M, W)``
+    int64 holds every column's values side by side (floats as their bits); ``columns (C, 3)``
+    says for each column where its values go, its first word in ``block`` and its width."""
+    for c in range(columns.shape[0]):
+        at, first, width = columns[c, 0], columns[c, 1], columns[c, 2]
+        for j in range(keep.size):
+            if keep[j]:
+                for w in range(first, first + width):
+                    words[at] = block[i, j, w]
+                    at += 1
 
 
 @njit(cache=True)
@@ -195,26 +217,22 @@ def write_senses(buffers, words, io, tick, rows, seen) -> int:
     """The ``robot_sense`` messages of ``tick`` for the robots ``rows`` ``(R,)``, one after the
     other into ``buffers = (out, ends)``: ``out`` uint8, large enough (:meth:`SenseWire.write`),
     each message ending at ``ends[j]``; returns the bytes written. ``seen = (state, forward,
-    inbox, extra, fields)``: ``state (N,)``, ``forward (N,)`` m, the inbox (:class:`Messages`
-    ``(N, M)``, the fitness as its float64's bits, the chromosomes ``(N, M * N_WORDS)``) and the
-    observations sent (:func:`_put_observed`) are the world's observation; a robot's message
-    carries its inbox's entries that are not NONE, in order, as
+    kind, block, columns, extra, fields)``: ``state (N,)``, ``forward (N,)`` m, the inbox
+    (its kinds ``(N, M)`` and every column as words, :func:`_put_inbox`) and the observations
+    sent (:func:`_put_observed`) are the world's observation; a robot's message carries its
+    inbox's entries that are not NONE, in order, as
     :class:`evomas.world.swarm.swarm_actor.SwarmWorld` sends them."""
-    (out, ends), (state, forward, inbox, extra, fields) = buffers, seen
+    (out, ends), (state, forward, kind, block, columns, extra, fields) = buffers, seen
     pos = 0
     for j in range(rows.size):
         i = rows[j]
-        keep = inbox.kind[i] != _NONE
+        keep = kind[i] != _NONE
         m = np.count_nonzero(keep)
         for at in _WORLD_ROWS:
             words[at] = m
         words[_WORLD_STATE] = state[i]
         words[_WORLD_FORWARD:_WORLD_FORWARD + 1].view(np.float64)[0] = forward[i]
-        _put_kept(words, _WORLD_INBOX[0], inbox.kind, i, keep, 1)
-        _put_kept(words, _WORLD_INBOX[1], inbox.src, i, keep, 1)
-        _put_kept(words, _WORLD_INBOX[2], inbox.dst, i, keep, 1)
-        _put_kept(words, _WORLD_INBOX[3], inbox.fitness, i, keep, 1)
-        _put_kept(words, _WORLD_INBOX[4], inbox.chrom, i, keep, N_WORDS)
+        _put_inbox(words, block, columns, i, keep)
         _put_observed(words, extra, fields, i)
         pos = write(out, pos, io, words, 0, tick)
         ends[j] = pos
@@ -241,6 +259,9 @@ class SenseWire:
             if name not in self.observes:
                 self.words[length] = -1  # not sent
         self.out, self.ends = np.zeros(0, np.uint8), np.zeros(0, np.int64)
+        widths = [int(np.prod(column_spec(carried.field)[1])) for carried in MESSAGE.values()]
+        self.columns = np.array([(SENSE_PLAN.at(0, column), first, width) for column, first, width
+                                 in zip(INBOX_COLUMNS, np.cumsum([0, *widths]), widths, strict=False)], np.int64)
 
     def write(self, tick: int, rows: np.ndarray, seen: Any) -> list[bytes]:
         """The payloads of ``tick``'s sensing for the robots ``rows``, from ``seen``: one run's
@@ -252,14 +273,14 @@ class SenseWire:
         firsts = np.cumsum([0, *widths])[:-1]
         fields = np.array([(*_OBSERVED[name], first, width, width if array else 1) for name, first, width, array
                            in zip(self.observes, firsts, widths, self.arrays, strict=True)], np.int64).reshape(-1, 5)
-        entries = inbox.kind.shape[1]
-        need = rows.size * (self.io.size + 128 + 8 * (entries * (4 + N_WORDS) + sum(widths)))  # 128: values, headers
+        n_robots, entries = inbox.kind.shape
+        words = np.concatenate([_as_words(c).reshape(n_robots, entries, -1) for c in inbox], axis=2)
+        need = rows.size * (self.io.size + 128 + 8 * (entries * words.shape[2] + sum(widths)))  # 128: values, headers
         if self.out.size < need or self.ends.size < rows.size:
             self.out, self.ends = np.zeros(need, np.uint8), np.zeros(rows.size, np.int64)
-        kind, src, dst, fitness, chrom = (np.ascontiguousarray(c) for c in inbox)  # a delayed inbox is a view
-        columns = Messages(kind, src, dst, fitness.view(np.int64), chrom.reshape(len(kind), kind.shape[1] * N_WORDS))
-        block = np.concatenate(extra, axis=1) if extra else np.zeros((len(kind), 0), np.int64)
+        kind = np.ascontiguousarray(inbox.kind)  # a delayed inbox is a view
+        block = np.concatenate(extra, axis=1) if extra else np.zeros((n_robots, 0), np.int64)
         n = write_senses((self.out, self.ends), self.words, self.io, tick, rows,
-                         (seen.state, seen.forward, columns, block, fields))
+                         (seen.state, seen.forward, kind, words, self.columns, block, fields))
         data, ends = self.out[:n].tobytes(), self.ends[:rows.size].tolist()
         return [data[a:b] for a, b in zip([0, *ends], ends, strict=False)]

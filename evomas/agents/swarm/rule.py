@@ -49,7 +49,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from evomas.agents.swarm.swarm_ops import is_optimal
-from evomas.agents.swarm.tables import N_WORDS
+from evomas.agents.swarm.tables import N_WORDS, Action, Kind
 from evomas.bus.checks import Field
 
 
@@ -72,23 +72,59 @@ OBSERVATIONS = {
 }
 
 
-class Messages(NamedTuple):
-    """IR messages: ``kind, src, dst, fitness`` of shape S and ``chrom`` of shape S + (5,).
+class Carried(NamedTuple):
+    """One field of an IR message: its ``field`` (one message's value: in ``robot_act`` as
+    ``out_<name>``, in ``robot_sense`` as the column ``in_<name>`` of the delivered messages),
+    its value in an empty slot (``empty``) and ``doc``, what it is."""
+
+    field: Field
+    empty: Any
+    doc: str
+
+
+# The IR message, declared once: :class:`Messages` takes its columns from here, ``robot_act``
+# its ``out_`` fields and ``robot_sense`` its ``in_`` columns; the world delivers, delays and
+# pads every column by name. The world stamps ``src`` from the sender's key (``STAMPED``).
+MESSAGE = {
+    "kind": Carried(Field.code(Kind), int(Kind.NONE), "int: a :class:`evomas.agents.swarm.tables.Kind`, NONE: none"),
+    "src": Carried(Field("int"), -1, "int: the sender's robot id, stamped by the world"),
+    "dst": Carried(Field("int"), -1, "int: the robot addressed, -1 for all in reach"),
+    "fitness": Carried(Field("float"), 0.0, "float: the sender's fitness"),
+    "chrom": Carried(Field.code(Action, (N_WORDS,)), 0, "(5,) int: the sender's chromosome, table 2 codes"),
+}
+STAMPED = "src"
+
+
+def column_spec(field: Field) -> tuple[np.dtype, tuple[int, ...]]:
+    """The dtype and the trailing shape of a column of values of ``field``: one value per
+    message (an int or a code: int64, a float: float64, an array: its dtype and shape)."""
+    if field.kind == "array":
+        return np.dtype(field.dtype), field.shape
+    return np.dtype({"int": np.int64, "float": np.float64, "bool": np.bool_}[field.kind]), ()
+
+
+class Messages(NamedTuple("MessageColumns", [(name, np.ndarray) for name in MESSAGE])):
+    """IR messages, one column per field of :data:`MESSAGE` (``kind, src, dst, fitness`` of
+    shape S, ``chrom`` of shape S + (5,)). A column not given is empty (its ``empty`` value)
+    over the shape of ``kind``, so a producer sets only what it sends.
 
     An outbox has S = (B,): one message (or NONE) per robot. An inbox has S = (B, M):
     up to M delivered messages per robot, NONE-padded; their order does not matter.
     """
 
-    kind: np.ndarray
-    src: np.ndarray
-    dst: np.ndarray
-    fitness: np.ndarray
-    chrom: np.ndarray
+    __slots__ = ()
+
+    def __new__(cls, *columns: np.ndarray, **named: np.ndarray) -> Messages:
+        if len(columns) == len(MESSAGE):
+            return tuple.__new__(cls, columns)
+        given = dict(zip(MESSAGE, columns, strict=False)) | named
+        shape = np.shape(given["kind"])
+        return super().__new__(cls, **{name: given[name] if name in given else _empty_column(carried, shape)
+                                       for name, carried in MESSAGE.items()})
 
     @classmethod
     def empty(cls, shape: tuple[int, ...]) -> Messages:
-        z = np.zeros(shape, dtype=np.int64)
-        return cls(z, z - 1, z - 1, np.zeros(shape), np.zeros((*shape, N_WORDS), dtype=np.int64))
+        return cls(**{name: _empty_column(carried, shape) for name, carried in MESSAGE.items()})
 
     def padded(self, m: int) -> Messages:
         """The same messages NONE-padded to ``m`` along the message axis (the last of ``kind``)."""
@@ -97,6 +133,11 @@ class Messages(NamedTuple):
             return self
         more = Messages.empty((*self.kind.shape[:-1], extra))
         return Messages(*(np.concatenate([mine, extra], axis=axis) for mine, extra in zip(self, more, strict=True)))
+
+
+def _empty_column(carried: Carried, shape: tuple[int, ...]) -> np.ndarray:
+    dtype, tail = column_spec(carried.field)
+    return np.full((*shape, *tail), carried.empty, dtype)
 
 
 class Sensed(NamedTuple):

@@ -35,7 +35,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from evomas.agents.swarm.robot_messages import ACT, INBOX_COLUMNS, TELEMETRY
+from evomas.agents.swarm.robot_messages import ACT, INBOX_COLUMNS, SENT, TELEMETRY
 from evomas.agents.swarm.rule import Messages, RobotRule, Sensed, load_named, load_rule
 from evomas.bus.actor import Actor, run_actor
 from evomas.bus.codec import Message
@@ -132,8 +132,8 @@ class RuleActor(Actor):
         self._keep(new)
         if first or due:
             self._report(msg.tick, int(event[0]), partner)
-        self.publish(self.act_key, msg.tick, ACT(action=action[0], out_kind=out.kind[0], out_dst=out.dst[0],
-                                                 out_fitness=out.fitness[0], out_chrom=out.chrom[0]))
+        self.publish(self.act_key, msg.tick, ACT(action=action[0], **{f"out_{name}": getattr(out, name)[0]
+                                                                      for name in SENT}))
 
     def _keep(self, brain) -> None:
         """``brain`` is the robot's now (written into the compiled path's buffer, if any)."""

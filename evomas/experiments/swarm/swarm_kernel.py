@@ -16,9 +16,8 @@ from typing import Any
 import numpy as np
 
 from evomas.agents.swarm.robot_rule import RULE
-from evomas.agents.swarm.rule import Messages, RobotRule
+from evomas.agents.swarm.rule import MESSAGE, Messages, RobotRule
 from evomas.agents.swarm.swarm_ops import is_optimal
-from evomas.agents.swarm.tables import Kind
 from evomas.world.swarm.arena import make_arena, ray_caps
 from evomas.world.swarm.swarm_world import (
     Observation,
@@ -195,8 +194,8 @@ class SwarmBatch:
         def pad(a: np.ndarray, value) -> np.ndarray:
             return np.pad(a, [(0, m - n) if i == 1 else (0, 0) for i in range(a.ndim)], constant_values=value)
         def pad_box(box: Messages) -> Messages:
-            return Messages(pad(box.kind, Kind.NONE.value), pad(box.src, -1), pad(box.dst, -1), pad(box.fitness, 0.0),
-                            pad(box.chrom, 0))
+            columns = zip(box, MESSAGE.values(), strict=True)
+            return Messages(*(pad(column, carried.empty) for column, carried in columns))
         self.world = SwarmState(pad(w.pos, 0.0), pad(w.heading, 0.0), pad(w.solid, False), pad(w.talking, False),
                                 pad(w.last_action, -1), pad(w.jammed, False), pad_box(w.flight))
         more = self.rule.new_brains(self.params, self.seeds[:, None], np.broadcast_to(np.arange(n, m), extra), 0)

@@ -313,10 +313,10 @@ def mark_explored(params: ArenaParams, explored: np.ndarray, pos: np.ndarray, pr
 
 
 def step_bodies(params: ArenaParams, arena: Arena, bodies: Bodies, actions: np.ndarray, keep_last: bool,
-                outbox: tuple, seed: np.ndarray, tick: np.ndarray) -> tuple:
-    """:func:`move`, :func:`sense` at ``tick + 1`` and :func:`ir_links`, then the outbox's
-    messages delivered over the links (each lost with probability ``ir_loss``), in one compiled
+                kinds: np.ndarray, seed: np.ndarray, tick: np.ndarray) -> tuple:
+    """:func:`move`, :func:`sense` at ``tick + 1`` and :func:`ir_links`, then the messages of
+    ``kinds (B, N)`` delivered over the links (each lost with probability ``ir_loss``), in one compiled
     call (:func:`evomas.world.swarm.arena_core.tick_core`, which documents the arguments and the
     result); ``seed, tick (B,)``."""
-    return tick_core(arena_arrays(params, arena), bodies, actions, keep_last, outbox, seed, tick,
+    return tick_core(arena_arrays(params, arena), bodies, actions, keep_last, kinds, seed, tick,
                      float(params.ir_loss))

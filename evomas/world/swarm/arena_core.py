@@ -285,34 +285,46 @@ def _in_sight(centers, radii2, a, c) -> bool:
 
 
 @njit(cache=True)
-def deliver_core(outbox, links, seed, tick, loss: float):
-    """Inbox ``(B, N, M)`` of the messages of ``outbox`` (:class:`evomas.agents.swarm.rule.Messages`,
-    ``(B, N)``) sent over ``links (3, L)`` (run, receiver, sender), in link order per receiver
+def deliver_core(kinds, links, seed, tick, loss: float):
+    """``(B, N, M)`` the sender of each message delivered to each receiver (-1: an empty slot)
+    of the messages of kinds ``kinds (B, N)`` (one per sender, 0 for none) sent over ``links
+    (3, L)`` (run, receiver, sender), in link order per receiver
     (:func:`evomas.world.swarm.swarm_world.deliver`); with ``loss`` > 0 each message is lost with
     that probability, the draw keyed by (run ``seed (B,)``, receiver, ``tick (B,)``, sender)."""
-    kind, src, dst, fitness, chrom = outbox
     b, receiver, sender = links[0], links[1], links[2]
-    runs, n = kind.shape
+    runs, n = kinds.shape
     sent = np.zeros(len(b), np.bool_)
     for k in range(len(b)):
-        sent[k] = kind[b[k], sender[k]] != 0 and (
+        sent[k] = kinds[b[k], sender[k]] != 0 and (
             loss == 0 or rng.draw_uniform(seed[b[k]], receiver[k], tick[b[k]], _IR_LOSS, sender[k]) >= loss)
     count = np.zeros((runs, n), np.int64)
     for k in range(len(b)):
         count[b[k], receiver[k]] += sent[k]
     m = max(1, count.max()) if count.size else 1
-    box = (np.zeros((runs, n, m), np.int64), np.full((runs, n, m), -1), np.full((runs, n, m), -1),
-           np.zeros((runs, n, m)), np.zeros((runs, n, m, chrom.shape[-1]), np.int64))
+    senders = np.full((runs, n, m), -1)
     count[:] = 0
     for k in range(len(b)):
-        run, r, s = b[k], receiver[k], sender[k]
         if sent[k]:
-            slot = count[run, r]
-            box[0][run, r, slot], box[1][run, r, slot], box[2][run, r, slot] = kind[run, s], src[run, s], dst[run, s]
-            box[3][run, r, slot] = fitness[run, s]
-            box[4][run, r, slot] = chrom[run, s]
+            run, r = b[k], receiver[k]
+            senders[run, r, count[run, r]] = sender[k]
             count[run, r] += 1
-    return box
+    return senders
+
+
+@njit(cache=True)
+def gather_core(column, senders, empty):
+    """``(B, N, M, W)``: each delivered message's values of ``column (B, N, W)`` (one row of W
+    values per sender), taken by ``senders (B, N, M)`` (:func:`deliver_core`), ``empty`` where
+    a slot is empty."""
+    runs, n, m = senders.shape
+    out = np.full((runs, n, m, column.shape[2]), empty, column.dtype)
+    for run in range(runs):
+        for r in range(n):
+            for slot in range(m):
+                s = senders[run, r, slot]
+                if s >= 0:
+                    out[run, r, slot] = column[run, s]
+    return out
 
 
 @njit(cache=True)
@@ -330,16 +342,17 @@ def explored_core(explored, pos, present, cell: float):
 
 
 @njit(cache=True)
-def tick_core(a, bodies, actions, keep_last: bool, outbox, seed, tick, loss: float):
+def tick_core(a, bodies, actions, keep_last: bool, kinds, seed, tick, loss: float):
     """One tick of the swarm world in one call (:func:`evomas.world.swarm.swarm_world.world_tick`): the bodies
     execute their actions (a talking robot its own, a silent solid one its last if
     ``keep_last``, else none), move (:func:`move_core`), sense at ``tick + 1``
-    (:func:`sense_core`), and the messages of the ``outbox (B, N)`` go over the links between
-    the moved robots (:func:`links_core`, :func:`deliver_core`). ``a``: :class:`ArenaArrays`;
+    (:func:`sense_core`), and the messages of kinds ``kinds (B, N)`` (0 for none) go over the
+    links between the moved robots (:func:`links_core`, :func:`deliver_core`). ``a``: :class:`ArenaArrays`;
     ``bodies``: :class:`Bodies`; ``seed, tick (B,)``.
 
     Returns ``pos', heading', last_action', jammed', forward, state, rays`` (:func:`sense_core`),
-    ``neighbours (B, N)`` (the robots each one has an IR link with) and the inbox's five arrays.
+    ``neighbours (B, N)`` (the robots each one has an IR link with) and each delivered
+    message's sender ``(B, N, M)`` (:func:`deliver_core`).
     One call, not four: a world of a few robots spent most of its tick in the Python around the
     four cores."""
     pos, heading, solid, talking, last_action, jammed = bodies
@@ -357,9 +370,9 @@ def tick_core(a, bodies, actions, keep_last: bool, outbox, seed, tick, loss: flo
     new_pos, new_heading, forward = move_core(a, pos, heading, solid, act, jammed)
     state, new_jammed, rays = sense_core(a, new_pos, new_heading, solid, present, keys, ids, at)
     links = links_core(a, new_pos, talking)
-    inbox = deliver_core(outbox, links, seed, tick + 1, loss)
+    senders = deliver_core(kinds, links, seed, tick + 1, loss)
     near = neighbours_core(links[0], links[1], runs, n)
-    return new_pos, new_heading, last, new_jammed, forward, state, rays, near, inbox
+    return new_pos, new_heading, last, new_jammed, forward, state, rays, near, senders
 
 
 @njit(cache=True)

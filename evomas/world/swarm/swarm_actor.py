@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from evomas.agents.swarm import robot_messages  # noqa: F401  (registers the swarm message types)
+from evomas.agents.swarm.robot_messages import SENT  # and registers the swarm message types
 from evomas.agents.swarm.robot_rule import RULE
 from evomas.agents.swarm.robot_wire import SenseWire
 from evomas.agents.swarm.rule import Messages, load_rule
@@ -178,8 +178,9 @@ class SwarmWorld(ClockedWorld):
         for name, msg in actions.items():
             i, b = self.slot(name), msg.body
             action[0, i] = b.action
-            outbox.kind[0, i], outbox.src[0, i], outbox.dst[0, i] = b.out_kind, i, b.out_dst
-            outbox.fitness[0, i], outbox.chrom[0, i] = b.out_fitness, b.out_chrom
+            outbox.src[0, i] = i  # stamped from the key, which the router guarantees
+            for name in SENT:
+                getattr(outbox, name)[0, i] = getattr(b, f"out_{name}")
         return action, outbox
 
     def _join(self, tick: int) -> None:

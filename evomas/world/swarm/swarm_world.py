@@ -16,10 +16,10 @@ import numpy as np
 
 from evomas.agents import rng
 from evomas.agents.swarm.robot_rule import RobotParams
-from evomas.agents.swarm.rule import Messages
+from evomas.agents.swarm.rule import MESSAGE, STAMPED, Messages
 from evomas.agents.swarm.tables import STOPPED
 from evomas.world.swarm.arena import Arena, ArenaParams, Links, ir_links, neighbours, place_robots, sense, step_bodies
-from evomas.world.swarm.arena_core import Bodies, deliver_core
+from evomas.world.swarm.arena_core import Bodies, deliver_core, gather_core
 from evomas.world.trace import Trace
 
 DEAD_MODES = ("obstacle", "broken", "removed")
@@ -110,7 +110,24 @@ def deliver(outbox: Messages, links: Links, loss: float = 0.0, seeds=0, tick=0) 
     """
     seed, at = _run_keys(seeds, tick, outbox.kind.shape[0])
     link_rows = np.stack([links.b, links.receiver, links.sender]).astype(np.int64)
-    return Messages(*deliver_core(Messages(*outbox), link_rows, seed, at, float(loss)))
+    return received(outbox, deliver_core(np.asarray(outbox.kind, np.int64), link_rows, seed, at, float(loss)))
+
+
+def received(outbox: Messages, senders: np.ndarray) -> Messages:
+    """The inbox ``(B, N, M)`` of the messages of ``outbox (B, N)`` from ``senders (B, N, M)``
+    (:func:`evomas.world.swarm.arena_core.deliver_core`), every column of the message
+    (:data:`evomas.agents.swarm.rule.MESSAGE`) taken by name, empty slots empty; the sender
+    stamped (``STAMPED``: its robot id, whatever the rule wrote there), as the actors' world
+    stamps it from the key."""
+    return Messages(**{name: senders.copy() if name == STAMPED else _gathered(column, senders, carried.empty)
+                       for (name, carried), column in zip(MESSAGE.items(), outbox, strict=True)})
+
+
+def _gathered(column: np.ndarray, senders: np.ndarray, empty) -> np.ndarray:
+    """``column (B, N, ...)`` of an outbox taken by ``senders (B, N, M)``: ``(B, N, M, ...)``."""
+    b, n, m = senders.shape
+    flat = np.ascontiguousarray(column).reshape(b, n, -1)
+    return gather_core(flat, senders, empty).reshape(b, n, m, *column.shape[2:])
 
 
 def _run_keys(seeds, tick, runs: int) -> tuple[np.ndarray, np.ndarray]:
@@ -144,10 +161,11 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
     than their work (a test holds the call equal to the steps composed)."""
     seed, at = _run_keys(seeds, tick, s.solid.shape[0])
     bodies = Bodies(s.pos, s.heading, s.solid, s.talking, s.last_action, s.jammed)
-    pos, heading, last, jammed, forward, state, rays, neighbours, box = step_bodies(
-        params, arena, bodies, np.asarray(actions, np.int64), dead_mode == "broken", Messages(*outbox), seed, at)
+    pos, heading, last, jammed, forward, state, rays, neighbours, senders = step_bodies(
+        params, arena, bodies, np.asarray(actions, np.int64), dead_mode == "broken",
+        np.asarray(outbox.kind, np.int64), seed, at)
     s = SwarmState(pos, heading, s.solid, s.talking, last, jammed, s.flight)
-    inbox = Messages(*box)
+    inbox = received(outbox, senders)
     if params.ir_delay:
         inbox, flight = delayed(s.flight, inbox)
         s = replace(s, flight=flight)
