@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from evomas.agents.humanoid.geometry import edge_distance_one
+from evomas.agents.humanoid.joint_messages import SUMS_WIDTH
 from evomas.agents.jit import njit
 
 _MIXED = np.array([[1, 2], [2, 0], [0, 1]])  # the two coordinates a turn about x, y, z mixes
@@ -196,6 +197,36 @@ def gradients_one(axis: int, terms: tuple[bool, bool], mass: float, parent, dt, 
 
 
 @njit(cache=True, inline="always")
+def own_sums(tree, k: int, q: float, sums, s: int) -> None:
+    """Node k's own part of the up wave's sums (:data:`evomas.agents.humanoid.joint_messages.UP_SUMS`),
+    added into ``sums[s] (SUMS_WIDTH,)``, from the tree (a :class:`TreeCore`) and its host's
+    angle ``q`` (rad): a declared sum's producer. The chapter's rule declares none."""
+    return None
+
+
+@njit(cache=True, inline="always")
+def sums_gradient(tree, k: int, parent, dt, sums, s: int) -> float:
+    """What node k's subtree's sums ``sums[s] (SUMS_WIDTH,)`` add to its reach gradient (m/rad),
+    with ``parent = (parent_frame, ps)`` its parent's frame and ``dt[s]`` its transform's
+    derivative: a declared sum's consumer. The chapter's rule declares none: 0."""
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def sum_up(tree, k: int, q: float, own: bool, sums) -> None:
+    """``sums[k] (SUMS_WIDTH,)``: node k's subtree's sums, its children's ``sums[c]`` added up
+    and, if ``own``, its own part (:func:`own_sums`, ``q`` its host's angle, rad; a dead node
+    that its parent bridges has none)."""
+    for i in range(sums.shape[1]):
+        total = 0.0
+        for m in range(tree.child_start[k], tree.child_start[k + 1]):
+            total += sums[tree.child_index[m], i]
+        sums[k, i] = total
+    if own:
+        own_sums(tree, k, q, sums, k)
+
+
+@njit(cache=True, inline="always")
 def command_one(speed: float, max_speed: float, gamma: float, reached: bool, alpha_target: float, g_target: float,
                 alpha_com: float, g_com: float) -> float:
     """Eq. 6: ``-K_s (gamma a_T g_T + (1 - gamma) a_COM g_COM)`` rad/s, capped at ``max_speed``;
@@ -208,10 +239,11 @@ def command_one(speed: float, max_speed: float, gamma: float, reached: bool, alp
 
 @njit(cache=True, inline="always")
 def _node_up(tree, k: int, q: float, scratch) -> None:
-    """Node k's local transform, subtree moment, hand point and up message (the up wave), in
-    slot k of the per-body ``scratch = (t, dt, subtree, to_hand, moment, hand)``; ``q`` is its
-    host's angle (rad). Inlined into the compiled cycle, so the tree costs no call here."""
-    t, dt, subtree, to_hand, moment, hand = scratch
+    """Node k's local transform, subtree moment, hand point, sums and up message (the up wave),
+    in slot k of the per-body ``scratch = (t, dt, subtree, to_hand, moment, hand, sums)``; ``q``
+    is its host's angle (rad). Inlined into the compiled cycle, so the tree costs no call here."""
+    t, dt, subtree, to_hand, moment, hand, sums = scratch
+    sum_up(tree, k, q, True, sums)
     local_one(tree.axis[k], (tree.pre, tree.post), k, tree.sign[k] * q, tree.sign[k], (t, dt), k)
     path = tree.path_child[k]
     for i in range(4):
@@ -272,7 +304,7 @@ def body_cycle_rows(tree, gains: CycleGains, given: CycleInputs, out: CycleOutpu
     frames = np.empty((n + 1, 4, 4))  # slot n: the root's parent frame, the identity
     frames[n] = np.eye(4)
     subtree, to_hand, moment, up_hand = np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4))
-    scratch = (t, dt, subtree, to_hand, moment, up_hand)
+    scratch = (t, dt, subtree, to_hand, moment, up_hand, np.zeros((n, SUMS_WIDTH)))
     for b in range(len(q)):
         for k in range(n - 1, -1, -1):
             _node_up(tree, k, q[b, host[k]], scratch)
@@ -285,7 +317,7 @@ def body_cycle_rows(tree, gains: CycleGains, given: CycleInputs, out: CycleOutpu
             if child_start[k + 1] > child_start[k]:  # a leaf's frame has no reader
                 down_one(axis[k], frames, ps, t, k, frames)
             gt, gc = gradients_one(axis[k], (on_path[k], stability), mass, (frames, ps), dt, (subtree, to_hand), k, u)
-            g_target[b, host[k]] += gt
+            g_target[b, host[k]] += gt + sums_gradient(tree, k, (frames, ps), dt, scratch[6], k)
             g_com[b, host[k]] += gc
         for a in range(agents):
             dq[b, a] = command_one(gains.speed, gains.max_speed, gamma[b], reached[b], alpha_target[b, a],

@@ -32,8 +32,11 @@ from evomas.agents.humanoid.joint_core import (
     global_one,
     gradients_one,
     local_one,
+    sum_up,
+    sums_gradient,
     up_one,
 )
+from evomas.agents.humanoid.joint_messages import SUMS_WIDTH
 from evomas.agents.humanoid.joint_rule import ReachParams
 from evomas.agents.humanoid.joint_tree import JointTree
 from evomas.agents.humanoid.joint_wire import (
@@ -53,6 +56,7 @@ from evomas.agents.humanoid.joint_wire import (
     UP_HAND,
     UP_LOCAL,
     UP_MOMENT,
+    UP_SUMS_AT,
     WITH_TARGET,
     Q,
     new_io,
@@ -77,7 +81,8 @@ class Wave(NamedTuple):
     hosted nodes' ``t``, ``dt (S, N, 4, 4)``, ``subtree``, ``to_hand (S, N, 4)``; every node's up
     (``moment``, ``hand (S, N, 4)``), frame (``frames (S, N + 1, 4, 4)``, slot N the root's
     parent, the identity) and root sums (``target``, ``ghand``, ``com (S, N, 3)`` m, ``gamma``,
-    ``reached (S, N)``) as this joint heard, bridged or computed them; the encoder ``q (S,)`` rad,
+    ``reached (S, N)``) and the subtree's declared sums ``sums (S, N, SUMS_WIDTH)`` as this joint
+    heard, bridged or computed them; the encoder ``q (S,)`` rad,
     the root's ``sense_target (S, 3)``, the hosted nodes' ``grads (S, N, 2)``; ``flags (S, N, 4)``,
     ``slot_flags (S, 3)``, ``tick_of (S,)``, the messages ``lost (S,)`` on their links and whether
     a value too old was used (``stale (S,)``, its command then 0); across ticks each neighbour's
@@ -109,6 +114,7 @@ class Wave(NamedTuple):
     done: np.ndarray
     lost: np.ndarray
     stale: np.ndarray
+    sums: np.ndarray
 
 
 def new_wave(nodes: int, agents: int) -> Wave:
@@ -122,7 +128,7 @@ def new_wave(nodes: int, agents: int) -> Wave:
                 np.zeros((s, n, 3)), np.zeros((s, n)), np.zeros((s, n), np.bool_), np.zeros(s), np.zeros((s, 3)),
                 np.zeros((s, n, 2)), np.zeros((s, n, 4), np.bool_), np.zeros((s, 3), np.bool_),
                 np.full(s, -1, np.int64), np.zeros((n, 4, 4)), np.zeros(n, np.bool_), np.zeros(agents, np.bool_),
-                np.full(1, -1, np.int64), np.zeros(s, np.int64), np.zeros(s, np.bool_))
+                np.full(1, -1, np.int64), np.zeros(s, np.int64), np.zeros(s, np.bool_), np.zeros((s, n, SUMS_WIDTH)))
 
 
 # ---- filing -------------------------------------------------------------------------------------
@@ -143,7 +149,7 @@ def _from_latest(w, s) -> None:
     """Slot ``s`` starts with the newest message of every neighbour (realtime)."""
     w.moment[s], w.hand[s], w.frames[s] = w.moment[LATEST], w.hand[LATEST], w.frames[LATEST]
     w.target[s], w.ghand[s], w.com[s] = w.target[LATEST], w.ghand[LATEST], w.com[LATEST]
-    w.gamma[s], w.reached[s] = w.gamma[LATEST], w.reached[LATEST]
+    w.gamma[s], w.reached[s], w.sums[s] = w.gamma[LATEST], w.reached[LATEST], w.sums[LATEST]
     w.flags[s, :, HAVE_UP] = w.flags[LATEST, :, HAVE_UP]
     w.flags[s, :, HAVE_DOWN] = w.flags[LATEST, :, HAVE_DOWN]
 
@@ -173,6 +179,9 @@ def _hear(w, f, node, at) -> None:
 def _file_up(w, f, s, c) -> None:
     w.moment[s, c] = f[UP_MOMENT:UP_MOMENT + 4]
     w.hand[s, c] = f[UP_HAND:UP_HAND + 4]
+    for i in range(UP_SUMS_AT.shape[0]):
+        at, first, width = UP_SUMS_AT[i, 0], UP_SUMS_AT[i, 1], UP_SUMS_AT[i, 2]
+        w.sums[s, c, first:first + width] = f[at:at + width]
     w.flags[s, c, HAVE_UP] = True
 
 
@@ -220,6 +229,7 @@ def _up_of(tree, w, s, c) -> bool:
         if not w.flags[s, tree.child_index[m], HAVE_UP]:
             return False
     _gather(tree, w, s, c)
+    sum_up(tree, c, 0.0, False, w.sums[s])
     up_one(tree.axis[c], w.last_local, w.subtree[s], w.to_hand[s], tree.on_path[c], w.moment[s], w.hand[s], c)
     w.flags[s, c, HAVE_UP] = True
     return True
@@ -249,6 +259,7 @@ def _try_up(tree, rule, w, io, s, k) -> bool:
     if not ready or (root and not w.slot_flags[s, HAS_TARGET]):
         return False
     _gather(tree, w, s, k)
+    sum_up(tree, k, w.q[s], True, w.sums[s])
     up_one(tree.axis[k], w.t[s], w.subtree[s], w.to_hand[s], tree.on_path[k], w.moment[s], w.hand[s], k)
     w.flags[s, k, MINE] = w.flags[s, k, HAVE_UP] = True
     if not root:
@@ -276,9 +287,10 @@ def _try_down(tree, w, io, s, k) -> bool:
     if tree.child_start[k + 1] > tree.child_start[k]:
         write_down(io, w, s, w.tick_of[s], k)
     u = directions(tree.footprint_centre, w.ghand[s], w.target[s], w.com[s], k)
-    w.grads[s, k, 0], w.grads[s, k, 1] = gradients_one(tree.axis[k], (tree.on_path[k], tree.stability),
-                                                       tree.total_mass, (w.frames[s], ps), w.dt[s],
-                                                       (w.subtree[s], w.to_hand[s]), k, u)
+    g_target, g_com = gradients_one(tree.axis[k], (tree.on_path[k], tree.stability), tree.total_mass,
+                                    (w.frames[s], ps), w.dt[s], (w.subtree[s], w.to_hand[s]), k, u)
+    w.grads[s, k, 0] = g_target + sums_gradient(tree, k, (w.frames[s], ps), w.dt[s], w.sums[s], k)
+    w.grads[s, k, 1] = g_com
     w.flags[s, k, GRADED] = True
     return True
 

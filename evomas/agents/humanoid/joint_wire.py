@@ -34,6 +34,12 @@ DOWN_NODE = PLAN.length(DOWN, "node")
 DOWN_FRAME, DOWN_LOCAL, DOWN_TARGET, DOWN_HAND, DOWN_COM, DOWN_GAMMA, DOWN_REACHED = (
     PLAN.at(DOWN, f) for f in ("frame", "local", "target", "hand", "com", "gamma", "reached"))
 DQ, LOST, STALE = PLAN.at(ACT, "dq"), PLAN.at(ACT, "lost"), PLAN.at(ACT, "stale")
+# each declared sum of the up wave (``joint_messages.UP_SUMS``): where its values are in the
+# words, its first column in a wave's sums and its width
+_FIRSTS = np.cumsum([0, *(summed.width for summed in jm.UP_SUMS.values())])
+UP_SUMS_AT = np.array([(PLAN.at(UP, name), first, summed.width)
+                       for (name, summed), first in zip(jm.UP_SUMS.items(), _FIRSTS, strict=False)],
+                      np.int64).reshape(-1, 3)
 LOST_LENGTH, STALE_LENGTH = PLAN.length(ACT, "lost"), PLAN.length(ACT, "stale")
 
 
@@ -113,13 +119,17 @@ _send = _written if COMPILED else _encoded
 
 @njit(cache=True)
 def write_up(io, w, s, tick, k) -> None:
-    """Node k's ``joint_up`` of ``tick``: its moment and hand point ``(4,)`` and local transform
-    ``(4, 4)`` from slot ``s`` of the wave state ``w`` (:class:`evomas.agents.humanoid.joint_wave.Wave`)."""
+    """Node k's ``joint_up`` of ``tick``: its moment and hand point ``(4,)``, local transform
+    ``(4, 4)`` and declared sums from slot ``s`` of the wave state ``w``
+    (:class:`evomas.agents.humanoid.joint_wave.Wave`)."""
     f = values(io)
     io.words[UP_NODE] = k
     _copy(f, UP_MOMENT, w.moment[s, k])
     _copy(f, UP_HAND, w.hand[s, k])
     _copy(f, UP_LOCAL, w.t[s, k])
+    for i in range(UP_SUMS_AT.shape[0]):
+        at, first, width = UP_SUMS_AT[i, 0], UP_SUMS_AT[i, 1], UP_SUMS_AT[i, 2]
+        f[at:at + width] = w.sums[s, k, first:first + width]
     _send(io, UP, tick, 2 * k)
 
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from evomas.agents import rng
 from evomas.agents.jit import njit
-from evomas.agents.swarm.rule import Messages, RobotRule, Sensed
+from evomas.agents.swarm.rule import MESSAGE, Messages, RobotRule, Sensed
 from evomas.agents.swarm.swarm_ops import (
     CROSSOVER_MODES,
     crossover_one,
@@ -183,9 +183,14 @@ def robot_step(params: RobotParams, brain: Brain, sensed: Sensed) -> tuple[Brain
         event.reshape(shape)
 
 
+_SENT = ("kind", "src", "dst", "fitness", "chrom")  # the columns :func:`_step_rows` returns
+_SENT_FIRST = tuple(MESSAGE)[:len(_SENT)] == _SENT  # in MESSAGE's order: given as they are
+
+
 def _outbox(columns) -> Messages:
     """The outbox of :func:`_step_rows`' columns (any other field of the message empty)."""
-    return Messages(**dict(zip(("kind", "src", "dst", "fitness", "chrom"), columns, strict=True)))
+    columns = tuple(columns)
+    return Messages(*columns) if _SENT_FIRST else Messages(**dict(zip(_SENT, columns, strict=True)))
 
 
 def _step_flat(params: RobotParams, brain: Brain, state, forward, inbox: Messages, tick,

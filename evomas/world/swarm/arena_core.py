@@ -286,11 +286,12 @@ def _in_sight(centers, radii2, a, c) -> bool:
 
 @njit(cache=True)
 def deliver_core(kinds, links, seed, tick, loss: float):
-    """``(B, N, M)`` the sender of each message delivered to each receiver (-1: an empty slot)
-    of the messages of kinds ``kinds (B, N)`` (one per sender, 0 for none) sent over ``links
-    (3, L)`` (run, receiver, sender), in link order per receiver
-    (:func:`evomas.world.swarm.swarm_world.deliver`); with ``loss`` > 0 each message is lost with
-    that probability, the draw keyed by (run ``seed (B,)``, receiver, ``tick (B,)``, sender)."""
+    """The messages of kinds ``kinds (B, N)`` (one per sender, 0 for none) sent over ``links (3,
+    L)`` (run, receiver, sender), in link order per receiver
+    (:func:`evomas.world.swarm.swarm_world.deliver`): ``(deliveries (4, K), m)``, each delivered
+    message's run, receiver, slot in the receiver's inbox and sender, and the inbox's width (the
+    most any receiver gets, at least 1). With ``loss`` > 0 each message is lost with that
+    probability, the draw keyed by (run ``seed (B,)``, receiver, ``tick (B,)``, sender)."""
     b, receiver, sender = links[0], links[1], links[2]
     runs, n = kinds.shape
     sent = np.zeros(len(b), np.bool_)
@@ -298,33 +299,29 @@ def deliver_core(kinds, links, seed, tick, loss: float):
         sent[k] = kinds[b[k], sender[k]] != 0 and (
             loss == 0 or rng.draw_uniform(seed[b[k]], receiver[k], tick[b[k]], _IR_LOSS, sender[k]) >= loss)
     count = np.zeros((runs, n), np.int64)
-    for k in range(len(b)):
-        count[b[k], receiver[k]] += sent[k]
-    m = max(1, count.max()) if count.size else 1
-    senders = np.full((runs, n, m), -1)
-    count[:] = 0
+    deliveries = np.empty((4, np.count_nonzero(sent)), np.int64)
+    j = 0
     for k in range(len(b)):
         if sent[k]:
             run, r = b[k], receiver[k]
-            senders[run, r, count[run, r]] = sender[k]
+            deliveries[0, j], deliveries[1, j], deliveries[2, j], deliveries[3, j] = run, r, count[run, r], sender[k]
             count[run, r] += 1
-    return senders
+            j += 1
+    return deliveries, max(1, count.max()) if count.size else 1
 
 
 @njit(cache=True)
-def gather_core(column, senders, empty):
-    """``(B, N, M, W)``: each delivered message's values of ``column (B, N, W)`` (one row of W
-    values per sender), taken by ``senders (B, N, M)`` (:func:`deliver_core`), ``empty`` where
-    a slot is empty."""
-    runs, n, m = senders.shape
-    out = np.full((runs, n, m, column.shape[2]), empty, column.dtype)
-    for run in range(runs):
-        for r in range(n):
-            for slot in range(m):
-                s = senders[run, r, slot]
-                if s >= 0:
-                    out[run, r, slot] = column[run, s]
-    return out
+def gather_core(columns, deliveries, inboxes) -> None:
+    """Each delivered message's values into the inboxes: for every column ``columns[c] (B, N, W)``
+    (one row of W values per sender, all of one dtype), ``inboxes[c] (B, N, M, W)`` (filled
+    with the column's empty value) gets the sender's row at each of ``deliveries``
+    (:func:`deliver_core`)."""
+    run, receiver, slot, sender = deliveries[0], deliveries[1], deliveries[2], deliveries[3]
+    for c in range(len(columns)):
+        column, inbox = columns[c], inboxes[c]
+        for k in range(run.size):
+            for w in range(column.shape[2]):  # values, not row views: a view costs more than its copy here
+                inbox[run[k], receiver[k], slot[k], w] = column[run[k], sender[k], w]
 
 
 @njit(cache=True)
@@ -351,8 +348,8 @@ def tick_core(a, bodies, actions, keep_last: bool, kinds, seed, tick, loss: floa
     ``bodies``: :class:`Bodies`; ``seed, tick (B,)``.
 
     Returns ``pos', heading', last_action', jammed', forward, state, rays`` (:func:`sense_core`),
-    ``neighbours (B, N)`` (the robots each one has an IR link with) and each delivered
-    message's sender ``(B, N, M)`` (:func:`deliver_core`).
+    ``neighbours (B, N)`` (the robots each one has an IR link with) and the delivered messages
+    (:func:`deliver_core`).
     One call, not four: a world of a few robots spent most of its tick in the Python around the
     four cores."""
     pos, heading, solid, talking, last_action, jammed = bodies
@@ -370,9 +367,9 @@ def tick_core(a, bodies, actions, keep_last: bool, kinds, seed, tick, loss: floa
     new_pos, new_heading, forward = move_core(a, pos, heading, solid, act, jammed)
     state, new_jammed, rays = sense_core(a, new_pos, new_heading, solid, present, keys, ids, at)
     links = links_core(a, new_pos, talking)
-    senders = deliver_core(kinds, links, seed, tick + 1, loss)
+    delivered = deliver_core(kinds, links, seed, tick + 1, loss)
     near = neighbours_core(links[0], links[1], runs, n)
-    return new_pos, new_heading, last, new_jammed, forward, state, rays, near, senders
+    return new_pos, new_heading, last, new_jammed, forward, state, rays, near, delivered
 
 
 @njit(cache=True)

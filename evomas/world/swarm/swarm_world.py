@@ -10,13 +10,14 @@ action, silent), a ``broken`` robot (solid and still executing its last action, 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
 from evomas.agents import rng
 from evomas.agents.swarm.robot_rule import RobotParams
-from evomas.agents.swarm.rule import MESSAGE, STAMPED, Messages
+from evomas.agents.swarm.rule import MESSAGE, STAMPED, Messages, column_spec
 from evomas.agents.swarm.tables import STOPPED
 from evomas.world.swarm.arena import Arena, ArenaParams, Links, ir_links, neighbours, place_robots, sense, step_bodies
 from evomas.world.swarm.arena_core import Bodies, deliver_core, gather_core
@@ -113,21 +114,43 @@ def deliver(outbox: Messages, links: Links, loss: float = 0.0, seeds=0, tick=0) 
     return received(outbox, deliver_core(np.asarray(outbox.kind, np.int64), link_rows, seed, at, float(loss)))
 
 
-def received(outbox: Messages, senders: np.ndarray) -> Messages:
-    """The inbox ``(B, N, M)`` of the messages of ``outbox (B, N)`` from ``senders (B, N, M)``
-    (:func:`evomas.world.swarm.arena_core.deliver_core`), every column of the message
+def received(outbox: Messages, delivered: tuple[np.ndarray, int]) -> Messages:
+    """The inbox ``(B, N, M)`` of the messages of ``outbox (B, N)`` delivered as ``delivered``
+    says (:func:`evomas.world.swarm.arena_core.deliver_core`), every column of the message
     (:data:`evomas.agents.swarm.rule.MESSAGE`) taken by name, empty slots empty; the sender
     stamped (``STAMPED``: its robot id, whatever the rule wrote there), as the actors' world
-    stamps it from the key."""
-    return Messages(**{name: senders.copy() if name == STAMPED else _gathered(column, senders, carried.empty)
-                       for (name, carried), column in zip(MESSAGE.items(), outbox, strict=True)})
+    stamps it from the key. One compiled call per dtype of the columns: this runs every tick."""
+    deliveries, m = delivered
+    b, n = outbox.kind.shape[:2]
+    columns = [_as_column(column, dtype).reshape(b, n, -1) for column, dtype in zip(outbox, _DTYPES, strict=True)]
+    columns[_STAMPED_AT] = _robot_ids(b, n)
+    inbox = [np.zeros((b, n, m, width), dtype) if empty == 0 else np.full((b, n, m, width), empty, dtype)
+             for width, empty, dtype in _INBOX_SPECS]  # zeros: the allocator's, much cheaper than a fill
+    for group in _GROUPS:
+        gather_core(tuple(columns[c] for c in group), deliveries, tuple(inbox[c] for c in group))
+    return Messages(*(column.reshape(b, n, m, *tail) for column, tail in zip(inbox, _TAILS, strict=True)))
 
 
-def _gathered(column: np.ndarray, senders: np.ndarray, empty) -> np.ndarray:
-    """``column (B, N, ...)`` of an outbox taken by ``senders (B, N, M)``: ``(B, N, M, ...)``."""
-    b, n, m = senders.shape
-    flat = np.ascontiguousarray(column).reshape(b, n, -1)
-    return gather_core(flat, senders, empty).reshape(b, n, m, *column.shape[2:])
+def _as_column(column: np.ndarray, dtype: np.dtype) -> np.ndarray:
+    """``column`` as a C-contiguous, writable array of ``dtype`` (numba types a read-only
+    array apart, and the columns of a dtype go to one call as one homogeneous tuple)."""
+    fit = column.dtype == dtype and column.flags.c_contiguous and column.flags.writeable
+    return column if fit else np.array(column, dtype, order="C")
+
+
+@functools.cache
+def _robot_ids(b: int, n: int) -> np.ndarray:
+    """``(b, n, 1)``: each slot's robot id, the stamped sender of its messages (shared: never
+    written; writable, so that numba types it as the other int columns)."""
+    return np.tile(np.arange(n).reshape(1, n, 1), (b, 1, 1))
+
+
+_DTYPES = [column_spec(carried.field)[0] for carried in MESSAGE.values()]
+_TAILS = [column_spec(carried.field)[1] for carried in MESSAGE.values()]
+_INBOX_SPECS = [(int(np.prod(tail)), carried.empty, dtype)
+                for carried, dtype, tail in zip(MESSAGE.values(), _DTYPES, _TAILS, strict=True)]
+_GROUPS = [tuple(c for c, other in enumerate(_DTYPES) if other == dtype) for dtype in dict.fromkeys(_DTYPES)]
+_STAMPED_AT = list(MESSAGE).index(STAMPED)
 
 
 def _run_keys(seeds, tick, runs: int) -> tuple[np.ndarray, np.ndarray]:
@@ -161,11 +184,11 @@ def world_tick(params: ArenaParams, arena: Arena, s: SwarmState, actions: np.nda
     than their work (a test holds the call equal to the steps composed)."""
     seed, at = _run_keys(seeds, tick, s.solid.shape[0])
     bodies = Bodies(s.pos, s.heading, s.solid, s.talking, s.last_action, s.jammed)
-    pos, heading, last, jammed, forward, state, rays, neighbours, senders = step_bodies(
+    pos, heading, last, jammed, forward, state, rays, neighbours, delivered = step_bodies(
         params, arena, bodies, np.asarray(actions, np.int64), dead_mode == "broken",
         np.asarray(outbox.kind, np.int64), seed, at)
     s = SwarmState(pos, heading, s.solid, s.talking, last, jammed, s.flight)
-    inbox = received(outbox, senders)
+    inbox = received(outbox, delivered)
     if params.ir_delay:
         inbox, flight = delayed(s.flight, inbox)
         s = replace(s, flight=flight)
