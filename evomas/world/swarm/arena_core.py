@@ -311,17 +311,30 @@ def deliver_core(kinds, links, seed, tick, loss: float):
 
 
 @njit(cache=True)
-def gather_core(columns, deliveries, inboxes) -> None:
-    """Each delivered message's values into the inboxes: for every column ``columns[c] (B, N, W)``
-    (one row of W values per sender, all of one dtype), ``inboxes[c] (B, N, M, W)`` (filled
-    with the column's empty value) gets the sender's row at each of ``deliveries``
-    (:func:`deliver_core`)."""
+def gather_core(columns, deliveries, shape, empties):
+    """Each delivered message's values, for columns ``columns[c] (B, N, W_c)`` of one dtype (one
+    row of W_c values per sender): one flat buffer holding, one after the other, each column's
+    inbox ``(B, N, M, W_c)`` (``shape = (B, N, M)``), filled with ``empties[c]`` and, at each of
+    ``deliveries`` (:func:`deliver_core`), the sender's row. One buffer for all: allocating
+    each inbox apart cost the kernel more than gathering it."""
+    b, n, m = shape
     run, receiver, slot, sender = deliveries[0], deliveries[1], deliveries[2], deliveries[3]
+    total = 0
     for c in range(len(columns)):
-        column, inbox = columns[c], inboxes[c]
+        total += b * n * m * columns[c].shape[2]
+    out = np.empty(total, columns[0].dtype)
+    at = 0
+    for c in range(len(columns)):
+        column = columns[c]
+        width = column.shape[2]
+        size = b * n * m * width
+        out[at:at + size] = empties[c]
+        inbox = out[at:at + size].reshape((b, n, m, width))
         for k in range(run.size):
-            for w in range(column.shape[2]):  # values, not row views: a view costs more than its copy here
+            for w in range(width):  # values, not row views: a view costs more than its copy here
                 inbox[run[k], receiver[k], slot[k], w] = column[run[k], sender[k], w]
+        at += size
+    return out
 
 
 @njit(cache=True)

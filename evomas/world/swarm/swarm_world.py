@@ -124,11 +124,13 @@ def received(outbox: Messages, delivered: tuple[np.ndarray, int]) -> Messages:
     b, n = outbox.kind.shape[:2]
     columns = [_as_column(column, dtype).reshape(b, n, -1) for column, dtype in zip(outbox, _DTYPES, strict=True)]
     columns[_STAMPED_AT] = _robot_ids(b, n)
-    inbox = [np.zeros((b, n, m, width), dtype) if empty == 0 else np.full((b, n, m, width), empty, dtype)
-             for width, empty, dtype in _INBOX_SPECS]  # zeros: the allocator's, much cheaper than a fill
-    for group in _GROUPS:
-        gather_core(tuple(columns[c] for c in group), deliveries, tuple(inbox[c] for c in group))
-    return Messages(*(column.reshape(b, n, m, *tail) for column, tail in zip(inbox, _TAILS, strict=True)))
+    inbox: list[np.ndarray] = [np.empty(0)] * len(columns)
+    for group, empties in _GROUPS:
+        flat, at = gather_core(tuple(columns[c] for c in group), deliveries, (b, n, m), empties), 0
+        for c in group:  # each column's inbox is its own stretch of the group's buffer
+            size = b * n * m * _WIDTHS[c]
+            inbox[c], at = flat[at:at + size].reshape(b, n, m, *_TAILS[c]), at + size
+    return Messages(*inbox)
 
 
 def _as_column(column: np.ndarray, dtype: np.dtype) -> np.ndarray:
@@ -147,9 +149,18 @@ def _robot_ids(b: int, n: int) -> np.ndarray:
 
 _DTYPES = [column_spec(carried.field)[0] for carried in MESSAGE.values()]
 _TAILS = [column_spec(carried.field)[1] for carried in MESSAGE.values()]
-_INBOX_SPECS = [(int(np.prod(tail)), carried.empty, dtype)
-                for carried, dtype, tail in zip(MESSAGE.values(), _DTYPES, _TAILS, strict=True)]
-_GROUPS = [tuple(c for c, other in enumerate(_DTYPES) if other == dtype) for dtype in dict.fromkeys(_DTYPES)]
+_WIDTHS = [int(np.prod(tail)) for tail in _TAILS]
+
+
+def _dtype_groups() -> list[tuple[tuple[int, ...], np.ndarray]]:
+    """The message's columns by dtype: each group's column indices and their empty values."""
+    empties, groups = [carried.empty for carried in MESSAGE.values()], {}
+    for c, dtype in enumerate(_DTYPES):
+        groups.setdefault(dtype, []).append(c)
+    return [(tuple(group), np.array([empties[c] for c in group], dtype)) for dtype, group in groups.items()]
+
+
+_GROUPS = _dtype_groups()
 _STAMPED_AT = list(MESSAGE).index(STAMPED)
 
 

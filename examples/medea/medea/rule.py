@@ -92,8 +92,8 @@ def medea_step(params: MedeaParams, brain: Brain, sensed: evomas.Sensed):
     event = _end_of_life(params, b, live, tick)
     carrying = live & (b.chrom[:, 0] >= 0)
     action = np.where(carrying, b.chrom[np.arange(rows), np.asarray(state).reshape(rows)], evomas.STOPPED)
-    out = evomas.Messages(np.where(carrying, _BEACON, _NONE), np.where(carrying, b.ids, -1), np.full(rows, -1),
-                          b.fitness.copy(), np.where(carrying[:, None], b.chrom, 0))
+    out = evomas.Messages(kind=np.where(carrying, _BEACON, _NONE), fitness=b.fitness.copy(),
+                          chrom=np.where(carrying[:, None], b.chrom, 0))  # the world stamps the sender
     back = Brain(*(a.reshape(shape + a.shape[1:]) for a in b))
     return back, action.reshape(shape), evomas.Messages(*(a.reshape(shape + a.shape[1:]) for a in out)), \
         event.reshape(shape)
