@@ -153,7 +153,7 @@ class RobotWire:
         self.words[_OUT] = fixed = self.io.size - 2 * most
         for name in SENT:
             if name not in WRITTEN:  # a field the chapter's rule does not send: empty, written once
-                empty = _as_words(Messages.empty((1,))[list(MESSAGE).index(name)])[0]
+                empty = _as_words(getattr(Messages.empty((1,)), name))[0]
                 self.words[PLAN.at(_A, f"out_{name}"):][:empty.size] = empty
         self.out = self.io[fixed:]
         self.run = run

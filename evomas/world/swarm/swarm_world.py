@@ -122,8 +122,8 @@ def received(outbox: Messages, delivered: tuple[np.ndarray, int]) -> Messages:
     stamps it from the key. One compiled call per dtype of the columns: this runs every tick."""
     deliveries, m = delivered
     b, n = outbox.kind.shape[:2]
-    columns = [_as_column(column, dtype).reshape(b, n, -1) for column, dtype in zip(outbox, _DTYPES, strict=True)]
-    columns[_STAMPED_AT] = _robot_ids(b, n)
+    columns = [_robot_ids(b, n) if c == _STAMPED_AT else _as_column(column, dtype).reshape(b, n, -1)
+               for c, (column, dtype) in enumerate(zip(outbox, _DTYPES, strict=True))]
     inbox: list[np.ndarray] = [np.empty(0)] * len(columns)
     for group, empties in _GROUPS:
         flat, at = gather_core(tuple(columns[c] for c in group), deliveries, (b, n, m), empties), 0
@@ -140,7 +140,7 @@ def _as_column(column: np.ndarray, dtype: np.dtype) -> np.ndarray:
     return column if fit else np.array(column, dtype, order="C")
 
 
-@functools.cache
+@functools.lru_cache(maxsize=8)  # a batch's shape changes only as runs end or join
 def _robot_ids(b: int, n: int) -> np.ndarray:
     """``(b, n, 1)``: each slot's robot id, the stamped sender of its messages (shared: never
     written; writable, so that numba types it as the other int columns)."""
