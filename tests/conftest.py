@@ -1,13 +1,18 @@
-"""Shared fixtures: a unique run id and a recordings folder per test."""
+"""Shared fixtures: a unique run id and a recordings folder per test, and one warm parent for
+the whole session (in a folder of its own, stopped at the end)."""
 
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 import uuid
+from pathlib import Path
 
 import pytest
 
-from evomas.experiments import cores
+from evomas.bus.warm import warm_spawn
+from evomas.experiments import cores, runner
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -15,6 +20,28 @@ def compiled_cores() -> None:
     """Compile (or load) the rule cores once, before any test spawns actor processes: a clean
     clone would otherwise compile them in every actor process at once."""
     cores.warm()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def warm_parent(compiled_cores):
+    """The session's warm parent, which every test that starts processes forks them from (the
+    default spawn mode), in a folder of its own; stopped, with any other a test started there
+    (a copy of the package has a digest of its own), when the session ends."""
+    folder = Path(tempfile.mkdtemp(prefix="evomas-warm-test-"))
+    saved = {k: os.environ.get(k) for k in (warm_spawn.WARM_DIR_ENV, warm_spawn.IDLE_ENV)}
+    os.environ[warm_spawn.WARM_DIR_ENV] = str(folder)
+    os.environ[warm_spawn.IDLE_ENV] = "900"  # should a session die, its parents do not linger long
+    path = warm_spawn.socket_path(folder, warm_spawn.host_digest())
+    warm_spawn.start_early(runner.warm_plan())
+    warm_spawn.wait_ready(path)
+    yield folder
+    found = warm_spawn.parents(folder)
+    for parent in found:
+        warm_spawn.ask(Path(parent["socket"]), {"op": "stop"})
+    warm_spawn.wait_gone([p["pid"] for p in found])
+    shutil.rmtree(folder, ignore_errors=True)
+    for key, value in saved.items():
+        os.environ.pop(key) if value is None else os.environ.__setitem__(key, value)
 
 
 @pytest.fixture(scope="session")

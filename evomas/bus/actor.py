@@ -53,7 +53,7 @@ from evomas.bus import (
 from evomas.bus.codec import Decoder, Message, encode
 from evomas.bus.keys import Keys
 from evomas.bus.recorder import Recorder
-from evomas.bus.session import ProcessContext
+from evomas.bus.session import ProcessContext, parent_gone
 from evomas.bus.settings import SettingsError, from_params
 
 HEARTBEAT_S = 0.1
@@ -404,9 +404,9 @@ def run_actor(make: type[Actor], ctx: ProcessContext) -> NoReturn:
 
 
 def orphaned(ctx: ProcessContext) -> bool:
-    """Whether the process's parent, the run's launcher, is gone (never, for an actor started
-    by hand, which has none to watch)."""
-    return ctx.parent_pid is not None and os.getppid() != ctx.parent_pid
+    """Whether the run's launcher is gone (never, for an actor started by hand, which has none
+    to watch); the launcher is this process's parent only when it was started fresh."""
+    return ctx.parent_pid is not None and parent_gone(ctx.parent_pid)
 
 
 def _end_process(code: int) -> NoReturn:

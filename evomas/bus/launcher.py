@@ -2,11 +2,12 @@
 
 It creates the run folder ``recordings/<run>/`` (credentials, router file, router socket,
 process logs, recording parts), generates the passwords and the access-control list from the
-topology, starts the router, then the world and the actors, each with ``subprocess`` (never
-``fork`` after zenoh is open: it hangs) in a session of its own, so a Ctrl-C reaches only the
-launcher, which then stops everything in order. It watches liveliness tokens (a SIGKILLed
+topology, starts the router, then the world and the actors, each forked from the host's warm
+parent or started as a fresh interpreter (:mod:`evomas.bus.warm.warm_spawn`; never a fork of
+this process, whose zenoh session is open: it would hang), in a session of its own, so a
+Ctrl-C reaches only the launcher, which then stops everything in order. It watches liveliness tokens (a SIGKILLed
 actor is reported dead within milliseconds) and heartbeats (a frozen or hung loop is reported
-after ``hung_after_s``), can signal any actor by name, restarts ended actors as their spec's
+after ``HUNG_AFTER_S``), can signal any actor by name, restarts ended actors as their spec's
 :class:`evomas.bus.supervision.RestartPolicy` says (in wall time),
 and on exit (normal, exception or Ctrl-C) stops every process it started, merges the
 recording parts into ``recordings/<run>.rrd``, verifies it and removes the run folder.
@@ -22,7 +23,6 @@ import queue
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Iterable
@@ -47,10 +47,12 @@ from evomas.bus.routing.tls import run_certificates
 from evomas.bus.session import PASSWORD_ENV, ProcessContext
 from evomas.bus.settings import round_trip, to_params
 from evomas.bus.supervision import RestartPolicy, within_intensity
+from evomas.bus.warm.warm_spawn import FreshSpawner, Process, WarmSpawner, make_spawner
 
 NEVER = RestartPolicy()
 SOCKET_PATH_MAX = 100  # sun_path is 108 bytes on Linux
 STOP_GRACE_S = 5.0
+HUNG_AFTER_S = 1.0  # an actor without a heartbeat for this long is reported hung
 
 
 @dataclass(frozen=True)
@@ -88,8 +90,9 @@ class Launcher:
     """Start, supervise and clean up one run. Use as a context manager."""
 
     def __init__(self, run: str, topology: dict[str, list[str]], recordings: Path = Path("recordings"),
-                 record: bool = True, listen: Endpoint | None = None, hung_after_s: float = 1.0,
-                 viewer: str | None = None, routers: int = 1):
+                 record: bool = True, listen: Endpoint | None = None,
+                 viewer: str | None = None, routers: int = 1,
+                 spawner: FreshSpawner | WarmSpawner | None = None):
         self.keys = Keys(run)
         self.run = run
         self.topology = topology
@@ -98,14 +101,15 @@ class Launcher:
         self.record = record
         self.viewer = viewer  # recording processes also stream to this rerun gRPC url
         self.listen = listen
-        self.hung_after_s = hung_after_s
+        self.hung_after_s = HUNG_AFTER_S
         if routers < 1 or (routers > 1 and listen is not None):
             raise ValueError(f"{routers} routers: a run has one or more, and more than one only on this "
                              "machine's Unix sockets (no --listen)")
         self.n_routers = routers
-        self.routers: list[subprocess.Popen] = []
-        self.procs: dict[str, subprocess.Popen] = {}
-        self._retired: list[subprocess.Popen] = []  # the ended processes of restarted actors, reaped at close
+        self.spawner = spawner or make_spawner()
+        self.routers: list[Process] = []
+        self.procs: dict[str, Process] = {}
+        self._retired: list[Process] = []  # the ended processes of restarted actors, reaped at close
         self.starts: dict[str, list[float]] = {}  # per actor, the monotonic times it was started
         self.specs: dict[str, ActorSpec] = {}
         self.alive: dict[str, bool] = {}
@@ -160,7 +164,7 @@ class Launcher:
         for i, locator in enumerate(self.endpoint.locators):  # router i > 0 joins router 0's mesh
             spec = write_router_file(self.run_dir / f"router{i}.json", Endpoint(locator, self.endpoint.ca), creds,
                                      self.passwords["router"], acl, tls, tuple(self.endpoint.locators[:1] if i else ()))
-            command = [sys.executable, "-m", "evomas.bus.routing.router", str(spec), str(os.getpid())]
+            command = ["-m", "evomas.bus.routing.router", str(spec), str(os.getpid())]
             self.routers.append(self._popen(command, "router" if not i else f"router{i}", {}))
             self._wait_router_ready(self.routers[-1])
         try:
@@ -174,7 +178,7 @@ class Launcher:
         self._declared.append(self._session.declare_subscriber(
             self.keys.progress(), self._on_progress))
 
-    def _wait_router_ready(self, router: subprocess.Popen, timeout: float = 10.0) -> None:
+    def _wait_router_ready(self, router: Process, timeout: float = 10.0) -> None:
         """Until the router says it is ready; :class:`RouterEnded` in one line if it ended (or
         never said so) first: a signal may come to it at any moment of its start."""
         line = _readline(router, timeout)
@@ -187,11 +191,12 @@ class Launcher:
         raise RouterEnded(f"the run's router {how} while it started" + (f": {tail[-1]}" if tail else ""))
 
     @property
-    def _router(self) -> subprocess.Popen | None:
+    def _router(self) -> Process | None:
         """The first router, the one every client tries first."""
         return self.routers[0] if self.routers else None
 
-    def _popen(self, argv: list[str], name: str, env_extra: dict[str, str]) -> subprocess.Popen:
+    def _popen(self, target: list[str], name: str, env_extra: dict[str, str]) -> Process:
+        """Start ``python TARGET...`` (``-m module args`` or ``script args``) as process ``name``."""
         interrupts.check()  # nothing new starts once the command was asked to stop
         log = open(self.run_dir / "logs" / f"{user_of(name)}.log", "ab")
         env = {**os.environ, **env_extra, "PYTHONUNBUFFERED": "1"}
@@ -201,9 +206,7 @@ class Launcher:
             # when a far link died, long enough for the world's own link to expire with it
             env.pop(RUNTIME_ENV, None)
         try:
-            return subprocess.Popen(argv, stdout=subprocess.PIPE if name.startswith("router") else log,
-                                    stderr=log, stdin=subprocess.DEVNULL, env=env,
-                                    start_new_session=True, text=True)
+            return self.spawner.start(target, env, subprocess.PIPE if name.startswith("router") else log, log, name)
         finally:
             log.close()
 
@@ -212,7 +215,7 @@ class Launcher:
         return ProcessContext(self.run, name, self.endpoint, self.passwords[user_of(name)],
                               os.getpid(), recordings, params, self.viewer if self.record else None, incarnation)
 
-    def spawn(self, spec: ActorSpec) -> subprocess.Popen:
+    def spawn(self, spec: ActorSpec) -> Process:
         """Start one actor process (its name must be in the topology or be the world); a name
         started before is a restart: its process is told its incarnation (earlier starts)."""
         starts = self.starts.setdefault(spec.name, [])
@@ -223,8 +226,7 @@ class Launcher:
             self._exited.discard(spec.name)
         # A module name, or a script path (the benchmarks' actors live in bench/).
         target = [spec.module] if spec.module.endswith(".py") else ["-m", spec.module]
-        argv = [sys.executable, *target, *ctx.argv()]
-        proc = self._popen(argv, spec.name, {PASSWORD_ENV: ctx.password})
+        proc = self._popen([*target, *ctx.argv()], spec.name, {PASSWORD_ENV: ctx.password})
         self.procs[spec.name] = proc
         self.specs[spec.name] = spec
         self.alive.setdefault(spec.name, False)
@@ -370,7 +372,7 @@ class Launcher:
         return "\n".join(text.splitlines()[-lines:])
 
     # ---- stop -----------------------------------------------------------------------------
-    def _stop_all(self, procs: list[subprocess.Popen]) -> None:
+    def _stop_all(self, procs: list[Process]) -> None:
         for proc in procs:
             if proc.poll() is None:
                 proc.send_signal(signal.SIGCONT)  # a stopped process cannot act on SIGTERM
@@ -436,7 +438,7 @@ def ended(code: int) -> str:
     return f"signal {-code}" if code < 0 else f"exit code {code}"
 
 
-def _readline(proc: subprocess.Popen, timeout: float) -> str:
+def _readline(proc: Process, timeout: float) -> str:
     """One line of ``proc``'s stdout, or '' if it exits or ``timeout`` passes."""
     import selectors
 

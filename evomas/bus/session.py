@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import select
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -94,3 +95,21 @@ def parse_context(argv: list[str] | None = None, name: str | None = None) -> Pro
                                                                                 for b in ns.backup))
     return ProcessContext(ns.run, ns.name, endpoint, password, ns.parent_pid,
                           ns.recordings, json.loads(ns.params), ns.viewer, ns.incarnation)
+
+
+_WATCHED: dict[int, int | None] = {}  # pid -> a pidfd of it (None: it was gone when first asked)
+
+
+def parent_gone(pid: int) -> bool:
+    """Whether process ``pid``, the launcher that started this one, has ended. It need not be
+    this process's parent: a process forked by the warm parent has that one as its parent, so
+    the launcher is watched through a pidfd (opened on the first call), not ``getppid``."""
+    if os.getppid() == pid:
+        return False
+    if pid not in _WATCHED:
+        try:
+            _WATCHED[pid] = os.pidfd_open(pid)
+        except ProcessLookupError:
+            _WATCHED[pid] = None
+    fd = _WATCHED[pid]
+    return fd is None or bool(select.select([fd], [], [], 0)[0])

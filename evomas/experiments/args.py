@@ -158,6 +158,13 @@ def clock_settings(ns: argparse.Namespace, actors: list[str], max_ticks: int) ->
     return ClockSettings(tuple(actors), ns.clock, ns.period_ms / 1e3, grace_s=grace, max_ticks=max_ticks)
 
 
+def add_spawn_option(p: argparse.ArgumentParser) -> None:
+    """``--spawn warm|fresh``: how the command starts its processes."""
+    p.add_argument("--spawn", choices=("warm", "fresh"), default=None,
+                   help="warm: fork each process from this host's warm parent, started on first use "
+                        "(`evomas warm status`); fresh: each a new interpreter (default: $EVOMAS_SPAWN, else warm)")
+
+
 def add_run_options(p: argparse.ArgumentParser) -> None:
     """Options every multi-process experiment shares."""
     p.add_argument("--clock", choices=CLOCKS, default="lockstep",
@@ -186,6 +193,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                         "(in clear, for a trusted lab network); default: a Unix socket")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help='show a progress bar (default: on)')
+    add_spawn_option(p)
     view = p.add_mutually_exclusive_group()  # live viewing: evomas/experiments/viewer.py
     view.add_argument("--view", action="store_true", help="spawn a rerun viewer and stream the run into it")
     view.add_argument("--connect-viewer", metavar="URL",

@@ -17,9 +17,9 @@ from evomas.experiments.humanoid import planar
 from evomas.experiments.plugins import Experiment
 from evomas.experiments.swarm import landscape, study, sweep
 from evomas.experiments.swarm import swarm_cli as swarm
-from evomas.world.demo_world import DemoWorldSettings
-from evomas.world.humanoid.humanoid_actor import BodyWorldSettings
-from evomas.world.swarm.swarm_actor import SwarmWorldSettings
+from evomas.world.demo_settings import DemoWorldSettings
+from evomas.world.humanoid.body_world_settings import BodyWorldSettings
+from evomas.world.swarm.swarm_world_settings import SwarmWorldSettings
 
 
 def _swarm_commands(sub: argparse._SubParsersAction) -> None:

@@ -24,6 +24,8 @@ from evomas.bus import interrupts
 from evomas.bus.keys import check_actor_name, check_run_id, user_of
 from evomas.bus.launcher import STOP_GRACE_S, RouterEnded
 from evomas.bus.routing.acl import SUPERVISORS, write_private
+from evomas.bus.warm import warm_spawn
+from evomas.bus.warm.warm_spawn import make_spawner, start_early
 from evomas.experiments import plugins, registry, runfile, runner, shot, viewer
 from evomas.experiments.args import Parser, UsageError, argument_type, endpoint
 from evomas.experiments.runner import SIGNALS, RunFailed
@@ -76,10 +78,11 @@ def cmd_actor(ns: argparse.Namespace) -> int:
     module = ns.module or registry.actors()[ns.kind][0]
     if ns.connect.tls and ns.ca is None:
         raise UsageError(f"--connect {ns.connect.locator} needs the run's CA certificate: --ca FILE")
-    argv = [sys.executable, "-m", module, "--run", ns.run, "--name", check_actor_name(name),
+    argv = ["-m", module, "--run", ns.run, "--name", check_actor_name(name),
             "--connect", ns.connect.locator, "--credentials", str(ns.credentials)]
     argv += (["--ca", str(ns.ca)] if ns.ca else []) + (["--params", ns.params] if ns.params else [])
-    actor = subprocess.Popen([*argv, "--parent-pid", str(os.getpid())])  # it ends if this process is killed
+    spawner = make_spawner(ns.spawn, runner.warm_plan())  # this host's warm parent, as a run's launcher uses
+    actor = spawner.start([*argv, "--parent-pid", str(os.getpid())], dict(os.environ), None, None, name)
     try:
         return actor.wait()
     except KeyboardInterrupt:
@@ -87,6 +90,27 @@ def cmd_actor(ns: argparse.Namespace) -> int:
             _stop(actor)
         sys.stderr.write(f"evomas: interrupted; {name} stopped and left the run\n")
         return 130
+
+
+def cmd_warm(ns: argparse.Namespace) -> int:
+    """``evomas warm status|start|stop``: this host's warm parents (docs/design/warm.md)."""
+    if ns.action == "start":
+        path = warm_spawn.socket_path(warm_spawn.warm_folder(), warm_spawn.host_digest())
+        warm_spawn.start_early(runner.warm_plan())
+        warm_spawn.wait_ready(path)
+    found = warm_spawn.parents()
+    if ns.action == "stop":
+        for parent in found:
+            warm_spawn.ask(Path(parent["socket"]), {"op": "stop"})
+        warm_spawn.wait_gone([p["pid"] for p in found])
+        print(f"stopped {len(found)} warm parent{'s' * (len(found) != 1)}")
+        return 0
+    current = warm_spawn.host_digest()
+    for parent in found:
+        print(warm_spawn.status_line(parent, current))
+    if not found:
+        print(f"no warm parent in {warm_spawn.warm_folder()}: the next run starts one")
+    return 0
 
 
 def _stop(actor: subprocess.Popen) -> None:
@@ -158,6 +182,12 @@ def build_parser() -> Parser:
     p.add_argument("--module", help="the module to run instead of the kind's: a robot of another rule than the "
                                     "chapter's is evomas.agents.swarm.rule_actor, its rule in --params")
     p.set_defaults(func=cmd_actor)
+    p.add_argument("--spawn", choices=("warm", "fresh"), default=None,
+                   help="warm: forked from this host's warm parent (default: $EVOMAS_SPAWN, else warm)")
+    p = sub.add_parser("warm", help="this host's warm parent, which forks the processes of runs: "
+                                    "status, start (and wait until it is ready) or stop")
+    p.add_argument("action", choices=("status", "start", "stop"))
+    p.set_defaults(func=cmd_warm)
     p = sub.add_parser("credentials", help="the passwords of some actors of a running run, for another host")
     p.add_argument("names", nargs="+", help="the actors, e.g. robot/2 robot/3")
     p.add_argument("--run", type=argument_type(check_run_id), help="the run (needed when several are going)")
@@ -182,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     if ns.command == "run":
         ns, given = _from_file(parser, ns)
     ns.resolved = runfile.resolved(parser, given)
+    if hasattr(ns, "spawn") and (ns.spawn or "warm") == "warm":
+        start_early(runner.warm_plan())  # the warm parent imports while this command prepares its run
     interrupts.install()  # SIGTERM like Ctrl-C: every command cleans up after itself
     try:
         interrupts.check()  # one that came while the command was importing

@@ -213,12 +213,21 @@ def prepare_compiled_joints(progress: bool = True) -> None:
     joint process compiles them. Not part of :func:`warm`: compiling them costs more than all the
     other cores together, which a first run without that option should not pay."""
     prepare(progress)
-    if all(_in_cache(f) for f in JOINT_WAVE_CORES):
+    if joint_waves_cached():
         return
-    tree = hrp2_tree()
-    wire = joint_wave.JointWire("warm", tree, tree.hosted(0), jr.ReachParams(), (1.0, 1.0))
     if not progress:
-        wire.warm(every=True)
+        warm_joint_waves()
         return
     with Console(stderr=True).status("compiling the joints' waves (the first run with --compiled-joints does)"):
-        wire.warm(every=True)
+        warm_joint_waves()
+
+
+def joint_waves_cached() -> bool:
+    """Whether numba's cache holds the joints' compiled waves."""
+    return all(_in_cache(f) for f in JOINT_WAVE_CORES)
+
+
+def warm_joint_waves() -> None:
+    """Load (or compile) the joints' compiled waves at every node position."""
+    tree = hrp2_tree()
+    joint_wave.JointWire("warm", tree, tree.hosted(0), jr.ReachParams(), (1.0, 1.0)).warm(every=True)

@@ -16,7 +16,7 @@ from evomas.experiments.args import (
 from evomas.experiments.faults import from_options, supervised
 from evomas.experiments.runner import ROUTER, RunOptions, run_experiment
 from evomas.experiments.viewer import live_viewer
-from evomas.world.demo_world import DemoWorldSettings
+from evomas.world.demo_settings import DemoWorldSettings
 
 
 def topology(n_actors: int) -> dict[str, list[str]]:
@@ -38,7 +38,8 @@ def run(ns: argparse.Namespace) -> int:
         result = run_experiment("demo", topo, world, actors, RunOptions(recordings=ns.recordings, record=ns.record,
                                                                         kills=faults.schedule(), progress=ns.progress,
                                                                         listen=ns.listen, viewer=viewer,
-                                                                        routers=ns.routers, settings_file=ns.resolved))
+                                                                        routers=ns.routers, settings_file=ns.resolved,
+                                                                        spawn=ns.spawn or ""))
     s = result.summary
     print(f"run {result.run}: {s['ticks']} ticks in {s['wall_s']:.2f} s ({s['clock']}), "
           f"{s['answers']} answers, {s['mismatches']} mismatches, {s['late']} late")

@@ -12,14 +12,18 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from typing import NoReturn
 
 
 def main() -> NoReturn:
+    began = time.monotonic()
     from evomas.bus import interrupts
 
     interrupts.defer()
-    from evomas.experiments import cli
+    from evomas.experiments import cli, runner
+
+    runner.COMMAND_BEGAN.append(began)  # the first run's launch time counts from here
 
     code = cli.main()
     sys.stdout.flush()

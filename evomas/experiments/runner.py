@@ -11,6 +11,7 @@ import json
 import os
 import secrets
 import signal
+import statistics
 import tempfile
 import time
 from contextvars import ContextVar
@@ -24,7 +25,8 @@ from evomas.bus.files import disk_full, write_atomic
 from evomas.bus.keys import check_actor_name
 from evomas.bus.launcher import ActorSpec, Launcher, RouterEnded, ended
 from evomas.bus.routing.config import Endpoint
-from evomas.experiments import cores
+from evomas.bus.warm.warm_spawn import make_spawner
+from evomas.experiments import cores, plugins, registry
 
 SIGNALS = {"kill": signal.SIGKILL, "term": signal.SIGTERM, "stop": signal.SIGSTOP}
 ROUTER = "router"
@@ -64,7 +66,9 @@ class RunResult:
     events: list[Any] = field(default_factory=list)
     wall_s: float = 0.0
     exits: dict[str, str] = field(default_factory=dict)
-    launch_s: float = 0.0  # from the call to the world's first tick (CLOCK_MONOTONIC is shared by processes)
+    launch_s: float = 0.0  # from the command's start (else the call's) to the world's first tick (CLOCK_MONOTONIC
+    # is shared by processes)
+    spawn: str = ""  # how its processes started: warm or fresh
     faults: Any = None  # the experiment's evomas.experiments.faults.FaultPlan, when it set one
     routers_lost: dict[int, int] = field(default_factory=dict)  # router index -> the cycle it ended at
 
@@ -81,6 +85,11 @@ class RunResult:
                   f"{self.summary.get('longest_tick_s', 0):.3f} s, at cycle {self.summary.get('longest_tick')})"
                   for i, tick in sorted(self.routers_lost.items())]
         lines += self.exit_lines()
+        if self.launch_s:
+            lines.append(f"  first cycle {self.launch_s:.2f} s after the command started ({self.spawn} processes)")
+        if holds := self.summary.get("restart_holds_s"):
+            lines.append(f"  each restart held the world {1e3 * statistics.median(holds):.0f} ms "
+                         f"(median of {len(holds)}, max {1e3 * max(holds):.0f} ms)")
         if self.recording:
             lines += [f"recording: {self.recording}", f"  replay: evomas replay {self.recording}"]
             if self.recording.with_suffix(".toml").is_file():
@@ -228,6 +237,8 @@ class RunOptions:
     ``routers``: more than one makes a mesh that the clients fail over in (kill ``router``).
     ``settings_file``: the run's resolved experiment file (:mod:`evomas.experiments.runfile`), written
     beside its recording (``<run>.toml``) once the recording is merged.
+    ``spawn``: ``warm`` (processes forked from the host's warm parent) or ``fresh`` (each a new
+    interpreter); empty: ``EVOMAS_SPAWN``, else warm (docs/design/warm.md).
     """
 
     recordings: Path = Path("recordings")
@@ -239,6 +250,7 @@ class RunOptions:
     viewer: str | None = None
     routers: int = 1
     settings_file: str = ""
+    spawn: str = ""
 
 
 def run_experiment(experiment: str, topology: dict[str, list[str]], world: ActorSpec,
@@ -249,6 +261,7 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     until the actor is dead, or back (see :mod:`evomas.world.clock`), so the run stays deterministic.
     """
     started = time.monotonic()
+    began = COMMAND_BEGAN.pop() if COMMAND_BEGAN else started
     o = options
     run, recordings, kills, progress = o.run or new_run_id(experiment), o.recordings, o.kills, o.progress
     if full := disk_full(recordings):
@@ -264,7 +277,8 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
     failure, launcher = None, None
     try:
         lost: dict[int, int] = {}
-        with Launcher(run, topology, recordings, o.record, o.listen, viewer=o.viewer, routers=o.routers) as launcher:
+        spawner = make_spawner(o.spawn or None, warm_plan())
+        with Launcher(run, topology, recordings, o.record, o.listen, o.viewer, o.routers, spawner) as launcher:
             for spec in (world, *actors):
                 launcher.spawn(spec)
             _wait_started(launcher, run, [world.name, *(a.name for a in actors)])
@@ -281,10 +295,36 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
         if o.settings_file and launcher is not None and launcher.merged:  # an interrupted run's too
             write_atomic(launcher.merged.with_suffix(".toml"), o.settings_file)
     result = RunResult(run, summary, launcher.merged, launcher.events, time.monotonic() - started, exits,
-                       summary["first_tick_at"] - started, routers_lost=lost)
+                       summary["first_tick_at"] - began, routers_lost=lost, spawn=_spawned(spawner))
     if (finished := FINISHED.get()) is not None:
         finished.append(result)
     return result
+
+
+COMMAND_BEGAN: list[float] = []  # when the ``evomas`` command began (time.monotonic), until its first run takes it
+
+
+def _spawned(spawner) -> str:
+    """How a run's processes were started: warm, fresh, or fresh after the warm parent failed."""
+    return spawner.mode if getattr(spawner, "fresh", None) is None else "fresh (the warm parent could not serve)"
+
+
+def warm_plan() -> str:
+    """What a new warm parent imports and runs while it waits, as the JSON it takes: every
+    registered world's module, then every process kind's (a world's import tells the parent that
+    it needs a spare, so first: the spare is ready soonest); each experiment's warm-up of its
+    compiled cores with the modules of its processes (run before the first of them is forked),
+    and the joints' compiled waves if numba's cache holds them (never compiled there)."""
+    modules, warmers = [], []
+    for e in plugins.registered():
+        users = [m for m in [*e.worlds.values(), *(module for module, _ in e.actors.values())] if not m.endswith(".py")]
+        modules += users
+        warmers += [[users, f"{e.warm.__module__}:{e.warm.__qualname__}"]] if e.warm is not None else []
+    joint = registry.actors().get("joint")
+    if joint is not None and cores.joint_waves_cached():
+        warmers.append([[joint[0]], f"{cores.__name__}:{cores.warm_joint_waves.__name__}"])
+    worlds = [m for m in modules if m in registry.worlds().values()]
+    return json.dumps({"modules": list(dict.fromkeys([*worlds, *modules])), "warmers": warmers})
 
 
 # The runs of the command being called from Python (:func:`evomas.experiments.cli.call`) are

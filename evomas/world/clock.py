@@ -101,6 +101,7 @@ class ClockedWorld(LockstepTicks, RealtimeTicks, FaultSchedule, Actor):
         self.wall_s = 0.0
         self.hold, self.rejoin = c.hold, c.rejoin
         self.held_s = 0.0
+        self.restart_holds_s: list[float] = []  # per held tick with restarts or joins, its hold
         self.longest_tick_s, self.longest_tick = 0.0, -1  # the slowest tick, holds excluded
         self.slow_ticks = 0  # lockstep ticks that waited more than SLOW_TICK_S (a stopped or lost actor)
         self._resumed = asyncio.Event()
@@ -144,6 +145,7 @@ class ClockedWorld(LockstepTicks, RealtimeTicks, FaultSchedule, Actor):
         return {"ticks": self.tick, "late": self.late, "answers": self.answers,
                 "clock": self.clock, "wall_s": self.wall_s, "first_tick_at": self.started_at,
                 "dropped": dict(self.decode.dropped), "bus_lost_at": self.bus_lost_at, "held_s": self.held_s,
+                "restart_holds_s": self.restart_holds_s,
                 "longest_tick_s": self.longest_tick_s, "longest_tick": self.longest_tick,
                 "slow_ticks": self.slow_ticks}
 

@@ -8,7 +8,6 @@ mismatch against t(t+1)/2. It records the answers (one series per actor) and sto
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import rerun as rr
@@ -17,14 +16,8 @@ from evomas.bus.actor import run_actor
 from evomas.bus.codec import Message
 from evomas.bus.messages import DEMO_TICK
 from evomas.bus.session import parse_context
-from evomas.world.clock import ClockedWorld, ClockSettings
-
-
-@dataclass(frozen=True)
-class DemoWorldSettings:
-    """The demo world has a clock and nothing else."""
-
-    clock: ClockSettings
+from evomas.world.clock import ClockedWorld
+from evomas.world.demo_settings import DemoWorldSettings
 
 
 class DemoWorld(ClockedWorld):

@@ -48,6 +48,8 @@ class FaultSchedule:
                 self.unresponsive.discard(name)
                 self.actor_rejoined(name)
         self.held_s += time.monotonic() - began
+        if back:
+            self.restart_holds_s.append(time.monotonic() - began)
 
     async def _token_changed(self, end: float) -> bool:
         """Whether a liveliness token came or went before ``end`` (time.monotonic)."""

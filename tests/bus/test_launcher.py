@@ -15,6 +15,7 @@ from evomas.bus.recorder import summarise
 from evomas.bus.routing.config import ONE_THREAD_RUNTIME, RUNTIME_ENV
 from evomas.bus.session import PASSWORD_ENV
 from evomas.bus.supervision import RestartPolicy
+from evomas.bus.warm.warm_spawn import FreshSpawner
 from evomas.world.clock import ClockSettings
 from evomas.world.demo_world import DemoWorldSettings
 from tests.conftest import process_gone
@@ -231,9 +232,11 @@ def test_an_actor_started_by_hand_ends_with_the_run(run_id, recordings, ending):
 
 def test_the_router_runs_zenohs_own_threads_whatever_the_launchers_environment(run_id, recordings, monkeypatch):
     """A launcher whose process has opened a session carries the actors' one-thread runtime in its
-    environment; the router must not inherit it (on one thread it stalled when a far link died)."""
+    environment; the router must not inherit it (on one thread it stalled when a far link died).
+    Fresh processes, whose /proc environ is theirs (a warm parent's child shows the parent's
+    there; that its own environment is the one asked for is tests/bus/warm's to hold)."""
     monkeypatch.setenv(RUNTIME_ENV, ONE_THREAD_RUNTIME)
-    with Launcher(run_id, TOPOLOGY, recordings, record=False) as launcher:
+    with Launcher(run_id, TOPOLOGY, recordings, record=False, spawner=FreshSpawner()) as launcher:
         environ = open(f"/proc/{launcher.pid('router')}/environ", "rb").read().split(b"\0")
         spawned = launcher.spawn(ActorSpec("demo/0", "evomas.agents.echo"))
         actor_environ = open(f"/proc/{spawned.pid}/environ", "rb").read().split(b"\0")

@@ -16,6 +16,10 @@ from typing import NoReturn
 
 from evomas.agents.humanoid.joint_mode import takes_compiled_path
 
+# What main() imports, for the warm parent to import ahead (a forked joint has numba loaded either
+# way: the choice below matters for a fresh process's start, not for its results).
+WARM_IMPORTS = ("evomas.agents.humanoid.joint_actor",)
+
 
 def main(argv: list[str]) -> NoReturn:
     params = json.loads(argv[argv.index("--params") + 1]) if "--params" in argv else {}

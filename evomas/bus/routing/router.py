@@ -8,7 +8,6 @@ section. It serves until SIGTERM or SIGINT (or until its parent dies), then clos
 from __future__ import annotations
 
 import json
-import os
 import signal
 import sys
 import threading
@@ -18,6 +17,7 @@ import zenoh
 
 from evomas.bus.routing.acl import write_private
 from evomas.bus.routing.config import Endpoint, router_config
+from evomas.bus.session import parent_gone
 
 
 def write_router_file(path: Path, endpoint: Endpoint, credentials: Path, password: str,
@@ -41,7 +41,7 @@ def serve(spec_path: Path, parent_pid: int | None = None) -> None:
     try:
         print("router ready", flush=True)
         while not stop.wait(0.2):
-            if parent_pid is not None and os.getppid() != parent_pid:
+            if parent_pid is not None and parent_gone(parent_pid):
                 break
     finally:
         session.close()

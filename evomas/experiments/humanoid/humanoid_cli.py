@@ -35,7 +35,7 @@ from evomas.experiments.humanoid import evolve_cli, robustness
 from evomas.experiments.humanoid.evolve import failed_mask
 from evomas.experiments.runner import ROUTER, RunOptions, RunResult, run_experiment
 from evomas.experiments.viewer import live_viewer
-from evomas.world.humanoid.humanoid_actor import BodyWorldSettings
+from evomas.world.humanoid.body_world_settings import BodyWorldSettings
 from evomas.world.humanoid.reach import TargetPath
 
 DEFAULT_TARGET = (0.35, 0.25, 0.9)
@@ -140,7 +140,7 @@ def run_body(experiment: str, coeffs: Coefficients, world: BodyWorldSettings, ns
         result = run_experiment(experiment, topo, registry.world(world), actors,
                                 RunOptions(recordings=ns.recordings, record=ns.record, kills=faults.schedule(),
                                            progress=ns.progress, listen=ns.listen, viewer=viewer, routers=ns.routers,
-                                           settings_file=ns.resolved))
+                                           settings_file=ns.resolved, spawn=ns.spawn or ""))
     result.faults = faults
     return result
 

@@ -41,8 +41,8 @@ from evomas.experiments.faults import FaultPlan, fault_events, fault_lines, from
 from evomas.experiments.runner import ROUTER, RunOptions, Spawn, run_experiment
 from evomas.experiments.viewer import live_viewer
 from evomas.world.swarm.arena import ArenaParams
-from evomas.world.swarm.swarm_actor import SwarmWorldSettings
 from evomas.world.swarm.swarm_world import DEAD_MODES, SwarmSettings
+from evomas.world.swarm.swarm_world_settings import SwarmWorldSettings
 
 
 def join_spec(text: str) -> tuple[int, int]:
@@ -163,7 +163,7 @@ def run(ns: argparse.Namespace) -> int:
         result = run_experiment(ns.command, plan.topology, plan.world, robots,
                                 RunOptions(recordings=ns.recordings, record=ns.record, kills=schedule,
                                            progress=ns.progress, listen=ns.listen, viewer=viewer, routers=ns.routers,
-                                           settings_file=ns.resolved))
+                                           settings_file=ns.resolved, spawn=ns.spawn or ""))
     print_summary(result, faults)
     return 0
 

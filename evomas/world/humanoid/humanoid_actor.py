@@ -12,24 +12,23 @@ stops once the hand is within the reach threshold (``until_reached``) or at ``ma
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from evomas.agents.humanoid import body as hm
 from evomas.agents.humanoid.joint_messages import SENSE
-from evomas.agents.humanoid.joint_rule import ReachParams, stability_gamma
-from evomas.agents.humanoid.joint_tree import BodySpec, agent_posture, make_tree
+from evomas.agents.humanoid.joint_rule import stability_gamma
+from evomas.agents.humanoid.joint_tree import agent_posture, make_tree
 from evomas.bus.actor import run_actor
 from evomas.bus.codec import Message
 from evomas.bus.keys import joint_name
 from evomas.bus.session import parse_context
-from evomas.world.clock import ClockedWorld, ClockSettings
+from evomas.world.clock import ClockedWorld
+from evomas.world.humanoid.body_world_settings import BodyWorldSettings
 from evomas.world.humanoid.humanoid_record import BodyRecording
 from evomas.world.humanoid.reach import (
     Measures,
-    TargetPath,
     Totals,
     accumulate,
     integrate,
@@ -38,25 +37,6 @@ from evomas.world.humanoid.reach import (
     planar_measure,
 )
 from evomas.world.trace import Trace
-
-
-@dataclass(frozen=True)
-class BodyWorldSettings:
-    """The body world: its clock, the body, the rule's settings (for the reach threshold),
-    the time step ``dt`` (s), the target's path, whether to stop once reached, the age in
-    ticks after which a command is void (realtime), the locked actuators, the start posture
-    ``q0`` (rad per agent; None: half-sitting) and where to write the trace (npz, '' for none)."""
-
-    clock: ClockSettings
-    tree: BodySpec = field(default_factory=BodySpec)
-    reach: ReachParams = field(default_factory=ReachParams)
-    dt: float = 0.005
-    target: TargetPath = field(default_factory=TargetPath)
-    until_reached: bool = True
-    command_ttl: int = 2
-    failed: tuple[str, ...] = ()
-    q0: tuple[float, ...] | None = None
-    trace_path: str = ""
 
 
 class BodyWorld(ClockedWorld):

@@ -15,7 +15,6 @@ token came in.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -29,11 +28,10 @@ from evomas.bus.actor import run_actor
 from evomas.bus.codec import Message
 from evomas.bus.keys import robot_name
 from evomas.bus.session import parse_context
-from evomas.world.clock import ClockedWorld, ClockSettings
+from evomas.world.clock import ClockedWorld
 from evomas.world.swarm.arena import make_arena, map_shape, mark_explored
 from evomas.world.swarm.swarm_record import SwarmRecording
 from evomas.world.swarm.swarm_world import (
-    SwarmSettings,
     SwarmTrace,
     add_robot,
     carried,
@@ -46,21 +44,7 @@ from evomas.world.swarm.swarm_world import (
     stop_mask,
     world_tick,
 )
-
-
-@dataclass(frozen=True)
-class SwarmWorldSettings:
-    """The swarm world: its clock, the experiment, the run's ``seed``, the robot ``slots`` of the
-    access-control list (the first ones start, the others are for robots that join), whether
-    to stop once converged, and where to write the trace (npz, '' for none)."""
-
-    clock: ClockSettings
-    slots: int
-    seed: int = 0
-    swarm: SwarmSettings = field(default_factory=SwarmSettings)
-    until_converged: bool = True
-    trace_path: str = ""
-    rule: str = ""  # the robots' rule, package.module:NAME ('': the chapter's): its blueprint, observations, goal
+from evomas.world.swarm.swarm_world_settings import SwarmWorldSettings
 
 
 class SwarmWorld(ClockedWorld):
