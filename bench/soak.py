@@ -285,7 +285,7 @@ def _viewer(run: Run) -> tuple[subprocess.Popen | None, list[str]]:
 
 def _result(stdout: str) -> str:
     """A run's summary without what the wall clock decides (its id, its seconds)."""
-    return re.sub(r"run \S+:|[\d.]+ s\b", "", stdout)
+    return re.sub(r"run \S+:|[\d.]+ m?s\b", "", stdout)
 
 
 def _signal(pid: int, sig: int) -> None:

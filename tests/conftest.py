@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from evomas.bus.warm import warm_spawn
-from evomas.experiments import cores, runner
+from evomas.experiments import cores
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -23,17 +23,15 @@ def compiled_cores() -> None:
 
 
 @pytest.fixture(scope="session", autouse=True)
-def warm_parent(compiled_cores):
-    """The session's warm parent, which every test that starts processes forks them from (the
-    default spawn mode), in a folder of its own; stopped, with any other a test started there
-    (a copy of the package has a digest of its own), when the session ends."""
+def warm_parent():
+    """The session's warm parents' folder: the first test that starts processes starts one there
+    (processes are forked from it, the default spawn mode), and every one a test started there
+    (a copy of the package has a digest, and so a parent, of its own) is stopped when the session
+    ends."""
     folder = Path(tempfile.mkdtemp(prefix="evomas-warm-test-"))
     saved = {k: os.environ.get(k) for k in (warm_spawn.WARM_DIR_ENV, warm_spawn.IDLE_ENV)}
     os.environ[warm_spawn.WARM_DIR_ENV] = str(folder)
     os.environ[warm_spawn.IDLE_ENV] = "900"  # should a session die, its parents do not linger long
-    path = warm_spawn.socket_path(folder, warm_spawn.host_digest())
-    warm_spawn.start_early(runner.warm_plan())
-    warm_spawn.wait_ready(path)
     yield folder
     found = warm_spawn.parents(folder)
     for parent in found:

@@ -186,7 +186,8 @@ def build_parser() -> Parser:
                    help="warm: forked from this host's warm parent (default: $EVOMAS_SPAWN, else warm)")
     p = sub.add_parser("warm", help="this host's warm parent, which forks the processes of runs: "
                                     "status, start (and wait until it is ready) or stop")
-    p.add_argument("action", choices=("status", "start", "stop"))
+    p.add_argument("action", choices=("status", "start", "stop"),
+                   help="status: every warm parent of this host; start: one for this code, ready; stop: all")
     p.set_defaults(func=cmd_warm)
     p = sub.add_parser("credentials", help="the passwords of some actors of a running run, for another host")
     p.add_argument("names", nargs="+", help="the actors, e.g. robot/2 robot/3")

@@ -25,7 +25,7 @@ from evomas.bus.files import disk_full, write_atomic
 from evomas.bus.keys import check_actor_name
 from evomas.bus.launcher import ActorSpec, Launcher, RouterEnded, ended
 from evomas.bus.routing.config import Endpoint
-from evomas.bus.warm.warm_spawn import make_spawner
+from evomas.bus.warm.warm_spawn import STATUS_LOST, make_spawner
 from evomas.experiments import cores, plugins, registry
 
 SIGNALS = {"kill": signal.SIGKILL, "term": signal.SIGTERM, "stop": signal.SIGSTOP}
@@ -286,6 +286,8 @@ def run_experiment(experiment: str, topology: dict[str, list[str]], world: Actor
             code = _supervise(launcher, list(kills), progress, experiment, exact, exits, lost)
             failure = _infrastructure_fault(launcher, code) if code is not None else _disk_fault(launcher)
         text = Path(summary_path).read_text()
+        if not failure and not text:  # a world whose end was lost with the warm parent, and that wrote none
+            failure = f"the world process ended at cycle {launcher.tick} without its summary"
         if failure:
             kept = f"; the recording so far: {launcher.merged}" if launcher.merged else ""
             raise RunFailed(f"run {run}: {failure}{kept}", json.loads(text) if text else None)
@@ -374,6 +376,8 @@ def _infrastructure_fault(launcher: Launcher, world_code: int) -> str | None:
     if router is not None:
         return f"the router ended ({ended(router)}) at cycle {launcher.tick}: the bus is gone and the run stopped " \
                "there; no actor was declared dead"
+    if world_code == STATUS_LOST and launcher.spawner.mode == "warm":  # its end went with the warm parent:
+        return None  # the summary it wrote at its end says whether it ended well (read next)
     if world_code != 0:
         last = launcher.log_tail("world", 1).strip()
         return f"the world process ended ({ended(world_code)}) at cycle {launcher.tick}" + \

@@ -110,7 +110,7 @@ class ClockedWorld(LockstepTicks, RealtimeTicks, FaultSchedule, Actor):
         if not self.expected:
             self._all_here.set()
         self.bus_lost_at: int | None = None
-        self._dying: set[str] = set()
+        self._dying: dict[str, frozenset[str]] = {}  # a token that went -> the routers then
 
     # ---- for subclasses -------------------------------------------------------------------
     def sense(self, tick: int, names: list[str]) -> dict[str, Any]:
@@ -163,25 +163,34 @@ class ClockedWorld(LockstepTicks, RealtimeTicks, FaultSchedule, Actor):
     def on_liveliness(self, name: str, alive: bool) -> None:
         self._tokens.set()
         if alive:
-            self._dying.discard(name)
+            if self._dying.pop(name, None) == self._routers():  # a new process of it, before its death was judged
+                self._declare_dead(name)
             self.live.add(name)
             if set(self.expected) <= self.live:
                 self._all_here.set()
             return
         # Judged a moment later: when the router goes, zenoh drops every token first and
         # forgets the router only after some of those callbacks have run (seen here: 2 of 3
-        # robots declared dead before the session had no router left).
-        self._dying.add(name)
+        # robots declared dead before the session had no router left). A token back within
+        # that moment over the same routers is a restarted process (a warm start takes
+        # milliseconds): its death is declared then; over other routers, a failover.
+        self._dying[name] = self._routers()
         self._loop.call_later(self.settings.clock.grace_s, self._locked, self._judge, name)
+
+    def _routers(self) -> frozenset[str]:
+        return frozenset(str(z) for z in self.session.info.routers_zid())
 
     def _judge(self, name: str) -> None:
         """A token went ``grace_s`` ago (or an exact kill's token went): the bus is gone, or the
         actor is dead."""
         if name not in self._dying:
             return
-        self._dying.discard(name)
+        del self._dying[name]
         if not self.bus_up():
             return self._bus_lost()
+        self._declare_dead(name)
+
+    def _declare_dead(self, name: str) -> None:
         self.live.discard(name)
         self._answered(name)
         self.actor_died(name)

@@ -37,7 +37,7 @@ class FaultSchedule:
         killed, back = set(self.hold.get(self.tick, ())), set(self.rejoin.get(self.tick, ()))
         end = time.monotonic() + START_TIMEOUT_S
         while True:
-            for name in sorted(killed & self._dying):  # killed on purpose: no grace to wait
+            for name in sorted(killed & self._dying.keys()):  # killed on purpose: no grace to wait
                 self._locked(self._judge, name)
             if not (killed & self.live or back - self.live) or not await self._token_changed(end):
                 break

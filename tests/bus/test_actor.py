@@ -11,6 +11,7 @@ from evomas.bus import actor
 from evomas.bus.codec import encode
 from evomas.bus.launcher import ActorSpec, Launcher
 from evomas.bus.messages import DEMO_TICK
+from evomas.bus.warm.warm_spawn import spawn_mode
 from evomas.bus.routing.config import client_config
 from tests.bus.inline_probe import ProbeSettings
 
@@ -41,6 +42,8 @@ def test_an_inline_actor_handles_each_message_on_zenohs_thread_one_at_a_time(run
     with Launcher(run_id, {"demo/0": []}, recordings, record=False) as launcher:
         launcher.spawn(ActorSpec("demo/0", "tests.bus.inline_probe", ProbeSettings(str(out), expect=80)))
         launcher.wait_alive(["demo/0"])
+        if spawn_mode() == "warm":  # the suite's default: forked from the warm parent, and it answers
+            assert launcher.spawner.fresh is None
         with zenoh.open(client_config(launcher.endpoint, "world", launcher.passwords["world"])) as world:
             for tick in range(40):
                 world.put(launcher.keys.sense("demo/0"), encode(run_id, tick, DEMO_TICK(value=1.0)))

@@ -475,19 +475,20 @@ def test_an_interrupt_while_the_run_ends_is_reported_once_the_recording_is_whole
 def test_a_hand_started_actor_runs_the_module_it_is_given(monkeypatch):
     """``evomas actor robot --module evomas.agents.swarm.rule_actor``: a robot of a rule's run,
     started by hand."""
+    from evomas.bus.warm import warm_spawn
     from evomas.experiments import cli
 
     started = []
 
     class Started:
-        def __init__(self, argv):
+        def __init__(self, argv, **_):
             started.append(argv)
 
         def wait(self):
             return 0
 
-    monkeypatch.setattr(cli.subprocess, "Popen", Started)
-    common = ["--run", "medea-1", "--connect", "tcp/h:1", "--credentials", "c"]
+    monkeypatch.setattr(warm_spawn.subprocess, "Popen", Started)
+    common = ["--run", "medea-1", "--connect", "tcp/h:1", "--credentials", "c", "--spawn", "fresh"]
     assert cli.main(["actor", "robot", "--id", "3", *common, "--module", "evomas.agents.swarm.rule_actor"]) == 0
     assert cli.main(["actor", "robot", "--id", "3", *common]) == 0
     assert [argv[1:6] for argv in started] == [["-m", "evomas.agents.swarm.rule_actor", "--run", "medea-1", "--name"],

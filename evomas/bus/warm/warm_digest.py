@@ -1,7 +1,7 @@
 """What a warm parent was started from, as one digest: a parent serves only requests of the
 same digest, so a changed source, plugin or interpreter setting is never run from stale code.
 
-The digest covers the interpreter (its path and version), every ``.py`` file of the package
+The digest covers the interpreter (its path and version), the Linux namespaces, every ``.py`` file of the package
 ``evomas`` and of each installed experiment plugin (path, size, modification time: reading
 their bytes would cost every command its start), the entry points that name the plugins, and
 the environment variables that change what an import does (``NUMBA_*``, ``PYTHON*``,
@@ -26,7 +26,7 @@ IMPORT_ENV = ("NUMBA_", "PYTHON")  # environment that changes what an import doe
 
 def host_digest() -> str:
     """The digest of what a warm parent started now would run (64 hex digits)."""
-    h = hashlib.sha256(f"{sys.executable}\0{sys.version}\0".encode())
+    h = hashlib.sha256(f"{sys.executable}\0{sys.version}\0{_namespaces()}\0".encode())
     for key in sorted(k for k in os.environ if k.startswith(IMPORT_ENV) and k != "PYTHONUNBUFFERED"):
         h.update(f"{key}={os.environ[key]}\0".encode())
     for ep in _plugins():
@@ -34,6 +34,16 @@ def host_digest() -> str:
     for folder in covered_folders():
         _add_tree(h, folder)
     return h.hexdigest()
+
+
+def _namespaces() -> str:
+    """This process's Linux namespaces (a parent in others would fork children that see other
+    mounts, networks or users: a caller in a container or an ``ip netns`` has a parent of its own)."""
+    names = ("mnt", "net", "user", "pid", "ipc", "uts")
+    try:
+        return ",".join(os.readlink(f"/proc/self/ns/{n}") for n in names)
+    except OSError:
+        return ""
 
 
 def covered_folders() -> tuple[Path, ...]:

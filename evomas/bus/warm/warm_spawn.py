@@ -162,6 +162,7 @@ class WarmSpawner:
         self.path = socket_path(warm_folder(), self.digest)
         self.fresh: FreshSpawner | None = None  # set once the warm parent failed
         self.started_parent = False  # whether this spawner started the warm parent
+        self.served = False  # whether a warm parent has forked a process of this spawner's
 
     def start(self, target: Sequence[str], env: dict[str, str], stdout: Any, stderr: Any,
               name: str = "") -> WarmChild | subprocess.Popen:
@@ -195,13 +196,15 @@ class WarmSpawner:
             conn.close()
             raise WarmRefused(reply.get("error", "no pid in its answer"))
         stream = os.fdopen(read_end, "r") if piped else None
+        self.served = True
         return WarmChild(conn, int(reply["pid"]), [module, *args], stream)
 
     def _connect(self) -> socket.socket:
         try:
             return _connect(self.path)
         except OSError:
-            pass
+            if self.served:  # the warm parent of this run died: the rest of the run starts fresh
+                raise OSError("the warm parent that served this run is gone") from None
         if self.path not in _LAUNCHED:
             start_parent(self.path.parent, self.digest, self.plan)
             self.started_parent = True

@@ -113,10 +113,10 @@ class SwarmWorld(ClockedWorld):
             self.event[i], self.partner[i] = b.event, b.partner
 
     def on_liveliness(self, name: str, alive: bool) -> None:
+        super().on_liveliness(name, alive)  # first: a restart seen before its death was judged dies here
         if alive and self.slot(name) < self.n_slots and not self.state.talking[0, self.slot(name)] \
                 and name not in self._joining:
             self._joining.append(name)
-        super().on_liveliness(name, alive)
 
     def actor_rejoined(self, name: str) -> None:
         """A held restart, or a held join (a slot never alive before), before ``self.tick``."""
