@@ -11,8 +11,8 @@ from evomas.bus import actor
 from evomas.bus.codec import encode
 from evomas.bus.launcher import ActorSpec, Launcher
 from evomas.bus.messages import DEMO_TICK
-from evomas.bus.warm.warm_spawn import spawn_mode
 from evomas.bus.routing.config import client_config
+from evomas.bus.warm.warm_spawn import spawn_mode
 from tests.bus.inline_probe import ProbeSettings
 
 
