@@ -1,12 +1,13 @@
 """What a warm parent was started from, as one digest: a parent serves only requests of the
 same digest, so a changed source, plugin or interpreter setting is never run from stale code.
 
-The digest covers the interpreter (its path and version), the Linux namespaces, every ``.py`` file of the package
-``evomas`` and of each installed experiment plugin (path, size, modification time: reading
-their bytes would cost every command its start), the entry points that name the plugins, and
-the environment variables that change what an import does (``NUMBA_*``, ``PYTHON*``,
-``OPENBLAS_*``). A compiled core's machine code follows from its source, which numba keys
-its cache by, so a core that changes changes the digest through its file.
+The digest covers the interpreter (its real path, its environment's prefix and its version),
+the Linux namespaces, every ``.py`` file of the package ``evomas`` and of each installed
+experiment plugin (path, size, modification time: reading their bytes would cost every command
+its start), the entry points that name the plugins, and the environment variables that change
+what an import does (``NUMBA_*``, ``PYTHON*`` but those that only change how output is written;
+OpenBLAS's threads the parent pins itself). A compiled core's machine code follows from its
+source, which numba keys its cache by, so a core that changes changes the digest through its file.
 """
 
 from __future__ import annotations
@@ -22,12 +23,14 @@ from typing import Any
 PLUGIN_GROUP = "evomas.experiments"  # the entry-point group the plugins are named in
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]  # the folder of the package evomas
 IMPORT_ENV = ("NUMBA_", "PYTHON")  # environment that changes what an import does (OpenBLAS: pinned)
+OUTPUT_ENV = ("PYTHONUNBUFFERED", "PYTHONDONTWRITEBYTECODE", "PYTHONIOENCODING")  # only how it writes
 
 
 def host_digest() -> str:
     """The digest of what a warm parent started now would run (64 hex digits)."""
-    h = hashlib.sha256(f"{sys.executable}\0{sys.version}\0{_namespaces()}\0".encode())
-    for key in sorted(k for k in os.environ if k.startswith(IMPORT_ENV) and k != "PYTHONUNBUFFERED"):
+    interpreter = f"{os.path.realpath(sys.executable)}\0{sys.prefix}\0{sys.version}"  # python, python3: one
+    h = hashlib.sha256(f"{interpreter}\0{_namespaces()}\0".encode())
+    for key in sorted(k for k in os.environ if k.startswith(IMPORT_ENV) and k not in OUTPUT_ENV):
         h.update(f"{key}={os.environ[key]}\0".encode())
     for ep in _plugins():
         h.update(f"{ep.name}={ep.value}\0".encode())
