@@ -15,7 +15,7 @@ hour's speed:
   the router (it opens its session and puts once), median of ``--floor`` forks.
 - ``pss_mb_32``, ``pss_mb_32_fresh``: the summed PSS of every process of a 32-robot run (the
   command, router, world, robots; warm: also the warm parent and its spare), read from
-  ``/proc/PID/smaps_rollup`` while the run goes.
+  ``/proc/PID/smaps_rollup`` once it has settled while the run goes (every process up).
 
 Usage: ``python bench/bench_launch.py``; the last line is JSON (ratios in ``*_vs_*``).
 """
@@ -36,6 +36,7 @@ from pathlib import Path
 import zenoh
 from spread import rounded
 
+from evomas.bus.keys import user_of
 from evomas.bus.launcher import Launcher
 from evomas.bus.routing.config import client_config
 from evomas.bus.session import PASSWORD_ENV
@@ -90,7 +91,7 @@ def floor_ms(forks: int) -> float:
         with zenoh.open(cfg) as world:
             got: list[float] = []
             sub = world.declare_subscriber(launcher.keys.act("demo/0"), lambda _: got.append(time.monotonic()))
-            env = {**os.environ, PASSWORD_ENV: launcher.passwords["demo"]}
+            env = {**os.environ, PASSWORD_ENV: launcher.passwords[user_of("demo/0")]}
             args = [FLOOR_PUT, launcher.run, "demo/0", launcher.endpoint.locator]
             for _ in range(forks):
                 got.clear()
@@ -112,15 +113,28 @@ def pss_mb(mode: str, folder: Path) -> float:
     proc = subprocess.Popen([*EVOMAS, *words], cwd=folder, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         run = _wait_run(33)
-        time.sleep(1.0)
-        pids = {proc.pid, *_pids_of(run)}
+        extra = set()
         if mode == "warm":
             for parent in warm_spawn.parents():
-                pids |= {parent["pid"], *([parent["spare"]] if parent["spare"] else [])}
-        return sum(_pss_kb(pid) for pid in pids) / 1024
+                extra |= {parent["pid"], *([parent["spare"]] if parent["spare"] else [])}
+        return _settled_mb(lambda: {proc.pid, *_pids_of(run), *extra})
     finally:
         proc.terminate()
         proc.wait(60)
+
+
+def _settled_mb(pids, timeout: float = 180.0) -> float:
+    """The summed PSS (MB) of ``pids()`` once it has settled (every process imported and
+    running: three samples half a second apart within 2 % of each other)."""
+    samples: list[float] = []
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        samples.append(sum(_pss_kb(pid) for pid in pids()) / 1024)
+        last = samples[-3:]
+        if len(last) == 3 and max(last) - min(last) < 0.02 * max(last) and len(samples) > 4:
+            return last[-1]
+        time.sleep(0.5)
+    raise TimeoutError(f"the run's memory did not settle: {samples[-5:]}")
 
 
 def _cmdlines() -> dict[int, str]:
@@ -169,6 +183,7 @@ def measure(ns: argparse.Namespace, folder: Path) -> dict[str, float]:
 
     def add(key: str, value: float) -> None:
         out.setdefault(key, []).append(value)
+        print(f"{key}: {value:.3f}", file=sys.stderr, flush=True)
 
     for _ in range(ns.repeat):  # interleaved: each figure and its baseline in the same minutes
         warm_stop(folder)

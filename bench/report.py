@@ -34,6 +34,7 @@ BENCHES = {
     "bench_humanoid": ["--bound"],
     "bench_evolve": [],
     "bench_study": [],
+    "bench_launch": [],
 }
 
 
@@ -87,6 +88,17 @@ FIGURES = (
     Figure("bench_humanoid", "kernel_us_per_robot_cycle", "us", "batch kernel, per body and cycle (1000 bodies)"),
     Figure("bench_humanoid", "agent_cycle_ms", "ms", "one body cycle computed agent by agent", 0.68,
            "the chapter's Matlab simulator"),
+    Figure("bench_launch", "launch_s_4", "s", "the command's start to the first tick, 4 robots, warm parent up",
+           "launch_s_4_fresh", "the same with --spawn fresh"),
+    Figure("bench_launch", "launch_s_4_cold", "s", "the same when the run starts the warm parent", "launch_s_4_fresh",
+           "--spawn fresh"),
+    Figure("bench_launch", "launch_s_22_compiled", "s", "the command's start to the first tick, 22 compiled joints",
+           "launch_s_22_compiled_fresh", "the same with --spawn fresh"),
+    Figure("bench_launch", "restart_hold_ms", "ms", "the world's hold per restart of a killed robot (median of 20+)",
+           "floor_ms", "a fork of the warm parent to its first message through the router"),
+    Figure("bench_launch", "restart_hold_ms", "ms", "the same", "restart_hold_ms_fresh", "with --spawn fresh"),
+    Figure("bench_launch", "pss_mb_32", "MB", "memory (PSS) of a 32-robot run, warm parent and spare included",
+           "pss_mb_32_fresh", "the same with --spawn fresh"),
     Figure("bench_evolve", "generation_s", "s", "one GA generation, 40 x 18 targets x 500 cycles, 2 workers",
            "single_worker_s", "the same in one process"),
     Figure("bench_study", "dask_s", "s", "a 100-point study on a loopback Dask cluster, one of its two workers "
