@@ -29,8 +29,6 @@ from __future__ import annotations
 import argparse
 import fcntl
 import gc
-import importlib
-import importlib.util
 import json
 import os
 import selectors
@@ -38,33 +36,19 @@ import signal
 import socket
 import sys
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from evomas.bus.warm import warm_child
-from evomas.bus.warm.warm_digest import covered_folders, host_digest
+from evomas.bus.warm.warm_digest import host_digest
 from evomas.bus.warm.warm_frames import FrameError, recv_frame, send_frame, socket_path
+from evomas.bus.warm.warm_imports import Plan, allow_threaded, refuse_threaded
 
-THREADED = ("rerun", "rerun_bindings", "pyarrow")  # top-level packages whose import starts threads
 IDLE_S = 1800.0  # without children or requests for this long, the parent ends
 STOP_GRACE_S = 5.0  # a child whose caller went away is killed this long after its SIGTERM
 SPARE_AFTER_S = 0.2  # a used spare is replaced this long after, once the parent is quiet
 DIGEST_EVERY_S = 5.0  # how often an idle parent checks that its code is still current
-
-
-class ThreadedImport(ImportError):
-    """An import the warm parent refuses itself: it would start threads."""
-
-
-class _RefuseThreaded:
-    """A meta-path finder that refuses :data:`THREADED` packages (in the parent only)."""
-
-    @staticmethod
-    def find_spec(name: str, path: Any = None, target: Any = None) -> None:
-        if name.partition(".")[0] in THREADED:
-            raise ThreadedImport(f"{name} starts threads: not imported by the warm parent", name=name)
 
 
 @dataclass
@@ -96,15 +80,10 @@ class State:
     """What the parent holds besides its sockets."""
 
     digest: str
-    plan: str  # JSON: the modules to import and the functions that load compiled cores (:meth:`_read_plan`)
+    plan: Plan  # what it imports and loads
     idle_s: float
-    preload: list[str] = field(default_factory=list)
-    # the functions that load compiled cores, each with the modules whose processes use them
-    # (None: the plan is not read yet)
-    warmers: list[tuple[tuple[str, ...], Callable[[], Any]]] | None = None
     started: float = field(default_factory=time.time)
     children: dict[int, Child] = field(default_factory=dict)
-    threaded: list[str] = field(default_factory=list)  # modules served by a spare
     spare: Spare | None = None
     spare_due: float = 0.0  # when to fork the next spare (0: none is due)
     last_activity: float = field(default_factory=time.monotonic)
@@ -220,70 +199,44 @@ class WarmParent:
                 self._stop("its code changed on disk")
 
     def _work_left(self) -> bool:
-        st = self.st
-        return st.warmers is None or bool(st.preload or st.warmers) or (st.spare is not None and not st.spare.warmed)
+        spare = self.st.spare
+        return self.st.plan.pending() or (spare is not None and not spare.warmed)
 
     def _ready(self) -> bool:
         """Everything of the plan imported and loaded, and the spare (if one is needed) waiting."""
-        spare_ok = not self.st.threaded or (self.st.spare is not None and self.st.spare.ready)
+        spare_ok = not self.st.plan.threaded or (self.st.spare is not None and self.st.spare.ready)
         return not self._work_left() and spare_ok and not self.st.stopping
 
     def _next_work(self) -> None:
-        """One step of getting ready: read the plan, import a module, run a warmer, or replace
-        a spare forked before the cores were loaded."""
-        st = self.st
-        if st.warmers is None:
-            self._read_plan()
-        elif st.preload:
-            self._learn(st.preload.pop(0))
-        elif st.warmers:
-            self._warm(st.warmers.pop(0))
-        elif st.spare is not None and not st.spare.warmed:
-            os.kill(st.spare.pid, signal.SIGKILL)  # reaped as a spare; the next one has the cores
+        """One step of getting ready (the plan's next import or warm-up), or the replacement of a
+        spare forked before the cores were loaded."""
+        if self.st.plan.pending():
+            self._after(self.st.plan.step())
+        elif self.st.spare is not None and not self.st.spare.warmed:
+            os.kill(self.st.spare.pid, signal.SIGKILL)  # reaped as a spare; the next one has the cores
             self._forget_spare()
             self._fork_spare()
 
-    def _adopt_plan(self, request: dict[str, Any]) -> None:
-        """A parent started without a plan takes the first one a request brings."""
-        if not self.st.plan and request.get("plan"):
-            self.st.plan = str(request["plan"])
-            self.st.warmers = None
+    def _after(self, did: str) -> None:
+        """After an import or a warm-up: a spare if a module proved threaded, and the parent's
+        own threads counted (more than one: it stops serving)."""
+        if self.st.plan.threaded and self.st.spare is None and not self.st.spare_due:
+            self._fork_spare()
+        threads = _threads()
+        if threads > 1:
+            self._stop(f"{threads} threads after {did}: forking it is not safe")
 
-    def _read_plan(self) -> None:
-        """The plan (JSON): ``modules`` to import, and ``warmers``, each ``[[modules whose
-        processes use it], "module:function"]``."""
-        self.st.warmers = []
-        try:
-            plan = json.loads(self.st.plan or "{}")
-            warmers = [(tuple(users), _function(ref)) for users, ref in plan.get("warmers", [])]
-        except Exception as err:  # served without it: each child loads what it needs
-            print(f"warm parent: its plan failed: {err!r}", file=sys.stderr, flush=True)
-            return
-        self._check_threads("the plan's modules")
-        self.st.preload += [m for m in plan.get("modules", []) if m not in self.st.preload]
-        self.st.warmers = warmers
-
-    def _warm(self, job: tuple[tuple[str, ...], Callable[[], Any]]) -> None:
-        warmer = job[1]
-        try:
-            warmer()
-        except Exception as err:
-            print(f"warm parent: {warmer} failed: {err!r}", file=sys.stderr, flush=True)
-        self._check_threads(getattr(warmer, "__qualname__", str(warmer)))
+    def _learn(self, module: str) -> bool:
+        """Whether the parent has ``module`` (imported now if it may: else the child imports
+        it, or a spare serves it)."""
+        here = self.st.plan.learn(module)
+        self._after(f"importing {module}")
+        return here
 
     def _ready_for(self, request: dict[str, Any]) -> None:
-        """Before a child that uses compiled cores: the plan read and the warmers of its module
-        run (the others wait for an idle moment); every warmer, for a module the plan does not
-        name."""
-        if request.get("cores", True) is False:
-            return
-        if self.st.warmers is None:
-            self._read_plan()
-        target = str(request.get("target", ""))
-        named = any(target in users for users, _ in self.st.warmers)
-        for job in [j for j in self.st.warmers if target in j[0] or not named]:
-            self.st.warmers.remove(job)
-            self._warm(job)
+        """Before a child that uses compiled cores: the warm-ups of its module."""
+        if request.get("cores", True) is not False:
+            self._after(self.st.plan.warm_for(str(request.get("target", ""))))
 
     def _drain_wake(self) -> None:
         try:
@@ -341,7 +294,7 @@ class WarmParent:
         elif op == "spawn" and request.get("digest") != self.st.digest:
             send_frame(conn, {"error": "stale: this warm parent serves other code"})
         elif op == "spawn" and len(fds) == 3 and not self.st.stopping:
-            self._adopt_plan(request)
+            self.st.plan.adopt(str(request.get("plan", "")))
             self._spawn(conn, request, fds)
             return
         else:
@@ -353,7 +306,7 @@ class WarmParent:
         return {"pid": os.getpid(), "digest": self.st.digest, "started": self.st.started,
                 "children": sorted(c.name for c in self.st.children.values() if c.conn is not None),
                 "served": self.st.served, "spare": self.st.spare.pid if self.st.spare else None,
-                "threaded": self.st.threaded, "preloading": len(self.st.preload),
+                "threaded": self.st.plan.threaded, "preloading": len(self.st.plan.preload),
                 "idle_for_s": time.monotonic() - self.st.last_activity, "idle_s": self.st.idle_s,
                 "modules": len(sys.modules), "stopping": self.st.stopping,
                 "ready": self._ready()}
@@ -365,7 +318,7 @@ class WarmParent:
         exec'd."""
         target = str(request.get("target", ""))
         warm = target.endswith(".py") or self._learn(target)
-        spare = self.st.spare if not warm and target in self.st.threaded else None
+        spare = self.st.spare if not warm and target in self.st.plan.threaded else None
         started_r, started_w = os.pipe()
         pid = self._hand_to_spare(spare, request, [*fds, started_w]) if spare else None
         if pid is None:
@@ -423,7 +376,7 @@ class WarmParent:
         for sig in (signal.SIGCHLD, signal.SIGTERM):
             signal.signal(sig, signal.SIG_DFL)
         signal.signal(signal.SIGINT, signal.default_int_handler)
-        sys.meta_path[:] = [f for f in sys.meta_path if not isinstance(f, _RefuseThreaded)]
+        allow_threaded()
         owned = [self.listener, *(c.conn for c in self.st.children.values() if c.conn is not None)]
         owned += [k.fileobj for k in self.sel.get_map().values() if isinstance(k.fileobj, socket.socket)]
         for sock in owned:
@@ -438,44 +391,15 @@ class WarmParent:
 
     def _fork_spare(self) -> None:
         self.st.spare_due = 0.0
-        if not self.st.threaded or self.st.spare is not None:
+        if not self.st.plan.threaded or self.st.spare is not None:
             return
         mine, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
-        modules = tuple(self.st.threaded)
+        modules = tuple(self.st.plan.threaded)
         pid = self._fork(lambda: (mine.close(), warm_child.wait_as_spare(theirs, modules)))
         theirs.close()
-        self.st.spare = Spare(pid, mine, modules, self.st.warmers == [])
+        self.st.spare = Spare(pid, mine, modules, not self.st.plan.pending())
         self.sel.register(mine, selectors.EVENT_READ, "spare")
         self.st.children[pid] = Child(pid, "spare", None)
-
-    # ---- importing -------------------------------------------------------------------------------
-    def _learn(self, module: str) -> bool:
-        """Import ``module`` here if it is the project's or a plugin's and starts no thread;
-        whether the parent has it (else the child imports it, or a spare serves it)."""
-        if module in sys.modules:
-            return True
-        if module in self.st.threaded or not _covered(module):
-            return False
-        try:
-            imported = importlib.import_module(module)
-        except ThreadedImport:
-            self.st.threaded.append(module)
-            self.st.spare_due = self.st.spare_due or time.monotonic()
-            if self.st.spare is None:
-                self._fork_spare()
-            return False
-        except Exception as err:  # the child imports it again and fails as a fresh process would
-            print(f"warm parent: {module} did not import here: {err!r}", file=sys.stderr, flush=True)
-            return False
-        self._check_threads(module)
-        for more in getattr(imported, "WARM_IMPORTS", ()):  # what its main() imports when it runs
-            self._learn(more)
-        return True
-
-    def _check_threads(self, module: str) -> None:
-        threads = _threads()
-        if threads > 1:
-            self._stop(f"{threads} threads after importing {module}: forking it is not safe")
 
     # ---- children ----------------------------------------------------------------------------------
     def _reap(self) -> None:
@@ -520,15 +444,6 @@ class WarmParent:
                 _signal(child.pid, signal.SIGKILL)
 
 
-def _function(ref: str) -> Callable[[], Any]:
-    """The function ``module:qualified.name``, imported."""
-    module, _, name = ref.partition(":")
-    fn: Any = importlib.import_module(module)
-    for part in name.split("."):
-        fn = getattr(fn, part)
-    return fn
-
-
 def _signal(pid: int, sig: int) -> None:
     try:
         os.kill(pid, sig)
@@ -544,18 +459,6 @@ def _threads() -> int:
         import threading
 
         return threading.active_count()
-
-
-def _covered(module: str) -> bool:
-    """Whether ``module`` lives in the code the digest covers (only that the parent imports)."""
-    try:
-        spec = importlib.util.find_spec(module)
-    except (ImportError, ValueError):
-        return False
-    if spec is None or not spec.origin:
-        return False
-    origin = Path(spec.origin).resolve()
-    return any(origin == f or f in origin.parents for f in covered_folders())
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -575,8 +478,8 @@ def main(argv: list[str] | None = None) -> None:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:  # another warm parent of this digest serves already
         return
-    sys.meta_path.insert(0, _RefuseThreaded())
-    state = State(ns.digest, ns.plan, ns.idle)
+    refuse_threaded()
+    state = State(ns.digest, Plan(ns.plan), ns.idle)
     os.chdir(ns.folder)
     WarmParent(ns.folder, state).serve()
 
