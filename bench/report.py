@@ -2,6 +2,7 @@
 
     python bench/report.py                  # runs every bench (about 20 minutes here), then writes the page
     python bench/report.py --from DIR       # reads DIR/<bench>.json (each bench's JSON line) instead
+    python bench/report.py --only bench_launch   # runs that bench again, the others' lines kept
 
 The page gives the machine (cores, CPU model, load, versions), the commit and the date, then per
 figure its median and spread over the bench's repeats, the baseline measured in the same run
@@ -20,6 +21,7 @@ import os
 import platform
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -109,12 +111,19 @@ FIGURES = (
 )
 
 
-def measure(save: Path) -> None:
-    """Run every bench in turn, keeping each one's last line as ``save/<bench>.json``, and the
-    state of the machine and the commit before the first as ``save/run.json``."""
+def measure(save: Path, only: list[str] | None = None) -> None:
+    """Run every bench in turn (or those ``only`` names), keeping each one's last line as
+    ``save/<bench>.json``, and the state of the machine and the commit before the first as
+    ``save/run.json`` (for a bench run alone, as ``save/<bench>.run.json``: its section says so)."""
     save.mkdir(parents=True, exist_ok=True)
-    (save / "run.json").write_text(json.dumps({"commit": commit(), "machine": machine(), "busy": others_running()}))
-    for bench, args in BENCHES.items():
+    state = json.dumps({"commit": commit(), "machine": machine(), "busy": others_running(), "when": time.time()})
+    if only is None:
+        (save / "run.json").write_text(state)
+        for alone in save.glob("*.run.json"):
+            alone.unlink()
+    for bench in only or []:
+        (save / f"{bench}.run.json").write_text(state)
+    for bench, args in [(b, a) for b, a in BENCHES.items() if only is None or b in only]:
         print(f"running {bench} {' '.join(args)}", file=sys.stderr, flush=True)
         out = subprocess.run([sys.executable, str(HERE / f"{bench}.py"), *args], capture_output=True, text=True,
                              check=True, cwd=ROOT)
@@ -168,9 +177,11 @@ def row(figure: Figure, data: dict) -> str:
             f"{ratio} | `{figure.key}` |")
 
 
-def page(results: dict[str, dict], run: dict, measured: float) -> str:
+def page(results: dict[str, dict], run: dict, measured: float, alone: dict[str, dict] | None = None) -> str:
     """The page, from each bench's JSON; ``run``: the commit, machine and other processes seen
-    before the benches ran (``run.json``); ``measured``: when the newest bench wrote (epoch s)."""
+    before the benches ran (``run.json``); ``measured``: when the newest bench wrote (epoch s);
+    ``alone``: the same state for each bench run again on its own (``<bench>.run.json``)."""
+    alone = alone or {}
     busy = run.get("busy", [])
     when = datetime.datetime.fromtimestamp(measured, datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = ["# Benchmarks", "",
@@ -188,6 +199,12 @@ def page(results: dict[str, dict], run: dict, measured: float) -> str:
         if bench not in results:
             lines.append("Not measured in this run.")
             continue
+        if bench in alone:
+            a = alone[bench]
+            when_alone = datetime.datetime.fromtimestamp(a["when"], datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+            load = dict(a.get("machine", [])).get("load (1, 5, 15 min)", "?")
+            lines += [f"Measured on its own, {when_alone} on commit `{a['commit']}` (load {load}"
+                      + (f", {len(a['busy'])} other evomas processes running" if a.get("busy") else "") + ").", ""]
         lines += ["| figure | median | spread | baseline | ratio | key |", "| --- | --- | --- | --- | --- | --- |"]
         lines += [row(f, results[bench]) for f in FIGURES if f.bench == bench]
     lines += ["", "Every bench prints one JSON line with more figures than this page shows; its docstring says "
@@ -201,14 +218,17 @@ def main() -> int:
     ap.add_argument("--from", dest="source", type=Path, help="read <bench>.json from this folder instead of running")
     ap.add_argument("--save", type=Path, default=ROOT / "results" / "bench", help="where the JSON lines are kept")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "benchmarks.md")
+    ap.add_argument("--only", nargs="+", choices=sorted(BENCHES), help="run only these benches, keep the others' lines")
     ns = ap.parse_args()
     if ns.source is None:
-        measure(ns.save)
+        measure(ns.save, ns.only)
     folder = ns.source or ns.save
     files = [p for p in sorted(folder.glob("*.json")) if p.stem in BENCHES]
     results = {p.stem: json.loads(p.read_text()) for p in files}
     run = json.loads((folder / "run.json").read_text()) if (folder / "run.json").is_file() else {}
-    ns.out.write_text(page(results, run, max((p.stat().st_mtime for p in files), default=0.0)))
+    alone = {p.name.removesuffix(".run.json"): json.loads(p.read_text()) for p in folder.glob("*.run.json")}
+    measured = max((p.stat().st_mtime for p in files if p.stem not in alone), default=0.0)
+    ns.out.write_text(page(results, run, measured, alone))
     print(f"wrote {ns.out} from {len(results)} benches in {folder}")
     return 0
 

@@ -95,9 +95,7 @@ def cmd_actor(ns: argparse.Namespace) -> int:
 def cmd_warm(ns: argparse.Namespace) -> int:
     """``evomas warm status|start|stop``: this host's warm parents (docs/design/warm.md)."""
     if ns.action == "start":
-        path = warm_spawn.socket_path(warm_spawn.warm_folder(), warm_spawn.host_digest())
-        warm_spawn.start_early(runner.warm_plan())
-        warm_spawn.wait_ready(path)
+        warm_spawn.wait_ready(warm_spawn.ensure_started(runner.warm_plan()))
     found = warm_spawn.parents()
     if ns.action == "stop":
         for parent in found:

@@ -38,3 +38,16 @@ def test_every_figure_names_a_bench_that_the_page_runs():
     report = _report()
     assert {f.bench for f in report.FIGURES} == set(report.BENCHES)
     assert all(json.dumps(args) for args in report.BENCHES.values())
+
+
+def test_a_bench_run_on_its_own_says_when_and_on_which_commit():
+    report = _report()
+    results = {"bench_launch": {"launch_s_4": 0.5, "launch_s_4_fresh": 3.0, "spread": {}}}
+    run = {"commit": "abc1234", "machine": [], "busy": []}
+    alone = {"bench_launch": {"commit": "def5678", "when": 86400.0, "busy": [],
+                              "machine": [["load (1, 5, 15 min)", "0.10 0.20 0.30"]]}}
+    text = report.page(results, run, 0.0, alone)
+    section = text.split("## bench_launch")[1]
+    assert "Measured on its own, 1970-01-02 00:00 UTC on commit `def5678` (load 0.10 0.20 0.30)." in section
+    assert "| 0.167 | `launch_s_4` |" in section
+    assert "Measured on its own" not in text.split("## bench_launch")[0]

@@ -36,9 +36,13 @@ REPLY_TIMEOUT_S = 10.0  # for a warm parent to answer a request with a pid
 
 
 def warm_folder() -> Path:
-    """This host's (and user's) folder of warm parents, created private if missing."""
+    """This host's (and user's) folder of warm parents, created private if missing; OSError if
+    it is not this user's alone (a parent there could run anything in this user's processes)."""
     folder = Path(os.environ.get(WARM_DIR_ENV) or f"/tmp/evomas-warm-{os.getuid()}")
     folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    st = folder.stat()
+    if st.st_uid != os.getuid() or st.st_mode & 0o077:
+        raise OSError(f"{folder} is not private to this user (owner {st.st_uid}, mode {st.st_mode & 0o777:o})")
     return folder
 
 
@@ -159,8 +163,13 @@ class WarmSpawner:
         self.plan = plan  # what a warm parent started here imports and loads (JSON, see warm_parent)
         self.say = say or (lambda line: print(line, file=sys.stderr, flush=True))
         self.digest = host_digest()
-        self.path = socket_path(warm_folder(), self.digest)
         self.fresh: FreshSpawner | None = None  # set once the warm parent failed
+        try:
+            self.path = socket_path(warm_folder(), self.digest)
+        except OSError as err:
+            self.path = Path("/nonexistent")
+            self.fresh = FreshSpawner()
+            self.say(f"evomas: no warm parent ({err}); starting this run's processes fresh")
         self.started_parent = False  # whether this spawner started the warm parent
         self.served = False  # whether a warm parent has forked a process of this spawner's
 
@@ -258,11 +267,19 @@ def start_early(plan: str = "") -> None:
     calls this first, so that the parent imports while the command still parses and prepares."""
     with contextlib.suppress(OSError, ValueError):
         if spawn_mode() == "warm":
-            path = socket_path(warm_folder(), host_digest())
-            try:
-                _connect(path).close()
-            except OSError:
-                start_parent(path.parent, host_digest(), plan)
+            ensure_started(plan)
+
+
+def ensure_started(plan: str = "") -> Path:
+    """The socket of this host's warm parent for this code, started (not waited for) if none
+    listens there."""
+    digest = host_digest()
+    path = socket_path(warm_folder(), digest)
+    try:
+        _connect(path).close()
+    except OSError:
+        start_parent(path.parent, digest, plan)
+    return path
 
 
 def wait_listening(path: Path, timeout: float = START_TIMEOUT_S) -> None:
