@@ -156,18 +156,24 @@ class WarmParent:
     def _turn(self) -> None:
         events = self.sel.select(self._timeout())
         for key, _ in events:
-            if key.data == "accept":
-                self._accept()
-            elif key.data == "wake":
-                self._drain_wake()
-            elif key.data == "spare":
-                self._spare_says()
-            elif isinstance(key.data, tuple):
-                self._started(key.fd, key.data[1])
-            else:
-                self._readable(key.fileobj)
+            try:
+                self._event(key)
+            except OSError as err:  # a caller that went away mid-frame: the parent serves on
+                print(f"warm parent: {err!r} on {key.data}", file=sys.stderr, flush=True)
         self._reap()
         self._chores(bool(events))
+
+    def _event(self, key: selectors.SelectorKey) -> None:
+        if key.data == "accept":
+            self._accept()
+        elif key.data == "wake":
+            self._drain_wake()
+        elif key.data == "spare":
+            self._spare_says()
+        elif isinstance(key.data, tuple):
+            self._started(key.fd, key.data[1])
+        else:
+            self._readable(key.fileobj)
 
     def _timeout(self) -> float:
         if self._work_left() and not self.st.stopping:
@@ -197,6 +203,8 @@ class WarmParent:
             self.st.last_digest_check = now
             if host_digest() != self.st.digest:
                 self._stop("its code changed on disk")
+            elif not self._running() and _alone_in_namespace({os.getpid(), *self.st.children}):
+                self._stop("no other process is left in its mount namespace")
 
     def _work_left(self) -> bool:
         spare = self.st.spare
@@ -256,7 +264,7 @@ class WarmParent:
             return
         try:
             request, fds = recv_frame(conn, timeout=5.0)
-        except FrameError:
+        except (FrameError, OSError):
             self._drop(conn)
             return
         try:
@@ -285,6 +293,15 @@ class WarmParent:
         conn.close()
 
     def _answer(self, conn: socket.socket, request: dict[str, Any], fds: list[int]) -> None:
+        try:
+            if self._reply(conn, request, fds):
+                return  # a spawn: the connection stays, its child's pid and end go on it
+        except OSError:  # the caller went away before its answer
+            pass
+        self._drop(conn)
+
+    def _reply(self, conn: socket.socket, request: dict[str, Any], fds: list[int]) -> bool:
+        """Answer one request; True if it started a child (the connection is then the child's)."""
         op = request.get("op")
         if op == "status":
             send_frame(conn, self.status())
@@ -296,10 +313,10 @@ class WarmParent:
         elif op == "spawn" and len(fds) == 3 and not self.st.stopping:
             self.st.plan.adopt(str(request.get("plan", "")))
             self._spawn(conn, request, fds)
-            return
+            return True
         else:
             send_frame(conn, {"error": f"bad request {op!r}" if op != "spawn" else "not serving"})
-        self._drop(conn)
+        return False
 
     def status(self) -> dict[str, Any]:
         """What ``evomas warm status`` shows."""
@@ -449,6 +466,23 @@ def _signal(pid: int, sig: int) -> None:
         os.kill(pid, sig)
     except ProcessLookupError:
         pass
+
+
+def _alone_in_namespace(mine: set[int]) -> bool:
+    """Whether no process but ``mine`` is in this process's mount namespace: a parent started
+    inside a namespace of one command (``unshare``, ``ip netns exec``) serves nobody once that
+    command has ended. A process whose namespace it may not read (another user's, or one outside
+    a user namespace it runs in) is not counted: its own user's shell keeps it going."""
+    own = os.readlink("/proc/self/ns/mnt")
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit() or int(entry.name) in mine:
+            continue
+        try:
+            if os.readlink(f"/proc/{entry.name}/ns/mnt") == own:
+                return False
+        except OSError:  # it ended meanwhile, or it is not ours to read
+            continue
+    return True
 
 
 def _threads() -> int:
