@@ -202,10 +202,11 @@ def measure(ns: argparse.Namespace, folder: Path) -> dict[str, float]:
     warm_ready(folder)
     out["pss_mb_32"] = [pss_mb("warm", folder)]
     out["pss_mb_32_fresh"] = [pss_mb("fresh", folder)]
-    return {k: statistics.median(v) for k, v in out.items()}
+    spread = {k: [min(v), max(v)] for k, v in out.items()}
+    return {**{k: statistics.median(v) for k, v in out.items()}, "spread": spread}
 
 
-def ratios(m: dict[str, float]) -> dict[str, float]:
+def ratios(m: dict) -> dict[str, float]:
     return {"launch_4_vs_fresh": m["launch_s_4"] / m["launch_s_4_fresh"],
             "launch_4_cold_vs_fresh": m["launch_s_4_cold"] / m["launch_s_4_fresh"],
             "launch_22_compiled_vs_fresh": m["launch_s_22_compiled"] / m["launch_s_22_compiled_fresh"],
