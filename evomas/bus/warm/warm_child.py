@@ -65,6 +65,7 @@ def _set_up(request: dict[str, Any], fds: list[int]) -> None:
     os.environ.update({str(k): str(v) for k, v in request.get("env", {}).items()})
     target = str(request["target"])
     sys.path[0] = os.path.dirname(os.path.abspath(target)) if target.endswith(".py") else os.getcwd()
+    sys.executable = str(request.get("python") or sys.executable)  # the caller's name for it (python, python3)
     command = [sys.executable, *([] if target.endswith(".py") else ["-m"]), target, *request.get("args", [])]
     retitle([str(word) for word in command])
     for started in fds[3:]:  # the parent answers the caller with this pid once it is closed

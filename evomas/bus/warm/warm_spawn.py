@@ -187,6 +187,7 @@ class WarmSpawner:
     def _fork(self, target: list[str], env: dict[str, str], stdout: Any, stderr: Any, name: str) -> WarmChild:
         module, args = (target[1], target[2:]) if target[0] == "-m" else (target[0], target[1:])
         request = {"op": "spawn", "digest": self.digest, "target": module, "args": args, "env": env,
+                   "python": sys.executable,
                    "cwd": os.getcwd(), "name": name, "cores": not name.startswith("router"), "plan": self.plan}
         piped = stdout is subprocess.PIPE
         read_end, out_fd = os.pipe() if piped else (None, _fd(stdout, 1))
