@@ -33,10 +33,7 @@ def warm_parent():
     os.environ[warm_spawn.WARM_DIR_ENV] = str(folder)
     os.environ[warm_spawn.IDLE_ENV] = "900"  # should a session die, its parents do not linger long
     yield folder
-    found = warm_spawn.parents(folder)
-    for parent in found:
-        warm_spawn.ask(Path(parent["socket"]), {"op": "stop"})
-    warm_spawn.wait_gone([p["pid"] for p in found])
+    warm_spawn.stop_all(folder)
     shutil.rmtree(folder, ignore_errors=True)
     for key, value in saved.items():
         os.environ.pop(key) if value is None else os.environ.__setitem__(key, value)

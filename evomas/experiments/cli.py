@@ -96,13 +96,11 @@ def cmd_warm(ns: argparse.Namespace) -> int:
     """``evomas warm status|start|stop``: this host's warm parents (docs/design/warm.md)."""
     if ns.action == "start":
         warm_spawn.wait_ready(warm_spawn.ensure_started(runner.warm_plan()))
-    found = warm_spawn.parents()
     if ns.action == "stop":
-        for parent in found:
-            warm_spawn.ask(Path(parent["socket"]), {"op": "stop"})
-        warm_spawn.wait_gone([p["pid"] for p in found])
-        print(f"stopped {len(found)} warm parent{'s' * (len(found) != 1)}")
+        stopped = warm_spawn.stop_all()
+        print(f"stopped {stopped} warm parent{'s' * (stopped != 1)}")
         return 0
+    found = warm_spawn.parents()
     current = warm_spawn.host_digest()
     for parent in found:
         print(warm_spawn.status_line(parent, current))

@@ -323,6 +323,17 @@ def wait_ready(path: Path, timeout: float = 120.0) -> dict[str, Any]:
     raise OSError(f"the warm parent at {path} was not ready within {timeout:.0f} s")
 
 
+def stop_all(folder: Path | None = None) -> int:
+    """Ask every warm parent in ``folder`` (default this host's) to stop, and wait until they
+    have (at most 10 s); how many there were."""
+    found = parents(folder)
+    for parent in found:
+        with contextlib.suppress(OSError, FrameError):
+            ask(Path(parent["socket"]), {"op": "stop"})
+    wait_gone([p["pid"] for p in found])
+    return len(found)
+
+
 def wait_gone(pids: Sequence[int], timeout: float = 10.0) -> None:
     """Until none of ``pids`` runs (warm parents asked to stop), or ``timeout`` seconds."""
     end = time.monotonic() + timeout
